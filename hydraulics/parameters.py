@@ -1,0 +1,109 @@
+"""Parameter machinery shared by every hydraulic component.
+
+Each component owns a frozen dataclass; every field is declared once with its unit, its source
+(or "assumed, typical") and its allowed range, and is validated when the dataclass is built
+(Hopsan's one-declaration-per-parameter, with the check in ``__post_init__``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+
+def param(
+    default: float,
+    unit: str,
+    source: str,
+    *,
+    gt: float | None = None,
+    ge: float | None = None,
+    lt: float | None = None,
+    le: float | None = None,
+    doc: str = "",
+) -> Any:
+    """A dataclass field carrying unit, source and allowed range."""
+    return dataclasses.field(
+        default=default,
+        metadata={"unit": unit, "source": source, "gt": gt, "ge": ge, "lt": lt, "le": le,
+                  "doc": doc},
+    )
+
+
+def allowed_range(meta: Mapping[str, Any]) -> str:
+    lo = f"({meta['gt']:g}" if meta["gt"] is not None else (
+        f"[{meta['ge']:g}" if meta["ge"] is not None else "(-inf")
+    hi = f"{meta['lt']:g})" if meta["lt"] is not None else (
+        f"{meta['le']:g}]" if meta["le"] is not None else "inf)")
+    return f"{lo}, {hi}"
+
+
+@dataclass(frozen=True)
+class Parameters:
+    """Base of the component parameter sets: validates every numeric field on construction."""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, Parameters):
+                continue
+            meta = f.metadata
+            if "unit" not in meta:
+                continue
+            name = f"{type(self).__name__}.{f.name}"
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ValueError(f"{name}={value!r} is not a number; allowed {allowed_range(meta)}")
+            ok = math.isfinite(value)
+            ok = ok and (meta["gt"] is None or value > meta["gt"])
+            ok = ok and (meta["ge"] is None or value >= meta["ge"])
+            ok = ok and (meta["lt"] is None or value < meta["lt"])
+            ok = ok and (meta["le"] is None or value <= meta["le"])
+            if not ok:
+                raise ValueError(
+                    f"{name}={value!r} is outside the allowed range {allowed_range(meta)} "
+                    f"[{meta['unit']}]"
+                )
+
+
+@dataclass(frozen=True)
+class ParameterRow:
+    name: str
+    value: float
+    unit: str
+    source: str
+    allowed: str
+    doc: str
+
+
+def iter_parameters(params: Parameters, prefix: str) -> Iterator[ParameterRow]:
+    """Every numeric parameter with its dotted name (``prefix.component.field``)."""
+    for f in dataclasses.fields(params):
+        value = getattr(params, f.name)
+        name = f"{prefix}.{f.name}"
+        if isinstance(value, Parameters):
+            yield from iter_parameters(value, name)
+        elif "unit" in f.metadata:
+            meta = f.metadata
+            yield ParameterRow(name, float(value), meta["unit"], meta["source"],
+                               allowed_range(meta), meta["doc"])
+
+
+def replace_dotted(params: Parameters, path: list[str], value: float, full_name: str) -> Parameters:
+    """A copy of ``params`` with the field at ``path`` replaced (validated again)."""
+    names = {f.name: f for f in dataclasses.fields(params)}
+    head = path[0]
+    if head not in names:
+        allowed = ", ".join(sorted(names))
+        raise KeyError(f"unknown parameter {full_name!r}: {type(params).__name__} has {allowed}")
+    current = getattr(params, head)
+    if isinstance(current, Parameters):
+        if len(path) == 1:
+            raise KeyError(f"{full_name!r} names a group, not a parameter")
+        return dataclasses.replace(params, **{head: replace_dotted(current, path[1:], value,
+                                                                   full_name)})
+    if len(path) != 1:
+        raise KeyError(f"unknown parameter {full_name!r}")
+    return dataclasses.replace(params, **{head: float(value)})

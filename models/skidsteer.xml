@@ -1,0 +1,130 @@
+<!--
+  Radial-lift skid-steer loader, 840 kg rated-operating-capacity class (Bobcat S185-like).
+  Frame parked (welded to the world), boom on one pivot, bucket on the boom tip with its tilt
+  held by a stiff position servo, payload welded in the bucket (its mass is set at load time
+  through mujoco.MjSpec; see skidsteer/machine.py). The two lift cylinders are spatial tendons
+  from frame pins to boom pins, each driven by a `general` actuator with force = ctrl; the tendon
+  range is the cylinder's pin-to-pin length from fully retracted to fully extended (end stops).
+  Geometry, masses and inertias are derived in models/README.md.
+  x forward, y left, z up; SI units; radians.
+-->
+<mujoco model="skidsteer">
+  <compiler angle="radian" autolimits="true"/>
+
+  <option timestep="0.001" integrator="implicitfast"/>
+
+  <default>
+    <default class="skidsteer">
+      <geom contype="0" conaffinity="0"/>
+      <default class="visual">
+        <geom group="2" contype="0" conaffinity="0"/>
+      </default>
+      <default class="collision">
+        <geom group="3"/>
+      </default>
+      <!-- Lift cylinder pin-to-pin: retracted 0.9251 m, stroke 0.630 m (models/README.md). -->
+      <default class="lift_cylinder">
+        <tendon range="0.9251 1.5551" width="0.045" rgba="0.75 0.75 0.78 1"
+                solreflimit="0.004 1"/>
+        <general gainprm="1" biasprm="0 0 0"/>
+      </default>
+    </default>
+  </default>
+
+  <asset>
+    <material name="paint" rgba="0.85 0.45 0.08 1"/>
+    <material name="dark" rgba="0.15 0.15 0.15 1"/>
+    <material name="steel" rgba="0.55 0.55 0.58 1"/>
+    <material name="soil" rgba="0.45 0.32 0.2 1"/>
+  </asset>
+
+  <worldbody>
+    <!-- Frame: parked, so welded to the world; its mass does not enter the boom dynamics. -->
+    <body name="frame" childclass="skidsteer">
+      <inertial pos="-0.2 0 0.6" mass="2000" diaginertia="600 900 1000"/>
+      <geom name="chassis" class="visual" type="box" size="1.05 0.62 0.32" pos="-0.15 0 0.62"
+            material="paint"/>
+      <geom name="cab" class="visual" type="box" size="0.55 0.45 0.55" pos="-0.2 0 1.49"
+            material="dark" rgba="0.2 0.2 0.2 0.5"/>
+      <geom name="tower_left" class="visual" type="box" size="0.28 0.06 0.38" pos="-0.85 0.58 1.0"
+            material="paint"/>
+      <geom name="tower_right" class="visual" type="box" size="0.28 0.06 0.38" pos="-0.85 -0.58 1.0"
+            material="paint"/>
+      <geom name="wheel_fl" class="visual" type="cylinder" size="0.3 0.12" pos="0.5 0.78 0.3"
+            euler="1.5708 0 0" material="dark"/>
+      <geom name="wheel_fr" class="visual" type="cylinder" size="0.3 0.12" pos="0.5 -0.78 0.3"
+            euler="1.5708 0 0" material="dark"/>
+      <geom name="wheel_rl" class="visual" type="cylinder" size="0.3 0.12" pos="-0.65 0.78 0.3"
+            euler="1.5708 0 0" material="dark"/>
+      <geom name="wheel_rr" class="visual" type="cylinder" size="0.3 0.12" pos="-0.65 -0.78 0.3"
+            euler="1.5708 0 0" material="dark"/>
+      <!-- Cylinder base pins: pivot + (0.42, -0.85) in the x-z plane. -->
+      <site name="lift_left_base" pos="-0.43 0.72 0.45" size="0.03"/>
+      <site name="lift_right_base" pos="-0.43 -0.72 0.45" size="0.03"/>
+      <site name="boom_pivot_site" pos="-0.85 0 1.30" size="0.03"/>
+
+      <!-- Boom: two lift arms and a cross tube; the pivot is at the top of the rear towers.
+           phi (the hinge angle) is the pivot-to-bucket-pin line above horizontal. -->
+      <body name="boom" pos="-0.85 0 1.30">
+        <joint name="boom_pivot" type="hinge" axis="0 -1 0" range="-0.55 0.90" damping="0"/>
+        <inertial pos="1.05 0 0.05" mass="280" diaginertia="118 113 231"/>
+        <geom name="arm_left" class="visual" type="capsule" fromto="0 0.72 0 2.2 0.72 0"
+              size="0.06" material="paint"/>
+        <geom name="arm_right" class="visual" type="capsule" fromto="0 -0.72 0 2.2 -0.72 0"
+              size="0.06" material="paint"/>
+        <geom name="cross_tube" class="visual" type="cylinder" fromto="1.2 -0.72 0.05 1.2 0.72 0.05"
+              size="0.05" material="paint"/>
+        <!-- Cylinder rod pins on the arms: (0.59, 0.36) in the boom frame. -->
+        <site name="lift_left_rod" pos="0.59 0.72 0.36" size="0.03"/>
+        <site name="lift_right_rod" pos="0.59 -0.72 0.36" size="0.03"/>
+        <site name="bucket_pin_site" pos="2.2 0 0" size="0.03"/>
+
+        <!-- Bucket: 72 in (1.83 m) construction bucket on the attachment plate, tilt held rigid
+             by the tilt servo below; the hinge angle 0.4975 levels its floor with the boom
+             lowered (home keyframe). -->
+        <body name="bucket" pos="2.2 0 0">
+          <joint name="bucket_tilt" type="hinge" axis="0 -1 0" range="-0.5 1.2" damping="200"/>
+          <inertial pos="0.32 0 -0.02" mass="180" diaginertia="55 18 60"/>
+          <geom name="bucket_floor" class="visual" type="box" size="0.32 0.915 0.012"
+                pos="0.3 0 -0.22" euler="0 -0.4975 0" material="steel"/>
+          <geom name="bucket_back" class="visual" type="box" size="0.012 0.915 0.28"
+                pos="0.03 0 0.0" euler="0 -0.4975 0" material="steel"/>
+          <geom name="bucket_side_left" class="visual" type="box" size="0.3 0.012 0.25"
+                pos="0.32 0.9 -0.02" euler="0 -0.4975 0" material="steel"/>
+          <geom name="bucket_side_right" class="visual" type="box" size="0.3 0.012 0.25"
+                pos="0.32 -0.9 -0.02" euler="0 -0.4975 0" material="steel"/>
+          <site name="bucket_tip" pos="0.62 0 -0.2" size="0.03"/>
+          <!-- Payload: heaped material welded in the bucket; mass and inertia are set by
+               skidsteer.machine.load_model(payload_kg=...). -->
+          <body name="payload" pos="0.32 0 -0.06">
+            <inertial pos="0 0 0" mass="1e-6" diaginertia="1e-9 1e-9 1e-9"/>
+            <geom name="payload_heap" class="visual" type="box" size="0.25 0.85 0.12"
+                  euler="0 -0.4975 0" material="soil"/>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+
+  <tendon>
+    <spatial name="lift_left" class="lift_cylinder">
+      <site site="lift_left_base"/>
+      <site site="lift_left_rod"/>
+    </spatial>
+    <spatial name="lift_right" class="lift_cylinder">
+      <site site="lift_right_base"/>
+      <site site="lift_right_rod"/>
+    </spatial>
+  </tendon>
+
+  <actuator>
+    <general name="lift_left" class="lift_cylinder" tendon="lift_left"/>
+    <general name="lift_right" class="lift_cylinder" tendon="lift_right"/>
+    <!-- Tilt servo: holds the bucket rigid on the boom (about 25 Hz with the heaviest payload). -->
+    <position name="bucket_tilt" joint="bucket_tilt" kp="2.5e6" kv="2.0e4"/>
+  </actuator>
+
+  <keyframe>
+    <key name="home" qpos="-0.4975 0"/>
+  </keyframe>
+</mujoco>

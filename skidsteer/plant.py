@@ -1,0 +1,87 @@
+"""The coupled plant: the loader model with its lift cylinders driven by the hydraulic circuit."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from hydraulics.actuator import HydraulicActuator, hydraulic_actuator_spec
+from hydraulics.circuit import (
+    DISP,
+    P_A,
+    P_B,
+    P_L,
+    S_A,
+    S_B,
+    HydraulicParams,
+    holding_pressure_a,
+    initial_state,
+)
+from hydraulics.valves import check_valve_target_opening
+from skidsteer.machine import LIFT_TENDONS, Machine, payload_spec
+
+DEFAULT_TIMESTEP_S = 1e-3
+
+
+class Plant:
+    """Machine (multibody) + hydraulic actuator, posed and at rest, ready to step.
+
+    Use as a context manager (or call ``install``/``uninstall``): MuJoCo's act callbacks are
+    process-global.
+    """
+
+    def __init__(self, payload_kg: float, params: HydraulicParams | None = None, *,
+                 timestep_s: float = DEFAULT_TIMESTEP_S, phi0_rad: float | None = None) -> None:
+        self.params = params if params is not None else HydraulicParams()
+        spec = payload_spec(payload_kg)
+        spec.option.timestep = timestep_s
+        hydraulic_actuator_spec(spec, LIFT_TENDONS)
+        self.spec = spec
+        model = spec.compile()
+        self.machine = Machine(payload_kg, model=model)
+        if abs(self.machine.stroke_m - self.params.cylinder.stroke_m) > 1e-3:
+            raise ValueError(
+                f"hydraulics.cylinder.stroke_m={self.params.cylinder.stroke_m!r} does not match "
+                f"the model's tendon range {self.machine.stroke_m:.4f} m (models/skidsteer.xml)"
+            )
+        self.model, self.data = model, self.machine.data
+        self.actuator = HydraulicActuator(model, self.data, self.params, LIFT_TENDONS,
+                                          self.machine.retracted_length_m)
+        lo, hi = self.machine.lift_range_rad()
+        self.lift_range_rad = (lo, hi)
+        self.rest(lo + 0.02 if phi0_rad is None else phi0_rad)
+
+    def rest(self, phi_rad: float) -> None:
+        """Pose the boom at ``phi_rad`` with the circuit holding it (zero displacement)."""
+        m = self.machine
+        m.pose(phi_rad)
+        p = self.params
+        p_l = p.charge.relief_setting_pa
+        state = initial_state(p, holding_pressure_a(m.load_force_n(), p_l, p), p_l)
+        state[S_A] = check_valve_target_opening(state[P_A], state[P_B], state[P_L], p.pocv)
+        state[S_B] = check_valve_target_opening(state[P_B], state[P_A], state[P_L], p.pocv)
+        state[DISP] = 0.0
+        self.actuator.set_state(state)
+        self.data.time = 0.0
+
+    def install(self) -> Plant:
+        self.actuator.install()
+        mujoco.mj_forward(self.model, self.data)
+        return self
+
+    def uninstall(self) -> None:
+        self.actuator.uninstall()
+
+    def __enter__(self) -> Plant:
+        return self.install()
+
+    def __exit__(self, *exc: object) -> None:
+        self.uninstall()
+
+    def step(self, disp_cmd_m3: float) -> None:
+        self.actuator.disp_cmd_m3 = disp_cmd_m3
+        mujoco.mj_step(self.model, self.data)
+
+    @property
+    def state(self) -> np.ndarray:
+        return self.actuator.state
