@@ -22,9 +22,9 @@
       <default class="collision">
         <geom group="3"/>
       </default>
-      <!-- Lift cylinder pin-to-pin: retracted 0.9251 m, stroke 0.630 m (models/README.md). -->
+      <!-- Lift cylinder pin-to-pin: retracted 0.9025 m, stroke 0.630 m (models/README.md). -->
       <default class="lift_cylinder">
-        <tendon range="0.9251 1.5551" width="0.045" rgba="0.75 0.75 0.78 1"
+        <tendon range="0.9025 1.5325" width="0.045" rgba="0.75 0.75 0.78 1"
                 solreflimit="0.004 1"/>
         <general gainprm="1" biasprm="0 0 0"/>
       </default>
@@ -58,9 +58,9 @@
             euler="1.5708 0 0" material="dark"/>
       <geom name="wheel_rr" class="visual" type="cylinder" size="0.3 0.12" pos="-0.65 -0.78 0.3"
             euler="1.5708 0 0" material="dark"/>
-      <!-- Cylinder base pins: pivot + (0.42, -0.85) in the x-z plane. -->
-      <site name="lift_left_base" pos="-0.43 0.72 0.45" size="0.03"/>
-      <site name="lift_right_base" pos="-0.43 -0.72 0.45" size="0.03"/>
+      <!-- Cylinder base pins: pivot + (0.90, -0.90) in the x-z plane. -->
+      <site name="lift_left_base" pos="0.05 0.72 0.40" size="0.03"/>
+      <site name="lift_right_base" pos="0.05 -0.72 0.40" size="0.03"/>
       <site name="boom_pivot_site" pos="-0.85 0 1.30" size="0.03"/>
 
       <!-- Boom: two lift arms and a cross tube; the pivot is at the top of the rear towers.
@@ -74,9 +74,9 @@
               size="0.06" material="paint"/>
         <geom name="cross_tube" class="visual" type="cylinder" fromto="1.2 -0.72 0.05 1.2 0.72 0.05"
               size="0.05" material="paint"/>
-        <!-- Cylinder rod pins on the arms: (0.59, 0.36) in the boom frame. -->
-        <site name="lift_left_rod" pos="0.59 0.72 0.36" size="0.03"/>
-        <site name="lift_right_rod" pos="0.59 -0.72 0.36" size="0.03"/>
+        <!-- Cylinder rod pins on the arms: (0.47, 0.14) in the boom frame. -->
+        <site name="lift_left_rod" pos="0.47 0.72 0.14" size="0.03"/>
+        <site name="lift_right_rod" pos="0.47 -0.72 0.14" size="0.03"/>
         <site name="bucket_pin_site" pos="2.2 0 0" size="0.03"/>
 
         <!-- Bucket: 72 in (1.83 m) construction bucket on the attachment plate, tilt held rigid

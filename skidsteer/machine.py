@@ -108,6 +108,8 @@ class Machine:
         self.retracted_length_m = float(lo)
         self.stroke_m = float(hi - lo)
         self.boom_body_id = int(m.body("boom").id)
+        self._boom_joint_id = int(m.joint(BOOM_JOINT).id)
+        self._subtree_ids = [b for b in range(m.nbody) if self._in_boom_subtree(b)]
         mujoco.mj_resetDataKeyframe(m, self.data, int(m.keyframe("home").id))
         mujoco.mj_forward(m, self.data)
 
@@ -237,6 +239,19 @@ class Machine:
     def m_eq_eq4_kg(self) -> float:
         """Eq. 4: m_eq = J_D (dphi/dx)^2."""
         return self.j_d_kg_m2() * self.dphi_dx_rad_per_m() ** 2
+
+    def gravity_torque_nm(self) -> float:
+        """Torque about the pivot needed to hold the boom assembly against gravity, now.
+
+        Computed from the subtree's body positions (cheap enough for every step); at rest it
+        equals MuJoCo's bias force on the boom DOF.
+        """
+        m, d = self.model, self.data
+        joint = self._boom_joint_id
+        ids = self._subtree_ids
+        lever = d.xipos[ids] - d.xanchor[joint]
+        weight = m.body_mass[ids, None] * m.opt.gravity[None, :]
+        return float(-(np.cross(lever, weight).sum(axis=0) @ d.xaxis[joint]))
 
     def load_force_n(self) -> float:
         """F_L: the total cylinder force that holds the boom still against gravity."""

@@ -1,0 +1,81 @@
+"""Velocity control of the lift: joystick -> velocity demand -> pump displacement command.
+
+The cascade of the paper ("position/velocity control ... with the pump displacement feedback as
+an inner loop"): the inner displacement loop is the pump model's first-order tau_p; this outer
+level maps the operator's velocity demand to V_d. The baseline uses the quadrant I/IV mapping
+of Eq. 1 (v = n V / A_p) in both directions, so a switch to quadrant III at the same V makes
+the boom 1/alpha faster: that is the uncontrolled behaviour the paper shows in Fig. 3.
+
+The operator's command reaches the controller through a reference delay of
+``reference_delay_s`` (default: the observer horizon, 30 ms), so that the observer knows the
+next inputs in advance (paper, "delay the present").
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+from hydraulics.circuit import HydraulicParams
+from hydraulics.parameters import Parameters, param
+
+
+@dataclass(frozen=True)
+class ControlParams(Parameters):
+    period_s: float = param(0.005, "s", "paper: digital sampling time T = 5 ms", gt=0.0, le=0.1)
+    reference_delay_s: float = param(
+        0.030, "s", "paper: reference delayed by the 30 ms prediction horizon (0 allowed)",
+        ge=0.0, le=0.5)
+    transport_delay_s: float = param(
+        0.0, "s", "paper: optional D/A transport delay to the pump valve; off by default",
+        ge=0.0, le=0.5)
+    velocity_max_mps: float = param(
+        0.0, "m/s", "0 = n V_max / A_p, the pump's full-flow speed in quadrants I/IV", ge=0.0)
+
+
+def samples(duration_s: float, period_s: float) -> int:
+    """Whole number of samples in ``duration_s`` (rounded, so 0.030 / 0.005 gives 6)."""
+    return int(math.floor(duration_s / period_s + 0.5))
+
+
+class DelayLine:
+    """A fixed delay of n samples (n = 0 passes through)."""
+
+    def __init__(self, n: int, initial: float = 0.0) -> None:
+        self.n = n
+        self._buf: deque[float] = deque([initial] * n, maxlen=n if n > 0 else None)
+
+    def push(self, value: float) -> float:
+        if self.n == 0:
+            return value
+        out = self._buf[0]
+        self._buf.append(value)
+        return out
+
+    def contents(self) -> list[float]:
+        """Values queued, oldest first: the inputs the plant will see over the next n samples."""
+        return list(self._buf)
+
+
+class BaselineVelocityController:
+    """V_d = A_p v_d / n with v_d = u v_max: the I/IV mapping of Eq. 1 in all quadrants."""
+
+    name = "baseline"
+
+    def __init__(self, params: HydraulicParams, control: ControlParams) -> None:
+        self.params = params
+        self.control = control
+        pump = params.pump
+        a_p = params.cylinder.piston_area_m2
+        v_full = pump.speed_rev_s * pump.displacement_max_m3 / a_p
+        self.velocity_max_mps = control.velocity_max_mps or v_full
+        self._disp_per_velocity = a_p / pump.speed_rev_s
+
+    def velocity_demand_mps(self, joystick: float) -> float:
+        return joystick * self.velocity_max_mps
+
+    def displacement_command_m3(self, joystick_delayed: float) -> float:
+        vmax = self.params.pump.displacement_max_m3
+        disp = self._disp_per_velocity * self.velocity_demand_mps(joystick_delayed)
+        return min(max(disp, -vmax), vmax)

@@ -1,0 +1,190 @@
+"""Scenarios: what the operator does, with which payload, for how long, from which pose.
+
+Built-in scenarios are registered by name (dm_control-style decorator); users write TOML files:
+
+.. code-block:: toml
+
+    name = "my-lowering"
+    description = "lower from raised with a 0.3 s ramp"
+    payload_kg = 100.0
+    duration_s = 3.0
+    start_fraction = 0.95            # boom start: 0 fully lowered .. 1 fully raised
+    joystick = [[0.0, 0.0], [0.3, 0.0], [0.6, -1.0], [2.0, -1.0], [2.3, 0.0]]
+    controller = "baseline"          # optional
+    [overrides]                      # optional, dotted names from `skidsteer params`
+    "hydraulics.pump.tau_s" = 0.025
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from skidsteer.machine import validate_payload_kg
+from skidsteer.operator import JoystickProfile
+
+CONTROLLERS = ("baseline", "predictive")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    joystick: JoystickProfile
+    duration_s: float
+    payload_kg: float = 0.0
+    start_fraction: float = 0.05
+    overrides: dict[str, float] = field(default_factory=dict)
+    controller: str = "baseline"
+    #: Ramp time to full joystick for the built-ins that have one (``--set scenario.ramp_s=``).
+    ramp_s: float | None = None
+
+    def __post_init__(self) -> None:
+        if not math.isfinite(self.duration_s) or not 0.0 < self.duration_s <= 600.0:
+            raise ValueError(
+                f"scenario {self.name!r}: duration_s={self.duration_s!r} outside (0, 600] s"
+            )
+        if not 0.0 <= self.start_fraction <= 1.0:
+            raise ValueError(
+                f"scenario {self.name!r}: start_fraction={self.start_fraction!r} outside [0, 1]"
+            )
+        if self.controller not in CONTROLLERS:
+            raise ValueError(
+                f"scenario {self.name!r}: controller={self.controller!r}; allowed: "
+                + ", ".join(CONTROLLERS)
+            )
+        validate_payload_kg(self.payload_kg)
+
+
+_BUILDERS: dict[str, Callable[..., Scenario]] = {}
+
+
+def register(name: str) -> Callable[[Callable[..., Scenario]], Callable[..., Scenario]]:
+    def deco(fn: Callable[..., Scenario]) -> Callable[..., Scenario]:
+        _BUILDERS[name] = fn
+        return fn
+
+    return deco
+
+
+def names() -> list[str]:
+    return sorted(_BUILDERS)
+
+
+def builtin(name: str, ramp_s: float | None = None) -> Scenario:
+    if name not in _BUILDERS:
+        raise ValueError(f"unknown scenario {name!r}; allowed: {', '.join(names())} or a .toml file")
+    if ramp_s is None:
+        return _BUILDERS[name]()
+    if not math.isfinite(ramp_s) or not 0.01 <= ramp_s <= 5.0:
+        raise ValueError(f"scenario.ramp_s={ramp_s!r} is outside the allowed range [0.01, 5] s")
+    return _BUILDERS[name](ramp_s=ramp_s)
+
+
+@register("lower-fast")
+def lower_fast(ramp_s: float = 0.5) -> Scenario:
+    """From raised, full-speed lowering (paper Fig. 3). DESIGN section 4: a 0.5 s ramp makes the
+    empty bucket oscillate between quadrants III and IV while 400 kg and more stays in IV;
+    0.15 s forces even loaded runs into III."""
+    t0, hold = 0.3, 1.3
+    pts = [[0.0, 0.0], [t0, 0.0], [t0 + ramp_s, -1.0], [t0 + ramp_s + hold, -1.0],
+           [t0 + ramp_s + hold + 0.3, 0.0]]
+    return Scenario("lower-fast", "from raised, ramp to full-speed lowering, then stop",
+                    JoystickProfile.from_points(pts), duration_s=t0 + ramp_s + hold + 0.9,
+                    start_fraction=0.95, ramp_s=ramp_s)
+
+
+@register("raise-lower")
+def raise_lower(ramp_s: float = 0.5) -> Scenario:
+    """The duty cycle of the paper's Fig. 6: raise the boom, pause, then lower it quickly."""
+    pts = [[0.0, 0.0], [0.3, 0.0], [0.8, 1.0], [3.0, 1.0], [3.3, 0.0], [3.8, 0.0],
+           [3.8 + ramp_s, -1.0], [5.1 + ramp_s, -1.0], [5.4 + ramp_s, 0.0]]
+    return Scenario("raise-lower", "raise from lowered, pause, lower fast (paper Fig. 6)",
+                    JoystickProfile.from_points(pts), duration_s=6.0 + ramp_s,
+                    start_fraction=0.05, ramp_s=ramp_s)
+
+
+@register("hold")
+def hold() -> Scenario:
+    """Zero command at mid-lift: the circuit holds the load (leakage lets it creep)."""
+    return Scenario("hold", "joystick at rest, boom at mid-lift",
+                    JoystickProfile.from_points([[0.0, 0.0]]), duration_s=2.0,
+                    start_fraction=0.5)
+
+
+@register("lift-slow")
+def lift_slow(ramp_s: float = 1.0) -> Scenario:
+    """Slow lifting at 30 % joystick (quadrant I throughout)."""
+    pts = [[0.0, 0.0], [0.3, 0.0], [0.3 + ramp_s, 0.3], [3.3 + ramp_s, 0.3],
+           [3.8 + ramp_s, 0.0]]
+    return Scenario("lift-slow", "lift from lowered at 30 % joystick",
+                    JoystickProfile.from_points(pts), duration_s=4.3 + ramp_s,
+                    start_fraction=0.05, ramp_s=ramp_s)
+
+
+@register("lower-slow")
+def lower_slow(ramp_s: float = 1.0) -> Scenario:
+    """Empty-bucket lowering at 40 % joystick, slow enough never to leave quadrant IV."""
+    pts = [[0.0, 0.0], [0.3, 0.0], [0.3 + ramp_s, -0.4], [2.8 + ramp_s, -0.4],
+           [3.3 + ramp_s, 0.0]]
+    return Scenario("lower-slow", "lower from raised at 40 % joystick (no quadrant switch)",
+                    JoystickProfile.from_points(pts), duration_s=3.8 + ramp_s,
+                    start_fraction=0.95, ramp_s=ramp_s)
+
+
+_TOML_KEYS = {"name", "description", "payload_kg", "duration_s", "start_fraction", "joystick",
+              "overrides", "controller"}
+
+
+def load_toml(path: str | Path) -> Scenario:
+    """Read a scenario file; any problem raises ValueError naming the file and the key."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ValueError(f"scenario file {str(path)!r} does not exist") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from None
+    unknown = set(raw) - _TOML_KEYS
+    if unknown:
+        raise ValueError(
+            f"scenario file {str(path)!r}: unknown key(s) {sorted(unknown)}; allowed: "
+            + ", ".join(sorted(_TOML_KEYS))
+        )
+    for key in ("duration_s", "joystick"):
+        if key not in raw:
+            raise ValueError(f"scenario file {str(path)!r}: missing key {key!r}")
+    overrides = raw.get("overrides", {})
+    if not isinstance(overrides, dict):
+        raise ValueError(f"scenario file {str(path)!r}: [overrides] must be a table")
+    try:
+        return Scenario(
+            name=str(raw.get("name", path.stem)),
+            description=str(raw.get("description", "")),
+            joystick=JoystickProfile.from_points(raw["joystick"]),
+            duration_s=float(raw["duration_s"]),
+            payload_kg=float(raw.get("payload_kg", 0.0)),
+            start_fraction=float(raw.get("start_fraction", 0.05)),
+            overrides={str(k): float(v) for k, v in overrides.items()},
+            controller=str(raw.get("controller", "baseline")),
+        )
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"scenario file {str(path)!r}: {exc}") from None
+
+
+def resolve(name_or_path: str, ramp_s: float | None = None) -> Scenario:
+    """A built-in by name, or a TOML file by path."""
+    if name_or_path.endswith(".toml"):
+        sc = load_toml(name_or_path)
+        if ramp_s is not None:
+            raise ValueError("scenario.ramp_s applies to built-in scenarios only")
+        return sc
+    return builtin(name_or_path, ramp_s)
+
+
+def with_payload(sc: Scenario, payload_kg: float) -> Scenario:
+    return dataclasses.replace(sc, payload_kg=validate_payload_kg(payload_kg))

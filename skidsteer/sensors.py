@@ -1,0 +1,56 @@
+"""Sensors: swash-plate displacement V, pressures p_A and p_B, cylinder position.
+
+Optional white noise and quantisation from a seeded ``numpy.random.Generator``; zero by default
+(ideal sensors), so that runs are exact unless noise is asked for.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hydraulics.parameters import Parameters, param
+
+
+@dataclass(frozen=True)
+class SensorParams(Parameters):
+    pressure_noise_pa: float = param(
+        0.0, "Pa", "0 = ideal; realistic 0.5 bar (0.1 % of a 400 bar transducer, 1 sigma plus "
+        "ripple)", ge=0.0)
+    displacement_noise_m3: float = param(
+        0.0, "m^3/rev", "0 = ideal; realistic 0.2 cm^3/rev (0.7 % of V_max swash sensor)", ge=0.0)
+    position_noise_m: float = param(0.0, "m", "0 = ideal; realistic 0.5 mm", ge=0.0)
+    pressure_quantum_pa: float = param(
+        0.0, "Pa", "0 = none; a 12-bit ADC on 400 bar gives 0.1 bar", ge=0.0)
+    command_noise: float = param(
+        0.0, "-", "0 = none; joystick noise (1 sigma, fraction of full scale), paper's named "
+        "sensitivity", ge=0.0, le=0.5)
+
+
+class Sensors:
+    """Measures y = (V, p_A, p_B) and x with the configured noise; one generator per run."""
+
+    def __init__(self, params: SensorParams, rng: np.random.Generator) -> None:
+        self.params = params
+        self.rng = rng
+
+    def _quantise(self, p: float) -> float:
+        q = self.params.pressure_quantum_pa
+        return round(p / q) * q if q > 0.0 else p
+
+    def measure(self, disp_m3: float, p_a_pa: float, p_b_pa: float, x_m: float
+                ) -> tuple[float, float, float, float]:
+        s = self.params
+        if s.pressure_noise_pa or s.displacement_noise_m3 or s.position_noise_m:
+            n = self.rng.standard_normal(4)
+            disp_m3 += s.displacement_noise_m3 * n[0]
+            p_a_pa += s.pressure_noise_pa * n[1]
+            p_b_pa += s.pressure_noise_pa * n[2]
+            x_m += s.position_noise_m * n[3]
+        return disp_m3, self._quantise(p_a_pa), self._quantise(p_b_pa), x_m
+
+    def joystick(self, u: float) -> float:
+        if self.params.command_noise:
+            u += self.params.command_noise * float(self.rng.standard_normal())
+        return min(max(u, -1.0), 1.0)

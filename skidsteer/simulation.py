@@ -1,0 +1,171 @@
+"""The simulation loop: operator -> delay -> control -> pump -> MuJoCo, with sensors and logging.
+
+One plant step per ``simulation.timestep_s`` (1 ms); the digital controller (and the observer,
+when there is one) every ``control.period_s`` (5 ms), holding V_d in between (zero-order hold).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hydraulics.circuit import DISP, P_A, P_B, P_L, S_A, cylinder_force, flows, quadrant
+from hydraulics.friction import friction_force
+from skidsteer.control import BaselineVelocityController, DelayLine, samples
+from skidsteer.params import RunParams
+from skidsteer.plant import Plant
+from skidsteer.scenarios import Scenario, resolve, with_payload
+from skidsteer.sensors import Sensors
+
+BOOM_SIGNALS = (
+    "t_s", "phi_rad", "x_m", "v_mps", "p_a_pa", "p_b_pa", "dp_pa", "p_charge_pa", "disp_m3",
+    "disp_cmd_m3", "operator_cmd", "quadrant", "load_force_n", "m_eq_kg", "friction_n",
+    "cylinder_force_n", "charge_flow_m3_s",
+)
+TF_BODIES = ("boom", "bucket", "payload")
+
+
+@dataclass
+class Run:
+    """The result of one run: signals as numpy arrays plus everything needed to reproduce it."""
+
+    scenario: Scenario
+    params: RunParams
+    seed: int
+    boom: dict[str, np.ndarray]
+    tf_t_s: np.ndarray
+    tf_bodies: tuple[str, ...]
+    tf_pos: np.ndarray
+    tf_quat_wxyz: np.ndarray
+    wall_s: float
+    observer: dict[str, np.ndarray] | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def payload_kg(self) -> float:
+        return self.scenario.payload_kg
+
+    def quadrant_switches(self) -> int:
+        """Switches between quadrants III and IV while lowering (both sides lowering)."""
+        q = self.boom["quadrant"]
+        lowering = q >= 3
+        return int(np.sum((q[1:] != q[:-1]) & lowering[1:] & lowering[:-1]))
+
+    def summary(self) -> dict[str, Any]:
+        b = self.boom
+        return {
+            "scenario": self.scenario.name,
+            "payload_kg": self.payload_kg,
+            "seed": self.seed,
+            "duration_s": float(self.scenario.duration_s),
+            "steps": int(b["t_s"].size),
+            "timestep_s": float(self.params.simulation.timestep_s),
+            "wall_s": round(self.wall_s, 4),
+            "real_time_factor": round(float(self.scenario.duration_s) / self.wall_s, 3)
+            if self.wall_s > 0 else None,
+            "quadrant_switches": self.quadrant_switches(),
+            "dp_min_pa": float(b["dp_pa"].min()),
+            "dp_max_pa": float(b["dp_pa"].max()),
+            "v_max_mps": float(np.abs(b["v_mps"]).max()),
+        }
+
+
+def simulate(scenario: Scenario | str, payload_kg: float | None = None,
+             overrides: dict[str, float] | None = None, seed: int = 0,
+             params: RunParams | None = None) -> Run:
+    """Run ``scenario`` headless and return its signals.
+
+    ``payload_kg`` replaces the scenario's payload; ``overrides`` (dotted names, see
+    ``skidsteer params``) are applied after the scenario's own; ``seed`` feeds the sensor noise.
+    """
+    sc = resolve(scenario) if isinstance(scenario, str) else scenario
+    if payload_kg is not None:
+        sc = with_payload(sc, payload_kg)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed={seed!r} must be a non-negative integer")
+    rp = (params or RunParams()).with_overrides(dict(sc.overrides))
+    rp = rp.with_overrides(overrides or {})
+    hp = rp.hydraulics
+    dt = rp.simulation.timestep_s
+    ctl_every = samples(rp.control.period_s, dt)
+    if ctl_every < 1 or abs(ctl_every * dt - rp.control.period_s) > 1e-9:
+        raise ValueError(
+            f"control.period_s={rp.control.period_s!r} must be a whole multiple of "
+            f"simulation.timestep_s={dt!r}"
+        )
+    rng = np.random.default_rng(seed)
+    sensors = Sensors(rp.sensors, rng)
+    controller = BaselineVelocityController(hp, rp.control)
+    n_ref = samples(rp.control.reference_delay_s, rp.control.period_s)
+    reference = DelayLine(n_ref)
+    transport = DelayLine(samples(rp.control.transport_delay_s, dt))
+
+    n_steps = int(math.floor(sc.duration_s / dt + 0.5))
+    tf_every = max(1, samples(1.0 / rp.simulation.tf_rate_hz, dt))
+    out = {k: np.zeros(n_steps) for k in BOOM_SIGNALS}
+    openings = np.zeros((n_steps, 2))
+    n_tf = (n_steps + tf_every - 1) // tf_every
+    tf_t = np.zeros(n_tf)
+    tf_pos = np.zeros((n_tf, len(TF_BODIES), 3))
+    tf_quat = np.zeros((n_tf, len(TF_BODIES), 4))
+
+    plant = Plant(sc.payload_kg, hp, timestep_s=dt)
+    lo, hi = plant.lift_range_rad
+    margin = 0.02
+    phi0 = lo + margin + sc.start_fraction * (hi - lo - 2 * margin)
+    plant.rest(phi0)
+    mach = plant.machine
+    m, d = plant.model, plant.data
+    body_ids = [m.body(b).id for b in TF_BODIES]
+    act_id = mach.lift_actuator_ids[0]
+    moment_adr = int(d.moment_rowadr[act_id])
+    j_d = mach.j_d_kg_m2()
+    # The moment row of the lift actuator has one entry, the boom DOF (bucket held rigid).
+    assert int(d.moment_colind[moment_adr]) == mach.boom_dof_adr
+    disp_cmd = 0.0
+    wall0 = time.perf_counter()
+    with plant:
+        for k in range(n_steps):
+            t = k * dt
+            if k % ctl_every == 0:
+                u_op = sensors.joystick(float(sc.joystick(t)))
+                u_delayed = reference.push(u_op)
+                disp_cmd = controller.displacement_command_m3(u_delayed)
+            applied = transport.push(disp_cmd)
+            # Log the state at t (before the step): pressures, pose and their load.
+            s = plant.state
+            out["t_s"][k] = t
+            out["operator_cmd"][k] = sc.joystick(t)
+            out["disp_cmd_m3"][k] = disp_cmd
+            out["disp_m3"][k] = s[DISP]
+            out["p_a_pa"][k] = s[P_A]
+            out["p_b_pa"][k] = s[P_B]
+            out["p_charge_pa"][k] = s[P_L]
+            openings[k] = s[S_A:]
+            out["phi_rad"][k] = d.qpos[mach.boom_qpos_adr]
+            out["x_m"][k] = d.actuator_length[act_id] - mach.retracted_length_m
+            out["v_mps"][k] = d.actuator_velocity[act_id]
+            arm = d.actuator_moment[moment_adr]
+            out["m_eq_kg"][k] = j_d / (arm * arm)
+            out["load_force_n"][k] = mach.gravity_torque_nm() / arm
+            if k % tf_every == 0:
+                i = k // tf_every
+                tf_t[i] = t
+                tf_pos[i] = d.xpos[body_ids]
+                tf_quat[i] = d.xquat[body_ids]
+            plant.step(applied)
+    wall = time.perf_counter() - wall0
+
+    # Derived signals, vectorised over the run (same pure functions as the step).
+    state = np.stack([out["disp_m3"], out["p_a_pa"], out["p_b_pa"], out["p_charge_pa"],
+                      openings[:, 0], openings[:, 1]], axis=-1)
+    out["dp_pa"] = out["p_a_pa"] - out["p_b_pa"]
+    out["quadrant"] = quadrant(out["disp_m3"], out["dp_pa"]).astype(float)
+    out["friction_n"] = friction_force(out["v_mps"], out["p_a_pa"], out["p_b_pa"], hp.friction)
+    out["cylinder_force_n"] = cylinder_force(state, out["v_mps"], hp)
+    out["charge_flow_m3_s"] = flows(state, hp).charge_line_out
+    return Run(sc, rp, seed, out, tf_t, TF_BODIES, tf_pos, tf_quat, wall)
