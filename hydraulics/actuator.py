@@ -64,8 +64,14 @@ class HydraulicActuator:
     ``disp_cmd_m3`` is the input V_d, set by the controller before each ``mj_step``.
     """
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, params: HydraulicParams,
-                 actuator_names: Sequence[str], retracted_length_m: float) -> None:
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        params: HydraulicParams,
+        actuator_names: Sequence[str],
+        retracted_length_m: float,
+    ) -> None:
         self.model = model
         self.data = data
         self.params = params
@@ -84,15 +90,17 @@ class HydraulicActuator:
         self.force_n = 0.0
         self.force_per_cylinder_n = 0.0
         self._n_cyl = len(ids)
+        self._last_time: float | None = None
+        self._last_v = 0.0
 
     # -- state access -------------------------------------------------------------------------
     @property
     def state(self) -> np.ndarray:
         """View of the circuit state inside ``MjData.act``."""
-        return self.data.act[self.act_adr:self.act_adr + N_STATES]
+        return self.data.act[self.act_adr : self.act_adr + N_STATES]
 
     def set_state(self, state: np.ndarray) -> None:
-        self.data.act[self.act_adr:self.act_adr + N_STATES] = state
+        self.data.act[self.act_adr : self.act_adr + N_STATES] = state
 
     def piston(self, d: mujoco.MjData) -> tuple[float, float]:
         i = self.state_actuator_id
@@ -104,8 +112,16 @@ class HydraulicActuator:
         state = np.array(self.state)
         self.force_n = float(cylinder_force(state, v, self.params))
         self.force_per_cylinder_n = self.force_n / self._n_cyl
-        nxt = linearly_implicit_step(state, self.disp_cmd_m3, x, v, self.dt_s, self.params)
-        d.act_dot[self.act_adr:self.act_adr + N_STATES] = (nxt - state) / self.dt_s
+        # The piston moves during the step; feed the circuit its mid-step position and
+        # velocity (extrapolated from the last step) so the coupling is second order.
+        if self._last_time is not None and abs(d.time - self._last_time - self.dt_s) < 1e-12:
+            v_mid = v + 0.5 * (v - self._last_v)
+        else:
+            v_mid = v
+        self._last_time, self._last_v = d.time, v
+        x_mid = x + 0.5 * self.dt_s * v_mid
+        nxt = linearly_implicit_step(state, self.disp_cmd_m3, x_mid, v_mid, self.dt_s, self.params)
+        d.act_dot[self.act_adr : self.act_adr + N_STATES] = (nxt - state) / self.dt_s
 
     # -- installation -------------------------------------------------------------------------
     def install(self) -> HydraulicActuator:

@@ -48,8 +48,12 @@ class HydraulicParams(Parameters):
     """Every parameter of the lift circuit; dotted names start with ``hydraulics.``."""
 
     bulk_modulus_pa: float = param(
-        1.2e9, "Pa", "DESIGN section 5 (Table 1 set); effective, with hose compliance",
-        gt=1e7, le=3e9)
+        1.2e9,
+        "Pa",
+        "DESIGN section 5 (Table 1 set); effective, with hose compliance",
+        gt=1e7,
+        le=3e9,
+    )
     fluid: FluidParams = field(default_factory=FluidParams)
     pump: PumpParams = field(default_factory=PumpParams)
     cylinder: CylinderParams = field(default_factory=CylinderParams)
@@ -65,8 +69,11 @@ class HydraulicParams(Parameters):
             object.__setattr__(self, "fluid", _with_bulk(self.fluid, self.bulk_modulus_pa))
 
     def rows(self):
-        return [r for r in iter_parameters(self, "hydraulics") if r.name !=
-                "hydraulics.fluid.bulk_modulus_pa"]
+        return [
+            r
+            for r in iter_parameters(self, "hydraulics")
+            if r.name != "hydraulics.fluid.bulk_modulus_pa"
+        ]
 
     def with_override(self, dotted_name: str, value: float) -> HydraulicParams:
         parts = dotted_name.split(".")
@@ -115,8 +122,13 @@ def flows(state: np.ndarray, p: HydraulicParams) -> Flows:
     )
 
 
-def derivatives(state: np.ndarray, disp_cmd_m3: np.ndarray, x_m: np.ndarray, v_mps: np.ndarray,
-                p: HydraulicParams) -> np.ndarray:
+def derivatives(
+    state: np.ndarray,
+    disp_cmd_m3: np.ndarray,
+    x_m: np.ndarray,
+    v_mps: np.ndarray,
+    p: HydraulicParams,
+) -> np.ndarray:
     """d(state)/dt of the circuit; every argument broadcasts over leading (batch) axes.
 
     Pressure build-up is Eq. 5-6 with position-dependent volumes (Eq. 7-8 generalised) and the
@@ -133,14 +145,31 @@ def derivatives(state: np.ndarray, disp_cmd_m3: np.ndarray, x_m: np.ndarray, v_m
     k_a = effective_bulk_modulus(p_a, p.fluid)
     k_b = effective_bulk_modulus(p_b, p.fluid)
 
-    out = np.empty(np.broadcast_shapes(s.shape, np.shape(x_m) + (N_STATES,),
-                                       np.shape(v_mps) + (N_STATES,),
-                                       np.shape(disp_cmd_m3) + (N_STATES,)))
+    out = np.empty(
+        np.broadcast_shapes(
+            s.shape,
+            np.shape(x_m) + (N_STATES,),
+            np.shape(v_mps) + (N_STATES,),
+            np.shape(disp_cmd_m3) + (N_STATES,),
+        )
+    )
     out[..., DISP] = displacement_rate(s[..., DISP], disp_cmd_m3, p.pump)
-    out[..., P_A] = k_a / vol_a * (q.pump_b_to_a - a_p * v_mps - q.internal_leak_a_to_b
-                                   + q.pocv_l_to_a - q.relief_a_to_l)
-    out[..., P_B] = k_b / vol_b * (-q.pump_b_to_a + alpha * a_p * v_mps + q.internal_leak_a_to_b
-                                   + q.pocv_l_to_b - q.relief_b_to_l)
+    out[..., P_A] = (
+        k_a
+        / vol_a
+        * (q.pump_b_to_a - a_p * v_mps - q.internal_leak_a_to_b + q.pocv_l_to_a - q.relief_a_to_l)
+    )
+    out[..., P_B] = (
+        k_b
+        / vol_b
+        * (
+            -q.pump_b_to_a
+            + alpha * a_p * v_mps
+            + q.internal_leak_a_to_b
+            + q.pocv_l_to_b
+            - q.relief_b_to_l
+        )
+    )
     c_l = charge_capacitance(p_l, p.charge, p.bulk_modulus_pa)
     out[..., P_L] = (q.charge_supply - q.charge_line_out) / c_l
     tau = p.pocv.poppet_tau_s
@@ -194,8 +223,9 @@ def holding_pressure_a(load_force_n: float, p_b_pa: float, p: HydraulicParams) -
 _FD_SCALE = np.array([1e-9, 1.0, 1.0, 1.0, 1e-6, 1e-6])
 
 
-def linearly_implicit_step(state: np.ndarray, disp_cmd_m3: float, x_m: float, v_mps: float,
-                           dt_s: float, p: HydraulicParams) -> np.ndarray:
+def linearly_implicit_step(
+    state: np.ndarray, disp_cmd_m3: float, x_m: float, v_mps: float, dt_s: float, p: HydraulicParams
+) -> np.ndarray:
     """One linearly-implicit (Rosenbrock-Euler) step x+ = x + (I - h J)^-1 h f(x).
 
     Stable on the stiff valve modes (eigenvalues near -1e4 1/s) at dt = 1 ms; J by one batched
@@ -217,7 +247,7 @@ def clamp_state(state: np.ndarray, p: HydraulicParams) -> np.ndarray:
     """Keep pressures above the vapour floor and poppet openings in [0, 1]."""
     out = np.array(state, dtype=float)
     floor = p.fluid.vapour_pressure_pa
-    out[..., P_A:P_L + 1] = np.maximum(out[..., P_A:P_L + 1], floor)
+    out[..., P_A : P_L + 1] = np.maximum(out[..., P_A : P_L + 1], floor)
     out[..., S_A:] = np.clip(out[..., S_A:], 0.0, 1.0)
     vmax = p.pump.displacement_max_m3
     out[..., DISP] = np.clip(out[..., DISP], -vmax, vmax)

@@ -15,15 +15,21 @@ class CylinderParams(Parameters):
     bore_m: float = param(0.0635, "m", "DESIGN section 5: 2.5 in bore", gt=0.0, le=0.5)
     rod_m: float = param(0.0381, "m", "DESIGN section 5: 1.5 in rod", gt=0.0, le=0.5)
     count: float = param(2.0, "-", "two lift cylinders in parallel", ge=1.0, le=4.0)
-    stroke_m: float = param(0.63, "m", "DESIGN section 5 (H); equals the MJCF tendon range",
-                            gt=0.0, le=3.0)
+    stroke_m: float = param(
+        0.63, "m", "DESIGN section 5 (H); equals the MJCF tendon range", gt=0.0, le=3.0
+    )
     dead_volume_m3: float = param(
-        0.05e-3, "m^3", "assumed, typical: ports and end-cushion volume per side, both cylinders",
-        gt=0.0)
+        0.05e-3,
+        "m^3",
+        "assumed, typical: ports and end-cushion volume per side, both cylinders",
+        gt=0.0,
+    )
     line_volume_m3: float = param(
-        1.0e-3, "m^3", "DESIGN section 5: V_line 1.0 L per side (hoses and pump ports)", gt=0.0)
+        1.0e-3, "m^3", "DESIGN section 5: V_line 1.0 L per side (hoses and pump ports)", gt=0.0
+    )
     internal_leakage_m3_s_pa: float = param(
-        1.0e-12, "m^3/(s Pa)", "DESIGN section 5: piston-seal share of K_Li", ge=0.0, le=1e-9)
+        1.0e-12, "m^3/(s Pa)", "DESIGN section 5: piston-seal share of K_Li", ge=0.0, le=1e-9
+    )
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -55,8 +61,9 @@ def chamber_volumes(x_m: np.ndarray, cyl: CylinderParams) -> tuple[np.ndarray, n
     return base + a_p * x, base + cyl.area_ratio * a_p * (cyl.stroke_m - x)
 
 
-def hydraulic_capacitances_mid_stroke(cyl: CylinderParams, bulk_modulus_pa: float
-                                      ) -> tuple[float, float]:
+def hydraulic_capacitances_mid_stroke(
+    cyl: CylinderParams, bulk_modulus_pa: float
+) -> tuple[float, float]:
     """C_HA, C_HB of Eq. 7-8 (mid-stroke)."""
     a_p = cyl.piston_area_m2
     c_a = (cyl.line_volume_m3 + a_p * cyl.stroke_m / 2.0) / bulk_modulus_pa

@@ -28,16 +28,29 @@ def param(
     """A dataclass field carrying unit, source and allowed range."""
     return dataclasses.field(
         default=default,
-        metadata={"unit": unit, "source": source, "gt": gt, "ge": ge, "lt": lt, "le": le,
-                  "doc": doc},
+        metadata={
+            "unit": unit,
+            "source": source,
+            "gt": gt,
+            "ge": ge,
+            "lt": lt,
+            "le": le,
+            "doc": doc,
+        },
     )
 
 
 def allowed_range(meta: Mapping[str, Any]) -> str:
-    lo = f"({meta['gt']:g}" if meta["gt"] is not None else (
-        f"[{meta['ge']:g}" if meta["ge"] is not None else "(-inf")
-    hi = f"{meta['lt']:g})" if meta["lt"] is not None else (
-        f"{meta['le']:g}]" if meta["le"] is not None else "inf)")
+    lo = (
+        f"({meta['gt']:g}"
+        if meta["gt"] is not None
+        else (f"[{meta['ge']:g}" if meta["ge"] is not None else "(-inf")
+    )
+    hi = (
+        f"{meta['lt']:g})"
+        if meta["lt"] is not None
+        else (f"{meta['le']:g}]" if meta["le"] is not None else "inf)")
+    )
     return f"{lo}, {hi}"
 
 
@@ -87,8 +100,9 @@ def iter_parameters(params: Parameters, prefix: str) -> Iterator[ParameterRow]:
             yield from iter_parameters(value, name)
         elif "unit" in f.metadata:
             meta = f.metadata
-            yield ParameterRow(name, float(value), meta["unit"], meta["source"],
-                               allowed_range(meta), meta["doc"])
+            yield ParameterRow(
+                name, float(value), meta["unit"], meta["source"], allowed_range(meta), meta["doc"]
+            )
 
 
 def replace_dotted(params: Parameters, path: list[str], value: float, full_name: str) -> Parameters:
@@ -102,8 +116,9 @@ def replace_dotted(params: Parameters, path: list[str], value: float, full_name:
     if isinstance(current, Parameters):
         if len(path) == 1:
             raise KeyError(f"{full_name!r} names a group, not a parameter")
-        return dataclasses.replace(params, **{head: replace_dotted(current, path[1:], value,
-                                                                   full_name)})
+        return dataclasses.replace(
+            params, **{head: replace_dotted(current, path[1:], value, full_name)}
+        )
     if len(path) != 1:
         raise KeyError(f"unknown parameter {full_name!r}")
     return dataclasses.replace(params, **{head: float(value)})

@@ -16,17 +16,27 @@ from hydraulics.parameters import Parameters, param
 @dataclass(frozen=True)
 class PumpParams(Parameters):
     displacement_max_m3: float = param(
-        28e-6, "m^3/rev", "DESIGN section 5: 28 cm^3/rev lift pump", gt=0.0, le=1e-3)
+        28e-6, "m^3/rev", "DESIGN section 5: 28 cm^3/rev lift pump", gt=0.0, le=1e-3
+    )
     speed_rev_s: float = param(
-        2800.0 / 60.0, "rev/s", "DESIGN section 5: 2800 rpm engine-driven", gt=0.0, le=200.0)
+        2800.0 / 60.0, "rev/s", "DESIGN section 5: 2800 rpm engine-driven", gt=0.0, le=200.0
+    )
     tau_s: float = param(
-        0.030, "s", "Table 1: pump pole 5.3 Hz (tau_p = 1 / (2 pi 5.3 Hz))", gt=0.0, le=1.0)
+        0.030, "s", "Table 1: pump pole 5.3 Hz (tau_p = 1 / (2 pi 5.3 Hz))", gt=0.0, le=1.0
+    )
     swash_rate_max_per_s: float = param(
-        10.0, "V_max/s", "assumed, typical: full swash swing limited to 0.1 s by the control valve",
-        gt=0.0)
+        10.0,
+        "V_max/s",
+        "assumed, typical: full swash swing limited to 0.1 s by the control valve",
+        gt=0.0,
+    )
     cross_port_leakage_m3_s_pa: float = param(
-        3.4e-12, "m^3/(s Pa)",
-        "DESIGN section 5: lumped K_Li 4.4e-12 less 1.0e-12 piston seals", ge=0.0, le=1e-9)
+        3.4e-12,
+        "m^3/(s Pa)",
+        "DESIGN section 5: lumped K_Li 4.4e-12 less 1.0e-12 piston seals",
+        ge=0.0,
+        le=1e-9,
+    )
 
 
 def displacement_rate(disp_m3: np.ndarray, disp_cmd_m3: np.ndarray, pump: PumpParams) -> np.ndarray:

@@ -25,13 +25,22 @@ from hydraulics.parameters import Parameters, param
 class ControlParams(Parameters):
     period_s: float = param(0.005, "s", "paper: digital sampling time T = 5 ms", gt=0.0, le=0.1)
     reference_delay_s: float = param(
-        0.030, "s", "paper: reference delayed by the 30 ms prediction horizon (0 allowed)",
-        ge=0.0, le=0.5)
+        0.030,
+        "s",
+        "paper: reference delayed by the 30 ms prediction horizon (0 allowed)",
+        ge=0.0,
+        le=0.5,
+    )
     transport_delay_s: float = param(
-        0.0, "s", "paper: optional D/A transport delay to the pump valve; off by default",
-        ge=0.0, le=0.5)
+        0.0,
+        "s",
+        "paper: optional D/A transport delay to the pump valve; off by default",
+        ge=0.0,
+        le=0.5,
+    )
     velocity_max_mps: float = param(
-        0.0, "m/s", "0 = n V_max / A_p, the pump's full-flow speed in quadrants I/IV", ge=0.0)
+        0.0, "m/s", "0 = n V_max / A_p, the pump's full-flow speed in quadrants I/IV", ge=0.0
+    )
 
 
 def samples(duration_s: float, period_s: float) -> int:

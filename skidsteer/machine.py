@@ -206,9 +206,7 @@ class Machine:
             r_perp = r - axis * float(axis @ r)
             rot = d.ximat[body].reshape(3, 3)
             inertia_world = rot @ np.diag(m.body_inertia[body]) @ rot.T
-            total += m.body_mass[body] * float(r_perp @ r_perp) + float(
-                axis @ inertia_world @ axis
-            )
+            total += m.body_mass[body] * float(r_perp @ r_perp) + float(axis @ inertia_world @ axis)
         return total
 
     def _in_boom_subtree(self, body: int) -> bool:

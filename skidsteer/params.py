@@ -7,7 +7,7 @@ import math
 from dataclasses import dataclass, field
 
 from hydraulics.circuit import HydraulicParams
-from hydraulics.parameters import Parameters, ParameterRow, iter_parameters, param, replace_dotted
+from hydraulics.parameters import ParameterRow, Parameters, iter_parameters, param, replace_dotted
 from skidsteer.control import ControlParams
 from skidsteer.sensors import SensorParams
 
@@ -15,8 +15,12 @@ from skidsteer.sensors import SensorParams
 @dataclass(frozen=True)
 class SimulationParams(Parameters):
     timestep_s: float = param(
-        1e-3, "s", "chosen: 0.5 bar against dt/8 (tests/test_hydraulics.py convergence)",
-        gt=0.0, le=5e-3)
+        1e-3,
+        "s",
+        "chosen: 0.5 bar against dt/8 (tests/test_hydraulics.py convergence)",
+        gt=0.0,
+        le=5e-3,
+    )
     tf_rate_hz: float = param(50.0, "Hz", "DESIGN section 7: /tf at 50-100 Hz", gt=0.0, le=1000)
 
 
@@ -42,8 +46,10 @@ class RunParams(Parameters):
                 f"unknown parameter {name!r}: names start with one of {', '.join(groups)} "
                 "(see `skidsteer params`)"
             )
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(
-            value
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int | float)
+            or not math.isfinite(value)
         ):
             raise ValueError(f"{name}={value!r} is not a finite number")
         if head == "hydraulics":

@@ -30,8 +30,14 @@ class Plant:
     process-global.
     """
 
-    def __init__(self, payload_kg: float, params: HydraulicParams | None = None, *,
-                 timestep_s: float = DEFAULT_TIMESTEP_S, phi0_rad: float | None = None) -> None:
+    def __init__(
+        self,
+        payload_kg: float,
+        params: HydraulicParams | None = None,
+        *,
+        timestep_s: float = DEFAULT_TIMESTEP_S,
+        phi0_rad: float | None = None,
+    ) -> None:
         self.params = params if params is not None else HydraulicParams()
         spec = payload_spec(payload_kg)
         spec.option.timestep = timestep_s
@@ -45,8 +51,9 @@ class Plant:
                 f"the model's tendon range {self.machine.stroke_m:.4f} m (models/skidsteer.xml)"
             )
         self.model, self.data = model, self.machine.data
-        self.actuator = HydraulicActuator(model, self.data, self.params, LIFT_TENDONS,
-                                          self.machine.retracted_length_m)
+        self.actuator = HydraulicActuator(
+            model, self.data, self.params, LIFT_TENDONS, self.machine.retracted_length_m
+        )
         lo, hi = self.machine.lift_range_rad()
         self.lift_range_rad = (lo, hi)
         self.rest(lo + 0.02 if phi0_rad is None else phi0_rad)

@@ -77,7 +77,9 @@ def names() -> list[str]:
 
 def builtin(name: str, ramp_s: float | None = None) -> Scenario:
     if name not in _BUILDERS:
-        raise ValueError(f"unknown scenario {name!r}; allowed: {', '.join(names())} or a .toml file")
+        raise ValueError(
+            f"unknown scenario {name!r}; allowed: {', '.join(names())} or a .toml file"
+        )
     if ramp_s is None:
         return _BUILDERS[name]()
     if not math.isfinite(ramp_s) or not 0.01 <= ramp_s <= 5.0:
@@ -91,53 +93,97 @@ def lower_fast(ramp_s: float = 0.5) -> Scenario:
     empty bucket oscillate between quadrants III and IV while 400 kg and more stays in IV;
     0.15 s forces even loaded runs into III."""
     t0, hold = 0.3, 1.3
-    pts = [[0.0, 0.0], [t0, 0.0], [t0 + ramp_s, -1.0], [t0 + ramp_s + hold, -1.0],
-           [t0 + ramp_s + hold + 0.3, 0.0]]
-    return Scenario("lower-fast", "from raised, ramp to full-speed lowering, then stop",
-                    JoystickProfile.from_points(pts), duration_s=t0 + ramp_s + hold + 0.9,
-                    start_fraction=0.95, ramp_s=ramp_s)
+    pts = [
+        [0.0, 0.0],
+        [t0, 0.0],
+        [t0 + ramp_s, -1.0],
+        [t0 + ramp_s + hold, -1.0],
+        [t0 + ramp_s + hold + 0.3, 0.0],
+    ]
+    return Scenario(
+        "lower-fast",
+        "from raised, ramp to full-speed lowering, then stop",
+        JoystickProfile.from_points(pts),
+        duration_s=t0 + ramp_s + hold + 0.9,
+        start_fraction=0.95,
+        ramp_s=ramp_s,
+    )
 
 
 @register("raise-lower")
 def raise_lower(ramp_s: float = 0.5) -> Scenario:
     """The duty cycle of the paper's Fig. 6: raise the boom, pause, then lower it quickly."""
-    pts = [[0.0, 0.0], [0.3, 0.0], [0.8, 1.0], [3.0, 1.0], [3.3, 0.0], [3.8, 0.0],
-           [3.8 + ramp_s, -1.0], [5.1 + ramp_s, -1.0], [5.4 + ramp_s, 0.0]]
-    return Scenario("raise-lower", "raise from lowered, pause, lower fast (paper Fig. 6)",
-                    JoystickProfile.from_points(pts), duration_s=6.0 + ramp_s,
-                    start_fraction=0.05, ramp_s=ramp_s)
+    pts = [
+        [0.0, 0.0],
+        [0.3, 0.0],
+        [0.8, 1.0],
+        [3.0, 1.0],
+        [3.3, 0.0],
+        [3.8, 0.0],
+        [3.8 + ramp_s, -1.0],
+        [5.1 + ramp_s, -1.0],
+        [5.4 + ramp_s, 0.0],
+    ]
+    return Scenario(
+        "raise-lower",
+        "raise from lowered, pause, lower fast (paper Fig. 6)",
+        JoystickProfile.from_points(pts),
+        duration_s=6.0 + ramp_s,
+        start_fraction=0.05,
+        ramp_s=ramp_s,
+    )
 
 
 @register("hold")
 def hold() -> Scenario:
     """Zero command at mid-lift: the circuit holds the load (leakage lets it creep)."""
-    return Scenario("hold", "joystick at rest, boom at mid-lift",
-                    JoystickProfile.from_points([[0.0, 0.0]]), duration_s=2.0,
-                    start_fraction=0.5)
+    return Scenario(
+        "hold",
+        "joystick at rest, boom at mid-lift",
+        JoystickProfile.from_points([[0.0, 0.0]]),
+        duration_s=2.0,
+        start_fraction=0.5,
+    )
 
 
 @register("lift-slow")
 def lift_slow(ramp_s: float = 1.0) -> Scenario:
     """Slow lifting at 30 % joystick (quadrant I throughout)."""
-    pts = [[0.0, 0.0], [0.3, 0.0], [0.3 + ramp_s, 0.3], [3.3 + ramp_s, 0.3],
-           [3.8 + ramp_s, 0.0]]
-    return Scenario("lift-slow", "lift from lowered at 30 % joystick",
-                    JoystickProfile.from_points(pts), duration_s=4.3 + ramp_s,
-                    start_fraction=0.05, ramp_s=ramp_s)
+    pts = [[0.0, 0.0], [0.3, 0.0], [0.3 + ramp_s, 0.3], [3.3 + ramp_s, 0.3], [3.8 + ramp_s, 0.0]]
+    return Scenario(
+        "lift-slow",
+        "lift from lowered at 30 % joystick",
+        JoystickProfile.from_points(pts),
+        duration_s=4.3 + ramp_s,
+        start_fraction=0.05,
+        ramp_s=ramp_s,
+    )
 
 
 @register("lower-slow")
 def lower_slow(ramp_s: float = 1.0) -> Scenario:
     """Empty-bucket lowering at 40 % joystick, slow enough never to leave quadrant IV."""
-    pts = [[0.0, 0.0], [0.3, 0.0], [0.3 + ramp_s, -0.4], [2.8 + ramp_s, -0.4],
-           [3.3 + ramp_s, 0.0]]
-    return Scenario("lower-slow", "lower from raised at 40 % joystick (no quadrant switch)",
-                    JoystickProfile.from_points(pts), duration_s=3.8 + ramp_s,
-                    start_fraction=0.95, ramp_s=ramp_s)
+    pts = [[0.0, 0.0], [0.3, 0.0], [0.3 + ramp_s, -0.4], [2.8 + ramp_s, -0.4], [3.3 + ramp_s, 0.0]]
+    return Scenario(
+        "lower-slow",
+        "lower from raised at 40 % joystick (no quadrant switch)",
+        JoystickProfile.from_points(pts),
+        duration_s=3.8 + ramp_s,
+        start_fraction=0.95,
+        ramp_s=ramp_s,
+    )
 
 
-_TOML_KEYS = {"name", "description", "payload_kg", "duration_s", "start_fraction", "joystick",
-              "overrides", "controller"}
+_TOML_KEYS = {
+    "name",
+    "description",
+    "payload_kg",
+    "duration_s",
+    "start_fraction",
+    "joystick",
+    "overrides",
+    "controller",
+}
 
 
 def load_toml(path: str | Path) -> Scenario:

@@ -16,16 +16,25 @@ from hydraulics.parameters import Parameters, param
 @dataclass(frozen=True)
 class SensorParams(Parameters):
     pressure_noise_pa: float = param(
-        0.0, "Pa", "0 = ideal; realistic 0.5 bar (0.1 % of a 400 bar transducer, 1 sigma plus "
-        "ripple)", ge=0.0)
+        0.0,
+        "Pa",
+        "0 = ideal; realistic 0.5 bar (0.1 % of a 400 bar transducer, 1 sigma plus ripple)",
+        ge=0.0,
+    )
     displacement_noise_m3: float = param(
-        0.0, "m^3/rev", "0 = ideal; realistic 0.2 cm^3/rev (0.7 % of V_max swash sensor)", ge=0.0)
+        0.0, "m^3/rev", "0 = ideal; realistic 0.2 cm^3/rev (0.7 % of V_max swash sensor)", ge=0.0
+    )
     position_noise_m: float = param(0.0, "m", "0 = ideal; realistic 0.5 mm", ge=0.0)
     pressure_quantum_pa: float = param(
-        0.0, "Pa", "0 = none; a 12-bit ADC on 400 bar gives 0.1 bar", ge=0.0)
+        0.0, "Pa", "0 = none; a 12-bit ADC on 400 bar gives 0.1 bar", ge=0.0
+    )
     command_noise: float = param(
-        0.0, "-", "0 = none; joystick noise (1 sigma, fraction of full scale), paper's named "
-        "sensitivity", ge=0.0, le=0.5)
+        0.0,
+        "-",
+        "0 = none; joystick noise (1 sigma, fraction of full scale), paper's named sensitivity",
+        ge=0.0,
+        le=0.5,
+    )
 
 
 class Sensors:
@@ -39,8 +48,9 @@ class Sensors:
         q = self.params.pressure_quantum_pa
         return round(p / q) * q if q > 0.0 else p
 
-    def measure(self, disp_m3: float, p_a_pa: float, p_b_pa: float, x_m: float
-                ) -> tuple[float, float, float, float]:
+    def measure(
+        self, disp_m3: float, p_a_pa: float, p_b_pa: float, x_m: float
+    ) -> tuple[float, float, float, float]:
         s = self.params
         if s.pressure_noise_pa or s.displacement_noise_m3 or s.position_noise_m:
             n = self.rng.standard_normal(4)

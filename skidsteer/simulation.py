@@ -22,9 +22,23 @@ from skidsteer.scenarios import Scenario, resolve, with_payload
 from skidsteer.sensors import Sensors
 
 BOOM_SIGNALS = (
-    "t_s", "phi_rad", "x_m", "v_mps", "p_a_pa", "p_b_pa", "dp_pa", "p_charge_pa", "disp_m3",
-    "disp_cmd_m3", "operator_cmd", "quadrant", "load_force_n", "m_eq_kg", "friction_n",
-    "cylinder_force_n", "charge_flow_m3_s",
+    "t_s",
+    "phi_rad",
+    "x_m",
+    "v_mps",
+    "p_a_pa",
+    "p_b_pa",
+    "dp_pa",
+    "p_charge_pa",
+    "disp_m3",
+    "disp_cmd_m3",
+    "operator_cmd",
+    "quadrant",
+    "load_force_n",
+    "m_eq_kg",
+    "friction_n",
+    "cylinder_force_n",
+    "charge_flow_m3_s",
 )
 TF_BODIES = ("boom", "bucket", "payload")
 
@@ -66,7 +80,8 @@ class Run:
             "timestep_s": float(self.params.simulation.timestep_s),
             "wall_s": round(self.wall_s, 4),
             "real_time_factor": round(float(self.scenario.duration_s) / self.wall_s, 3)
-            if self.wall_s > 0 else None,
+            if self.wall_s > 0
+            else None,
             "quadrant_switches": self.quadrant_switches(),
             "dp_min_pa": float(b["dp_pa"].min()),
             "dp_max_pa": float(b["dp_pa"].max()),
@@ -74,9 +89,13 @@ class Run:
         }
 
 
-def simulate(scenario: Scenario | str, payload_kg: float | None = None,
-             overrides: dict[str, float] | None = None, seed: int = 0,
-             params: RunParams | None = None) -> Run:
+def simulate(
+    scenario: Scenario | str,
+    payload_kg: float | None = None,
+    overrides: dict[str, float] | None = None,
+    seed: int = 0,
+    params: RunParams | None = None,
+) -> Run:
     """Run ``scenario`` headless and return its signals.
 
     ``payload_kg`` replaces the scenario's payload; ``overrides`` (dotted names, see
@@ -161,8 +180,17 @@ def simulate(scenario: Scenario | str, payload_kg: float | None = None,
     wall = time.perf_counter() - wall0
 
     # Derived signals, vectorised over the run (same pure functions as the step).
-    state = np.stack([out["disp_m3"], out["p_a_pa"], out["p_b_pa"], out["p_charge_pa"],
-                      openings[:, 0], openings[:, 1]], axis=-1)
+    state = np.stack(
+        [
+            out["disp_m3"],
+            out["p_a_pa"],
+            out["p_b_pa"],
+            out["p_charge_pa"],
+            openings[:, 0],
+            openings[:, 1],
+        ],
+        axis=-1,
+    )
     out["dp_pa"] = out["p_a_pa"] - out["p_b_pa"]
     out["quadrant"] = quadrant(out["disp_m3"], out["dp_pa"]).astype(float)
     out["friction_n"] = friction_force(out["v_mps"], out["p_a_pa"], out["p_b_pa"], hp.friction)

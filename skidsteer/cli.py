@@ -1,0 +1,314 @@
+"""The ``skidsteer`` command line.
+
+Every bad argument ends with exit status 2 and one line on stderr naming the value and what is
+allowed; no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+
+class UsageError(Exception):
+    """A bad argument: reported in one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(message)
+
+
+def _payload(text: str) -> float:
+    from skidsteer.machine import validate_payload_kg
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--payload-kg {text!r} is not a number; allowed: 0 to 1680 kg"
+        ) from None
+    try:
+        return validate_payload_kg(value)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--seed {text!r} is not an integer; allowed: 0 or more"
+        ) from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"--seed {value} is negative; allowed: 0 or more")
+    return value
+
+
+def parse_overrides(items: Sequence[str]) -> tuple[dict[str, float], float | None]:
+    """``NAME=VALUE`` pairs -> (run-parameter overrides, scenario ramp or None)."""
+    from skidsteer.params import RunParams
+
+    base = RunParams()
+    overrides: dict[str, float] = {}
+    ramp: float | None = None
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise UsageError(
+                f"--set {item!r} is malformed; expected NAME=VALUE, NAME from `skidsteer params`"
+            )
+        try:
+            value = float(text)
+        except ValueError:
+            raise UsageError(f"--set {item!r}: value {text!r} is not a number") from None
+        if name == "scenario.ramp_s":
+            ramp = value
+            continue
+        try:
+            base.with_override(name, value)
+        except KeyError as exc:
+            raise UsageError(f"--set {item!r}: {exc.args[0]}") from None
+        except ValueError as exc:
+            raise UsageError(f"--set {item!r}: {exc}") from None
+        overrides[name] = value
+    return overrides, ramp
+
+
+# -- subcommands ------------------------------------------------------------------------------
+def cmd_info(args: argparse.Namespace) -> int:
+    from hydraulics.circuit import HydraulicParams
+    from skidsteer.machine import Machine
+
+    machine = Machine(args.payload_kg)
+    cyl = HydraulicParams().cylinder
+    points = [op.as_dict() for op in machine.operating_points(args.points)]
+    lo, hi = machine.lift_range_rad()
+    info: dict[str, Any] = {
+        "payload_kg": machine.payload_kg,
+        "piston_area_m2": cyl.piston_area_m2,
+        "area_ratio": cyl.area_ratio,
+        "stroke_m": machine.stroke_m,
+        "lift_range_rad": [lo, hi],
+        "retracted_length_m": machine.retracted_length_m,
+        "operating_points": points,
+    }
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return 0
+    print(f"Radial-lift skid-steer, payload {machine.payload_kg:g} kg")
+    print(
+        f"  lift cylinders: 2 x {cyl.bore_m * 1e3:.1f}/{cyl.rod_m * 1e3:.1f} mm, "
+        f"A_p = {cyl.piston_area_m2 * 1e4:.2f} cm^2 (both), alpha = {cyl.area_ratio:.3f}, "
+        f"stroke {machine.stroke_m:.3f} m"
+    )
+    print(f"  lift range: {lo:.4f} to {hi:.4f} rad ({math.degrees(hi - lo):.1f} deg)")
+    print(
+        f"  {'phi [rad]':>10} {'x [m]':>8} {'dphi/dx':>9} {'J_D':>9} {'m_eq MuJoCo':>12} "
+        f"{'m_eq Eq.4':>10} {'F_L [kN]':>9}"
+    )
+    for p in points:
+        print(
+            f"  {p['phi_rad']:10.4f} {p['extension_m']:8.4f} {p['dphi_dx_rad_per_m']:9.4f} "
+            f"{p['j_d_kg_m2']:9.1f} {p['m_eq_kg']:12.1f} {p['m_eq_eq4_kg']:10.1f} "
+            f"{p['load_force_n'] / 1e3:9.3f}"
+        )
+    return 0
+
+
+def cmd_params(args: argparse.Namespace) -> int:
+    from skidsteer.params import RunParams
+
+    rows = RunParams().rows()
+    if args.json:
+        print(
+            json.dumps(
+                [
+                    {
+                        "name": r.name,
+                        "value": r.value,
+                        "unit": r.unit,
+                        "source": r.source,
+                        "allowed": r.allowed,
+                    }
+                    for r in rows
+                ],
+                indent=2,
+            )
+        )
+        return 0
+    width = max(len(r.name) for r in rows)
+    for r in rows:
+        print(f"{r.name:<{width}}  {r.value:<12.6g} {r.unit:<14} {r.source}")
+    return 0
+
+
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    from skidsteer import scenarios
+
+    items = []
+    for name in scenarios.names():
+        sc = scenarios.builtin(name)
+        items.append(
+            {
+                "name": name,
+                "description": sc.description,
+                "duration_s": sc.duration_s,
+                "ramp_s": sc.ramp_s,
+                "start_fraction": sc.start_fraction,
+            }
+        )
+    if args.json:
+        print(json.dumps(items, indent=2))
+        return 0
+    for it in items:
+        ramp = f", ramp {it['ramp_s']:g} s" if it["ramp_s"] is not None else ""
+        print(f"{it['name']:<12} {it['duration_s']:5.1f} s{ramp:<14}  {it['description']}")
+    print(
+        "\nor a TOML file: see skidsteer/scenarios.py for the keys; "
+        "`--set scenario.ramp_s=0.15` changes a built-in's ramp"
+    )
+    return 0
+
+
+def _check_out(path: Path) -> None:
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.suffix != ".mcap":
+        raise UsageError(f"--out {str(path)!r} must end in .mcap")
+    if not parent.is_dir():
+        raise UsageError(f"--out {str(path)!r}: directory {str(parent)!r} does not exist")
+    import os
+
+    if not os.access(parent, os.W_OK):
+        raise UsageError(f"--out {str(path)!r}: directory {str(parent)!r} is not writable")
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from skidsteer import scenarios
+    from skidsteer.simulation import simulate
+
+    overrides, ramp = parse_overrides(args.set or [])
+    try:
+        sc = scenarios.resolve(args.scenario, ramp)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    payload = args.payload_kg if args.payload_kg is not None else sc.payload_kg
+    if args.out is None:
+        out = Path("recordings") / f"{sc.name}_{payload:g}kg.mcap"
+        out.parent.mkdir(parents=True, exist_ok=True)
+    else:
+        out = Path(args.out)
+    _check_out(out)
+    try:
+        run = simulate(sc, payload_kg=payload, overrides=overrides, seed=args.seed)
+    except (ValueError, KeyError) as exc:
+        raise UsageError(str(exc.args[0] if isinstance(exc, KeyError) else exc)) from None
+    from skidsteer.record import save_run
+
+    save_run(run, out)
+    summary = {"path": str(out), **run.summary()}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(
+            f"{out}: {summary['duration_s']:g} s in {summary['wall_s']:.2f} s wall "
+            f"({summary['real_time_factor']}x real time), "
+            f"{summary['quadrant_switches']} III<->IV switches, "
+            f"dp {summary['dp_min_pa'] / 1e5:.1f} to {summary['dp_max_pa'] / 1e5:.1f} bar"
+        )
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from skidsteer.plotting import plot_recording
+
+    path = Path(args.path)
+    if not path.is_file():
+        raise UsageError(f"recording {str(path)!r} does not exist")
+    out = Path(args.out) if args.out else path.with_suffix(".png")
+    if out.suffix != ".png":
+        raise UsageError(f"--out {str(out)!r} must end in .png")
+    if not out.parent.is_dir():
+        raise UsageError(f"--out {str(out)!r}: directory {str(out.parent)!r} does not exist")
+    plot_recording(path, out)
+    print(out)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="skidsteer", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    s = sub.add_parser("info", help="machine data and operating points over the lift range")
+    s.add_argument("--payload-kg", type=_payload, default=0.0)
+    s.add_argument(
+        "--points",
+        type=int,
+        default=9,
+        choices=range(9, 101),
+        metavar="N",
+        help="operating points over the lift range (9-100)",
+    )
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_info)
+
+    s = sub.add_parser("params", help="every parameter of a run with unit and source")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_params)
+
+    s = sub.add_parser("scenarios", help="the built-in scenarios")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_scenarios)
+
+    s = sub.add_parser("run", help="run a scenario headless and record it to MCAP")
+    s.add_argument("scenario", help="built-in name (see `skidsteer scenarios`) or FILE.toml")
+    s.add_argument("--payload-kg", type=_payload, default=None)
+    s.add_argument(
+        "--set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="override a parameter (see `skidsteer params`); repeatable",
+    )
+    s.add_argument("--seed", type=_seed, default=0)
+    s.add_argument("--out", default=None, help="recording path (.mcap)")
+    s.add_argument("--json", action="store_true", help="print a JSON summary")
+    s.set_defaults(func=cmd_run)
+
+    s = sub.add_parser("plot", help="Fig. 3-style plot of a recording (PNG)")
+    s.add_argument("path")
+    s.add_argument("--out", default=None)
+    s.set_defaults(func=cmd_plot)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        return int(args.func(args) or 0)
+    except UsageError as exc:
+        print(f"skidsteer: error: {exc}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,243 @@
+"""The hydraulic truth: holding pressures, Eq. 1 velocities, flow bookkeeping, robustness,
+timestep convergence."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hydraulics.circuit import (
+    DISP,
+    N_STATES,
+    P_A,
+    P_B,
+    P_L,
+    HydraulicParams,
+    derivatives,
+    flows,
+    holding_pressure_a,
+    linearly_implicit_step,
+    quadrant,
+)
+from skidsteer.operator import JoystickProfile
+from skidsteer.plant import Plant
+from skidsteer.scenarios import Scenario
+from skidsteer.simulation import simulate
+
+HOLD_PAYLOADS_KG = [0.0, 200.0, 500.0, 840.0]
+
+
+def _sealed(p: HydraulicParams) -> HydraulicParams:
+    return p.with_override("hydraulics.pump.cross_port_leakage_m3_s_pa", 0.0).with_override(
+        "hydraulics.cylinder.internal_leakage_m3_s_pa", 0.0
+    )
+
+
+@pytest.mark.parametrize("payload", HOLD_PAYLOADS_KG)
+def test_holding_pressure_matches_multibody_load(payload):
+    """Zero displacement, sealed circuit: the boom holds, p_A = (F_L + alpha A_p p_B) / A_p."""
+    params = _sealed(HydraulicParams())
+    with Plant(payload, params, phi0_rad=0.3) as plant:
+        phi0 = plant.machine.boom_angle_rad()
+        for _ in range(1000):
+            plant.step(0.0)
+        m = plant.machine
+        s = plant.state
+        assert abs(m.boom_angle_rad() - phi0) < 2e-3
+        assert abs(m.cylinder_velocity_mps()) < 1e-4
+        expected = holding_pressure_a(m.load_force_n(), s[P_B], params)
+        assert s[P_A] == pytest.approx(expected, rel=0.02)
+        assert s[P_A] > s[P_B]
+
+
+@pytest.mark.parametrize("payload", [0.0, 840.0])
+def test_leaky_circuit_creeps_at_leakage_flow(payload):
+    """With leakage the held boom sinks at (k_pump + k_Li) dp / A_p (Eq. 5 at steady state)."""
+    params = HydraulicParams()
+    with Plant(payload, params, phi0_rad=0.3) as plant:
+        for _ in range(1500):
+            plant.step(0.0)
+        s = plant.state
+        k = params.pump.cross_port_leakage_m3_s_pa + params.cylinder.internal_leakage_m3_s_pa
+        expected = -k * (s[P_A] - s[P_B]) / params.cylinder.piston_area_m2
+        v = plant.machine.cylinder_velocity_mps()
+        assert v == pytest.approx(expected, rel=0.05)
+
+
+def _steady(payload, disp_fraction, params, phi0, ramp_steps=800, settle_steps=1200, window=400):
+    """Ramp to a displacement, let the resonance settle, average over a window."""
+    vmax = params.pump.displacement_max_m3
+    with Plant(payload, params, phi0_rad=phi0) as plant:
+        for k in range(ramp_steps):
+            plant.step(disp_fraction * vmax * (k + 1) / ramp_steps)
+        for _ in range(settle_steps):
+            plant.step(disp_fraction * vmax)
+        rec = []
+        for _ in range(window):
+            plant.step(disp_fraction * vmax)
+            s = np.array(plant.state)
+            q = flows(s, params)
+            rec.append(
+                (
+                    plant.machine.cylinder_velocity_mps(),
+                    s[DISP],
+                    s[P_A] - s[P_B],
+                    float(q.charge_line_out),
+                    int(quadrant(s[DISP], s[P_A] - s[P_B])),
+                )
+            )
+    v, disp, dp, charge, quad = (np.array(c) for c in zip(*rec))
+    return v.mean(), disp.mean(), dp.mean(), charge.mean(), quad
+
+
+def _eq1_velocity(disp, dp, params, quad):
+    """Eq. 1 after volumetric losses: Q_A / A_p in I and IV, Q_B / (alpha A_p) in II and III."""
+    q_pump = params.pump.speed_rev_s * disp - params.pump.cross_port_leakage_m3_s_pa * dp
+    leak = params.cylinder.internal_leakage_m3_s_pa * dp
+    a_p, alpha = params.cylinder.piston_area_m2, params.cylinder.area_ratio
+    if quad in (1, 4):
+        return (q_pump - leak) / a_p
+    return (q_pump - leak) / (alpha * a_p)
+
+
+@pytest.mark.parametrize(
+    "case, payload, fraction, phi0, overrides",
+    [
+        ("I lifting", 500.0, 0.5, -0.3, {}),
+        ("IV lowering with load", 500.0, -0.5, 0.7, {}),
+        # DESIGN section 4 item 4: high viscous seal friction gives steady pumping in III.
+        (
+            "III lowering against friction",
+            0.0,
+            -0.5,
+            0.7,
+            {"hydraulics.friction.viscous_n_s_m": 150000.0},
+        ),
+    ],
+)
+def test_steady_velocity_follows_eq1(case, payload, fraction, phi0, overrides):
+    params = HydraulicParams()
+    for k, v in overrides.items():
+        params = params.with_override(k, v)
+    v, disp, dp, charge, quad = _steady(payload, fraction, params, phi0)
+    expected_quadrant = {"I": 1, "IV": 4, "III": 3}[case.split()[0]]
+    assert np.all(quad == expected_quadrant), case
+    expected = _eq1_velocity(disp, dp, params, expected_quadrant)
+    assert v == pytest.approx(expected, rel=0.03), case
+    # Flow bookkeeping: the charge line makes up (or takes) the area difference.
+    a_p, alpha = params.cylinder.piston_area_m2, params.cylinder.area_ratio
+    assert charge == pytest.approx((1.0 - alpha) * a_p * v, rel=0.02), case
+
+
+_RANGES = {
+    "hydraulics.bulk_modulus_pa": (0.6e9, 1.8e9),
+    "hydraulics.pocv.poppet_tau_s": (0.002, 0.05),
+    "hydraulics.pocv.pilot_ratio": (2.0, 6.0),
+    "hydraulics.charge.relief_setting_pa": (15e5, 30e5),
+    "hydraulics.pump.tau_s": (0.015, 0.06),
+    "hydraulics.friction.viscous_n_s_m": (0.0, 40000.0),
+}
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    state=st.tuples(
+        st.floats(-28e-6, 28e-6),
+        st.floats(-0.9e5, 250e5),
+        st.floats(-0.9e5, 250e5),
+        st.floats(-0.5e5, 30e5),
+        st.floats(0, 1),
+        st.floats(0, 1),
+    ),
+    cmd=st.floats(-1.2, 1.2),
+    x=st.floats(-0.05, 0.7),
+    v=st.floats(-0.6, 0.6),
+    fractions=st.lists(st.floats(0, 1), min_size=len(_RANGES), max_size=len(_RANGES)),
+)
+def test_no_pressure_below_floor_and_no_nan(state, cmd, x, v, fractions):
+    params = HydraulicParams()
+    for (name, (lo, hi)), f in zip(_RANGES.items(), fractions):
+        params = params.with_override(name, lo + f * (hi - lo))
+    s = np.array(state)
+    floor = params.fluid.vapour_pressure_pa
+    for _ in range(200):
+        s = linearly_implicit_step(s, cmd * params.pump.displacement_max_m3, x, v, 1e-3, params)
+        assert np.all(np.isfinite(s))
+        assert np.all(s[[P_A, P_B, P_L]] >= floor)
+
+
+def test_derivatives_vectorise_over_machines():
+    params = HydraulicParams()
+    rng = np.random.default_rng(1)
+    states = np.column_stack(
+        [
+            rng.uniform(-2e-5, 2e-5, 16),
+            rng.uniform(1e6, 2e7, 16),
+            rng.uniform(1e6, 2e7, 16),
+            rng.uniform(2e6, 2.4e6, 16),
+            rng.uniform(0, 1, 16),
+            rng.uniform(0, 1, 16),
+        ]
+    )
+    x = rng.uniform(0, 0.6, 16)
+    v = rng.uniform(-0.3, 0.3, 16)
+    cmd = rng.uniform(-2e-5, 2e-5, 16)
+    batch = derivatives(states, cmd, x, v, params)
+    assert batch.shape == (16, N_STATES)
+    for i in range(16):
+        np.testing.assert_allclose(derivatives(states[i], cmd[i], x[i], v[i], params), batch[i])
+
+
+def test_bad_parameters_rejected_with_name_and_range():
+    with pytest.raises(ValueError, match=r"CylinderParams.line_volume_m3=-1.*allowed range"):
+        HydraulicParams().with_override("hydraulics.cylinder.line_volume_m3", -1.0)
+    with pytest.raises(ValueError, match=r"rod_m=.*alpha"):
+        HydraulicParams().with_override("hydraulics.cylinder.rod_m", 0.07)
+    with pytest.raises(ValueError, match=r"bulk_modulus_pa=nan"):
+        HydraulicParams().with_override("hydraulics.bulk_modulus_pa", float("nan"))
+    with pytest.raises(KeyError, match=r"unknown parameter"):
+        HydraulicParams().with_override("hydraulics.pump.colour", 1.0)
+
+
+def test_every_parameter_has_unit_and_source():
+    rows = HydraulicParams().rows()
+    assert len(rows) > 30
+    for r in rows:
+        assert r.unit and r.source, r.name
+    assert dataclasses.is_dataclass(HydraulicParams())
+
+
+def _cycle():
+    pts = [
+        [0, 0],
+        [0.2, 0],
+        [1.2, 0.6],
+        [2.2, 0.6],
+        [2.7, 0],
+        [3.0, 0],
+        [4.0, -0.5],
+        [5.0, -0.5],
+        [5.5, 0],
+    ]
+    return Scenario(
+        "cycle",
+        "lift and lower",
+        JoystickProfile.from_points(pts),
+        duration_s=6.0,
+        payload_kg=400.0,
+        start_fraction=0.1,
+    )
+
+
+def test_timestep_convergence_within_half_a_bar():
+    """dp over a lift-and-lower cycle at the chosen dt and at dt / 8 differ by <= 0.5 bar."""
+    dt = 1e-3
+    coarse = simulate(_cycle(), overrides={"simulation.timestep_s": dt})
+    fine = simulate(_cycle(), overrides={"simulation.timestep_s": dt / 8})
+    dp_coarse = np.interp(fine.boom["t_s"], coarse.boom["t_s"], coarse.boom["dp_pa"])
+    err = np.abs(dp_coarse - fine.boom["dp_pa"])
+    assert err.max() <= 0.5e5, f"max dp difference {err.max() / 1e5:.3f} bar"
+    # and the run did move: a real cycle, not a trivially converged hold
+    assert np.ptp(fine.boom["x_m"]) > 0.2
