@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 from hydraulics.circuit import HydraulicParams
 from hydraulics.parameters import ParameterRow, Parameters, iter_parameters, param, replace_dotted
+from observer.predictive import ObserverParams
 from skidsteer.control import ControlParams
 from skidsteer.sensors import SensorParams
 
@@ -29,11 +30,12 @@ class RunParams(Parameters):
     hydraulics: HydraulicParams = field(default_factory=HydraulicParams)
     control: ControlParams = field(default_factory=ControlParams)
     sensors: SensorParams = field(default_factory=SensorParams)
+    observer: ObserverParams = field(default_factory=ObserverParams)
     simulation: SimulationParams = field(default_factory=SimulationParams)
 
     def rows(self) -> list[ParameterRow]:
         rows = self.hydraulics.rows()
-        for group in ("control", "sensors", "simulation"):
+        for group in ("control", "sensors", "observer", "simulation"):
             rows += list(iter_parameters(getattr(self, group), group))
         return rows
 

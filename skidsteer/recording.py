@@ -18,12 +18,14 @@ step). Rows are serialised directly from numpy arrays into the protobuf wire for
 written, in field-number order), which is valid protobuf that any decoder reads; it differs from
 ``SerializeToString()`` only in that zero values are written explicitly instead of omitted.
 
-Opening a recording in Rerun 0.41 (which decodes protobuf MCAP channels into typed columns, one
-component per message field, e.g. entity ``/boom/state`` component ``BoomState:p_a_pa``)::
+Opening a recording in Rerun 0.41, which decodes protobuf MCAP channels natively into typed
+Arrow columns (no JSON blobs)::
 
-    rerun recordings/lower-fast_0kg.mcap                       # viewer opens the MCAP directly
+    rerun mcap check recordings/lower-fast_0kg.mcap            # headless structure check
     rerun mcap convert recordings/lower-fast_0kg.mcap \\
         --timeline-type duration -o lower-fast_0kg.rrd          # headless conversion to .rrd
+    rerun lower-fast_0kg.rrd                                    # view (needs a display)
+    rerun recordings/lower-fast_0kg.mcap                       # or open the MCAP directly
 
 or from Python, headless::
 
@@ -32,8 +34,13 @@ or from Python, headless::
     reader.stream().write_rrd("run.rrd", application_id="skidsteer", recording_id="run")
     # or reader.stream().to_chunks() / .collect() to inspect the Arrow data in memory
 
-``timeline_type="duration"`` makes the ``log_time`` timeline a duration (simulation time since
-t = 0) instead of a 1970 wall-clock timestamp.
+``--timeline-type duration`` / ``timeline_type="duration_ns"`` makes the ``message_log_time``
+timeline a duration (simulation time since t = 0); opened directly, the viewer shows it as a
+timestamp on 1970-01-01. Each BoomState/ObserverState row arrives as one Arrow struct column
+(``skidsteer.BoomState:message``, fields typed double/int32/bool); ``/tf`` becomes Rerun
+``Transform3D`` rows with ``child_frame``/``parent_frame``. Plotting single fields as time
+series needs a ``rerun.chunk.Lens`` over that struct (the viewing code's job). Set ``CI=1``
+when scripting the ``rerun`` CLI to keep its usage analytics off.
 """
 
 from __future__ import annotations
@@ -284,10 +291,10 @@ def _validate_columns(
                 np.all(np.isfinite(arr)) and np.all(arr == np.round(arr))
             ):
                 raise ValueError(f"{what}: field {name!r} must hold integer values")
-            wide = arr.astype(np.int64)
-            if arr.size and (wide.min() < -(2**31) or wide.max() >= 2**31):
+            # Range-check before casting: a cast of an out-of-range value is undefined.
+            if arr.size and (np.any(arr < -(2**31)) or np.any(arr > 2**31 - 1)):
                 raise ValueError(f"{what}: field {name!r} is out of int32 range")
-            out[name] = wide.astype(np.int32)
+            out[name] = arr.astype(np.int32)
     return out
 
 
@@ -367,8 +374,8 @@ def _validate_tf(tf: Sequence[Any]) -> tuple[np.ndarray, list[str], np.ndarray, 
 def _encode_tf(
     t_ns: np.ndarray, names: list[str], pos: np.ndarray, quat: np.ndarray
 ) -> list[bytes]:
-    """One FrameTransforms message per time step; a template message is reused (measured
-    about 3x faster than constructing messages)."""
+    """One FrameTransforms message per time step. A template message is reused: same bytes as
+    building fresh messages, measured 2.4x faster (9 ms vs 22 ms for 1000 x 4 bodies)."""
     msg = FrameTransforms()
     for name in names:
         msg.transforms.add(parent_frame_id=TF_PARENT_FRAME, child_frame_id=name)
@@ -389,13 +396,23 @@ def _encode_tf(
 
 
 def _metadata_strings(metadata: Mapping[str, Any]) -> dict[str, str]:
-    out: dict[str, str] = {}
-    for key in sorted(metadata):  # sorted: byte-identical files whatever the dict order
+    for key in metadata:
         if not isinstance(key, str):
             raise TypeError(f"metadata keys must be str, got {key!r}")
+    out: dict[str, str] = {}
+    for key in sorted(metadata):  # sorted: byte-identical files whatever the dict order
         value = metadata[key]
-        out[key] = value if isinstance(value, str) else json.dumps(value, sort_keys=True)
+        out[key] = (
+            value if isinstance(value, str) else json.dumps(value, sort_keys=True, default=_json)
+        )
     return out
+
+
+def _json(value: Any) -> Any:
+    # numpy scalars and arrays in parameter dicts; anything else is the caller's bug.
+    if isinstance(value, np.ndarray | np.generic):
+        return value.tolist()
+    raise TypeError(f"metadata value of type {type(value).__name__} is not JSON-serialisable")
 
 
 def _media_type(name: str) -> str:

@@ -15,7 +15,15 @@ import numpy as np
 
 from hydraulics.circuit import DISP, P_A, P_B, P_L, S_A, cylinder_force, flows, quadrant
 from hydraulics.friction import friction_force
+from observer.predictive import (
+    KinematicSchedule,
+    PredictiveObserver,
+    alarm,
+    constant_future,
+    extrapolated_future,
+)
 from skidsteer.control import BaselineVelocityController, DelayLine, samples
+from skidsteer.machine import PAYLOAD_MAX_KG, Machine
 from skidsteer.params import RunParams
 from skidsteer.plant import Plant
 from skidsteer.scenarios import Scenario, resolve, with_payload
@@ -41,6 +49,18 @@ BOOM_SIGNALS = (
     "charge_flow_m3_s",
 )
 TF_BODIES = ("boom", "bucket", "payload")
+OBSERVER_SIGNALS = (
+    "t_s",
+    "dp_hat_pa",
+    "dp_pred_pa",
+    "horizon_s",
+    "load_force_hat_n",
+    "alarm",
+    "dp_pred_constant_pa",
+    "dp_pred_extrapolated_pa",
+    "alarm_constant",
+    "alarm_extrapolated",
+)
 
 
 @dataclass
@@ -89,6 +109,31 @@ class Run:
         }
 
 
+_SCHEDULE: KinematicSchedule | None = None
+
+
+def kinematic_schedule() -> KinematicSchedule:
+    """The boom kinematics as numbers for the scheduled observer (empty and full machine).
+
+    F_L and m_eq are affine in the payload mass (fixed payload position), so two machines give
+    them exactly; tabulated over the cylinder extension, which the observer measures.
+    """
+    global _SCHEDULE
+    if _SCHEDULE is None:
+        empty, full = Machine(0.0), Machine(PAYLOAD_MAX_KG)
+        lo, hi = empty.lift_range_rad()
+        phis = np.linspace(lo, hi, 41)
+        e = [empty.operating_point(p) for p in phis]
+        f = [full.operating_point(p) for p in phis]
+        x = np.array([o.extension_m for o in e])
+        l0 = np.array([o.load_force_n for o in e])
+        m0 = np.array([o.m_eq_kg for o in e])
+        l1 = (np.array([o.load_force_n for o in f]) - l0) / PAYLOAD_MAX_KG
+        m1 = (np.array([o.m_eq_kg for o in f]) - m0) / PAYLOAD_MAX_KG
+        _SCHEDULE = KinematicSchedule(x, l0, l1, m0, m1, PAYLOAD_MAX_KG)
+    return _SCHEDULE
+
+
 def simulate(
     scenario: Scenario | str,
     payload_kg: float | None = None,
@@ -123,7 +168,19 @@ def simulate(
     reference = DelayLine(n_ref)
     transport = DelayLine(samples(rp.control.transport_delay_s, dt))
 
+    op = rp.observer
+    if abs(op.sample_time_s - rp.control.period_s) > 1e-12:
+        raise ValueError(
+            f"observer.sample_time_s={op.sample_time_s!r} must equal control.period_s="
+            f"{rp.control.period_s!r} (the observer runs with the controller)"
+        )
+    obs = PredictiveObserver(hp, op, kinematic_schedule() if op.scheduled >= 0.5 else None)
+    n_h = obs.n
+
     n_steps = int(math.floor(sc.duration_s / dt + 0.5))
+    n_obs = (n_steps + ctl_every - 1) // ctl_every
+    ob = {k: np.zeros(n_obs) for k in OBSERVER_SIGNALS}
+    u_prev = 0.0
     tf_every = max(1, samples(1.0 / rp.simulation.tf_rate_hz, dt))
     out = {k: np.zeros(n_steps) for k in BOOM_SIGNALS}
     openings = np.zeros((n_steps, 2))
@@ -151,9 +208,37 @@ def simulate(
         for k in range(n_steps):
             t = k * dt
             if k % ctl_every == 0:
+                s = plant.state
+                y_v, y_pa, y_pb, y_x = sensors.measure(
+                    float(s[DISP]),
+                    float(s[P_A]),
+                    float(s[P_B]),
+                    float(d.actuator_length[act_id] - mach.retracted_length_m),
+                )
                 u_op = sensors.joystick(float(sc.joystick(t)))
                 u_delayed = reference.push(u_op)
                 disp_cmd = controller.displacement_command_m3(u_delayed)
+                # The delayed reference makes the next inputs known (paper: delay the present).
+                queued = [controller.displacement_command_m3(q) for q in reference.contents()]
+                future = (queued + [queued[-1] if queued else disp_cmd] * n_h)[: n_h - 1]
+                y = np.array([y_v, y_pa, y_pb])
+                i = k // ctl_every
+                ob["dp_pred_pa"][i] = obs.update(y, disp_cmd, np.array(future), y_x)
+                dp_meas = y_pa - y_pb
+                ob["dp_pred_constant_pa"][i] = obs.predict(constant_future(disp_cmd, n_h))
+                ob["dp_pred_extrapolated_pa"][i] = obs.predict(
+                    extrapolated_future(disp_cmd, u_prev, n_h)
+                )
+                u_prev = disp_cmd
+                ob["t_s"][i] = t
+                ob["dp_hat_pa"][i] = obs.dp_hat_pa
+                ob["load_force_hat_n"][i] = obs.load_hat_n
+                margin = op.alarm_margin_pa
+                ob["alarm"][i] = alarm(dp_meas, ob["dp_pred_pa"][i], margin)
+                ob["alarm_constant"][i] = alarm(dp_meas, ob["dp_pred_constant_pa"][i], margin)
+                ob["alarm_extrapolated"][i] = alarm(
+                    dp_meas, ob["dp_pred_extrapolated_pa"][i], margin
+                )
             applied = transport.push(disp_cmd)
             # Log the state at t (before the step): pressures, pose and their load.
             s = plant.state
@@ -196,4 +281,10 @@ def simulate(
     out["friction_n"] = friction_force(out["v_mps"], out["p_a_pa"], out["p_b_pa"], hp.friction)
     out["cylinder_force_n"] = cylinder_force(state, out["v_mps"], hp)
     out["charge_flow_m3_s"] = flows(state, hp).charge_line_out
-    return Run(sc, rp, seed, out, tf_t, TF_BODIES, tf_pos, tf_quat, wall)
+    ob["horizon_s"][:] = op.horizon_s
+    for key in ("alarm", "alarm_constant", "alarm_extrapolated"):
+        ob[key] = ob[key].astype(bool)
+    run = Run(sc, rp, seed, out, tf_t, TF_BODIES, tf_pos, tf_quat, wall, observer=ob)
+    run.extra["mjcf_xml"] = plant.spec.to_xml()
+    run.extra["controller"] = controller.name
+    return run

@@ -1,0 +1,336 @@
+"""The predictive pump-mode observer (paper Eq. 17-23), streaming and batch.
+
+At each sample k (period T) with measured y(k) = (V, p_A, p_B), the applied input u(k) = V_d(k)
+and the known future inputs u(k+1..k+n-1) (the operator reference is delayed by the horizon):
+
+.. math::
+
+    \\tilde F_L(k) = C_d (y(k) - C \\hat x(k)),\\quad C_d = (0, A_p, -\\alpha A_p)
+    \\qquad \\text{(Eq. 21-22)}
+
+    \\hat F_L(k+1) = K_p \\tilde F_L(k) + K_I (T \\sum_{j \\le k} \\tilde F_L(j)
+                    - \\tfrac{T}{2} \\tilde F_L(k))  \\qquad \\text{(Eq. 23, bilinear integral)}
+
+    \\hat x(k+1) = (A - L C) \\hat x(k) + L y(k) + B (u(k), \\hat F_L)  \\qquad \\text{(Eq. 19)}
+
+    \\bar x(k+n) = A^{n-1} \\hat x(k+1) + \\sum_{i=1}^{n-1} A^{n-i-1} B (u(k+i), \\hat F_L)
+    \\qquad \\text{(Eq. 20)}
+
+Eq. 20 is precomputed as one matrix: ``x_bar = P @ concat(x_hat(k+1), u(k+1..k+n-1), F_hat)``.
+The load force is held constant over the horizon (paper). Eq. 19 uses x_hat(k) on its
+right-hand side (DESIGN section 5). Observer gains L place the discrete poles of A - LC around
+40 Hz (z = exp(-2 pi f T)); the design refuses a spectral radius >= 1.
+
+Optionally (``scheduled``) the model is scheduled on the measured cylinder position: the
+caller supplies the boom kinematics as a :class:`KinematicSchedule` (numbers only; this package
+never imports the machine), from which the payload follows from the load estimate and
+m_eq(phi, payload) picks the model from a precomputed bank (the paper's suggested remedy,
+"considering boom kinematics").
+
+The observer sees only measured outputs and known inputs, never truth states.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import place_poles
+
+from hydraulics.circuit import HydraulicParams
+from hydraulics.parameters import Parameters, param
+from observer.linear_model import TABLE1_M_EQ_KG, LinearModel
+
+
+class ObserverDesignError(ValueError):
+    """The observer cannot be built as asked (unstable design, bad shapes)."""
+
+
+@dataclass(frozen=True)
+class ObserverParams(Parameters):
+    sample_time_s: float = param(0.005, "s", "paper: T = 5 ms", gt=0.0, le=0.1)
+    horizon_steps: float = param(6.0, "samples", "paper: n = 6, 30 ms prediction", ge=1.0, le=100.0)
+    pole_low_hz: float = param(
+        36.0, "Hz", "paper: observer poles around 40 Hz (DESIGN 6: 36-44)", gt=0.0
+    )
+    pole_high_hz: float = param(44.0, "Hz", "paper: observer poles around 40 Hz (DESIGN 6)", gt=0.0)
+    load_kp: float = param(0.5, "-", "DESIGN section 6: PI gain Kp 0.5", ge=0.0, le=10.0)
+    load_ki_per_s: float = param(
+        10.0, "1/s", "DESIGN section 6: PI gain KI 10 1/s", ge=0.0, le=1000.0
+    )
+    alarm_margin_pa: float = param(
+        0.0,
+        "Pa",
+        "alarm when the prediction comes within this of crossing (0: at the crossing)",
+        ge=0.0,
+        le=50e5,
+    )
+    m_eq_kg: float = param(
+        TABLE1_M_EQ_KG, "kg", "fixed model: Table 1's nominal m_eq (DESIGN section 5)", gt=0.0
+    )
+    viscous_n_s_m: float = param(
+        0.0, "N s/m", "c_v of the model; 0 = the circuit's viscous seal friction", ge=0.0
+    )
+    charge_side: float = param(
+        0.0,
+        "0/1",
+        "1 = the low-pressure side includes the charge accumulator (its POCV is "
+        "open in Fig. 1): B while dp >= 0, A while dp < 0; 0 = the paper's closed lines",
+        ge=0.0,
+        le=1.0,
+    )
+    scheduled: float = param(
+        0.0,
+        "0/1",
+        "1 = schedule m_eq on measured position and estimated payload (paper's remedy)",
+        ge=0.0,
+        le=1.0,
+    )
+
+    @property
+    def horizon_n(self) -> int:
+        n = int(round(self.horizon_steps))
+        if abs(n - self.horizon_steps) > 1e-9:
+            raise ObserverDesignError(
+                f"observer.horizon_steps={self.horizon_steps!r} must be a whole number"
+            )
+        return n
+
+    @property
+    def horizon_s(self) -> float:
+        return self.horizon_n * self.sample_time_s
+
+
+@dataclass(frozen=True)
+class KinematicSchedule:
+    """Boom kinematics as numbers: over cylinder extension x, the loads are affine in payload.
+
+    F_L(x, m) = load0_n(x) + m * load_per_kg_n(x); m_eq(x, m) = m_eq0_kg(x) + m * m_eq_per_kg(x)
+    (payload welded at a fixed point in the bucket, so both are exactly affine in its mass).
+    """
+
+    extension_m: np.ndarray
+    load0_n: np.ndarray
+    load_per_kg_n: np.ndarray
+    m_eq0_kg: np.ndarray
+    m_eq_per_kg: np.ndarray
+    payload_max_kg: float
+
+    def m_eq_kg(self, x_m: float, load_force_n: float) -> float:
+        x = self.extension_m
+        f0 = np.interp(x_m, x, self.load0_n)
+        f1 = np.interp(x_m, x, self.load_per_kg_n)
+        payload = min(max((load_force_n - f0) / f1, 0.0), self.payload_max_kg)
+        return float(
+            np.interp(x_m, x, self.m_eq0_kg) + payload * np.interp(x_m, x, self.m_eq_per_kg)
+        )
+
+
+@dataclass(frozen=True)
+class ObserverDesign:
+    """One discrete model with its observer gain and the precomputed Eq. 20 predictor."""
+
+    m_eq_kg: float
+    A: np.ndarray  # (4, 4)
+    B: np.ndarray  # (4, 2): columns V_d and F_L
+    C: np.ndarray  # (3, 4)
+    L: np.ndarray  # (4, 3)
+    A_LC: np.ndarray  # A - L C
+    predictor: np.ndarray  # (4, 4 + (n - 1) + 1)
+    poles: np.ndarray  # eig(A - L C)
+
+    @property
+    def spectral_radius(self) -> float:
+        return float(np.max(np.abs(self.poles)))
+
+
+def observer_pole_targets(params: ObserverParams) -> np.ndarray:
+    """Four distinct discrete poles z = exp(-2 pi f T), f spread over [low, high] Hz."""
+    f = np.linspace(params.pole_low_hz, params.pole_high_hz, 4)
+    return np.exp(-2.0 * math.pi * f * params.sample_time_s)
+
+
+def design(
+    hydraulics: HydraulicParams,
+    params: ObserverParams,
+    m_eq_kg: float,
+    low_side_on_charge: str | None = None,
+) -> ObserverDesign:
+    """Discrete model (ZOH), L by pole placement, and the Eq. 20 predictor matrix."""
+    c_v = params.viscous_n_s_m or hydraulics.friction.viscous_n_s_m
+    lm = LinearModel.from_params(
+        hydraulics, m_eq_kg, 0.0, c_v_n_s_m=c_v, low_side_on_charge=low_side_on_charge
+    )
+    dm = lm.discretise(params.sample_time_s)
+    A, B, C = np.array(dm.A), np.array(dm.B), np.array(dm.C)
+    targets = observer_pole_targets(params)
+    # Place in scaled coordinates (V in V_max, v in 0.2 m/s, pressures in 100 bar): the raw
+    # units differ by 1e12 and pole placement then returns gains with absurd cross-couplings.
+    s_x = np.diag([hydraulics.pump.displacement_max_m3, 0.2, 1e7, 1e7])
+    s_y = np.diag([hydraulics.pump.displacement_max_m3, 1e7, 1e7])
+    a_s = np.linalg.solve(s_x, A @ s_x)
+    c_s = np.linalg.solve(s_y, C @ s_x)
+    try:
+        l_s = place_poles(a_s.T, c_s.T, targets).gain_matrix.T
+    except ValueError as exc:
+        raise ObserverDesignError(f"pole placement at {targets} failed: {exc}") from None
+    L = s_x @ l_s @ np.linalg.inv(s_y)
+    A_LC = A - L @ C
+    poles = np.linalg.eigvals(A_LC)
+    if np.max(np.abs(poles)) >= 1.0:
+        raise ObserverDesignError(
+            f"observer poles {poles} have spectral radius {np.max(np.abs(poles)):.4f} >= 1"
+        )
+    n = params.horizon_n
+    powers = [np.linalg.matrix_power(A, j) for j in range(n)]
+    # Columns: x_hat(k+1) | u(k+1) .. u(k+n-1) | F_hat (held over the horizon).
+    blocks = [powers[n - 1]]
+    load = np.zeros(4)
+    for i in range(1, n):
+        blocks.append((powers[n - i - 1] @ B[:, 0])[:, None])
+        load += powers[n - i - 1] @ B[:, 1]
+    blocks.append(load[:, None])
+    return ObserverDesign(m_eq_kg, A, B, C, L, A_LC, np.hstack(blocks), poles)
+
+
+class PredictiveObserver:
+    """Streaming form: one :meth:`update` per sample; see the module docstring for the maths."""
+
+    def __init__(
+        self,
+        hydraulics: HydraulicParams,
+        params: ObserverParams | None = None,
+        schedule: KinematicSchedule | None = None,
+    ) -> None:
+        self.params = params or ObserverParams()
+        self.hydraulics = hydraulics
+        self.n = self.params.horizon_n
+        self.T = self.params.sample_time_s
+        a_p = hydraulics.cylinder.piston_area_m2
+        self.C_d = np.array([0.0, a_p, -hydraulics.cylinder.area_ratio * a_p])  # Eq. 22
+        self.schedule = schedule if self.params.scheduled >= 0.5 else None
+        if self.params.scheduled >= 0.5 and schedule is None:
+            raise ObserverDesignError("observer.scheduled=1 needs a KinematicSchedule")
+        if self.schedule is None:
+            grid = np.array([self.params.m_eq_kg])
+        else:
+            sch = self.schedule
+            lo = float(np.min(sch.m_eq0_kg))
+            hi = float(np.max(sch.m_eq0_kg + sch.payload_max_kg * sch.m_eq_per_kg))
+            grid = np.geomspace(0.9 * lo, 1.1 * hi, 24)
+        # One bank per low side: index 0 while dp >= 0 (B on charge), 1 while dp < 0.
+        sides = ("b", "a") if self.params.charge_side >= 0.5 else (None, None)
+        self.banks = [
+            [design(hydraulics, self.params, float(m), side) for m in grid] for side in sides
+        ]
+        self.bank = self.banks[0]
+        self._bank_log_m = np.log(grid)
+        self.design = self.bank[len(self.bank) // 2]
+        self.x_hat = np.zeros(4)
+        self.load_hat_n = 0.0
+        self._integral = 0.0
+        self._started = False
+
+    def reset(self, y: np.ndarray, load_force_n: float | None = None) -> None:
+        """Start from the measurement: x_hat = (V, 0, p_A, p_B), F_hat from statics if None."""
+        y = np.asarray(y, dtype=float)
+        self.x_hat = np.array([y[0], 0.0, y[1], y[2]])
+        self.load_hat_n = float(self.C_d @ y) if load_force_n is None else float(load_force_n)
+        # Seed the integral so that Eq. 23 reproduces this estimate with zero error.
+        ki = self.params.load_ki_per_s
+        self._integral = self.load_hat_n / (ki * self.T) if ki > 0 else 0.0
+        self._started = True
+
+    def _pick_design(self, x_m: float | None, dp_pa: float) -> ObserverDesign:
+        self.bank = self.banks[0 if dp_pa >= 0.0 else 1]
+        if self.schedule is None or x_m is None:
+            self.design = self.bank[0]
+            return self.design
+        m_eq = self.schedule.m_eq_kg(x_m, self.load_hat_n)
+        i = int(np.argmin(np.abs(self._bank_log_m - math.log(m_eq))))
+        self.design = self.bank[i]
+        return self.design
+
+    def update(
+        self, y: np.ndarray, u_now: float, u_future: np.ndarray, x_m: float | None = None
+    ) -> float:
+        """Advance one sample; return the predicted dp(k+n) = p_A - p_B [Pa] (Eq. 20).
+
+        ``y`` = measured (V, p_A, p_B) at k, ``u_now`` = V_d applied over [k, k+1),
+        ``u_future`` = V_d at k+1 .. k+n-1 (length n - 1), ``x_m`` the measured cylinder
+        position (used only when scheduled).
+        """
+        y = np.asarray(y, dtype=float)
+        if not self._started:
+            self.reset(y)
+        d = self._pick_design(x_m, float(y[1] - y[2]))
+        residual = y - d.C @ self.x_hat
+        f_err = float(self.C_d @ residual)  # Eq. 21
+        p = self.params
+        self._integral += f_err
+        self.load_hat_n = p.load_kp * f_err + p.load_ki_per_s * (
+            self.T * self._integral - 0.5 * self.T * f_err
+        )  # Eq. 23
+        u = np.array([u_now, self.load_hat_n])
+        self.x_hat = d.A_LC @ self.x_hat + d.L @ y + d.B @ u  # Eq. 19
+        return self.predict(u_future)
+
+    def predict(self, u_future: np.ndarray) -> float:
+        """dp at k+n from x_hat(k+1) and the inputs u(k+1..k+n-1) (Eq. 20)."""
+        z = np.concatenate([self.x_hat, np.asarray(u_future, dtype=float), [self.load_hat_n]])
+        x_bar = self.design.predictor @ z
+        return float(x_bar[2] - x_bar[3])
+
+    @property
+    def dp_hat_pa(self) -> float:
+        return float(self.x_hat[2] - self.x_hat[3])
+
+
+def constant_future(u_now: float, n: int) -> np.ndarray:
+    """Baseline the paper rejects: the present input held over the horizon."""
+    return np.full(n - 1, u_now)
+
+
+def extrapolated_future(u_now: float, u_prev: float, n: int) -> np.ndarray:
+    """Baseline the paper rejects: linear extrapolation of the last two inputs."""
+    return u_now + (u_now - u_prev) * np.arange(1, n)
+
+
+def alarm(dp_now_pa: float, dp_pred_pa: float, margin_pa: float) -> bool:
+    """A predicted crossing: the prediction has (nearly) the opposite sign of the present dp."""
+    if dp_now_pa >= 0.0:
+        return dp_pred_pa < margin_pa
+    return dp_pred_pa > -margin_pa
+
+
+def replay(
+    hydraulics: HydraulicParams,
+    params: ObserverParams,
+    t_s: np.ndarray,
+    y: np.ndarray,
+    u: np.ndarray,
+    x_m: np.ndarray | None = None,
+    schedule: KinematicSchedule | None = None,
+) -> dict[str, np.ndarray]:
+    """Batch form over a whole recording sampled at T: y (N, 3), u (N,) applied V_d.
+
+    The future inputs are read from ``u`` itself (as the delayed reference makes them known).
+    Returns t_s, dp_hat_pa, dp_pred_pa, load_force_hat_n, alarm, with the prediction for
+    t_s + horizon at row k.
+    """
+    obs = PredictiveObserver(hydraulics, params, schedule)
+    n = obs.n
+    N = len(t_s)
+    u_pad = np.concatenate([np.asarray(u, dtype=float), np.full(n, u[-1] if N else 0.0)])
+    out = {k: np.zeros(N) for k in ("dp_hat_pa", "dp_pred_pa", "load_force_hat_n")}
+    alarms = np.zeros(N, dtype=bool)
+    for k in range(N):
+        pred = obs.update(
+            y[k], u_pad[k], u_pad[k + 1 : k + n], None if x_m is None else float(x_m[k])
+        )
+        out["dp_pred_pa"][k] = pred
+        out["dp_hat_pa"][k] = obs.dp_hat_pa
+        out["load_force_hat_n"][k] = obs.load_hat_n
+        alarms[k] = alarm(y[k, 1] - y[k, 2], pred, params.alarm_margin_pa)
+    return {"t_s": np.asarray(t_s, dtype=float), **out, "alarm": alarms}

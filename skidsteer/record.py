@@ -1,0 +1,76 @@
+"""From a :class:`~skidsteer.simulation.Run` to its MCAP recording, and back to arrays."""
+
+from __future__ import annotations
+
+import json
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+from typing import Any
+
+from skidsteer.recording import read_recording, write_recording
+from skidsteer.simulation import Run
+
+VERSIONED_PACKAGES = ("skidsteer-dc", "mujoco", "numpy", "scipy", "mcap", "protobuf")
+
+
+def package_versions() -> dict[str, str]:
+    out = {}
+    for name in VERSIONED_PACKAGES:
+        try:
+            out[name] = importlib_metadata.version(name)
+        except importlib_metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def run_metadata(run: Run) -> dict[str, Any]:
+    """Everything needed to reproduce the run: scenario, payload, seed, every parameter."""
+    sc = run.scenario
+    return {
+        "name": sc.name,
+        "description": sc.description,
+        "payload_kg": sc.payload_kg,
+        "seed": run.seed,
+        "duration_s": sc.duration_s,
+        "start_fraction": sc.start_fraction,
+        "ramp_s": sc.ramp_s,
+        "controller": run.extra.get("controller", sc.controller),
+        "joystick": sc.joystick.points(),
+        "overrides": dict(sorted(sc.overrides.items())),
+        "parameters": run.params.as_flat_dict(),
+        "package_versions": package_versions(),
+        "summary": {
+            k: v for k, v in run.summary().items() if k not in ("wall_s", "real_time_factor")
+        },
+    }
+
+
+def save_run(run: Run, path: str | Path) -> Path:
+    """Write ``run`` to ``path`` (crash-safe, deterministic: no wall-clock value is written)."""
+    attachments = {}
+    if "mjcf_xml" in run.extra:
+        attachments["skidsteer.xml"] = run.extra["mjcf_xml"].encode("utf-8")
+    return write_recording(
+        path,
+        boom=run.boom,
+        observer=run.observer,
+        tf=(run.tf_t_s, list(run.tf_bodies), run.tf_pos, run.tf_quat_wxyz),
+        metadata=run_metadata(run),
+        attachments=attachments,
+    )
+
+
+def load_metadata(path: str | Path) -> dict[str, Any]:
+    """The ``scenario`` metadata of a recording with its JSON values decoded."""
+    rec = read_recording(path)
+    return decode_metadata(rec.metadata)
+
+
+def decode_metadata(raw: dict[str, str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in raw.items():
+        try:
+            out[k] = json.loads(v)
+        except (json.JSONDecodeError, TypeError):
+            out[k] = v
+    return out

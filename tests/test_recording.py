@@ -1,0 +1,496 @@
+"""Tests of the MCAP recording contract (DESIGN.md section 7) in skidsteer/recording.py."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from google.protobuf import descriptor_pb2
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+
+from skidsteer import recording as rec
+from skidsteer.recording import (
+    BOOM_FIELDS,
+    OBSERVER_FIELDS,
+    BoomState,
+    read_recording,
+    write_recording,
+)
+
+BODIES = ["frame", "boom", "bucket", "payload"]
+BOOL_FIELDS = ("alarm", "alarm_constant", "alarm_extrapolated")
+MJCF = b'<mujoco model="skidsteer"><worldbody/></mujoco>\n'
+
+
+def make_run(
+    duration_s: float = 2.0, seed: int = 0, n_bodies: int = 4
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], tuple[Any, ...]]:
+    """Synthetic run: boom at 1 kHz, observer at 200 Hz, tf at 100 Hz (times coincide)."""
+    rng = np.random.default_rng(seed)
+    n = int(round(duration_s * 1000))
+    boom = {f: rng.normal(scale=1e5, size=n) for f in BOOM_FIELDS}
+    boom["t_s"] = np.arange(n) * 1e-3
+    boom["quadrant"] = rng.integers(1, 5, size=n)
+    # Values a lossy path would change: NaN, -0.0, subnormal, huge.
+    boom["friction_n"][:4] = [np.nan, -0.0, 5e-324, 1e308]
+    no = n // 5
+    obs = {f: rng.normal(scale=1e5, size=no) for f in OBSERVER_FIELDS}
+    obs["t_s"] = np.arange(no) * 5e-3
+    obs["horizon_s"] = np.full(no, 0.06)
+    for f in BOOL_FIELDS:
+        obs[f] = rng.random(no) > 0.5
+    nt = n // 10
+    pos = rng.normal(size=(nt, n_bodies, 3))
+    quat = rng.normal(size=(nt, n_bodies, 4))
+    quat /= np.linalg.norm(quat, axis=-1, keepdims=True)
+    names = (BODIES * (1 + n_bodies // len(BODIES)))[:n_bodies]
+    names = [f"{b}{i}" if i >= len(BODIES) else b for i, b in enumerate(names)]
+    tf = (np.arange(nt) * 1e-2, names, pos, quat)
+    return boom, obs, tf
+
+
+METADATA = {
+    "name": "lower-fast",
+    "payload_kg": "0",
+    "seed": "7",
+    "params": {"beta_pa": 1.4e9, "V0_m3": [1e-4, 2e-4], "n": np.int64(3)},  # JSON-encoded
+    "versions": "mujoco=4.0.0 numpy=2",
+}
+
+
+def write(path: Path, **overrides: Any) -> Path:
+    boom, obs, tf = make_run()
+    kwargs: dict[str, Any] = dict(
+        boom=boom,
+        observer=obs,
+        tf=tf,
+        metadata=METADATA,
+        attachments={"skidsteer.xml": MJCF},
+    )
+    kwargs.update(overrides)
+    return write_recording(path, **kwargs)
+
+
+def leftovers(directory: Path) -> list[str]:
+    return sorted(p.name for p in directory.iterdir())
+
+
+# --------------------------------------------------------------------------------------------
+# Round trip
+
+
+def test_round_trip_every_field(tmp_path: Path) -> None:
+    boom, obs, tf = make_run()
+    path = write_recording(
+        tmp_path / "run.mcap",
+        boom=boom,
+        observer=obs,
+        tf=tf,
+        metadata=METADATA,
+        attachments={"skidsteer.xml": MJCF},
+    )
+    assert path == tmp_path / "run.mcap"
+    assert leftovers(tmp_path) == ["run.mcap"]
+    r = read_recording(path)
+
+    assert tuple(r.boom) == BOOM_FIELDS
+    for f in BOOM_FIELDS:
+        want = np.asarray(boom[f]).astype(r.boom[f].dtype)
+        assert r.boom[f].dtype == (np.int32 if f == "quadrant" else np.float64), f
+        # Bitwise equality: NaN, -0.0 and subnormals survive.
+        assert r.boom[f].tobytes() == want.tobytes(), f
+    assert np.signbit(r.boom["friction_n"][1])
+
+    assert r.observer is not None
+    assert tuple(r.observer) == OBSERVER_FIELDS
+    for f in OBSERVER_FIELDS:
+        assert r.observer[f].dtype == (np.bool_ if f in BOOL_FIELDS else np.float64), f
+        np.testing.assert_array_equal(r.observer[f], obs[f], err_msg=f)
+
+    assert r.tf is not None
+    t_tf, names, pos, quat = r.tf
+    assert names == tf[1]
+    np.testing.assert_array_equal(t_tf, np.rint(tf[0] * 1e9) / 1e9)
+    np.testing.assert_array_equal(pos, tf[2])
+    np.testing.assert_array_equal(quat, tf[3])
+    assert pos.shape == (len(tf[0]), 4, 3) and quat.shape == (len(tf[0]), 4, 4)
+
+    assert r.metadata["name"] == "lower-fast"
+    assert json.loads(r.metadata["params"]) == {"beta_pa": 1.4e9, "V0_m3": [1e-4, 2e-4], "n": 3}
+    assert set(r.metadata) == set(METADATA)
+    assert r.attachments == {"skidsteer.xml": MJCF}
+    assert r.attachment_media_types == {"skidsteer.xml": "application/xml"}
+
+
+def test_optional_channels_absent(tmp_path: Path) -> None:
+    boom, _, _ = make_run(0.1)
+    path = write_recording(tmp_path / "b.mcap", boom=boom, observer=None, tf=None)
+    r = read_recording(path)
+    assert r.observer is None and r.tf is None
+    assert r.metadata == {} and r.attachments == {}
+    np.testing.assert_array_equal(r.boom["p_a_pa"], boom["p_a_pa"])
+
+
+def test_empty_boom_is_readable(tmp_path: Path) -> None:
+    boom = {f: np.zeros(0) for f in BOOM_FIELDS}
+    r = read_recording(write_recording(tmp_path / "e.mcap", boom=boom))
+    assert tuple(r.boom) == BOOM_FIELDS
+    assert all(v.shape == (0,) for v in r.boom.values())
+
+
+def test_messages_in_time_order_with_channel_tie_break(tmp_path: Path) -> None:
+    path = write(tmp_path / "run.mcap")
+    with open(path, "rb") as fh:
+        reader = make_reader(fh)
+        ids = {ch.topic: ch.id for ch in reader.get_summary().channels.values()}
+        order = [ids[rec.BOOM_TOPIC], ids[rec.OBSERVER_TOPIC], ids[rec.TF_TOPIC]]
+        keys = []
+        seq: dict[int, list[int]] = {}
+        for _, channel, msg in reader.iter_messages(log_time_order=False):
+            assert msg.publish_time == msg.log_time
+            keys.append((msg.log_time, order.index(channel.id)))
+            seq.setdefault(channel.id, []).append(msg.sequence)
+    assert keys == sorted(keys), "messages not in (time, channel order) order in the file"
+    assert keys[0] == (0, 0) and keys[1] == (0, 1) and keys[2] == (0, 2)
+    for s in seq.values():
+        assert s == list(range(len(s)))  # sequence = row index within the channel
+
+
+def test_log_time_is_rounded_sim_time(tmp_path: Path) -> None:
+    boom, _, _ = make_run(0.5)
+    boom["t_s"] = boom["t_s"] + 1e-10 * 0.6  # 0.06 ns above each ms: rounds to the ms
+    path = write_recording(tmp_path / "t.mcap", boom=boom)
+    with open(path, "rb") as fh:
+        log_times = [m.log_time for _, _, m in make_reader(fh).iter_messages()]
+    assert log_times == [round(t * 1e9) for t in boom["t_s"].tolist()]
+    assert log_times[1] == 1_000_000
+
+
+# --------------------------------------------------------------------------------------------
+# Determinism
+
+
+def test_byte_identical_for_identical_inputs(tmp_path: Path) -> None:
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    a = write(tmp_path / "a" / "run.mcap")
+    time.sleep(1.1)  # a wall-clock time anywhere in the file would now differ
+    reordered = dict(reversed(list(METADATA.items())))
+    b = write(tmp_path / "b" / "other-name.mcap", metadata=reordered)
+    assert a.read_bytes() == b.read_bytes()
+
+
+def test_different_inputs_give_different_bytes(tmp_path: Path) -> None:
+    boom, obs, tf = make_run()
+    a = write(tmp_path / "a.mcap")
+    boom["p_a_pa"][1000] += 1.0
+    b = write(tmp_path / "b.mcap", boom=boom, observer=obs, tf=tf)
+    assert a.read_bytes() != b.read_bytes()
+
+
+def test_no_wall_clock_fields(tmp_path: Path) -> None:
+    path = write(tmp_path / "run.mcap")
+    with open(path, "rb") as fh:
+        reader = make_reader(fh)
+        assert reader.get_header().library == rec.LIBRARY
+        for att in reader.iter_attachments():
+            assert att.create_time == 0 and att.log_time == 0
+
+
+# --------------------------------------------------------------------------------------------
+# Validation and crash safety
+
+
+@pytest.mark.parametrize("missing", ["t_s", "quadrant", "charge_flow_m3_s", "p_charge_pa"])
+def test_missing_boom_field_is_named(tmp_path: Path, missing: str) -> None:
+    boom, _, _ = make_run(0.1)
+    del boom[missing]
+    with pytest.raises(ValueError, match=rf"boom: missing field\(s\) \['{missing}'\]"):
+        write_recording(tmp_path / "run.mcap", boom=boom)
+    assert leftovers(tmp_path) == []
+
+
+def test_length_mismatch_is_named_and_leaves_no_file(tmp_path: Path) -> None:
+    boom, obs, tf = make_run(0.1)
+    boom["p_b_pa"] = boom["p_b_pa"][:-1]
+    with pytest.raises(ValueError, match=r"boom: field 'p_b_pa' has length 99, expected 100"):
+        write_recording(tmp_path / "run.mcap", boom=boom, observer=obs, tf=tf)
+    assert leftovers(tmp_path) == []
+
+
+def test_observer_field_errors_are_named(tmp_path: Path) -> None:
+    boom, obs, _ = make_run(0.1)
+    del obs["alarm_extrapolated"]
+    with pytest.raises(ValueError, match=r"observer: missing field\(s\) \['alarm_extrapolated'\]"):
+        write_recording(tmp_path / "run.mcap", boom=boom, observer=obs)
+    _, obs, _ = make_run(0.1)
+    obs["alarm"] = np.full(len(obs["t_s"]), 2)
+    with pytest.raises(ValueError, match=r"observer: field 'alarm' must be bool or 0/1"):
+        write_recording(tmp_path / "run.mcap", boom=boom, observer=obs)
+    assert leftovers(tmp_path) == []
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda b: b.update(p_a=b["p_a_pa"]), r"unknown field\(s\) \['p_a'\]"),
+        (lambda b: b.update(quadrant=b["quadrant"] + 0.5), r"'quadrant' must hold integer"),
+        (lambda b: b.update(quadrant=b["quadrant"] * 2**40), r"'quadrant' is out of int32"),
+        (lambda b: b.update(quadrant=b["quadrant"] * 1e30), r"'quadrant' is out of int32"),
+        (lambda b: b.update(quadrant=b["quadrant"] > 2), r"'quadrant' must be integer"),
+        (lambda b: b.update(x_m=b["x_m"].reshape(-1, 2)), r"'x_m' must be 1-D"),
+        (lambda b: b.update(t_s=b["t_s"][::-1].copy()), r"t_s must be non-decreasing"),
+        (lambda b: b.update(t_s=b["t_s"] - 1.0), r"t_s must be >= 0"),
+        (lambda b: b["t_s"].__setitem__(3, np.nan), r"t_s contains non-finite"),
+    ],
+)
+def test_bad_boom_input_rejected(tmp_path: Path, change: Any, message: str) -> None:
+    boom, _, _ = make_run(0.1)
+    change(boom)
+    with pytest.raises(ValueError, match=message):
+        write_recording(tmp_path / "run.mcap", boom=boom)
+    assert leftovers(tmp_path) == []
+
+
+def test_bad_tf_shape_rejected(tmp_path: Path) -> None:
+    boom, _, (t, names, pos, quat) = make_run(0.1)
+    with pytest.raises(ValueError, match=r"tf: quat_wxyz has shape"):
+        write_recording(tmp_path / "run.mcap", boom=boom, tf=(t, names, pos, quat[..., :3]))
+    with pytest.raises(ValueError, match=r"tf: pos has shape"):
+        write_recording(tmp_path / "run.mcap", boom=boom, tf=(t, names[:3], pos, quat))
+    assert leftovers(tmp_path) == []
+
+
+class _FailingWriter(rec.Writer):
+    """mcap Writer that fails part-way through the messages, like a full disk would."""
+
+    seen_partial = False
+
+    def __init__(self, output: Any, **kwargs: Any) -> None:
+        super().__init__(output, **kwargs)
+        self._path = Path(output.name)
+        self._count = 0
+
+    def add_message(self, *args: Any, **kwargs: Any) -> None:
+        self._count += 1
+        if self._count == 500:
+            _FailingWriter.seen_partial = self._path.exists()
+            raise OSError("simulated failure mid-write")
+        super().add_message(*args, **kwargs)
+
+
+def test_exception_mid_write_leaves_no_file(tmp_path: Path, monkeypatch: Any) -> None:
+    monkeypatch.setattr(rec, "Writer", _FailingWriter)
+    _FailingWriter.seen_partial = False
+    with pytest.raises(OSError, match="simulated failure mid-write"):
+        write(tmp_path / "run.mcap")
+    assert _FailingWriter.seen_partial, "the failure should happen while run.mcap.partial exists"
+    assert leftovers(tmp_path) == []
+
+
+def test_failed_overwrite_keeps_previous_file(tmp_path: Path, monkeypatch: Any) -> None:
+    old = write(tmp_path / "run.mcap")
+    before = old.read_bytes()
+    monkeypatch.setattr(rec, "Writer", _FailingWriter)
+    with pytest.raises(OSError):
+        write(tmp_path / "run.mcap")
+    assert leftovers(tmp_path) == ["run.mcap"]
+    assert old.read_bytes() == before
+
+
+def test_stale_partial_is_replaced(tmp_path: Path) -> None:
+    (tmp_path / "run.mcap.partial").write_bytes(b"left over from a killed run")
+    write(tmp_path / "run.mcap")
+    assert leftovers(tmp_path) == ["run.mcap"]
+    read_recording(tmp_path / "run.mcap")
+
+
+# --------------------------------------------------------------------------------------------
+# The file as other readers see it
+
+
+def test_mcap_reader_sees_contract(tmp_path: Path) -> None:
+    path = write(tmp_path / "run.mcap")
+    with open(path, "rb") as fh:
+        reader = make_reader(fh, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        assert summary is not None
+        channels = {ch.topic: ch for ch in summary.channels.values()}
+        assert set(channels) == {"/boom/state", "/observer/state", "/tf"}
+        schema_names = {t: summary.schemas[ch.schema_id].name for t, ch in channels.items()}
+        assert schema_names == {
+            "/boom/state": "skidsteer.BoomState",
+            "/observer/state": "skidsteer.ObserverState",
+            "/tf": "foxglove.FrameTransforms",
+        }
+        for ch in channels.values():
+            schema = summary.schemas[ch.schema_id]
+            assert ch.message_encoding == "protobuf" and schema.encoding == "protobuf"
+            fds = descriptor_pb2.FileDescriptorSet.FromString(schema.data)
+            assert fds.file
+        # One schema record per message type.
+        assert len(summary.schemas) == 3
+        assert summary.statistics is not None
+        counts = summary.statistics.channel_message_counts
+        assert counts[channels["/boom/state"].id] == 2000
+        assert counts[channels["/observer/state"].id] == 400
+        assert counts[channels["/tf"].id] == 200
+        assert {ci.compression for ci in summary.chunk_indexes} == {"zstd"}
+
+        metas = list(reader.iter_metadata())
+        assert [m.name for m in metas] == ["scenario"]
+        assert metas[0].metadata["seed"] == "7"
+        atts = list(reader.iter_attachments())
+        assert [(a.name, a.media_type, bytes(a.data)) for a in atts] == [
+            ("skidsteer.xml", "application/xml", MJCF)
+        ]
+
+        boom, _, tf = make_run()
+        k = 0
+        for _, channel, _, msg in reader.iter_decoded_messages(topics=["/boom/state"]):
+            assert channel.topic == "/boom/state"
+            assert msg.p_a_pa == boom["p_a_pa"][k] and msg.quadrant == boom["quadrant"][k]
+            k += 1
+        assert k == 2000
+        _, _, _, tf_msg = next(reader.iter_decoded_messages(topics=["/tf"]))
+    first = tf_msg.transforms[0]
+    assert first.parent_frame_id == "world" and first.child_frame_id == "frame"
+    q = tf[3][0, 0]  # MuJoCo wxyz
+    assert (first.rotation.x, first.rotation.y, first.rotation.z, first.rotation.w) == (
+        q[1],
+        q[2],
+        q[3],
+        q[0],
+    )
+    assert first.translation.z == tf[2][0, 0, 2]
+
+
+def test_fast_encoding_is_valid_protobuf() -> None:
+    """The vectorised encoder writes every field; protobuf must parse it to the same values and,
+    without zero values (which protobuf omits), to the same bytes."""
+    rng = np.random.default_rng(3)
+    cols = {f: rng.uniform(1.0, 2.0, size=50) for f in BOOM_FIELDS}
+    cols["quadrant"] = rng.integers(1, 5, size=50)
+    checked = rec._validate_columns("boom", rec._BOOM_SPEC, cols)
+    rows = rec._encode_rows(rec._BOOM_SPEC, checked, BoomState)
+    for k, row in enumerate(rows):
+        msg = BoomState.FromString(row)
+        expected = BoomState(**{f: checked[f][k].item() for f in BOOM_FIELDS})
+        assert msg == expected
+        assert row == expected.SerializeToString()
+
+
+@pytest.mark.parametrize("quadrants", [[-1, 2, 3, 4], [0, 200, 1, 1], [2**31 - 1, -(2**31), 5, 0]])
+def test_int32_fallback_for_mixed_varint_widths(tmp_path: Path, quadrants: list[int]) -> None:
+    boom, _, _ = make_run(0.004)
+    boom["quadrant"] = np.array(quadrants)
+    r = read_recording(write_recording(tmp_path / "q.mcap", boom=boom))
+    assert r.boom["quadrant"].tolist() == quadrants
+    np.testing.assert_array_equal(r.boom["dp_pa"], boom["dp_pa"])
+
+
+# --------------------------------------------------------------------------------------------
+# Rerun
+
+
+def _rerun_struct_columns(chunks: list[Any], entity: str, component: str) -> Any:
+    """Concatenate the protobuf struct column of an entity over chunks, in log-time order."""
+    import pyarrow as pa
+
+    times, structs = [], []
+    for chunk in chunks:
+        if chunk.is_static or chunk.entity_path != entity:
+            continue
+        batch = chunk.to_record_batch()
+        if component not in batch.schema.names:
+            continue
+        structs.append(batch.column(component).flatten())
+        times.append(batch.column("message_log_time").cast(pa.int64()).to_numpy())
+    assert structs, f"rerun produced no {entity} {component} data"
+    order = np.argsort(np.concatenate(times), kind="stable")
+    return pa.concat_arrays(structs).take(pa.array(order)), np.sort(np.concatenate(times))
+
+
+def _check_rerun_boom(chunks: list[Any]) -> None:
+    import pyarrow as pa
+
+    boom, obs, _ = make_run()
+    struct, t_ns = _rerun_struct_columns(chunks, "/boom/state", "skidsteer.BoomState:message")
+    assert [f.name for f in struct.type] == list(BOOM_FIELDS)
+    assert struct.type.field("quadrant").type == pa.int32()
+    assert struct.type.field("p_a_pa").type == pa.float64()
+    np.testing.assert_array_equal(t_ns, np.rint(boom["t_s"] * 1e9).astype(np.int64))
+    for f in BOOM_FIELDS:
+        np.testing.assert_array_equal(struct.field(f).to_numpy(), boom[f], err_msg=f)
+    obs_struct, _ = _rerun_struct_columns(
+        chunks, "/observer/state", "skidsteer.ObserverState:message"
+    )
+    assert [f.name for f in obs_struct.type] == list(OBSERVER_FIELDS)
+    assert obs_struct.type.field("alarm").type == pa.bool_()
+    np.testing.assert_array_equal(obs_struct.field("dp_pred_pa").to_numpy(), obs["dp_pred_pa"])
+    tf_components = {
+        name
+        for c in chunks
+        if c.entity_path == "/tf" and not c.is_static
+        for name in c.to_record_batch().schema.names
+    }
+    assert {"Transform3D:translation", "Transform3D:quaternion"} <= tf_components
+
+
+def test_rerun_reads_recording_headless(tmp_path: Path) -> None:
+    rr = pytest.importorskip("rerun")
+    if not hasattr(rr, "chunk") or not hasattr(rr.chunk, "McapReader"):
+        pytest.skip(f"rerun {rr.__version__} has no rerun.chunk.McapReader")
+    path = write(tmp_path / "run.mcap")
+    reader = rr.chunk.McapReader(path, timeline_type="duration_ns")
+    assert reader.info().message_count == 2600
+    _check_rerun_boom(reader.stream().to_chunks())
+    # The documented Python route to a .rrd file.
+    rrd = tmp_path / "run.rrd"
+    rr.chunk.McapReader(path, timeline_type="duration_ns").stream().write_rrd(
+        rrd, application_id="skidsteer", recording_id="run"
+    )
+    _check_rerun_boom(rr.chunk.RrdReader(rrd).stream().to_chunks())
+
+
+def _rerun_cli() -> list[str] | None:
+    try:
+        import rerun_cli  # noqa: F401
+    except ImportError:
+        exe = shutil.which("rerun")
+        return [exe] if exe else None
+    return [sys.executable, "-m", "rerun_cli"]
+
+
+def test_rerun_cli_converts_recording(tmp_path: Path) -> None:
+    rr = pytest.importorskip("rerun")
+    cli = _rerun_cli()
+    if cli is None:
+        pytest.skip("no rerun CLI installed")
+    path = write(tmp_path / "run.mcap")
+    rrd = tmp_path / "run.rrd"
+    # CI=1: the rerun CLI turns its usage analytics off on CI; a test must not phone home.
+    env = {**os.environ, "CI": "1"}
+    cmd = [*cli, "mcap", "convert", str(path), "--timeline-type", "duration"]
+    cmd += ["--application-id", "skidsteer", "-o", str(rrd)]
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    _check_rerun_boom(rr.chunk.RrdReader(rrd).stream().to_chunks())
+    check = subprocess.run(
+        [*cli, "mcap", "check", str(path)], env=env, capture_output=True, text=True, timeout=120
+    )
+    assert check.returncode == 0, check.stderr
+    # Table rows: status, id, chunks, topic, issues ("—" when none).
+    rows = [line.split() for line in check.stdout.splitlines()]
+    status = {r[3]: (r[0], r[4:]) for r in rows if len(r) >= 5 and r[1].isdigit()}
+    for topic in ("/boom/state", "/observer/state", "/tf"):
+        assert status.get(topic) == ("ok", ["—"]), check.stdout
