@@ -151,6 +151,34 @@ def observer_pole_targets(params: ObserverParams) -> np.ndarray:
     return np.exp(-2.0 * math.pi * f * params.sample_time_s)
 
 
+def _pump_flow_into_closed_side(lm: LinearModel, low_side_on_charge: str | None) -> np.ndarray:
+    """F of Eq. 13, with the pump flow of the side that is not on the charge line made whole.
+
+    Eq. 9 splits the pump flow as Q_A = n V, Q_B = alpha n V: right in quadrants I/IV, where
+    line B trades the difference with the charge line. In II/III line A does that, and the
+    closed side B receives the whole pump flow, so its row carries -n / C_HB.
+    """
+    F = np.array(lm.F)
+    if low_side_on_charge == "a":
+        F[3, 0] = -lm.speed_rev_s / lm.c_hb_m3_pa
+    elif low_side_on_charge == "b":
+        F[3, 0] = -lm.speed_rev_s / lm.c_hb_m3_pa
+        F[2, 0] = lm.speed_rev_s / lm.c_ha_m3_pa
+    return F
+
+
+def _zoh(F: np.ndarray, lm: LinearModel, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Zero-order-hold A, B (inputs V_d and F_L) of (F, [G, G_load]) by the augmented expm."""
+    from scipy.linalg import expm
+
+    b = np.hstack([lm.G, lm.G_load])
+    aug = np.zeros((6, 6))
+    aug[:4, :4] = F
+    aug[:4, 4:] = b
+    e = expm(aug * T)
+    return e[:4, :4], e[:4, 4:], np.array(lm.C)
+
+
 def design(
     hydraulics: HydraulicParams,
     params: ObserverParams,
@@ -162,8 +190,8 @@ def design(
     lm = LinearModel.from_params(
         hydraulics, m_eq_kg, 0.0, c_v_n_s_m=c_v, low_side_on_charge=low_side_on_charge
     )
-    dm = lm.discretise(params.sample_time_s)
-    A, B, C = np.array(dm.A), np.array(dm.B), np.array(dm.C)
+    A, B, C = _zoh(_pump_flow_into_closed_side(lm, low_side_on_charge), lm,
+                   params.sample_time_s)
     targets = observer_pole_targets(params)
     # Place in scaled coordinates (V in V_max, v in 0.2 m/s, pressures in 100 bar): the raw
     # units differ by 1e12 and pole placement then returns gains with absurd cross-couplings.
