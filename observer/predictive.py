@@ -50,7 +50,14 @@ class ObserverDesignError(ValueError):
 @dataclass(frozen=True)
 class ObserverParams(Parameters):
     sample_time_s: float = param(0.005, "s", "paper: T = 5 ms", gt=0.0, le=0.1)
-    horizon_steps: float = param(6.0, "samples", "paper: n = 6, 30 ms prediction", ge=1.0, le=100.0)
+    horizon_steps: float = param(
+        10.0,
+        "samples",
+        "chosen (docs/observer.md): n = 10, 50 ms; the paper's n = 6 (30 ms) gives leads near "
+        "25 ms on this truth",
+        ge=1.0,
+        le=100.0,
+    )
     pole_low_hz: float = param(
         36.0, "Hz", "paper: observer poles around 40 Hz (DESIGN 6: 36-44)", gt=0.0
     )
@@ -60,9 +67,17 @@ class ObserverParams(Parameters):
         10.0, "1/s", "DESIGN section 6: PI gain KI 10 1/s", ge=0.0, le=1000.0
     )
     alarm_margin_pa: float = param(
-        0.0,
+        3.0e5,
         "Pa",
-        "alarm when the prediction comes within this of crossing (0: at the crossing)",
+        "chosen (docs/observer.md trade-off): alarm when the prediction comes within this of "
+        "crossing",
+        ge=0.0,
+        le=50e5,
+    )
+    alarm_arm_pa: float = param(
+        2.0e5,
+        "Pa",
+        "alarm armed only while |measured dp| exceeds this (the scoring hysteresis)",
         ge=0.0,
         le=50e5,
     )
@@ -73,10 +88,18 @@ class ObserverParams(Parameters):
         0.0, "N s/m", "c_v of the model; 0 = the circuit's viscous seal friction", ge=0.0
     )
     charge_side: float = param(
-        0.0,
+        1.0,
         "0/1",
         "1 = the low-pressure side includes the charge accumulator (its POCV is "
         "open in Fig. 1): B while dp >= 0, A while dp < 0; 0 = the paper's closed lines",
+        ge=0.0,
+        le=1.0,
+    )
+    coulomb_friction: float = param(
+        1.0,
+        "0/1",
+        "1 = the model carries the seal's Coulomb force at the estimated velocity "
+        "(beyond the paper's viscous-only Eq. 3)",
         ge=0.0,
         le=1.0,
     )
@@ -151,34 +174,6 @@ def observer_pole_targets(params: ObserverParams) -> np.ndarray:
     return np.exp(-2.0 * math.pi * f * params.sample_time_s)
 
 
-def _pump_flow_into_closed_side(lm: LinearModel, low_side_on_charge: str | None) -> np.ndarray:
-    """F of Eq. 13, with the pump flow of the side that is not on the charge line made whole.
-
-    Eq. 9 splits the pump flow as Q_A = n V, Q_B = alpha n V: right in quadrants I/IV, where
-    line B trades the difference with the charge line. In II/III line A does that, and the
-    closed side B receives the whole pump flow, so its row carries -n / C_HB.
-    """
-    F = np.array(lm.F)
-    if low_side_on_charge == "a":
-        F[3, 0] = -lm.speed_rev_s / lm.c_hb_m3_pa
-    elif low_side_on_charge == "b":
-        F[3, 0] = -lm.speed_rev_s / lm.c_hb_m3_pa
-        F[2, 0] = lm.speed_rev_s / lm.c_ha_m3_pa
-    return F
-
-
-def _zoh(F: np.ndarray, lm: LinearModel, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Zero-order-hold A, B (inputs V_d and F_L) of (F, [G, G_load]) by the augmented expm."""
-    from scipy.linalg import expm
-
-    b = np.hstack([lm.G, lm.G_load])
-    aug = np.zeros((6, 6))
-    aug[:4, :4] = F
-    aug[:4, 4:] = b
-    e = expm(aug * T)
-    return e[:4, :4], e[:4, 4:], np.array(lm.C)
-
-
 def design(
     hydraulics: HydraulicParams,
     params: ObserverParams,
@@ -190,8 +185,8 @@ def design(
     lm = LinearModel.from_params(
         hydraulics, m_eq_kg, 0.0, c_v_n_s_m=c_v, low_side_on_charge=low_side_on_charge
     )
-    A, B, C = _zoh(_pump_flow_into_closed_side(lm, low_side_on_charge), lm,
-                   params.sample_time_s)
+    dm = lm.discretise(params.sample_time_s)
+    A, B, C = np.array(dm.A), np.array(dm.B), np.array(dm.C)
     targets = observer_pole_targets(params)
     # Place in scaled coordinates (V in V_max, v in 0.2 m/s, pressures in 100 bar): the raw
     # units differ by 1e12 and pole placement then returns gains with absurd cross-couplings.
@@ -300,13 +295,22 @@ class PredictiveObserver:
         self.load_hat_n = p.load_kp * f_err + p.load_ki_per_s * (
             self.T * self._integral - 0.5 * self.T * f_err
         )  # Eq. 23
-        u = np.array([u_now, self.load_hat_n])
+        u = np.array([u_now, self.load_hat_n + self.coulomb_force_n()])
         self.x_hat = d.A_LC @ self.x_hat + d.L @ y + d.B @ u  # Eq. 19
         return self.predict(u_future)
 
+    def coulomb_force_n(self) -> float:
+        """The seal's Coulomb part at the estimated velocity (0 for the paper's viscous-only
+        Eq. 3). Known from the machine like c_v, so the PI estimator need not chase it."""
+        if self.params.coulomb_friction < 0.5:
+            return 0.0
+        fr = self.hydraulics.friction
+        return fr.coulomb_n * math.tanh(self.x_hat[1] / fr.coulomb_velocity_mps)
+
     def predict(self, u_future: np.ndarray) -> float:
         """dp at k+n from x_hat(k+1) and the inputs u(k+1..k+n-1) (Eq. 20)."""
-        z = np.concatenate([self.x_hat, np.asarray(u_future, dtype=float), [self.load_hat_n]])
+        load = self.load_hat_n + self.coulomb_force_n()
+        z = np.concatenate([self.x_hat, np.asarray(u_future, dtype=float), [load]])
         x_bar = self.design.predictor @ z
         return float(x_bar[2] - x_bar[3])
 
@@ -325,8 +329,15 @@ def extrapolated_future(u_now: float, u_prev: float, n: int) -> np.ndarray:
     return u_now + (u_now - u_prev) * np.arange(1, n)
 
 
-def alarm(dp_now_pa: float, dp_pred_pa: float, margin_pa: float) -> bool:
-    """A predicted crossing: the prediction has (nearly) the opposite sign of the present dp."""
+def alarm(dp_now_pa: float, dp_pred_pa: float, margin_pa: float, arm_pa: float = 0.0) -> bool:
+    """A predicted crossing: the prediction has (nearly) the opposite sign of the present dp.
+
+    Armed only while the measured dp is clearly on one side (|dp| >= ``arm_pa``): just after a
+    crossing the prediction still carries the old side for a sample or two, and that is not a
+    forecast of the next crossing.
+    """
+    if abs(dp_now_pa) < arm_pa:
+        return False
     if dp_now_pa >= 0.0:
         return dp_pred_pa < margin_pa
     return dp_pred_pa > -margin_pa
@@ -360,5 +371,5 @@ def replay(
         out["dp_pred_pa"][k] = pred
         out["dp_hat_pa"][k] = obs.dp_hat_pa
         out["load_force_hat_n"][k] = obs.load_hat_n
-        alarms[k] = alarm(y[k, 1] - y[k, 2], pred, params.alarm_margin_pa)
+        alarms[k] = alarm(y[k, 1] - y[k, 2], pred, params.alarm_margin_pa, params.alarm_arm_pa)
     return {"t_s": np.asarray(t_s, dtype=float), **out, "alarm": alarms}

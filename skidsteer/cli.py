@@ -14,6 +14,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
+import numpy as np
+
 
 class UsageError(Exception):
     """A bad argument: reported in one line, exit status 2."""
@@ -252,6 +254,171 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_analyze(args: argparse.Namespace) -> int:
+    from observer.analysis import UncertaintySet, analysis_report, plot_frequency_response
+    from observer.linear_model import (
+        NOMINAL_PAYLOAD_KG,
+        NOMINAL_PHI_RAD,
+        LinearisationPoint,
+        LinearModel,
+    )
+    from skidsteer.machine import Machine
+
+    overrides, _ = parse_overrides(args.set or [])
+    from skidsteer.params import RunParams
+
+    params = RunParams().with_overrides(overrides).hydraulics
+    payload = NOMINAL_PAYLOAD_KG if args.payload_kg is None else args.payload_kg
+    machine = Machine(payload)
+    lo, hi = machine.lift_range_rad()
+    phi = NOMINAL_PHI_RAD if args.phi_rad is None else args.phi_rad
+    if not lo <= phi <= hi:
+        raise UsageError(f"--phi-rad {phi!r} is outside the lift range [{lo:.4f}, {hi:.4f}] rad")
+    point = LinearisationPoint.from_kinematics(machine.operating_point(phi), payload_kg=payload)
+    points = []
+    for m in (0.0, 300.0, 840.0):
+        mc = Machine(m)
+        points += [
+            LinearisationPoint.from_kinematics(mc.operating_point(f), payload_kg=m)
+            for f in np.linspace(lo, hi, 5)
+        ]
+    report = analysis_report(params, point, points)
+    if args.plot:
+        out = Path(args.plot)
+        if out.suffix != ".png" or not (out.parent if str(out.parent) else Path(".")).is_dir():
+            raise UsageError(f"--plot {args.plot!r} must be a .png in an existing directory")
+        nominal = LinearModel.from_point(params, point)
+        plot_frequency_response(
+            nominal, UncertaintySet.from_pairs(points).models(params, nominal), str(out)
+        )
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    print(
+        f"Linear model at payload {payload:g} kg, phi {phi:.3f} rad: "
+        f"m_eq {point.m_eq_kg / 1e3:.2f} t, F_L {point.load_force_n / 1e3:.2f} kN"
+    )
+    print(f"  {'mode':<20} {'frequency [Hz]':>15} {'damping':>8}")
+    for p in report["poles"]:
+        print(f"  {p['mode']:<20} {p['frequency_hz']:15.3f} {p['damping']:8.3f}")
+    c, ph, dl = report["crossover_rad_s"], report["phase_lag_deg"], report["delay_s"]
+    print(
+        f"  crossover {c[0]:.1f}-{c[1]:.1f} rad/s, phase lag {ph[0]:.0f}-{ph[1]:.0f} deg, "
+        f"delay {dl[0]:.3f}-{dl[1]:.3f} s (with the 5 ms sample delay; paper: 41-73 rad/s, "
+        "161-173 deg, 0.041-0.069 s)"
+    )
+    ph0, dl0 = report["phase_lag_without_sample_delay_deg"], report["delay_without_sample_delay_s"]
+    print(
+        f"  without the sample delay: phase lag {ph0[0]:.0f}-{ph0[1]:.0f} deg, "
+        f"delay {dl0[0]:.3f}-{dl0[1]:.3f} s"
+    )
+    return 0
+
+
+def _format_score(s: dict[str, Any]) -> str:
+    first = s["first_lead_s"]
+    med = s["lead_median_s"]
+    mn = s["lead_min_s"]
+    return (
+        f"first {'/'.join(f'{1e3 * x:.0f}' for x in first) or '-'} ms, "
+        f"median {'-' if med is None else f'{1e3 * med:.0f}'} ms, "
+        f"min {'-' if mn is None else f'{1e3 * mn:.0f}'} ms, missed {s['missed']}, "
+        f"false alarms {s['false_alarms']}, RMS {s['rms_error_pa'] / 1e5:.1f} bar, "
+        f"max {s['max_error_pa'] / 1e5:.1f} bar"
+    )
+
+
+def cmd_score(args: argparse.Namespace) -> int:
+    from skidsteer.evaluation import score_recording
+
+    path = Path(args.path)
+    if not path.is_file():
+        raise UsageError(f"recording {str(path)!r} does not exist")
+    if not 0.0 <= args.hysteresis_bar <= 50.0:
+        raise UsageError(f"--hysteresis-bar {args.hysteresis_bar!r} outside [0, 50]")
+    try:
+        result = score_recording(path, hysteresis_pa=args.hysteresis_bar * 1e5)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    print(
+        f"{path}: {result['true_crossings']} true crossings (hysteresis "
+        f"{result['hysteresis_pa'] / 1e5:g} bar), horizon {result['horizon_s'] * 1e3:.0f} ms"
+    )
+    print(f"  observer           {_format_score(result['observer'])}")
+    for name, s in result["baselines"].items():
+        print(f"  {name:<18} {_format_score(s)}")
+    return 0
+
+
+def _payload_range(text: str) -> list[float]:
+    parts = text.split(":")
+    try:
+        nums = [float(p) for p in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--payload-kg {text!r}: expected M, START:STOP:STEP or a comma list"
+        ) from None
+    if len(nums) == 3:
+        start, stop, step = nums
+        if step <= 0 or stop < start:
+            raise argparse.ArgumentTypeError(f"--payload-kg {text!r}: need STEP > 0, STOP >= START")
+        values = list(np.arange(start, stop + 1e-9, step))
+    elif len(nums) == 1 and "," in text:
+        values = [float(p) for p in text.split(",")]
+    elif len(nums) == 1:
+        values = nums
+    else:
+        raise argparse.ArgumentTypeError(f"--payload-kg {text!r}: expected START:STOP:STEP")
+    return [_payload(str(v)) for v in values]
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from skidsteer import scenarios
+    from skidsteer.evaluation import plot_sweep, print_progress, sweep, sweep_rows, write_csv
+
+    overrides, ramp = parse_overrides(args.set or [])
+    if ramp is not None:
+        raise UsageError("sweep takes no scenario.ramp_s; write a TOML scenario instead")
+    try:
+        scenarios.resolve(args.scenario)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    out = Path(args.out) if args.out else Path("recordings") / f"sweep_{Path(args.scenario).stem}"
+    if not (out.parent if str(out.parent) else Path(".")).is_dir():
+        raise UsageError(f"--out {str(out)!r}: directory {str(out.parent)!r} does not exist")
+    print(f"sweep {args.scenario}: {len(args.payload_kg)} payloads", file=sys.stderr)
+    results = sweep(
+        args.scenario, args.payload_kg, overrides, seed=args.seed, progress=print_progress
+    )
+    rows = sweep_rows(results)
+    write_csv(rows, out.with_suffix(".csv"))
+    plot_sweep(rows, out.with_suffix(".png"), f"{args.scenario}: lead time and error")
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    print(
+        f"{'payload':>8} {'cross':>5} | {'observer: first/med/min ms, miss, FA, RMS bar':<44} | "
+        f"{'constant input':<30} | extrapolated input"
+    )
+    for r in rows:
+        cells = []
+        for name in ("observer", "constant_input", "extrapolated_input"):
+            cells.append(
+                f"{r[name + '_first_lead_ms'] or '-'}/{r[name + '_median_lead_ms'] or '-'}"
+                f"/{r[name + '_min_lead_ms'] or '-'}, {r[name + '_missed']}, "
+                f"{r[name + '_false_alarms']}, {r[name + '_rms_error_bar']}"
+            )
+        print(
+            f"{r['payload_kg']:8.0f} {r['true_crossings']:5d} | {cells[0]:<44} | "
+            f"{cells[1]:<30} | {cells[2]}"
+        )
+    print(f"wrote {out.with_suffix('.csv')} and {out.with_suffix('.png')}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="skidsteer", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -295,6 +462,39 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("path")
     s.add_argument("--out", default=None)
     s.set_defaults(func=cmd_plot)
+
+    s = sub.add_parser("analyze", help="the linear model: Table 1 poles, Fig. 5 band, Eq. 24-25")
+    s.add_argument("--payload-kg", type=_payload, default=None)
+    s.add_argument("--phi-rad", type=_finite, default=None)
+    s.add_argument("--set", action="append", metavar="NAME=VALUE")
+    s.add_argument("--plot", default=None, help="write a Fig. 5-style PNG")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_analyze)
+
+    s = sub.add_parser("score", help="score the observer and baselines of a recording")
+    s.add_argument("path")
+    s.add_argument(
+        "--hysteresis-bar",
+        type=_finite,
+        default=2.0,
+        help="band a true crossing must pass through (default 2 bar)",
+    )
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_score)
+
+    s = sub.add_parser("sweep", help="run and score a scenario over payloads")
+    s.add_argument("scenario")
+    s.add_argument(
+        "--payload-kg",
+        type=_payload_range,
+        default=_payload_range("0:840:120"),
+        help="START:STOP:STEP or a comma list (default 0:840:120)",
+    )
+    s.add_argument("--set", action="append", metavar="NAME=VALUE")
+    s.add_argument("--seed", type=_seed, default=0)
+    s.add_argument("--out", default=None, help="path stem for the CSV and PNG")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_sweep)
     return p
 
 

@@ -25,9 +25,10 @@ from hydraulics.parameters import Parameters, param
 class ControlParams(Parameters):
     period_s: float = param(0.005, "s", "paper: digital sampling time T = 5 ms", gt=0.0, le=0.1)
     reference_delay_s: float = param(
-        0.030,
+        0.050,
         "s",
-        "paper: reference delayed by the 30 ms prediction horizon (0 allowed)",
+        "= the observer horizon (10 x 5 ms; paper: 30 ms; under 0.1 s an operator does not "
+        "notice); 0 allowed",
         ge=0.0,
         le=0.5,
     )

@@ -233,11 +233,11 @@ def simulate(
                 ob["t_s"][i] = t
                 ob["dp_hat_pa"][i] = obs.dp_hat_pa
                 ob["load_force_hat_n"][i] = obs.load_hat_n
-                margin = op.alarm_margin_pa
-                ob["alarm"][i] = alarm(dp_meas, ob["dp_pred_pa"][i], margin)
-                ob["alarm_constant"][i] = alarm(dp_meas, ob["dp_pred_constant_pa"][i], margin)
+                margin, arm = op.alarm_margin_pa, op.alarm_arm_pa
+                ob["alarm"][i] = alarm(dp_meas, ob["dp_pred_pa"][i], margin, arm)
+                ob["alarm_constant"][i] = alarm(dp_meas, ob["dp_pred_constant_pa"][i], margin, arm)
                 ob["alarm_extrapolated"][i] = alarm(
-                    dp_meas, ob["dp_pred_extrapolated_pa"][i], margin
+                    dp_meas, ob["dp_pred_extrapolated_pa"][i], margin, arm
                 )
             applied = transport.push(disp_cmd)
             # Log the state at t (before the step): pressures, pose and their load.

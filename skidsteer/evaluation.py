@@ -1,0 +1,237 @@
+"""Scoring recordings, payload sweeps and the observer's lead / false-alarm trade-off."""
+
+from __future__ import annotations
+
+import csv
+import sys
+from collections.abc import Callable, Sequence
+from concurrent.futures import Executor, ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from observer import scoring
+from observer.predictive import ObserverParams, replay
+from skidsteer.params import RunParams
+from skidsteer.recording import read_recording
+
+PREDICTORS = {
+    "observer": ("dp_pred_pa", "alarm"),
+    "constant_input": ("dp_pred_constant_pa", "alarm_constant"),
+    "extrapolated_input": ("dp_pred_extrapolated_pa", "alarm_extrapolated"),
+}
+
+
+def score_arrays(
+    boom: dict[str, np.ndarray],
+    obs: dict[str, np.ndarray],
+    *,
+    hysteresis_pa: float = scoring.DEFAULT_HYSTERESIS_PA,
+    window_s: float = scoring.DEFAULT_WINDOW_S,
+) -> dict[str, Any]:
+    """Observer and both baselines against the truth dp (one set of true crossings)."""
+    horizon = float(obs["horizon_s"][0])
+    crossings = scoring.true_crossings(boom["t_s"], boom["dp_pa"], hysteresis_pa)
+    out: dict[str, Any] = {
+        "horizon_s": horizon,
+        "hysteresis_pa": hysteresis_pa,
+        "window_s": window_s,
+        "true_crossings": len(crossings),
+    }
+    results = {}
+    for name, (pred, al) in PREDICTORS.items():
+        results[name] = scoring.score(
+            boom["t_s"],
+            boom["dp_pa"],
+            obs["t_s"],
+            obs[pred],
+            obs[al],
+            horizon,
+            hysteresis_pa=hysteresis_pa,
+            window_s=window_s,
+            crossings=crossings,
+        )
+    out["observer"] = results.pop("observer")
+    out["baselines"] = results
+    return out
+
+
+def score_recording(path: str | Path, **kw: float) -> dict[str, Any]:
+    rec = read_recording(path)
+    if rec.observer is None:
+        raise ValueError(f"recording {str(path)!r} has no /observer/state channel to score")
+    return score_arrays(rec.boom, rec.observer, **kw)
+
+
+def _run_and_score(args: tuple[str, float, dict[str, float], int]) -> dict[str, Any]:
+    from skidsteer.simulation import simulate
+
+    scenario, payload, overrides, seed = args
+    run = simulate(scenario, payload_kg=payload, overrides=overrides, seed=seed)
+    s = score_arrays(run.boom, run.observer)
+    return {"payload_kg": payload, "summary": run.summary(), "score": s}
+
+
+def sweep(
+    scenario: str,
+    payloads_kg: Sequence[float],
+    overrides: dict[str, float] | None = None,
+    seed: int = 0,
+    executor: Executor | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Run and score ``scenario`` at each payload; any ``concurrent.futures.Executor`` spreads
+    it (default: a process pool over the local cores; a Dask client's executor works too)."""
+    jobs = [(scenario, float(p), dict(overrides or {}), seed) for p in payloads_kg]
+    own = executor is None
+    ex = executor or ProcessPoolExecutor()
+    try:
+        futures = [ex.submit(_run_and_score, j) for j in jobs]
+        results = []
+        for i, f in enumerate(futures):
+            results.append(f.result())
+            if progress:
+                progress(i + 1, len(futures))
+    finally:
+        if own:
+            ex.shutdown()
+    return results
+
+
+def sweep_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    rows = []
+    for r in results:
+        row: dict[str, Any] = {
+            "payload_kg": r["payload_kg"],
+            "true_crossings": r["score"]["true_crossings"],
+            "quadrant_switches": r["summary"]["quadrant_switches"],
+        }
+        for name in PREDICTORS:
+            s = r["score"]["observer"] if name == "observer" else r["score"]["baselines"][name]
+            first = s["first_lead_s"]
+            row[f"{name}_first_lead_ms"] = round(1e3 * min(first), 1) if first else None
+            row[f"{name}_median_lead_ms"] = (
+                round(1e3 * s["lead_median_s"], 1) if s["lead_median_s"] is not None else None
+            )
+            row[f"{name}_min_lead_ms"] = (
+                round(1e3 * s["lead_min_s"], 1) if s["lead_min_s"] is not None else None
+            )
+            row[f"{name}_missed"] = s["missed"]
+            row[f"{name}_false_alarms"] = s["false_alarms"]
+            row[f"{name}_rms_error_bar"] = round(s["rms_error_pa"] / 1e5, 2)
+            row[f"{name}_max_error_bar"] = round(s["max_error_pa"] / 1e5, 2)
+        rows.append(row)
+    return rows
+
+
+def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
+    tmp = path.with_name(path.name + ".partial")
+    with tmp.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    tmp.replace(path)
+
+
+def plot_sweep(rows: list[dict[str, Any]], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    p = [r["payload_kg"] for r in rows]
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    styles = {"observer": "o-", "constant_input": "s--", "extrapolated_input": "^:"}
+    for name, st in styles.items():
+        first = [
+            r[f"{name}_first_lead_ms"] if r[f"{name}_first_lead_ms"] is not None else np.nan
+            for r in rows
+        ]
+        med = [
+            r[f"{name}_median_lead_ms"] if r[f"{name}_median_lead_ms"] is not None else np.nan
+            for r in rows
+        ]
+        ax[0].plot(p, first, st, label=f"{name}: first crossing")
+        ax[0].plot(p, med, st, alpha=0.4, label=f"{name}: median")
+        ax[1].plot(p, [r[f"{name}_rms_error_bar"] for r in rows], st, label=name)
+    ax[0].set_xlabel("payload [kg]")
+    ax[0].set_ylabel("lead time [ms]")
+    ax[0].legend(fontsize=7)
+    ax[1].set_xlabel("payload [kg]")
+    ax[1].set_ylabel("RMS error of dp(t + horizon) [bar]")
+    ax[1].legend(fontsize=7)
+    for a in ax:
+        a.grid(True, lw=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    tmp = path.with_name(path.stem + ".partial.png")
+    fig.savefig(tmp, dpi=90)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def print_progress(done: int, total: int) -> None:
+    print(f"\r  {done}/{total} runs", end="" if done < total else "\n", file=sys.stderr, flush=True)
+
+
+def replay_recording(
+    boom: dict[str, np.ndarray], obs_t_s: np.ndarray, params: RunParams, observer: ObserverParams
+) -> dict[str, np.ndarray]:
+    """Run an observer variant over a recorded run (batch form), at the control samples.
+
+    The recording holds the sensor truth (noise off), and V_d as applied; the future inputs
+    come from the recorded V_d, as the delayed reference would make them known.
+    """
+    t = boom["t_s"]
+    idx = np.searchsorted(t, obs_t_s)
+    y = np.column_stack([boom["disp_m3"][idx], boom["p_a_pa"][idx], boom["p_b_pa"][idx]])
+    out = replay(params.hydraulics, observer, obs_t_s, y, boom["disp_cmd_m3"][idx])
+    out["horizon_s"] = np.full(len(obs_t_s), observer.horizon_s)
+    return out
+
+
+def tradeoff(
+    recordings: Sequence[tuple[str, dict[str, np.ndarray], np.ndarray]],
+    margins_pa: Sequence[float],
+    horizons: Sequence[int],
+    params: RunParams | None = None,
+) -> list[dict[str, Any]]:
+    """Lead and false alarms against the alarm margin and horizon, by replaying recordings.
+
+    ``recordings``: (label, boom arrays, observer sample times) per run.
+    """
+    import dataclasses
+
+    params = params or RunParams()
+    rows = []
+    for h in horizons:
+        for m in margins_pa:
+            op = dataclasses.replace(
+                params.observer, horizon_steps=float(h), alarm_margin_pa=float(m)
+            )
+            for label, boom, obs_t in recordings:
+                o = replay_recording(boom, obs_t, params, op)
+                s = scoring.score(
+                    boom["t_s"], boom["dp_pa"], o["t_s"], o["dp_pred_pa"], o["alarm"], op.horizon_s
+                )
+                rows.append(
+                    {
+                        "run": label,
+                        "horizon_ms": round(op.horizon_s * 1e3),
+                        "margin_bar": m / 1e5,
+                        "crossings": len(s["crossings"]),
+                        "missed": s["missed"],
+                        "false_alarms": s["false_alarms"],
+                        "first_lead_ms": round(1e3 * min(s["first_lead_s"]), 1)
+                        if s["first_lead_s"]
+                        else None,
+                        "median_lead_ms": round(1e3 * s["lead_median_s"], 1)
+                        if s["lead_median_s"] is not None
+                        else None,
+                        "min_lead_ms": round(1e3 * s["lead_min_s"], 1)
+                        if s["lead_min_s"] is not None
+                        else None,
+                    }
+                )
+    return rows
