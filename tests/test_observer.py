@@ -1,0 +1,161 @@
+"""The predictive observer (Eq. 17-23) against the multibody truth (paper Fig. 6)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from hydraulics.circuit import HydraulicParams
+from observer.predictive import (
+    ObserverDesignError,
+    ObserverParams,
+    PredictiveObserver,
+    design,
+    replay,
+)
+from skidsteer.evaluation import replay_recording, score_arrays
+from skidsteer.operator import JoystickProfile
+from skidsteer.params import RunParams
+from skidsteer.scenarios import Scenario
+from skidsteer.simulation import simulate
+
+LIGHT_KG = [0.0, 100.0]
+
+
+@pytest.fixture(scope="module")
+def runs():
+    out = {}
+    for sc in ("lower-fast", "raise-lower"):
+        for p in LIGHT_KG:
+            out[sc, p] = simulate(sc, payload_kg=p)
+    return out
+
+
+def _hold_measurements(payload_kg: float, duration_s: float = 2.0):
+    hold = Scenario(
+        "hold",
+        "",
+        JoystickProfile.from_points([[0.0, 0.0]]),
+        duration_s=duration_s,
+        start_fraction=0.5,
+    )
+    run = simulate(hold, payload_kg=payload_kg)
+    b = run.boom
+    idx = np.arange(0, len(b["t_s"]), 5)
+    y = np.column_stack([b["disp_m3"][idx], b["p_a_pa"][idx], b["p_b_pa"][idx]])
+    return run, y, b["disp_cmd_m3"][idx], b["load_force_n"][idx]
+
+
+@pytest.mark.parametrize("payload", [0.0, 400.0, 840.0])
+def test_converges_from_a_wrong_initial_state_within_0p1_s(payload):
+    run, y, u, _ = _hold_measurements(payload)
+    obs = PredictiveObserver(HydraulicParams())
+    obs.reset(y[0])
+    obs.x_hat = obs.x_hat + np.array([5e-6, 0.05, 20e5, -10e5])  # far off in every state
+    n_future = obs.n - 1
+    errors = []
+    for k in range(len(y)):
+        obs.update(y[k], u[k], np.zeros(n_future))
+        errors.append(
+            abs(obs.dp_hat_pa - (y[min(k + 1, len(y) - 1), 1] - y[min(k + 1, len(y) - 1), 2]))
+        )
+    settled = int(round(0.1 / obs.T))
+    assert errors[0] > 5e5
+    assert max(errors[settled:]) < 0.5e5, f"dp error after 0.1 s: {max(errors[settled:]):.0f} Pa"
+
+
+@pytest.mark.parametrize("payload", [0.0, 400.0, 840.0])
+def test_load_estimate_converges_to_multibody_load_when_holding(payload):
+    """DESIGN's gains (Kp 0.5, KI 10 1/s) give a time constant of about 2.5 s."""
+    run, y, u, f_l = _hold_measurements(payload, duration_s=8.0)
+    obs = PredictiveObserver(HydraulicParams())
+    obs.reset(y[0], load_force_n=0.5 * f_l[0])  # start 50 % low
+    for k in range(len(y)):
+        obs.update(y[k], u[k], np.zeros(obs.n - 1))
+    assert obs.load_hat_n == pytest.approx(f_l[-1], rel=0.05)
+
+
+def test_batch_replay_equals_the_streaming_observer(runs):
+    run = runs["lower-fast", 0.0]
+    o = replay_recording(run.boom, run.observer["t_s"], run.params, run.params.observer)
+    np.testing.assert_allclose(o["dp_pred_pa"], run.observer["dp_pred_pa"], rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(o["alarm"], run.observer["alarm"])
+
+
+@pytest.mark.filterwarnings("ignore:Convergence was not reached")
+def test_design_refuses_an_unstable_observer():
+    params = dataclasses.replace(ObserverParams(), pole_low_hz=1e-9, pole_high_hz=2e-9)
+    with pytest.raises(ObserverDesignError, match="spectral radius"):
+        design(HydraulicParams(), params, 14.8e3)
+
+
+def test_observer_poles_near_40_hz():
+    d = design(HydraulicParams(), ObserverParams(), 14.8e3)
+    f = -np.log(np.abs(d.poles)) / (2 * np.pi * 0.005)
+    assert np.all((f > 35.0) & (f < 45.0)), f
+
+
+@pytest.mark.parametrize("scenario", ["lower-fast", "raise-lower"])
+def test_empty_bucket_every_crossing_predicted_with_lead(runs, scenario):
+    """Targets (issue 6) on the empty bucket: every crossing predicted, the first of each
+    lowering >= 40 ms ahead, every one >= 25 ms, median >= 35 ms."""
+    s = score_arrays(runs[scenario, 0.0].boom, runs[scenario, 0.0].observer)["observer"]
+    assert len(s["crossings"]) >= 3
+    assert s["missed"] == 0
+    assert s["first_lead_s"] and min(s["first_lead_s"]) >= 0.040
+    assert s["lead_min_s"] >= 0.025
+    assert s["lead_median_s"] >= 0.035
+
+
+def test_100_kg_lowering_predicted_with_lead(runs):
+    """At 100 kg every crossing is caught and the first and median targets hold; the shortest
+    lead is 20 ms, short of the 25 ms target (docs/observer.md: near-grazing crossings at the
+    end of the cycle)."""
+    s = score_arrays(runs["lower-fast", 100.0].boom, runs["lower-fast", 100.0].observer)
+    o = s["observer"]
+    assert o["missed"] == 0
+    assert min(o["first_lead_s"]) >= 0.040
+    assert o["lead_median_s"] >= 0.035
+    assert o["lead_min_s"] >= 0.020
+
+
+@pytest.mark.parametrize(
+    "scenario, payload",
+    [("lower-fast", 400.0), ("lower-fast", 840.0), ("raise-lower", 600.0), ("lower-slow", 0.0)],
+)
+def test_no_false_alarm_when_nothing_crosses(scenario, payload):
+    run = simulate(scenario, payload_kg=payload)
+    s = score_arrays(run.boom, run.observer)
+    assert s["true_crossings"] == 0
+    assert s["observer"]["false_alarms"] == 0
+
+
+@pytest.mark.parametrize("payload", LIGHT_KG)
+def test_observer_beats_constant_input_on_first_lead_and_error(runs, payload):
+    s = score_arrays(runs["lower-fast", payload].boom, runs["lower-fast", payload].observer)
+    obs, const = s["observer"], s["baselines"]["constant_input"]
+    assert obs["first_lead_s"]
+    assert not const["first_lead_s"] or min(obs["first_lead_s"]) > min(const["first_lead_s"])
+    assert obs["rms_error_pa"] < const["rms_error_pa"]
+
+
+def test_command_noise_hurts_extrapolation_more_than_the_observer():
+    """The paper: extrapolating past inputs "is too sensitive to noise"; the delayed
+    reference gives the observer the noisy future exactly."""
+    run = simulate("lower-fast", overrides={"sensors.command_noise": 0.03}, seed=3)
+    s = score_arrays(run.boom, run.observer)
+    assert s["observer"]["rms_error_pa"] < s["baselines"]["extrapolated_input"]["rms_error_pa"]
+    assert s["observer"]["rms_error_pa"] < s["baselines"]["constant_input"]["rms_error_pa"]
+
+
+def test_replay_function_shapes():
+    t = np.arange(20) * 0.005
+    y = np.column_stack([np.zeros(20), np.full(20, 40e5), np.full(20, 22e5)])
+    out = replay(HydraulicParams(), ObserverParams(), t, y, np.zeros(20))
+    assert set(out) >= {"t_s", "dp_hat_pa", "dp_pred_pa", "load_force_hat_n", "alarm"}
+    assert all(len(v) == 20 for v in out.values())
+
+
+def test_run_params_carry_the_observer_group():
+    names = {r.name for r in RunParams().rows()}
+    assert "observer.horizon_steps" in names and "observer.alarm_margin_pa" in names

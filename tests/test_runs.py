@@ -1,0 +1,219 @@
+"""Headless runs: pump mode oscillation emerges (paper Fig. 3), recordings, bad input."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from skidsteer.params import RunParams
+from skidsteer.record import save_run
+from skidsteer.recording import BOOM_FIELDS, read_recording
+from skidsteer.scenarios import builtin, load_toml, names
+from skidsteer.simulation import simulate
+
+PAYLOADS_KG = [0.0, 100.0, 300.0, 600.0, 840.0]
+
+
+@pytest.fixture(scope="module")
+def lower_fast_runs():
+    return {p: simulate("lower-fast", payload_kg=p) for p in PAYLOADS_KG}
+
+
+@pytest.mark.parametrize("payload", PAYLOADS_KG)
+def test_oscillation_at_the_light_end_only(lower_fast_runs, payload):
+    run = lower_fast_runs[payload]
+    switches = run.quadrant_switches()
+    if payload <= 100.0:
+        assert switches >= 3, f"{payload} kg: only {switches} III<->IV switches"
+    elif payload >= 400.0:
+        assert switches == 0, f"{payload} kg: {switches} III<->IV switches"
+        assert run.boom["dp_pa"].min() > 0.0  # stays in quadrant IV throughout
+
+
+def test_limit_cycle_swings_beyond_the_quadrant_iv_speed(lower_fast_runs):
+    """Eq. 1: in III the pump imposes n V / (alpha A_p), 1/alpha more than in IV; inside the
+    cycle the boom overshoots both (DESIGN section 4 item 3)."""
+    run = lower_fast_runs[0.0]
+    p = run.params.hydraulics
+    b = run.boom
+    v_iv = p.pump.speed_rev_s * p.pump.displacement_max_m3 / p.cylinder.piston_area_m2
+    v_iii = v_iv / p.cylinder.area_ratio
+    full = b["disp_cmd_m3"] <= -0.999 * p.pump.displacement_max_m3
+    speed = -b["v_mps"][full]
+    assert speed.max() > v_iii  # beyond the III plateau
+    assert speed.min() < v_iv  # and below the IV plateau
+    q = b["quadrant"][full]
+    assert np.any(q == 3) and np.any(q == 4)
+    # where the pump drives the boom in III it is faster than the IV plateau
+    assert np.percentile(-b["v_mps"][full][q == 3], 90) > v_iv
+
+
+def test_fast_ramp_forces_even_loaded_runs_to_pump():
+    """DESIGN section 4 item 2: a 0.15 s ramp asks for more than gravity can give."""
+    run = simulate(builtin("lower-fast", ramp_s=0.15), payload_kg=840.0)
+    assert run.quadrant_switches() >= 1
+    assert np.any(run.boom["quadrant"] == 3)
+
+
+def test_run_summary_and_arrays(lower_fast_runs):
+    run = lower_fast_runs[0.0]
+    s = run.summary()
+    for key in (
+        "duration_s",
+        "steps",
+        "timestep_s",
+        "wall_s",
+        "quadrant_switches",
+        "dp_min_pa",
+        "dp_max_pa",
+        "v_max_mps",
+    ):
+        assert key in s
+    assert s["steps"] == len(run.boom["t_s"]) == round(s["duration_s"] / s["timestep_s"])
+    assert s["quadrant_switches"] == run.quadrant_switches()
+    assert np.all(np.diff(run.boom["t_s"]) > 0)
+
+
+def test_recording_round_trip(lower_fast_runs, tmp_path):
+    run = lower_fast_runs[100.0]
+    path = save_run(run, tmp_path / "run.mcap")
+    rec = read_recording(path)
+    for name in BOOM_FIELDS:
+        np.testing.assert_array_equal(
+            rec.boom[name], run.boom[name].astype(rec.boom[name].dtype), err_msg=name
+        )
+    for name, values in run.observer.items():
+        np.testing.assert_array_equal(rec.observer[name], values, err_msg=name)
+    assert rec.metadata["name"] == "lower-fast"
+    assert "hydraulics.bulk_modulus_pa" in rec.metadata["parameters"]
+    assert b"<mujoco" in rec.attachments["skidsteer.xml"]
+    assert rec.tf is not None and len(rec.tf[1]) == 3
+
+
+def test_same_seed_same_bytes(tmp_path):
+    overrides = {"sensors.pressure_noise_pa": 0.5e5, "sensors.command_noise": 0.01}
+    a = save_run(simulate("hold", overrides=overrides, seed=7), tmp_path / "a.mcap")
+    b = save_run(simulate("hold", overrides=overrides, seed=7), tmp_path / "b.mcap")
+    c = save_run(simulate("hold", overrides=overrides, seed=8), tmp_path / "c.mcap")
+    assert a.read_bytes() == b.read_bytes()
+    assert a.read_bytes() != c.read_bytes()
+
+
+def test_overrides_reach_the_physics():
+    base = simulate("hold")
+    stiff = simulate(
+        "hold",
+        overrides={
+            "hydraulics.pump.cross_port_leakage_m3_s_pa": 0.0,
+            "hydraulics.cylinder.internal_leakage_m3_s_pa": 0.0,
+        },
+    )
+    # leakage lets the held boom creep; sealed it does not
+    assert abs(np.ptp(base.boom["x_m"])) > 5 * abs(np.ptp(stiff.boom["x_m"]))
+
+
+def test_every_builtin_runs_and_params_are_listed():
+    assert {"raise-lower", "lower-fast", "hold", "lift-slow", "lower-slow"} <= set(names())
+    rows = RunParams().rows()
+    assert len({r.name for r in rows}) == len(rows)
+    assert all(r.unit and r.source for r in rows)
+
+
+def test_toml_scenario(tmp_path):
+    f = tmp_path / "mine.toml"
+    f.write_text(
+        'name = "mine"\nduration_s = 0.5\npayload_kg = 200.0\nstart_fraction = 0.5\n'
+        "joystick = [[0.0, 0.0], [0.2, 0.5]]\n[overrides]\n"
+        '"hydraulics.pump.tau_s" = 0.02\n'
+    )
+    sc = load_toml(f)
+    assert sc.payload_kg == 200.0 and sc.overrides == {"hydraulics.pump.tau_s": 0.02}
+    run = simulate(sc)
+    assert run.params.hydraulics.pump.tau_s == 0.02
+    assert run.boom["v_mps"][-1] > 0.0  # it lifts
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run(
+        [sys.executable, "-m", "skidsteer.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=cwd,
+    )
+
+
+def test_cli_run_json_and_plot(tmp_path):
+    out = tmp_path / "r.mcap"
+    res = _cli("run", "hold", "--payload-kg", "200", "--out", str(out), "--json")
+    assert res.returncode == 0, res.stderr
+    import json
+
+    summary = json.loads(res.stdout)
+    for key in (
+        "path",
+        "duration_s",
+        "steps",
+        "timestep_s",
+        "wall_s",
+        "quadrant_switches",
+        "dp_min_pa",
+        "dp_max_pa",
+        "v_max_mps",
+    ):
+        assert key in summary
+    assert out.is_file() and not list(tmp_path.glob("*.partial"))
+    png = tmp_path / "r.png"
+    res = _cli("plot", str(out), "--out", str(png))
+    assert res.returncode == 0, res.stderr
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["run", "no-such-scenario"], "unknown scenario"),
+        (["run", "hold", "--payload-kg", "-10"], "payload"),
+        (["run", "hold", "--set", "hydraulics.pump.tau_s"], "NAME=VALUE"),
+        (["run", "hold", "--set", "hydraulics.pump.colour=3"], "unknown parameter"),
+        (["run", "hold", "--set", "hydraulics.pump.tau_s=-1"], "allowed range"),
+        (["run", "hold", "--set", "hydraulics.pump.tau_s=abc"], "not a number"),
+        (["run", "hold", "--out", "/nonexistent-dir/x.mcap"], "does not exist"),
+        (["run", "hold", "--out", "x.txt"], ".mcap"),
+        (["run", "BROKEN"], "TOML"),
+    ],
+)
+def test_cli_bad_input_exit_2_and_nothing_written(tmp_path, args, needle):
+    broken = tmp_path / "broken.toml"
+    broken.write_text("duration_s = [unclosed\n")
+    args = [str(broken) if a == "BROKEN" else a for a in args]
+    res = _cli(*args, cwd=tmp_path)
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in res.stderr, res.stderr
+    assert needle in lines[0]
+    assert not list(tmp_path.rglob("*.mcap*")), "a recording was left behind"
+
+
+def test_unwritable_out_directory(tmp_path):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        res = _cli("run", "hold", "--out", str(ro / "x.mcap"))
+        if res.returncode == 0:  # running as root ignores permissions
+            pytest.skip("directory permissions are not enforced for this user (root)")
+        assert res.returncode == 2
+        assert "not writable" in res.stderr
+    finally:
+        ro.chmod(0o700)
+    assert not list(ro.iterdir())
+
+
+def test_default_output_path(tmp_path):
+    res = _cli("run", "hold", "--payload-kg", "50", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "recordings" / "hold_50kg.mcap").is_file()
+    assert Path(tmp_path / "recordings").is_dir()
