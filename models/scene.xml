@@ -1,6 +1,8 @@
 <mujoco model="skidsteer scene">
   <include file="skidsteer.xml"/>
 
+  <option timestep="0.001" integrator="implicitfast"/>
+
   <statistic center="0.3 0 1.3" extent="4.5"/>
 
   <visual>

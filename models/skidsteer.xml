@@ -80,20 +80,23 @@
         <site name="bucket_pin_site" pos="2.2 0 0" size="0.03"/>
 
         <!-- Bucket: 72 in (1.83 m) construction bucket on the attachment plate, tilt held rigid
-             by the tilt servo below; the hinge angle 0.4975 levels its floor with the boom
-             lowered (home keyframe). -->
+             by the tilt servo below; at tilt 0 (home keyframe) its floor is level with the
+             boom lowered. -->
         <body name="bucket" pos="2.2 0 0">
           <joint name="bucket_tilt" type="hinge" axis="0 -1 0" range="-0.5 1.2" damping="200"/>
           <inertial pos="0.32 0 -0.02" mass="180" diaginertia="55 18 60"/>
-          <geom name="bucket_floor" class="visual" type="box" size="0.32 0.915 0.012"
-                pos="0.3 0 -0.22" euler="0 -0.4975 0" material="steel"/>
-          <geom name="bucket_back" class="visual" type="box" size="0.012 0.915 0.28"
-                pos="0.03 0 0.0" euler="0 -0.4975 0" material="steel"/>
-          <geom name="bucket_side_left" class="visual" type="box" size="0.3 0.012 0.25"
-                pos="0.32 0.9 -0.02" euler="0 -0.4975 0" material="steel"/>
-          <geom name="bucket_side_right" class="visual" type="box" size="0.3 0.012 0.25"
-                pos="0.32 -0.9 -0.02" euler="0 -0.4975 0" material="steel"/>
-          <site name="bucket_tip" pos="0.62 0 -0.2" size="0.03"/>
+          <!-- The plates are drawn in a frame levelled for the lowered boom (phi = -0.4975). -->
+          <frame euler="0 -0.4975 0">
+            <geom name="bucket_floor" class="visual" type="box" size="0.32 0.915 0.012"
+                  pos="0.3 0 -0.22" material="steel"/>
+            <geom name="bucket_back" class="visual" type="box" size="0.012 0.915 0.28"
+                  pos="0.0 0 0.0" material="steel"/>
+            <geom name="bucket_side_left" class="visual" type="box" size="0.3 0.012 0.25"
+                  pos="0.32 0.9 -0.02" material="steel"/>
+            <geom name="bucket_side_right" class="visual" type="box" size="0.3 0.012 0.25"
+                  pos="0.32 -0.9 -0.02" material="steel"/>
+            <site name="bucket_tip" pos="0.62 0 -0.22" size="0.03"/>
+          </frame>
           <!-- Payload: heaped material welded in the bucket; mass and inertia are set by
                skidsteer.machine.load_model(payload_kg=...). -->
           <body name="payload" pos="0.32 0 -0.06">
@@ -120,7 +123,8 @@
   <actuator>
     <general name="lift_left" class="lift_cylinder" tendon="lift_left"/>
     <general name="lift_right" class="lift_cylinder" tendon="lift_right"/>
-    <!-- Tilt servo: holds the bucket rigid on the boom (about 25 Hz with the heaviest payload). -->
+    <!-- Tilt servo: holds the bucket rigid on the boom (15.7 Hz with 1680 kg, boom held;
+         models/README.md). -->
     <position name="bucket_tilt" joint="bucket_tilt" kp="2.5e6" kv="2.0e4"/>
   </actuator>
 
