@@ -219,12 +219,21 @@ def cmd_run(args: argparse.Namespace) -> int:
         out = Path(args.out)
     _check_out(out)
     try:
-        run = simulate(sc, payload_kg=payload, overrides=overrides, seed=args.seed)
+        run = simulate(
+            sc, payload_kg=payload, overrides=overrides, seed=args.seed, controller=args.controller
+        )
     except (ValueError, KeyError) as exc:
         raise UsageError(str(exc.args[0] if isinstance(exc, KeyError) else exc)) from None
     from skidsteer.record import save_run
 
     save_run(run, out)
+    if args.view:
+        from skidsteer.viewer import NoDisplayError, view_recording
+
+        try:
+            view_recording(out)
+        except NoDisplayError as exc:
+            raise UsageError(f"--view: {exc}") from None
     summary = {"path": str(out), **run.summary()}
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -419,6 +428,27 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_view(args: argparse.Namespace) -> int:
+    from skidsteer.viewer import NoDisplayError, recording_to_rerun
+
+    path = Path(args.path)
+    if not path.is_file():
+        raise UsageError(f"recording {str(path)!r} does not exist")
+    if args.save is not None:
+        out = Path(args.save)
+        if out.suffix != ".rrd":
+            raise UsageError(f"--save {args.save!r} must end in .rrd")
+        if not (out.parent if str(out.parent) else Path(".")).is_dir():
+            raise UsageError(f"--save {args.save!r}: directory {str(out.parent)!r} does not exist")
+    try:
+        saved = recording_to_rerun(path, rrd_path=args.save, spawn=args.save is None)
+    except NoDisplayError as exc:
+        raise UsageError(str(exc)) from None
+    if saved is not None:
+        print(saved)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="skidsteer", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -455,6 +485,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--seed", type=_seed, default=0)
     s.add_argument("--out", default=None, help="recording path (.mcap)")
+    s.add_argument(
+        "--controller",
+        choices=("baseline", "predictive"),
+        default=None,
+        help="velocity controller (default: the scenario's, else baseline)",
+    )
+    s.add_argument(
+        "--view",
+        action="store_true",
+        help="send the finished run to a Rerun viewer (needs a display)",
+    )
     s.add_argument("--json", action="store_true", help="print a JSON summary")
     s.set_defaults(func=cmd_run)
 
@@ -462,6 +503,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("path")
     s.add_argument("--out", default=None)
     s.set_defaults(func=cmd_plot)
+
+    s = sub.add_parser("view", help="the recording on a Rerun timeline (3D boom + signals)")
+    s.add_argument("path")
+    s.add_argument(
+        "--save",
+        default=None,
+        metavar="OUT.rrd",
+        help="write a .rrd instead of opening the viewer (headless)",
+    )
+    s.set_defaults(func=cmd_view)
 
     s = sub.add_parser("analyze", help="the linear model: Table 1 poles, Fig. 5 band, Eq. 24-25")
     s.add_argument("--payload-kg", type=_payload, default=None)

@@ -44,12 +44,17 @@ while the simulation runs (a 10 s run converts in well under a second, see
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
+import select
+import shutil
+import subprocess
 import sys
+import tempfile
 import uuid
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -72,7 +77,11 @@ __all__ = [
     "load_mjcf",
     "log_recording",
     "recording_to_rerun",
+    "rerun_executable",
+    "screenshot",
     "view_recording",
+    "virtual_display",
+    "vulkan_icd_files",
 ]
 
 SIM_TIME = "sim_time"
@@ -86,8 +95,8 @@ EMPTY_PAYLOAD_KG = 1e-3
 _DEFAULT_RGBA = (0.5, 0.5, 0.5, 1.0)
 #: Barrel length as a fraction of the retracted pin-to-pin length; the rod shows the rest.
 _BARREL_FRACTION = 0.9
-_EYE_POSITION = (3.6, -5.2, 2.9)
-_EYE_TARGET = (0.4, 0.0, 1.1)
+_EYE_POSITION = (3.3, -4.6, 2.6)
+_EYE_TARGET = (0.5, 0.0, 1.2)
 
 Source = Literal["boom", "observer"]
 
@@ -318,7 +327,6 @@ class _Series:
     name: str
     scale: float
     color: tuple[int, int, int]
-    visible: bool = True
 
 
 @dataclass(frozen=True)
@@ -359,24 +367,22 @@ PLOTS: tuple[_Plot, ...] = (
         "plots/dp/observer",
         "observer",
         (
-            _Series("dp_hat_pa", "dp estimate [bar]", _BAR, _GREEN),
-            _Series("dp_pred_pa", "dp predicted, at issue time t [bar]", _BAR, _RED),
+            _Series("dp_hat_pa", "dp est. [bar]", _BAR, _GREEN),
+            _Series("dp_pred_pa", "dp pred. @t [bar]", _BAR, _RED),
         ),
     ),
     _Plot(
         "plots/dp/predicted_at_target",
         "observer",
-        (_Series("dp_pred_pa", "dp predicted, at t + horizon [bar]", _BAR, _PURPLE),),
+        (_Series("dp_pred_pa", "dp pred. @t+h [bar]", _BAR, _PURPLE),),
         shift_by_horizon=True,
     ),
     _Plot(
         "plots/dp/baselines",
         "observer",
         (
-            _Series("dp_pred_constant_pa", "dp predicted, constant input [bar]", _BAR, _BROWN),
-            _Series(
-                "dp_pred_extrapolated_pa", "dp predicted, extrapolated input [bar]", _BAR, _PINK
-            ),
+            _Series("dp_pred_constant_pa", "dp pred. const. input @t [bar]", _BAR, _BROWN),
+            _Series("dp_pred_extrapolated_pa", "dp pred. extrap. input @t [bar]", _BAR, _PINK),
         ),
     ),
     _Plot(
@@ -451,7 +457,6 @@ def _log_plots(
                 names=[s.name for s in series],
                 colors=[s.color for s in series],
                 widths=[1.5] * len(series),
-                visible_series=[s.visible for s in series],
                 interpolation_mode="StepAfter" if plot.step else None,
             ),
             static=True,
@@ -589,6 +594,8 @@ def _log_bodies(
 ) -> None:
     names = body_names(model)
     for b, name in enumerate(names):
+        if b == 0:
+            continue  # the world body is the root: identity
         path = f"world/{name}"
         if moving[b] and t is not None:
             rr.send_columns(
@@ -706,18 +713,26 @@ def _info_markdown(meta: dict[str, Any], path: str | None) -> str:
 def _title(meta: dict[str, Any]) -> str:
     name = str(meta.get("name", "run"))
     payload = meta.get("payload_kg")
-    return f"{name}, payload {float(payload):g} kg" if payload is not None else name
+    try:
+        return f"{name}, payload {float(payload):g} kg"
+    except (TypeError, ValueError):  # absent or not a number
+        return name
 
 
 def build_blueprint(title: str = "skidsteer") -> rrb.Blueprint:
-    """3D view (with events and run info below it) beside the time-series panels."""
+    """3D view (events, run info and m_eq below it) beside a grid of time-series panels."""
 
-    def ts(origin: str, name: str, contents: str | Sequence[str] = "$origin/**") -> rrb.View:
+    def ts(
+        origin: str,
+        name: str,
+        contents: str | Sequence[str] = "$origin/**",
+        legend: str = "LeftTop",
+    ) -> rrb.View:
         return rrb.TimeSeriesView(
             origin=origin,
             contents=contents,
             name=name,
-            plot_legend=rrb.PlotLegend(corner="LeftTop"),
+            plot_legend=rrb.PlotLegend(corner=legend),
         )
 
     spatial = rrb.Spatial3DView(
@@ -728,14 +743,24 @@ def build_blueprint(title: str = "skidsteer") -> rrb.Blueprint:
         ),
     )
     plots = rrb.Grid(
-        ts("/plots/dp", "dp = p_A - p_B: truth vs predicted [bar]"),
+        ts(
+            "/plots/dp",
+            "dp = p_A - p_B: truth vs predicted [bar]",
+            ["$origin/**", "- /plots/dp/baselines"],
+            legend="RightBottom",
+        ),
         ts("/plots/pressure", "pressures [bar]"),
         ts("/plots/quadrant", "quadrant"),
-        ts("/plots/velocity", "velocity [m/s]", ["/plots/velocity/**", "/plots/command/**"]),
+        ts("/plots/velocity", "velocity [m/s], command", ["$origin/**", "/plots/command/**"]),
         ts("/plots/displacement", "displacement [cm^3/rev]"),
         ts("/plots/load_force", "load force [kN]"),
         ts("/plots/phi", "boom angle [deg]"),
-        ts("/plots/m_eq", "equivalent mass [kg]"),
+        ts(
+            "/plots/dp",
+            "dp: baselines vs truth [bar]",
+            ["/plots/dp/truth", "/plots/dp/baselines", "/plots/dp/observer"],
+            legend="RightBottom",
+        ),
         grid_columns=2,
         name="plots",
     )
@@ -744,6 +769,8 @@ def build_blueprint(title: str = "skidsteer") -> rrb.Blueprint:
         rrb.Tabs(
             rrb.TextLogView(origin="/events", name="events"),
             rrb.TextDocumentView(origin="/run", name="run info"),
+            ts("/plots/m_eq", "equivalent mass [kg]"),
+            ts("/plots/friction", "seal friction [N]"),
         ),
         row_shares=[3, 1],
     )
@@ -848,3 +875,100 @@ def recording_to_rerun(
 def view_recording(mcap_path: str | os.PathLike[str]) -> None:
     """Open ``mcap_path`` in a spawned viewer (``skidsteer run ... --view``, after the run)."""
     recording_to_rerun(mcap_path, spawn=True)
+
+
+# --------------------------------------------------------------------------------------------
+# Screenshots (README figure, viewer smoke test)
+
+
+def rerun_executable() -> str | None:
+    """The ``rerun`` CLI next to this interpreter (the venv's), else the one on PATH."""
+    here = Path(sys.executable).parent / ("rerun.exe" if sys.platform == "win32" else "rerun")
+    return str(here) if here.exists() else shutil.which("rerun")
+
+
+def vulkan_icd_files() -> list[Path]:
+    """Installed Vulkan driver manifests (e.g. Mesa's lavapipe from mesa-vulkan-drivers)."""
+    if os.environ.get("VK_ICD_FILENAMES") or os.environ.get("VK_DRIVER_FILES"):
+        names = (os.environ.get("VK_DRIVER_FILES") or os.environ["VK_ICD_FILENAMES"]).split(":")
+        return [Path(n) for n in names if Path(n).exists()]
+    dirs = ["/usr/share/vulkan/icd.d", "/usr/local/share/vulkan/icd.d", "/etc/vulkan/icd.d"]
+    return sorted(f for d in dirs if Path(d).is_dir() for f in Path(d).glob("*.json"))
+
+
+@contextlib.contextmanager
+def virtual_display(size: str = "1920x1080x24", timeout_s: float = 10.0) -> Iterator[str]:
+    """Run an Xvfb server for the duration; yield its DISPLAY (e.g. ``":3"``).
+
+    ``-displayfd`` lets Xvfb pick a free display number, so parallel runs do not collide.
+    """
+    xvfb = shutil.which("Xvfb")
+    if xvfb is None:
+        raise FileNotFoundError("Xvfb is not installed (Debian/Ubuntu: apt-get install xvfb)")
+    read_fd, write_fd = os.pipe()
+    proc = subprocess.Popen(
+        [xvfb, "-displayfd", str(write_fd), "-screen", "0", size, "-nolisten", "tcp"],
+        pass_fds=(write_fd,),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    os.close(write_fd)
+    try:
+        ready, _, _ = select.select([read_fd], [], [], timeout_s)
+        number = os.read(read_fd, 64).decode().strip() if ready else ""
+        if not number:
+            raise RuntimeError(f"Xvfb did not report a display within {timeout_s} s")
+        yield f":{number}"
+    finally:
+        os.close(read_fd)
+        proc.terminate()
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def screenshot(
+    rrd_path: str | os.PathLike[str],
+    png_path: str | os.PathLike[str],
+    *,
+    display: str | None = None,
+    window_size: str = "1600x900",
+    timeout_s: float = 120.0,
+) -> Path:
+    """Open ``rrd_path`` in the real viewer, save a screenshot to ``png_path`` and quit.
+
+    Runs ``rerun RRD --screenshot-to PNG`` with the Vulkan backend (``WGPU_BACKEND=vulkan``;
+    under Xvfb that is Mesa's software lavapipe), analytics off (``CI=1``), on a new port
+    bound to localhost (``--new``: never hand the file to an already running viewer). The
+    image has the window size in logical points times the viewer's pixel scale.
+    """
+    exe = rerun_executable()
+    if exe is None:
+        raise FileNotFoundError("the rerun CLI is not installed (pip install rerun-sdk)")
+    png = Path(png_path)
+    env = dict(os.environ, WGPU_BACKEND="vulkan", CI="1", RERUN_ANALYTICS="off")
+    if display is not None:
+        env["DISPLAY"] = display
+        env.pop("WAYLAND_DISPLAY", None)
+    with tempfile.TemporaryDirectory(prefix="rerun_runtime_") as runtime:
+        env.setdefault("XDG_RUNTIME_DIR", runtime)  # winit/wgpu complain without one
+        cmd = [
+            exe,
+            str(rrd_path),
+            "--new",
+            "--bind",
+            "127.0.0.1",
+            "--window-size",
+            window_size,
+            "--screenshot-to",
+            str(png),
+        ]
+        proc = subprocess.run(
+            cmd, env=env, capture_output=True, text=True, timeout=timeout_s, check=False
+        )
+    if proc.returncode != 0 or not png.exists():
+        tail = "\n".join((proc.stdout + proc.stderr).splitlines()[-15:])
+        raise RuntimeError(f"{' '.join(cmd)} failed (exit {proc.returncode}):\n{tail}")
+    return png
