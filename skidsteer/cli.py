@@ -449,6 +449,49 @@ def cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _number_list(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma list of numbers") from None
+    if not values or any(not math.isfinite(v) or v < 0 for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r}: need non-negative finite numbers")
+    return values
+
+
+def cmd_tradeoff(args: argparse.Namespace) -> int:
+    from skidsteer.evaluation import plot_tradeoff, print_progress, tradeoff_table, write_csv
+
+    overrides, _ = parse_overrides(args.set or [])
+    horizons = [int(h) for h in args.horizons]
+    if any(h != v or not 1 <= h <= 40 for h, v in zip(horizons, args.horizons)):
+        raise UsageError(f"--horizons {args.horizons}: whole numbers of samples, 1 to 40")
+    out = Path(args.out)
+    if not (out.parent if str(out.parent) else Path(".")).is_dir():
+        raise UsageError(f"--out {str(out)!r}: directory {str(out.parent)!r} does not exist")
+    print("simulating the reference runs", file=sys.stderr)
+    rows = tradeoff_table(
+        [m * 1e5 for m in args.margins_bar], horizons, overrides, progress=print_progress
+    )
+    write_csv(rows, out.with_suffix(".csv"))
+    plot_tradeoff(rows, out.with_suffix(".png"))
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    print(
+        f"{'horizon':>8} {'margin':>7} {'first min':>10} {'median':>7} {'min':>6} {'missed':>7} "
+        f"{'FA cross':>9} {'FA quiet':>9}"
+    )
+    for r in rows:
+        print(
+            f"{r['horizon_ms']:6d}ms {r['margin_bar']:5.1f}bar {r['first_lead_min_ms'] or '-':>10} "
+            f"{r['lead_median_ms'] or '-':>7} {r['lead_min_ms'] or '-':>6} {r['missed']:>7} "
+            f"{r['false_alarms_crossing_runs']:>9} {r['false_alarms_quiet_runs']:>9}"
+        )
+    print(f"wrote {out.with_suffix('.csv')} and {out.with_suffix('.png')}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="skidsteer", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -503,6 +546,19 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("path")
     s.add_argument("--out", default=None)
     s.set_defaults(func=cmd_plot)
+
+    s = sub.add_parser("tradeoff", help="observer lead and false alarms vs alarm margin, horizon")
+    s.add_argument("--margins-bar", type=_number_list, default=_number_list("0,1,2,3,4,6"))
+    s.add_argument(
+        "--horizons",
+        type=_number_list,
+        default=_number_list("6,8,10,12"),
+        help="prediction horizons in samples of T (comma list)",
+    )
+    s.add_argument("--set", action="append", metavar="NAME=VALUE")
+    s.add_argument("--out", default="recordings/tradeoff", help="path stem for CSV and PNG")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_tradeoff)
 
     s = sub.add_parser("view", help="the recording on a Rerun timeline (3D boom + signals)")
     s.add_argument("path")

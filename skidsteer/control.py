@@ -89,3 +89,104 @@ class BaselineVelocityController:
         vmax = self.params.pump.displacement_max_m3
         disp = self._disp_per_velocity * self.velocity_demand_mps(joystick_delayed)
         return min(max(disp, -vmax), vmax)
+
+    def planned_command_m3(self, joystick_delayed: float) -> float:
+        """The command the controller means to apply (what the observer is told is coming)."""
+        return self.displacement_command_m3(joystick_delayed)
+
+
+@dataclass(frozen=True)
+class PredictiveControlParams(Parameters):
+    guard_pa: float = param(
+        4.0e5,
+        "Pa",
+        "chosen (docs/control.md, robustness sweep): lowest predicted dp the governor lets "
+        "the plan reach in quadrant IV",
+        ge=0.0,
+        le=50e5,
+    )
+    switch_pa: float = param(
+        2.0e5,
+        "Pa",
+        "chosen: a predicted dp below -this takes the alpha mapping of quadrant III",
+        ge=0.0,
+        le=50e5,
+    )
+    relax_per_s: float = param(
+        1.0,
+        "V_max/s",
+        "chosen: rate at which a held command may still grow while guarded",
+        ge=0.0,
+        le=100.0,
+    )
+    dwell_s: float = param(
+        0.0,
+        "s",
+        "chosen: least time in the quadrant-III mapping before returning (0: none; a dwell "
+        "makes the return a step that excites the resonance)",
+        ge=0.0,
+        le=5.0,
+    )
+
+
+class PredictiveVelocityController(BaselineVelocityController):
+    """Four-quadrant velocity control on the observer's prediction (docs/control.md).
+
+    1. Pressure shaping over the horizon: while lowering in IV, if the prediction of the
+       planned inputs says dp is falling below ``guard_pa``, the command's magnitude may grow
+       only at ``relax_per_s``: gravity is not asked for more acceleration than it can give.
+    2. If the prediction still crosses (by more than ``switch_pa``), the Eq. 1 mapping of III,
+       V_d = alpha A_p v_d / n, is taken before the switch (the pump lags tau_p), so the
+       velocity stays continuous instead of jumping by 1/alpha; it is kept at least
+       ``dwell_s`` and left once measured and predicted dp are back above ``guard_pa``.
+    """
+
+    name = "predictive"
+
+    def __init__(
+        self,
+        params: HydraulicParams,
+        control: ControlParams,
+        predictive: PredictiveControlParams | None = None,
+    ) -> None:
+        super().__init__(params, control)
+        self.predictive = predictive or PredictiveControlParams()
+        self.alpha = params.cylinder.area_ratio
+        self.mode_iii = False
+        self.mode_time_s = 0.0
+        self.last_m3 = 0.0
+
+    def planned_command_m3(self, joystick_delayed: float) -> float:
+        base = super().displacement_command_m3(joystick_delayed)
+        if base < 0.0 and self.mode_iii:
+            return self.alpha * base
+        return base
+
+    def govern_m3(self, planned_m3: float, dp_meas_pa: float, dp_plan_pa: float) -> float:
+        """The command to apply now, given the observer's prediction of the plan."""
+        pc = self.predictive
+        self.mode_time_s += self.control.period_s
+        if planned_m3 >= 0.0:
+            self.mode_iii = False
+            self.last_m3 = planned_m3
+            return planned_m3
+        out = planned_m3
+        if not self.mode_iii:
+            hold = min(self.last_m3, 0.0)
+            if planned_m3 < hold and dp_plan_pa < pc.guard_pa and dp_plan_pa < dp_meas_pa:
+                # Speeding up now would take dp below the guard: let gravity catch up.
+                step = pc.relax_per_s * self.params.pump.displacement_max_m3 * self.control.period_s
+                out = max(planned_m3, hold - step)
+            if dp_plan_pa < -pc.switch_pa and dp_meas_pa < pc.guard_pa:
+                # Quadrant III is coming anyway: take its mapping now, the pump lags tau_p.
+                self.mode_iii = True
+                self.mode_time_s = 0.0
+                out = self.alpha * planned_m3
+        elif (
+            self.mode_time_s >= pc.dwell_s and dp_meas_pa > pc.guard_pa and dp_plan_pa > pc.guard_pa
+        ):
+            self.mode_iii = False
+            self.mode_time_s = 0.0
+            out = planned_m3 / self.alpha
+        self.last_m3 = out
+        return out

@@ -235,3 +235,125 @@ def tradeoff(
                     }
                 )
     return rows
+
+
+TRADEOFF_RUNS = (
+    ("lower-fast", 0.0),
+    ("lower-fast", 100.0),
+    ("lower-fast", 150.0),
+    ("raise-lower", 0.0),
+    ("lower-fast", 400.0),
+    ("lower-fast", 840.0),
+    ("lower-slow", 0.0),
+)
+
+
+def tradeoff_table(
+    margins_pa: Sequence[float],
+    horizons: Sequence[int],
+    overrides: dict[str, float] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Per (horizon, margin): leads on the runs that cross, false alarms on those that don't.
+
+    The runs are simulated once (reference delay = the longest horizon, so every variant's
+    future inputs are really known) and the observer variants replayed over them.
+    """
+    import dataclasses
+
+    from skidsteer.simulation import simulate
+
+    n_max = max(horizons)
+    base = RunParams().with_overrides(overrides or {})
+    ov = dict(overrides or {})
+    ov["control.reference_delay_s"] = n_max * base.observer.sample_time_s
+    runs = []
+    for i, (sc, payload) in enumerate(TRADEOFF_RUNS):
+        runs.append((f"{sc} {payload:g} kg", simulate(sc, payload_kg=payload, overrides=ov)))
+        if progress:
+            progress(i + 1, len(TRADEOFF_RUNS))
+    rows = []
+    for h in horizons:
+        for m in margins_pa:
+            op = dataclasses.replace(
+                base.observer, horizon_steps=float(h), alarm_margin_pa=float(m)
+            )
+            firsts, leads, missed, fa_cross, fa_quiet = [], [], 0, 0, 0
+            for _label, run in runs:
+                o = replay_recording(run.boom, run.observer["t_s"], run.params, op)
+                s = scoring.score(
+                    run.boom["t_s"],
+                    run.boom["dp_pa"],
+                    o["t_s"],
+                    o["dp_pred_pa"],
+                    o["alarm"],
+                    op.horizon_s,
+                )
+                if s["crossings"]:
+                    firsts += s["first_lead_s"]
+                    leads += [c["lead_s"] for c in s["crossings"] if c["lead_s"] is not None]
+                    missed += s["missed"]
+                    fa_cross += s["false_alarms"]
+                else:
+                    fa_quiet += s["false_alarms"]
+            rows.append(
+                {
+                    "horizon_ms": round(op.horizon_s * 1e3),
+                    "margin_bar": m / 1e5,
+                    "first_lead_min_ms": round(1e3 * min(firsts), 1) if firsts else None,
+                    "lead_median_ms": round(1e3 * float(np.median(leads)), 1) if leads else None,
+                    "lead_min_ms": round(1e3 * min(leads), 1) if leads else None,
+                    "missed": missed,
+                    "false_alarms_crossing_runs": fa_cross,
+                    "false_alarms_quiet_runs": fa_quiet,
+                }
+            )
+    return rows
+
+
+def plot_tradeoff(rows: list[dict[str, Any]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 3, figsize=(13, 4))
+    for h in sorted({r["horizon_ms"] for r in rows}):
+        rs = [r for r in rows if r["horizon_ms"] == h]
+        m = [r["margin_bar"] for r in rs]
+        nan = float("nan")
+        ax[0].plot(m, [r["first_lead_min_ms"] or nan for r in rs], "o-", label=f"{h} ms")
+        ax[1].plot(m, [r["lead_median_ms"] or nan for r in rs], "o-", label=f"{h} ms")
+        ax[1].plot(
+            m, [r["lead_min_ms"] or nan for r in rs], "x:", color=ax[1].lines[-1].get_color()
+        )
+        ax[2].plot(
+            m,
+            [
+                r["false_alarms_quiet_runs"] + r["false_alarms_crossing_runs"] + r["missed"]
+                for r in rs
+            ],
+            "o-",
+            label=f"{h} ms",
+        )
+    ax[0].set_ylabel("shortest first-crossing lead [ms]")
+    ax[1].set_ylabel("median (o) and shortest (x) lead [ms]")
+    ax[2].set_ylabel("false alarms + missed crossings")
+    for a in ax:
+        a.set_xlabel("alarm margin [bar]")
+        a.grid(True, lw=0.3)
+        a.legend(title="horizon", fontsize=7)
+    ax[0].axhline(40, color="0.5", lw=0.8, ls="--")
+    ax[1].axhline(35, color="0.5", lw=0.8, ls="--")
+    ax[1].axhline(25, color="0.5", lw=0.8, ls=":")
+    fig.suptitle(
+        "Observer trade-off: lead against false alarms ("
+        + ", ".join(f"{sc} {p:g} kg" for sc, p in TRADEOFF_RUNS)
+        + ")",
+        fontsize=8,
+    )
+    fig.tight_layout()
+    tmp = path.with_name(path.stem + ".partial.png")
+    fig.savefig(tmp, dpi=90)
+    plt.close(fig)
+    tmp.replace(path)

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from hydraulics.circuit import HydraulicParams
 from hydraulics.parameters import ParameterRow, Parameters, iter_parameters, param, replace_dotted
 from observer.predictive import ObserverParams
-from skidsteer.control import ControlParams
+from skidsteer.control import ControlParams, PredictiveControlParams
 from skidsteer.sensors import SensorParams
 
 
@@ -31,11 +31,12 @@ class RunParams(Parameters):
     control: ControlParams = field(default_factory=ControlParams)
     sensors: SensorParams = field(default_factory=SensorParams)
     observer: ObserverParams = field(default_factory=ObserverParams)
+    predictive: PredictiveControlParams = field(default_factory=PredictiveControlParams)
     simulation: SimulationParams = field(default_factory=SimulationParams)
 
     def rows(self) -> list[ParameterRow]:
         rows = self.hydraulics.rows()
-        for group in ("control", "sensors", "observer", "simulation"):
+        for group in ("control", "predictive", "sensors", "observer", "simulation"):
             rows += list(iter_parameters(getattr(self, group), group))
         return rows
 

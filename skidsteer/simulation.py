@@ -6,6 +6,7 @@ when there is one) every ``control.period_s`` (5 ms), holding V_d in between (ze
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -22,7 +23,13 @@ from observer.predictive import (
     constant_future,
     extrapolated_future,
 )
-from skidsteer.control import BaselineVelocityController, DelayLine, samples
+from skidsteer.control import (
+    BaselineVelocityController,
+    DelayLine,
+    PredictiveVelocityController,
+    samples,
+)
+from skidsteer.energy import energy_balance
 from skidsteer.machine import PAYLOAD_MAX_KG, Machine
 from skidsteer.params import RunParams
 from skidsteer.plant import Plant
@@ -106,6 +113,8 @@ class Run:
             "dp_min_pa": float(b["dp_pa"].min()),
             "dp_max_pa": float(b["dp_pa"].max()),
             "v_max_mps": float(np.abs(b["v_mps"]).max()),
+            "controller": self.extra.get("controller", self.scenario.controller),
+            "energy_j": {k: round(v, 3) for k, v in self.extra.get("energy_j", {}).items()},
         }
 
 
@@ -140,6 +149,7 @@ def simulate(
     overrides: dict[str, float] | None = None,
     seed: int = 0,
     params: RunParams | None = None,
+    controller: str | None = None,
 ) -> Run:
     """Run ``scenario`` headless and return its signals.
 
@@ -149,6 +159,8 @@ def simulate(
     sc = resolve(scenario) if isinstance(scenario, str) else scenario
     if payload_kg is not None:
         sc = with_payload(sc, payload_kg)
+    if controller is not None:
+        sc = dataclasses.replace(sc, controller=controller)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"seed={seed!r} must be a non-negative integer")
     rp = (params or RunParams()).with_overrides(dict(sc.overrides))
@@ -163,7 +175,10 @@ def simulate(
         )
     rng = np.random.default_rng(seed)
     sensors = Sensors(rp.sensors, rng)
-    controller = BaselineVelocityController(hp, rp.control)
+    if sc.controller == "predictive":
+        controller = PredictiveVelocityController(hp, rp.control, rp.predictive)
+    else:
+        controller = BaselineVelocityController(hp, rp.control)
     n_ref = samples(rp.control.reference_delay_s, rp.control.period_s)
     reference = DelayLine(n_ref)
     transport = DelayLine(samples(rp.control.transport_delay_s, dt))
@@ -217,14 +232,20 @@ def simulate(
                 )
                 u_op = sensors.joystick(float(sc.joystick(t)))
                 u_delayed = reference.push(u_op)
-                disp_cmd = controller.displacement_command_m3(u_delayed)
+                planned = controller.planned_command_m3(u_delayed)
                 # The delayed reference makes the next inputs known (paper: delay the present).
-                queued = [controller.displacement_command_m3(q) for q in reference.contents()]
-                future = (queued + [queued[-1] if queued else disp_cmd] * n_h)[: n_h - 1]
+                queued = [controller.planned_command_m3(q) for q in reference.contents()]
+                future = (queued + [queued[-1] if queued else planned] * n_h)[: n_h - 1]
                 y = np.array([y_v, y_pa, y_pb])
                 i = k // ctl_every
-                ob["dp_pred_pa"][i] = obs.update(y, disp_cmd, np.array(future), y_x)
+                ob["dp_pred_pa"][i] = obs.update(y, planned, np.array(future), y_x)
                 dp_meas = y_pa - y_pb
+                disp_cmd = planned
+                if controller.name == "predictive":
+                    disp_cmd = controller.govern_m3(planned, dp_meas, ob["dp_pred_pa"][i])
+                if disp_cmd != planned:
+                    # Eq. 19 is linear in u: move x_hat(k+1) to the input actually applied.
+                    obs.x_hat = obs.x_hat + obs.design.B[:, 0] * (disp_cmd - planned)
                 ob["dp_pred_constant_pa"][i] = obs.predict(constant_future(disp_cmd, n_h))
                 ob["dp_pred_extrapolated_pa"][i] = obs.predict(
                     extrapolated_future(disp_cmd, u_prev, n_h)
@@ -281,10 +302,12 @@ def simulate(
     out["friction_n"] = friction_force(out["v_mps"], out["p_a_pa"], out["p_b_pa"], hp.friction)
     out["cylinder_force_n"] = cylinder_force(state, out["v_mps"], hp)
     out["charge_flow_m3_s"] = flows(state, hp).charge_line_out
+    energy = energy_balance(out["t_s"], state, out["v_mps"], out["load_force_n"], hp)
     ob["horizon_s"][:] = op.horizon_s
     for key in ("alarm", "alarm_constant", "alarm_extrapolated"):
         ob[key] = ob[key].astype(bool)
     run = Run(sc, rp, seed, out, tf_t, TF_BODIES, tf_pos, tf_quat, wall, observer=ob)
     run.extra["mjcf_xml"] = plant.spec.to_xml()
     run.extra["controller"] = controller.name
+    run.extra["energy_j"] = energy
     return run

@@ -1,0 +1,59 @@
+"""Energy accounting of a run: pump shaft energy per quadrant, recovery, losses.
+
+Integrated from the logged circuit state with the same pure flow functions the step uses
+(trapezoidal rule over the 1 kHz samples). Sign convention: shaft power n V (p_A - p_B) > 0
+means the pump drives the oil (pumping, quadrants I and III); < 0 means the oil drives the
+shaft (motoring, II and IV), energy the engine gets back.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hydraulics.charge import ATMOSPHERE_PA  # noqa: F401  (gauge pressures throughout)
+from hydraulics.circuit import DISP, P_A, P_B, P_L, HydraulicParams, flows, quadrant
+from hydraulics.friction import friction_force
+
+
+def _integral(t: np.ndarray, p: np.ndarray) -> float:
+    return float(np.trapezoid(p, t)) if len(t) > 1 else 0.0
+
+
+def energy_balance(
+    t_s: np.ndarray,
+    state: np.ndarray,
+    v_mps: np.ndarray,
+    load_force_n: np.ndarray,
+    params: HydraulicParams,
+) -> dict[str, float]:
+    """Energies in joules over the run; ``state`` (N, N_STATES), the rest (N,)."""
+    s = np.asarray(state)
+    dp = s[:, P_A] - s[:, P_B]
+    n = params.pump.speed_rev_s
+    shaft = n * s[:, DISP] * dp
+    quad = quadrant(s[:, DISP], dp)
+    q = flows(s, params)
+    p_a, p_b, p_l = s[:, P_A], s[:, P_B], s[:, P_L]
+    out: dict[str, float] = {}
+    for k, name in ((1, "I"), (2, "II"), (3, "III"), (4, "IV")):
+        out[f"pump_shaft_quadrant_{name}_j"] = _integral(t_s, np.where(quad == k, shaft, 0.0))
+    out["pump_shaft_net_j"] = _integral(t_s, shaft)
+    out["recovered_motoring_j"] = -_integral(t_s, np.minimum(shaft, 0.0))
+    out["charge_pump_shaft_j"] = _integral(
+        t_s, n * params.charge.pump_displacement_m3 * np.maximum(p_l, 0.0)
+    )
+    charge_relief = n * params.charge.pump_displacement_m3 - q.charge_supply
+    out["loss_charge_relief_j"] = _integral(t_s, charge_relief * np.maximum(p_l, 0.0))
+    out["loss_check_valves_j"] = _integral(
+        t_s, q.pocv_l_to_a * (p_l - p_a) + q.pocv_l_to_b * (p_l - p_b)
+    )
+    out["loss_relief_valves_j"] = _integral(
+        t_s, q.relief_a_to_l * (p_a - p_l) + q.relief_b_to_l * (p_b - p_l)
+    )
+    k_leak = params.pump.cross_port_leakage_m3_s_pa + params.cylinder.internal_leakage_m3_s_pa
+    out["loss_leakage_j"] = _integral(t_s, k_leak * dp * dp)
+    out["loss_seal_friction_j"] = _integral(
+        t_s, friction_force(v_mps, p_a, p_b, params.friction) * v_mps
+    )
+    out["work_against_gravity_j"] = _integral(t_s, load_force_n * v_mps)
+    return out

@@ -1,0 +1,110 @@
+"""Four-quadrant velocity control with the prediction (issue 8), and energy accounting."""
+
+import numpy as np
+import pytest
+
+from skidsteer.simulation import simulate
+
+
+def _lowering_metrics(run):
+    b = run.boom
+    t, u = b["t_s"], b["operator_cmd"]
+    p = run.params.hydraulics
+    v_full = p.pump.speed_rev_s * p.pump.displacement_max_m3 / p.cylinder.piston_area_m2
+    delay = run.params.control.reference_delay_s
+    v_demand = np.interp(t - delay, t, u) * v_full
+    # Steady lowering: full demand for at least 0.5 s.
+    steady = (np.interp(t - delay - 0.5, t, u) <= -0.999) & (v_demand <= -0.999 * v_full)
+    v = b["v_mps"]
+    tracking = np.mean(np.abs(v[steady] - v_demand[steady])) / v_full
+    x = b["x_m"]
+    travel = x[0] - x.min()
+    t90 = t[np.argmax(x <= x[0] - 0.9 * travel)]
+    return {
+        "p2p": np.ptp(v[steady]),
+        "tracking": tracking,
+        "t90": t90,
+        "switches": run.quadrant_switches(),
+    }
+
+
+@pytest.fixture(scope="module")
+def pairs():
+    out = {}
+    for payload in (0.0, 100.0, 150.0, 400.0, 840.0):
+        out[payload] = {
+            c: simulate("lower-fast", payload_kg=payload, controller=c)
+            for c in ("baseline", "predictive")
+        }
+    return out
+
+
+@pytest.mark.parametrize("payload", [0.0, 100.0, 150.0])
+def test_predictive_control_removes_the_oscillation(pairs, payload):
+    base = _lowering_metrics(pairs[payload]["baseline"])
+    pred = _lowering_metrics(pairs[payload]["predictive"])
+    assert base["switches"] >= 10
+    assert pred["p2p"] <= 0.2 * base["p2p"], (base["p2p"], pred["p2p"])
+    assert pred["switches"] <= 2  # one excursion at most (a graze counts twice)
+    assert pred["tracking"] <= 0.10, pred["tracking"]
+
+
+@pytest.mark.parametrize("payload", [400.0, 840.0])
+def test_loaded_runs_lose_nothing(pairs, payload):
+    base = _lowering_metrics(pairs[payload]["baseline"])
+    pred = _lowering_metrics(pairs[payload]["predictive"])
+    assert pred["t90"] == pytest.approx(base["t90"], rel=0.05)
+    assert pred["switches"] == 0
+
+
+_CORNERS = [
+    {
+        "hydraulics.bulk_modulus_pa": k,
+        "hydraulics.friction.coulomb_n": 1500.0 * f,
+        "hydraulics.friction.breakaway_n": 2500.0 * f,
+        "hydraulics.friction.viscous_n_s_m": 8000.0 * f,
+    }
+    for k in (0.96e9, 1.44e9)
+    for f in (0.7, 1.3)
+]
+
+
+@pytest.mark.parametrize("payload", [0.0, 150.0])
+@pytest.mark.parametrize(
+    "overrides", _CORNERS, ids=["K-20%,f-30%", "K-20%,f+30%", "K+20%,f-30%", "K+20%,f+30%"]
+)
+def test_robust_to_bulk_modulus_and_friction(overrides, payload):
+    """+-20 % bulk modulus, +-30 % seal friction (the observer keeps its nominal model)."""
+    kw = {"payload_kg": payload, "overrides": overrides}
+    base = _lowering_metrics(simulate("lower-fast", controller="baseline", **kw))
+    pred = _lowering_metrics(simulate("lower-fast", controller="predictive", **kw))
+    if base["switches"] >= 3:  # the baseline oscillates here: 80 % less swing
+        assert pred["p2p"] <= 0.2 * base["p2p"]
+    else:  # it does not (low friction, loaded enough): no worse
+        assert pred["p2p"] <= base["p2p"] + 0.01
+    assert pred["switches"] <= 2
+    assert pred["tracking"] <= 0.10
+
+
+def test_energy_balance_closes():
+    """Shaft energy in = valve, leakage and friction losses + work against gravity (+ the
+    small change of stored oil and kinetic energy)."""
+    run = simulate("raise-lower", payload_kg=400.0)
+    e = run.summary()["energy_j"]
+    supplied = e["pump_shaft_net_j"] + e["charge_pump_shaft_j"]
+    spent = (
+        e["loss_charge_relief_j"]
+        + e["loss_check_valves_j"]
+        + e["loss_relief_valves_j"]
+        + e["loss_leakage_j"]
+        + e["loss_seal_friction_j"]
+        + e["work_against_gravity_j"]
+    )
+    assert supplied == pytest.approx(spent, rel=0.02)
+    assert e["recovered_motoring_j"] > 0.0 and e["pump_shaft_quadrant_I_j"] > 0.0
+
+
+def test_oscillation_wastes_energy_in_quadrant_iii(pairs):
+    base = pairs[0.0]["baseline"].summary()["energy_j"]
+    pred = pairs[0.0]["predictive"].summary()["energy_j"]
+    assert base["pump_shaft_quadrant_III_j"] > 10 * max(pred["pump_shaft_quadrant_III_j"], 1.0)
