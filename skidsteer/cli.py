@@ -363,24 +363,25 @@ def cmd_score(args: argparse.Namespace) -> int:
 
 
 def _payload_range(text: str) -> list[float]:
-    parts = text.split(":")
+    """``M``, ``START:STOP:STEP`` (inclusive) or ``M1,M2,...``."""
     try:
-        nums = [float(p) for p in parts]
+        if "," in text:
+            values = [float(p) for p in text.split(",") if p.strip()]
+        elif ":" in text:
+            start, stop, step = (float(p) for p in text.split(":"))
+            if not step > 0 or stop < start:
+                raise argparse.ArgumentTypeError(
+                    f"--payload-kg {text!r}: need STEP > 0 and STOP >= START"
+                )
+            values = list(np.arange(start, stop + 1e-9, step))
+        else:
+            values = [float(text)]
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"--payload-kg {text!r}: expected M, START:STOP:STEP or a comma list"
         ) from None
-    if len(nums) == 3:
-        start, stop, step = nums
-        if step <= 0 or stop < start:
-            raise argparse.ArgumentTypeError(f"--payload-kg {text!r}: need STEP > 0, STOP >= START")
-        values = list(np.arange(start, stop + 1e-9, step))
-    elif len(nums) == 1 and "," in text:
-        values = [float(p) for p in text.split(",")]
-    elif len(nums) == 1:
-        values = nums
-    else:
-        raise argparse.ArgumentTypeError(f"--payload-kg {text!r}: expected START:STOP:STEP")
+    if not values:
+        raise argparse.ArgumentTypeError(f"--payload-kg {text!r}: no payload given")
     return [_payload(str(v)) for v in values]
 
 
@@ -492,6 +493,55 @@ def cmd_tradeoff(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_compare(args: argparse.Namespace) -> int:
+    from skidsteer.evaluation import control_metrics
+    from skidsteer.simulation import simulate
+
+    overrides, ramp = parse_overrides(args.set or [])
+    from skidsteer import scenarios
+
+    try:
+        sc = scenarios.resolve(args.scenario, ramp)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    rows = []
+    for payload in args.payload_kg:
+        for ctl in ("baseline", "predictive"):
+            run = simulate(sc, payload_kg=payload, overrides=overrides, controller=ctl)
+            rows.append(
+                {
+                    "payload_kg": payload,
+                    "controller": ctl,
+                    **control_metrics(run),
+                    "energy_j": run.summary()["energy_j"],
+                }
+            )
+            print(
+                f"\r  {len(rows)}/{2 * len(args.payload_kg)} runs",
+                end="",
+                file=sys.stderr,
+                flush=True,
+            )
+    print(file=sys.stderr)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    print(
+        f"{'payload':>8} {'controller':<11} {'switches':>8} {'v p2p':>7} {'tracking':>8} "
+        f"{'lag':>6} {'t90':>6} {'dp min':>7} {'III pumping':>11} {'recovered':>9}"
+    )
+    for r in rows:
+        e = r["energy_j"]
+        print(
+            f"{r['payload_kg']:8.0f} {r['controller']:<11} {r['quadrant_switches']:8d} "
+            f"{r['p2p_mps']:6.3f}m {100 * r['tracking']:7.1f}% {r['lag_s']:5.3f}s "
+            f"{r['t90_s']:5.2f}s {r['dp_min_bar']:6.1f}b "
+            f"{e['pump_shaft_quadrant_III_j'] / 1e3:9.2f}kJ "
+            f"{e['recovered_motoring_j'] / 1e3:7.2f}kJ"
+        )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="skidsteer", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -546,6 +596,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("path")
     s.add_argument("--out", default=None)
     s.set_defaults(func=cmd_plot)
+
+    s = sub.add_parser("compare", help="baseline against predictive control on a scenario")
+    s.add_argument("scenario", nargs="?", default="lower-fast")
+    s.add_argument("--payload-kg", type=_payload_range, default=_payload_range("0,75,150,400,840"))
+    s.add_argument("--set", action="append", metavar="NAME=VALUE")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_compare)
 
     s = sub.add_parser("tradeoff", help="observer lead and false alarms vs alarm margin, horizon")
     s.add_argument("--margins-bar", type=_number_list, default=_number_list("0,1,2,3,4,6"))

@@ -357,3 +357,36 @@ def plot_tradeoff(rows: list[dict[str, Any]], path: Path) -> None:
     fig.savefig(tmp, dpi=90)
     plt.close(fig)
     tmp.replace(path)
+
+
+def control_metrics(run: Any) -> dict[str, float]:
+    """How a lowering went for the operator (issue 8 targets), from the run's arrays.
+
+    ``p2p_mps``: peak-to-peak velocity once the (delayed) demand has been at full speed for
+    0.5 s; ``tracking``: max |v - v_demand| there, as a fraction of full speed; ``lag_s``: the
+    shift of the joystick demand that best matches the velocity over the lowering (the delay
+    the operator feels, the reference delay included); ``t90_s``: time to 90 % of the travel.
+    """
+    b = run.boom
+    t, u = b["t_s"], b["operator_cmd"]
+    p = run.params.hydraulics
+    v_full = p.pump.speed_rev_s * p.pump.displacement_max_m3 / p.cylinder.piston_area_m2
+    delay = run.params.control.reference_delay_s
+    v_demand = np.interp(t - delay, t, u) * v_full
+    steady = (np.interp(t - delay - 0.5, t, u) <= -0.999) & (v_demand <= -0.999 * v_full)
+    v = b["v_mps"]
+    lowering = u < 0.0
+    lags = np.arange(0.0, 0.3, 0.005)
+    err = [np.mean((v - np.interp(t - tau, t, u * v_full))[lowering] ** 2) for tau in lags]
+    x = b["x_m"]
+    travel = x[0] - x.min()
+    return {
+        "quadrant_switches": run.quadrant_switches(),
+        "p2p_mps": float(np.ptp(v[steady])) if steady.any() else float("nan"),
+        "tracking": float(np.max(np.abs(v[steady] - v_demand[steady])) / v_full)
+        if steady.any()
+        else float("nan"),
+        "lag_s": float(lags[int(np.argmin(err))]) if lowering.any() else float("nan"),
+        "t90_s": float(t[np.argmax(x <= x[0] - 0.9 * travel)]),
+        "dp_min_bar": float(b["dp_pa"].min() / 1e5),
+    }
