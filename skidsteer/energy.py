@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from hydraulics.charge import ATMOSPHERE_PA  # noqa: F401  (gauge pressures throughout)
 from hydraulics.circuit import DISP, P_A, P_B, P_L, HydraulicParams, flows, quadrant
 from hydraulics.friction import friction_force
 
