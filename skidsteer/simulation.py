@@ -96,6 +96,20 @@ class Run:
         lowering = q >= 3
         return int(np.sum((q[1:] != q[:-1]) & lowering[1:] & lowering[:-1]))
 
+    def speed_by_quadrant(self) -> dict[str, float | None]:
+        """Mean lowering speed while in III and in IV, and their ratio (Eq. 1 ideal: 1/alpha;
+        inside the limit cycle the speed lags the quadrant, so the ratio is not that)."""
+        b = self.boom
+        q, v = b["quadrant"], -b["v_mps"]
+        lowering = b["disp_cmd_m3"] < 0.0
+        out: dict[str, float | None] = {}
+        for name, k in (("iii", 3), ("iv", 4)):
+            sel = lowering & (q == k)
+            out[f"speed_mean_{name}_mps"] = float(v[sel].mean()) if sel.any() else None
+        iii, iv = out["speed_mean_iii_mps"], out["speed_mean_iv_mps"]
+        out["speed_ratio_iii_iv"] = iii / iv if iii and iv else None
+        return out
+
     def summary(self) -> dict[str, Any]:
         b = self.boom
         return {
@@ -113,6 +127,7 @@ class Run:
             "dp_min_pa": float(b["dp_pa"].min()),
             "dp_max_pa": float(b["dp_pa"].max()),
             "v_max_mps": float(np.abs(b["v_mps"]).max()),
+            **self.speed_by_quadrant(),
             "controller": self.extra.get("controller", self.scenario.controller),
             "energy_j": {k: round(v, 3) for k, v in self.extra.get("energy_j", {}).items()},
         }
