@@ -221,8 +221,8 @@ def simulate(
 
     plant = Plant(sc.payload_kg, hp, timestep_s=dt)
     lo, hi = plant.lift_range_rad
-    margin = 0.02
-    phi0 = lo + margin + sc.start_fraction * (hi - lo - 2 * margin)
+    end_margin_rad = 0.02  # start clear of the end stops
+    phi0 = lo + end_margin_rad + sc.start_fraction * (hi - lo - 2 * end_margin_rad)
     plant.rest(phi0)
     mach = plant.machine
     m, d = plant.model, plant.data
