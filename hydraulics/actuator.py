@@ -23,8 +23,9 @@ import numpy as np
 from hydraulics.circuit import (
     N_STATES,
     HydraulicParams,
-    cylinder_force,
-    linearly_implicit_step,
+    cylinder_force_kernel,
+    step_constants,
+    step_kernel,
 )
 
 
@@ -92,6 +93,12 @@ class HydraulicActuator:
         self._n_cyl = len(ids)
         self._last_time: float | None = None
         self._last_v = 0.0
+        # Views into MjData (its buffers never move): the callback reads and writes through
+        # these instead of asking the binding for a new array on every step.
+        self._act = data.act[self.act_adr : self.act_adr + N_STATES]
+        self._act_dot = data.act_dot[self.act_adr : self.act_adr + N_STATES]
+        self._length = data.actuator_length
+        self._velocity = data.actuator_velocity
 
     # -- state access -------------------------------------------------------------------------
     @property
@@ -108,20 +115,36 @@ class HydraulicActuator:
 
     # -- the callback body --------------------------------------------------------------------
     def advance(self, d: mujoco.MjData) -> None:
-        x, v = self.piston(d)
-        state = np.array(self.state)
-        self.force_n = float(cylinder_force(state, v, self.params))
+        """Advance the circuit one step from the present ``d`` (plain floats: the fast path)."""
+        i = self.state_actuator_id
+        x = float(self._length[i]) - self.retracted_length_m
+        v = float(self._velocity[i])
+        s0, s1, s2, s3, s4, s5 = self._act.tolist()
+        c = step_constants(self.params)  # cached per parameter object
+        self.force_n = cylinder_force_kernel(s1, s2, v, c)
         self.force_per_cylinder_n = self.force_n / self._n_cyl
         # The piston moves during the step; feed the circuit its mid-step position and
         # velocity (extrapolated from the last step) so the coupling is second order.
-        if self._last_time is not None and abs(d.time - self._last_time - self.dt_s) < 1e-12:
+        t = d.time
+        dt = self.dt_s
+        last = self._last_time
+        if last is not None and abs(t - last - dt) < 1e-12:
             v_mid = v + 0.5 * (v - self._last_v)
         else:
             v_mid = v
-        self._last_time, self._last_v = d.time, v
-        x_mid = x + 0.5 * self.dt_s * v_mid
-        nxt = linearly_implicit_step(state, self.disp_cmd_m3, x_mid, v_mid, self.dt_s, self.params)
-        d.act_dot[self.act_adr : self.act_adr + N_STATES] = (nxt - state) / self.dt_s
+        self._last_time, self._last_v = t, v
+        x_mid = x + 0.5 * dt * v_mid
+        n0, n1, n2, n3, n4, n5 = step_kernel(
+            s0, s1, s2, s3, s4, s5, float(self.disp_cmd_m3), x_mid, v_mid, dt, c
+        )
+        # MuJoCo's Euler update act + dt * act_dot then lands on the step (to rounding).
+        ad = self._act_dot
+        ad[0] = (n0 - s0) / dt
+        ad[1] = (n1 - s1) / dt
+        ad[2] = (n2 - s2) / dt
+        ad[3] = (n3 - s3) / dt
+        ad[4] = (n4 - s4) / dt
+        ad[5] = (n5 - s5) / dt
 
     # -- installation -------------------------------------------------------------------------
     def install(self) -> HydraulicActuator:

@@ -19,12 +19,18 @@ Nothing here knows MuJoCo; :mod:`hydraulics.actuator` couples it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
 
-from hydraulics.charge import ChargeParams, charge_capacitance, charge_supply_flow
+from hydraulics.charge import (
+    ATMOSPHERE_PA,
+    ChargeParams,
+    charge_capacitance,
+    charge_supply_flow,
+)
 from hydraulics.cylinder import CylinderParams, chamber_volumes
 from hydraulics.fluid import FluidParams, effective_bulk_modulus
 from hydraulics.friction import FrictionParams, friction_force
@@ -219,7 +225,7 @@ def holding_pressure_a(load_force_n: float, p_b_pa: float, p: HydraulicParams) -
     return (load_force_n + p.cylinder.area_ratio * a_p * p_b_pa) / a_p
 
 
-# Perturbation scale per state for the finite-difference Jacobian.
+# Perturbation scale per state for the finite-difference Jacobian (reference step only).
 _FD_SCALE = np.array([1e-9, 1.0, 1.0, 1.0, 1e-6, 1e-6])
 
 
@@ -228,9 +234,31 @@ def linearly_implicit_step(
 ) -> np.ndarray:
     """One linearly-implicit (Rosenbrock-Euler) step x+ = x + (I - h J)^-1 h f(x).
 
-    Stable on the stiff valve modes (eigenvalues near -1e4 1/s) at dt = 1 ms; J by one batched
-    finite-difference evaluation of :func:`derivatives`. x and v are held over the step.
+    Stable on the stiff valve modes (eigenvalues near -1e4 1/s) at dt = 1 ms; J is the analytic
+    Jacobian of :func:`derivatives` (see :func:`step_kernel`). x and v are held over the step.
+    A state of shape (N_STATES,) with scalar inputs takes the plain-float fast path; anything
+    with leading batch axes (inputs broadcast against them) goes through the same arithmetic on
+    arrays, so a machine stepped in a batch gives the same bits as stepped alone.
     """
+    s = np.asarray(state, dtype=float)
+    c = step_constants(p)
+    if s.shape == (N_STATES,) and all(np.ndim(a) == 0 for a in (disp_cmd_m3, x_m, v_mps)):
+        return np.array(
+            step_kernel(*s.tolist(), float(disp_cmd_m3), float(x_m), float(v_mps), dt_s, c)
+        )
+    shape = np.broadcast_shapes(s.shape[:-1], np.shape(disp_cmd_m3), np.shape(x_m), np.shape(v_mps))
+    flat = np.broadcast_to(s, shape + (N_STATES,)).reshape(-1, N_STATES)
+    args = [np.broadcast_to(a, shape).reshape(-1).astype(float) for a in (disp_cmd_m3, x_m, v_mps)]
+    cols = step_kernel_batch(*(flat[:, i].copy() for i in range(N_STATES)), *args, dt_s, c)
+    return np.stack(cols, axis=-1).reshape(shape + (N_STATES,))
+
+
+def linearly_implicit_step_fd(
+    state: np.ndarray, disp_cmd_m3: float, x_m: float, v_mps: float, dt_s: float, p: HydraulicParams
+) -> np.ndarray:
+    """The reference step: same scheme, J by one batched finite-difference call of
+    :func:`derivatives` and a dense solve (the original implementation, kept as the reference;
+    some 15x slower than the fast path)."""
     s = np.asarray(state, dtype=float)
     eps = _FD_SCALE
     batch = np.repeat(s[None, :], N_STATES + 1, axis=0)
@@ -241,6 +269,361 @@ def linearly_implicit_step(
     step = np.linalg.solve(np.eye(N_STATES) - dt_s * jac, dt_s * f0)
     out = s + step
     return clamp_state(out, p)
+
+
+# -- fast path ----------------------------------------------------------------------------------
+#
+# The step below is written once, as a factory over a handful of primitive operations, and built
+# twice: with plain-float operations (``math`` and conditional expressions: one machine inside a
+# MuJoCo callback, where numpy's per-call overhead on 6-element arrays was most of the step) and
+# with numpy operations over 1-D arrays (many machines at once). Both evaluate the same
+# expressions in the same order with IEEE double arithmetic, and the array form calls the same
+# ``math`` functions element by element for exp/expm1/log1p/tanh (numpy's SIMD versions may
+# differ from libm in the last bit), so the two give identical bits.
+
+_ATMOSPHERE_PA = ATMOSPHERE_PA
+_GAS_KNEE_PA = 0.2e5  # hydraulics.charge.charge_capacitance: gas switch-on width
+
+
+class StepConstants(tuple):
+    """Every number the fast step needs, computed once from :class:`HydraulicParams`."""
+
+    __slots__ = ()
+
+
+_CONSTANTS: dict[int, tuple[HydraulicParams, StepConstants]] = {}
+
+
+def step_constants(p: HydraulicParams) -> StepConstants:
+    """The constants of :func:`step_kernel` for ``p`` (cached per parameter object)."""
+    hit = _CONSTANTS.get(id(p))
+    if hit is not None and hit[0] is p:
+        return hit[1]
+    pump, cyl, cv, rv, ch, fl, fr = (
+        p.pump,
+        p.cylinder,
+        p.pocv,
+        p.relief,
+        p.charge,
+        p.fluid,
+        p.friction,
+    )
+    a_p = cyl.piston_area_m2
+    alpha = cyl.area_ratio
+    p0_abs = ch.accumulator_precharge_pa + _ATMOSPHERE_PA
+    c = StepConstants(
+        (
+            pump.displacement_max_m3,  # 0 vmax
+            pump.swash_rate_max_per_s * pump.displacement_max_m3,  # 1 rate_max
+            1.0 / pump.tau_s,  # 2
+            pump.speed_rev_s,  # 3 n
+            pump.cross_port_leakage_m3_s_pa + cyl.internal_leakage_m3_s_pa,  # 4 both leakages
+            a_p,  # 5
+            alpha * a_p,  # 6
+            cyl.stroke_m,  # 7
+            cyl.line_volume_m3 + cyl.dead_volume_m3,  # 8 volume at the end of the stroke
+            cv.flow_coefficient_m3_s_sqrt_pa,  # 9
+            cv.laminar_pa * cv.laminar_pa,  # 10
+            -1.0 / rv.smoothing_pa,  # 11
+            rv.setting_pa,  # 12
+            rv.conductance_m3_s_pa * rv.smoothing_pa,  # 13
+            rv.conductance_m3_s_pa,  # 14
+            ch.relief_setting_pa,  # 15
+            1.0 / ch.relief_smoothing_pa,  # 16
+            ch.relief_conductance_m3_s_pa * ch.relief_smoothing_pa,  # 17
+            ch.relief_conductance_m3_s_pa,  # 18
+            pump.speed_rev_s * ch.pump_displacement_m3,  # 19 charge pump flow
+            ch.line_volume_m3 / p.bulk_modulus_pa,  # 20 charge line compliance
+            ch.accumulator_gas_volume_m3 * p0_abs,  # 21
+            p0_abs,  # 22
+            fl.bulk_modulus_pa,  # 23
+            fl.vapour_pressure_pa,  # 24
+            -1.0 / fl.cavitation_knee_pa,  # 25
+            fl.bulk_modulus_pa / fl.cavitation_knee_pa,  # 26
+            cv.pilot_ratio,  # 27
+            cv.pilot_ratio * (0.1 * cv.opening_span_pa),  # 28 pilot ratio x smoothing width
+            1.0 / (0.1 * cv.opening_span_pa),  # 29
+            cv.cracking_pa,  # 30
+            1.0 / cv.opening_span_pa,  # 31
+            cv.poppet_tau_s,  # 32
+            fr.coulomb_n,  # 33
+            fr.breakaway_n - fr.coulomb_n,  # 34
+            fr.stribeck_velocity_mps,  # 35
+            fr.coulomb_velocity_mps,  # 36
+            fr.viscous_n_s_m,  # 37
+            fr.pressure_coefficient_m2,  # 38
+            alpha,  # 39
+        )
+    )
+    if len(_CONSTANTS) > 256:
+        _CONSTANTS.clear()
+    _CONSTANTS[id(p)] = (p, c)
+    return c
+
+
+def _make_kernels(exp, expm1, log1p, tanh, sqrt, clip, maximum, where, absolute, pair):
+    """Build (step, force) from primitive operations; see the comment above.
+
+    ``pair(fn, args_a, args_b)`` returns ``(fn(*args_a), fn(*args_b))``; the array form
+    stacks the two argument sets and calls ``fn`` once (the valve sides A and B are the same
+    expressions), which halves the number of numpy calls there.
+    """
+
+    def softplus(t):
+        # log(1 + e^t) without overflow, and its derivative (the logistic function).
+        e = exp(-absolute(t))
+        r = 1.0 / (1.0 + e)
+        return maximum(t, 0.0) + log1p(e), where(t >= 0.0, r, e * r)
+
+    def step(V, pa, pb, pl, sa, sb, cmd, x, v, h, c):
+        (
+            vmax,
+            rate_max,
+            inv_tau_p,
+            n,
+            kk,
+            a_p,
+            alpha_ap,
+            stroke,
+            base,
+            cd,
+            lam2,
+            neg_inv_rw,
+            r_set,
+            r_cond_w,
+            r_cond,
+            c_set,
+            inv_cw,
+            c_cond_w,
+            c_cond,
+            q_charge,
+            c_line,
+            v0p0,
+            p0_abs,
+            bulk,
+            p_vap,
+            neg_inv_knee,
+            bulk_knee,
+            pilot,
+            pilot_pw,
+            inv_pilot_w,
+            crack,
+            inv_span,
+            tau_s,
+            *_,
+        ) = c
+        m44 = 1.0 + h / tau_s
+        hk4 = h / (tau_s * m44)
+        c6 = 6.0 * h * inv_span / (tau_s * m44)
+
+        def side(p, q, s, hv):
+            """One line (p, its poppet s, h / its volume) against the other line q: POCV flow
+            (check_valve_flow), relief to L (relief_flow), bulk modulus, poppet target
+            (check_valve_target_opening) and the derivatives of each."""
+            d = pl - p
+            dd = d * d
+            u = dd + lam2
+            cs4 = cd / sqrt(sqrt(u))
+            o = cs4 * d
+            opening = clip(s, 0.0, 1.0)
+            # A poppet held at full opening (clamped) is saturated: no coupling through its
+            # opening, as in the forward-difference Jacobian this replaces. Coupling it makes
+            # the step fight the clamp: 57 instead of 17 bar against dt/8 in the 100 kg
+            # limit cycle of lower-fast.
+            ds = o * ((s >= 0.0) & (s < 1.0))
+            (sp_r, sg_r), (sp_p, sg_p) = pair(
+                softplus, ((d + r_set) * neg_inv_rw,), ((q - pl) * inv_pilot_w,)
+            )
+            em = expm1(maximum(p - p_vap, 0.0) * neg_inv_knee)
+            hk = bulk * maximum(-em, 1e-3) * hv
+            hdk = bulk_knee * (1.0 + em) * (-em > 1e-3) * hv
+            z = (d + pilot_pw * sp_p - crack) * inv_span
+            zc = clip(z, 0.0, 1.0)
+            g = (zc * zc * (3.0 - 2.0 * zc) - s) * hk4
+            dz = z * (1.0 - z) * c6 * ((z > 0.0) & (z < 1.0))
+            a_other = dz * (pilot * sg_p)
+            return (
+                opening * o,
+                opening * (cs4 * (1.0 - 0.5 * dd / u)),
+                ds,
+                r_cond_w * sp_r,
+                r_cond * sg_r,
+                hk,
+                hdk,
+                g,
+                -dz,
+                a_other,
+                dz - a_other,
+            )
+
+        # Pump displacement (displacement_rate): d0 straight from its decoupled row.
+        r = (clip(cmd, -vmax, vmax) - V) * inv_tau_p
+        d0 = clip(r, -rate_max, rate_max) * where(
+            (r > -rate_max) & (r < rate_max), h / (1.0 + h * inv_tau_p), h
+        )
+        q_net = n * V - kk * (pa - pb)  # pump B -> A less cross-port and piston leakage
+        xc = clip(x, 0.0, stroke)
+        (
+            (ql_a, g_a, ds_a, qr_a, rc_a, hk_a, hdk_a, g4, a41, a42, a43),
+            (
+                ql_b,
+                g_b,
+                ds_b,
+                qr_b,
+                rc_b,
+                hk_b,
+                hdk_b,
+                g5,
+                a52,
+                a51,
+                a53,
+            ),
+        ) = pair(
+            side,
+            (pa, pb, sa, h / (base + a_p * xc)),
+            (pb, pa, sb, h / (base + alpha_ap * (stroke - xc))),
+        )
+        # Chambers A and B: h f and h J (rows 1 and 2).
+        q_a = q_net - a_p * v + ql_a - qr_a
+        gr_a = g_a + rc_a
+        hf1 = hk_a * q_a
+        hj11 = hdk_a * q_a - hk_a * (kk + gr_a)
+        hj14 = hk_a * ds_a
+        q_b = alpha_ap * v - q_net + ql_b - qr_b
+        gr_b = g_b + rc_b
+        hf2 = hk_b * q_b
+        hj22 = hdk_b * q_b - hk_b * (kk + gr_b)
+        hj25 = hk_b * ds_b
+        # Charge line (charge_supply_flow, charge_capacitance): row 3.
+        sp_c, sg_c = softplus((pl - c_set) * inv_cw)
+        q_l = (q_charge - c_cond_w * sp_c) - (ql_a + ql_b - qr_a - qr_b)
+        p_abs = maximum(pl + _ATMOSPHERE_PA, 0.2 * _ATMOSPHERE_PA)
+        gas_on = 1.0 / (1.0 + exp((p0_abs - p_abs) / _GAS_KNEE_PA))
+        gas = v0p0 / (p_abs * p_abs)
+        c_l = c_line + gas_on * gas
+        hic = h / c_l
+        dc_l = (gas_on * (1.0 - gas_on) / _GAS_KNEE_PA * gas - gas_on * (2.0 * gas / p_abs)) * (
+            pl + _ATMOSPHERE_PA > 0.2 * _ATMOSPHERE_PA
+        )
+        hf3 = hic * q_l
+        hj31 = hic * gr_a
+        hj32 = hic * gr_b
+        hj33 = hic * (-c_cond * sg_c - gr_a - gr_b) - hf3 * dc_l / c_l
+        hj34 = -(hic * ds_a)
+        hj35 = -(hic * ds_b)
+
+        # Solve (I - h J) d = h f: row 0 gave d0; rows 4, 5 (poppets) give d_sA, d_sB affine in
+        # the pressure steps (g + a d); the rest is 3 x 3 (Cramer's rule).
+        m11 = 1.0 - hj11 - hj14 * a41
+        m12 = -(hk_a * kk) - hj14 * a42
+        m13 = -(hk_a * gr_a) - hj14 * a43
+        r1 = hf1 + hk_a * n * d0 + hj14 * g4
+        m21 = -(hk_b * kk) - hj25 * a51
+        m22 = 1.0 - hj22 - hj25 * a52
+        m23 = -(hk_b * gr_b) - hj25 * a53
+        r2 = hf2 - hk_b * n * d0 + hj25 * g5
+        m31 = -hj31 - hj34 * a41 - hj35 * a51
+        m32 = -hj32 - hj34 * a42 - hj35 * a52
+        m33 = 1.0 - hj33 - hj34 * a43 - hj35 * a53
+        r3 = hf3 + hj34 * g4 + hj35 * g5
+        c11 = m22 * m33 - m23 * m32
+        c12 = m23 * m31 - m21 * m33
+        c13 = m21 * m32 - m22 * m31
+        det = m11 * c11 + m12 * c12 + m13 * c13
+        d1 = (r1 * c11 + r2 * (m13 * m32 - m12 * m33) + r3 * (m12 * m23 - m13 * m22)) / det
+        d2 = (r1 * c12 + r2 * (m11 * m33 - m13 * m31) + r3 * (m13 * m21 - m11 * m23)) / det
+        d3 = (r1 * c13 + r2 * (m12 * m31 - m11 * m32) + r3 * (m11 * m22 - m12 * m21)) / det
+        # clamp_state
+        return (
+            clip(V + d0, -vmax, vmax),
+            maximum(pa + d1, p_vap),
+            maximum(pb + d2, p_vap),
+            maximum(pl + d3, p_vap),
+            clip(sa + (g4 + a41 * d1 + a42 * d2 + a43 * d3), 0.0, 1.0),
+            clip(sb + (g5 + a51 * d1 + a52 * d2 + a53 * d3), 0.0, 1.0),
+        )
+
+    def force(pa, pb, v, c):
+        """cylinder_force: A_p (p_A - alpha p_B) - F_f(v) (friction_force), same expressions."""
+        a_p = c[5]
+        f_c, f_brk, v_st, v_c, c_v, f_p, alpha = c[33:40]
+        coulomb = f_c + f_p * maximum(pa + pb, 0.0)
+        breakaway = coulomb + f_brk
+        q = v / v_st
+        stribeck = coulomb + (breakaway - coulomb) * exp(-(q * q))
+        return a_p * (pa - alpha * pb) - (stribeck * tanh(v / v_c) + c_v * v)
+
+    return step, force
+
+
+def _scalar_clip(a, lo, hi):
+    return lo if a < lo else (hi if a > hi else a)
+
+
+def _scalar_where(cond, a, b):
+    return a if cond else b
+
+
+def _scalar_maximum(a, b):
+    return b if a < b else a
+
+
+def _scalar_pair(fn, a, b):
+    return fn(*a), fn(*b)
+
+
+def _elementwise(fn):
+    def apply(a: np.ndarray) -> np.ndarray:
+        return np.fromiter(map(fn, a.ravel().tolist()), float, a.size).reshape(a.shape)
+
+    return apply
+
+
+def _array_clip(a, lo, hi):
+    return np.minimum(np.maximum(a, lo), hi)
+
+
+def _array_pair(fn, a, b):
+    out = fn(*(np.array((x, y)) for x, y in zip(a, b)))
+    return tuple(o[0] for o in out), tuple(o[1] for o in out)
+
+
+step_kernel, cylinder_force_kernel = _make_kernels(
+    math.exp,
+    math.expm1,
+    math.log1p,
+    math.tanh,
+    math.sqrt,
+    _scalar_clip,
+    _scalar_maximum,
+    _scalar_where,
+    abs,
+    _scalar_pair,
+)
+step_kernel.__doc__ = """One :func:`linearly_implicit_step` on plain floats.
+
+``step_kernel(V, p_A, p_B, p_L, s_A, s_B, V_d, x, v, dt, step_constants(p))`` returns the six
+next states as a tuple, clamped as :func:`clamp_state` does. The Jacobian is analytic; the
+linear solve uses its structure (the displacement row is decoupled, the poppet rows are
+eliminated into the pressures) and Cramer's rule on the remaining 3 x 3.
+"""
+cylinder_force_kernel.__doc__ = """:func:`cylinder_force` on plain floats:
+``cylinder_force_kernel(p_A, p_B, v, step_constants(p))``."""
+
+step_kernel_batch, cylinder_force_kernel_batch = _make_kernels(
+    _elementwise(math.exp),
+    _elementwise(math.expm1),
+    _elementwise(math.log1p),
+    _elementwise(math.tanh),
+    np.sqrt,
+    _array_clip,
+    np.maximum,
+    np.where,
+    np.abs,
+    _array_pair,
+)
+step_kernel_batch.__doc__ = """:func:`step_kernel` over 1-D arrays of machines (same bits)."""
+cylinder_force_kernel_batch.__doc__ = """:func:`cylinder_force_kernel` over 1-D arrays."""
 
 
 def clamp_state(state: np.ndarray, p: HydraulicParams) -> np.ndarray:

@@ -33,6 +33,7 @@ The observer sees only measured outputs and known inputs, never truth states.
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from dataclasses import dataclass
 
 import numpy as np
@@ -149,6 +150,40 @@ class KinematicSchedule:
             np.interp(x_m, x, self.m_eq0_kg) + payload * np.interp(x_m, x, self.m_eq_per_kg)
         )
 
+    def m_eq_kg_fast(self, x_m: float, load_force_n: float) -> float:
+        """:meth:`m_eq_kg` on plain floats (same bits: :func:`interp_scalar` is np.interp's
+        arithmetic)."""
+        tables = self.__dict__.get("_tables")
+        if tables is None:
+            tables = tuple(
+                np.asarray(a, dtype=float).tolist()
+                for a in (
+                    self.extension_m,
+                    self.load0_n,
+                    self.load_per_kg_n,
+                    self.m_eq0_kg,
+                    self.m_eq_per_kg,
+                )
+            )
+            object.__setattr__(self, "_tables", tables)
+        x, l0, l1, m0, m1 = tables
+        j = bisect_right(x, x_m) - 1
+        f0 = interp_scalar(x_m, x, l0, j)
+        f1 = interp_scalar(x_m, x, l1, j)
+        payload = min(max((load_force_n - f0) / f1, 0.0), self.payload_max_kg)
+        return interp_scalar(x_m, x, m0, j) + payload * interp_scalar(x_m, x, m1, j)
+
+
+def interp_scalar(x: float, xp: list[float], fp: list[float], j: int) -> float:
+    """``np.interp(x, xp, fp)`` for one float, given ``j = bisect_right(xp, x) - 1``; the
+    same branches and expressions as numpy's compiled loop, hence the same bits."""
+    if j < 0:
+        return fp[0]
+    if j >= len(xp) - 1 or xp[j] == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    return slope * (x - xp[j]) + fp[j]
+
 
 @dataclass(frozen=True)
 class ObserverDesign:
@@ -217,6 +252,109 @@ def design(
     return ObserverDesign(m_eq_kg, A, B, C, L, A_LC, np.hstack(blocks), poles)
 
 
+_DESIGNS: dict[tuple, ObserverDesign] = {}
+
+
+def cached_design(
+    hydraulics: HydraulicParams,
+    params: ObserverParams,
+    m_eq_kg: float,
+    low_side_on_charge: str | None = None,
+) -> ObserverDesign:
+    """:func:`design`, remembered: every run of a sweep builds the same observer banks."""
+    key = (hydraulics, params, float(m_eq_kg), low_side_on_charge)
+    hit = _DESIGNS.get(key)
+    if hit is None:
+        hit = design(hydraulics, params, m_eq_kg, low_side_on_charge)
+        if len(_DESIGNS) > 512:
+            _DESIGNS.clear()
+        _DESIGNS[key] = hit
+    return hit
+
+
+# Layout of design_coefficients(): C (3x4), A - LC (4x4), L (4x3), B (4x2), then the row
+# difference predictor[2] - predictor[3] (Eq. 20 for dp only), all row-major.
+_C, _ALC, _L, _B, _PD = 0, 12, 28, 40, 48
+
+
+def design_coefficients(d: ObserverDesign) -> tuple[float, ...]:
+    """The matrices of one design as plain floats, in the layout :func:`observer_step` reads."""
+    return tuple(
+        np.concatenate(
+            [
+                d.C.ravel(),
+                d.A_LC.ravel(),
+                d.L.ravel(),
+                d.B.ravel(),
+                d.predictor[2] - d.predictor[3],
+            ]
+        ).tolist()
+    )
+
+
+def observer_gains(hydraulics: HydraulicParams, params: ObserverParams) -> tuple:
+    """The scalars of :func:`observer_step`: C_d, the PI gains, T and the Coulomb model."""
+    a_p = hydraulics.cylinder.piston_area_m2
+    fr = hydraulics.friction
+    return (
+        a_p,
+        -hydraulics.cylinder.area_ratio * a_p,
+        params.load_kp,
+        params.load_ki_per_s,
+        params.sample_time_s,
+        fr.coulomb_n,
+        fr.coulomb_velocity_mps,
+        params.coulomb_friction >= 0.5,
+    )
+
+
+def observer_step(x0, x1, x2, x3, integral, y0, y1, y2, u_now, k, g, tanh):
+    """Eq. 19, 21-23 on plain floats or on arrays over machines (same expressions, same bits).
+
+    ``k``: :func:`design_coefficients` (floats, or arrays per machine); ``g``:
+    :func:`observer_gains`; ``tanh``: math.tanh or its element-wise form. Returns
+    (x_hat(k+1) as four values, the new integral, F_hat).
+    """
+    cd1, cd2, kp, ki, T, f_c, v_c, coulomb = g
+    r1 = y1 - (k[4] * x0 + k[5] * x1 + k[6] * x2 + k[7] * x3)
+    r2 = y2 - (k[8] * x0 + k[9] * x1 + k[10] * x2 + k[11] * x3)
+    f_err = cd1 * r1 + cd2 * r2  # Eq. 21 (C_d has no V entry)
+    integral = integral + f_err
+    load = kp * f_err + ki * (T * integral - 0.5 * T * f_err)  # Eq. 23
+    u1 = load + f_c * tanh(x1 / v_c) if coulomb else load + 0.0
+    n0 = (
+        (k[12] * x0 + k[13] * x1 + k[14] * x2 + k[15] * x3)
+        + (k[28] * y0 + k[29] * y1 + k[30] * y2)
+        + (k[40] * u_now + k[41] * u1)
+    )
+    n1 = (
+        (k[16] * x0 + k[17] * x1 + k[18] * x2 + k[19] * x3)
+        + (k[31] * y0 + k[32] * y1 + k[33] * y2)
+        + (k[42] * u_now + k[43] * u1)
+    )
+    n2 = (
+        (k[20] * x0 + k[21] * x1 + k[22] * x2 + k[23] * x3)
+        + (k[34] * y0 + k[35] * y1 + k[36] * y2)
+        + (k[44] * u_now + k[45] * u1)
+    )
+    n3 = (
+        (k[24] * x0 + k[25] * x1 + k[26] * x2 + k[27] * x3)
+        + (k[37] * y0 + k[38] * y1 + k[39] * y2)
+        + (k[46] * u_now + k[47] * u1)
+    )
+    return n0, n1, n2, n3, integral, load
+
+
+def observer_predict(x0, x1, x2, x3, future, load_total, k):
+    """Eq. 20 for dp = p_A - p_B: floats or arrays, ``future`` = u(k+1 .. k+n-1)."""
+    acc = k[48] * x0 + k[49] * x1 + k[50] * x2 + k[51] * x3
+    j = 52
+    for u in future:
+        acc = acc + k[j] * u
+        j += 1
+    return acc + k[j] * load_total
+
+
 class PredictiveObserver:
     """Streaming form: one :meth:`update` per sample; see the module docstring for the maths."""
 
@@ -245,34 +383,64 @@ class PredictiveObserver:
         # One bank per low side: index 0 while dp >= 0 (B on charge), 1 while dp < 0.
         sides = ("b", "a") if self.params.charge_side >= 0.5 else (None, None)
         self.banks = [
-            [design(hydraulics, self.params, float(m), side) for m in grid] for side in sides
+            [cached_design(hydraulics, self.params, float(m), side) for m in grid] for side in sides
         ]
         self.bank = self.banks[0]
         self._bank_log_m = np.log(grid)
+        self._bank_log_list = self._bank_log_m.tolist()
         self.design = self.bank[len(self.bank) // 2]
-        self.x_hat = np.zeros(4)
+        self._coefs = [[design_coefficients(d) for d in bank] for bank in self.banks]
+        self._k = self._coefs[0][len(self.bank) // 2]
+        self._gains = observer_gains(hydraulics, self.params)
+        self._coulomb = self.params.coulomb_friction >= 0.5
+        self._x = [0.0, 0.0, 0.0, 0.0]
         self.load_hat_n = 0.0
         self._integral = 0.0
         self._started = False
 
+    # The estimate lives in plain floats (the streaming step is scalar arithmetic); x_hat is
+    # its array view for callers.
+    @property
+    def x_hat(self) -> np.ndarray:
+        return np.array(self._x)
+
+    @x_hat.setter
+    def x_hat(self, value: np.ndarray) -> None:
+        v = np.asarray(value, dtype=float)
+        if v.shape != (4,):
+            raise ValueError(f"x_hat must have 4 entries, got shape {v.shape}")
+        self._x = v.tolist()
+
     def reset(self, y: np.ndarray, load_force_n: float | None = None) -> None:
         """Start from the measurement: x_hat = (V, 0, p_A, p_B), F_hat from statics if None."""
         y = np.asarray(y, dtype=float)
-        self.x_hat = np.array([y[0], 0.0, y[1], y[2]])
+        self._x = [float(y[0]), 0.0, float(y[1]), float(y[2])]
         self.load_hat_n = float(self.C_d @ y) if load_force_n is None else float(load_force_n)
         # Seed the integral so that Eq. 23 reproduces this estimate with zero error.
         ki = self.params.load_ki_per_s
         self._integral = self.load_hat_n / (ki * self.T) if ki > 0 else 0.0
         self._started = True
 
-    def _pick_design(self, x_m: float | None, dp_pa: float) -> ObserverDesign:
-        self.bank = self.banks[0 if dp_pa >= 0.0 else 1]
-        if self.schedule is None or x_m is None:
-            self.design = self.bank[0]
-            return self.design
-        m_eq = self.schedule.m_eq_kg(x_m, self.load_hat_n)
-        i = int(np.argmin(np.abs(self._bank_log_m - math.log(m_eq))))
+    def _pick(self, x_m: float | None, dp_pa: float) -> int:
+        """Select bank (by the sign of the measured dp) and design; return the design index."""
+        side = 0 if dp_pa >= 0.0 else 1
+        self.bank = self.banks[side]
+        i = 0
+        if self.schedule is not None and x_m is not None:
+            m_eq = self.schedule.m_eq_kg_fast(float(x_m), self.load_hat_n)
+            lm = math.log(m_eq)
+            grid = self._bank_log_list
+            best = abs(grid[0] - lm)
+            for j in range(1, len(grid)):
+                dist = abs(grid[j] - lm)
+                if dist < best:
+                    best, i = dist, j
         self.design = self.bank[i]
+        self._k = self._coefs[side][i]
+        return i
+
+    def _pick_design(self, x_m: float | None, dp_pa: float) -> ObserverDesign:
+        self._pick(x_m, dp_pa)
         return self.design
 
     def update(
@@ -284,39 +452,56 @@ class PredictiveObserver:
         ``u_future`` = V_d at k+1 .. k+n-1 (length n - 1), ``x_m`` the measured cylinder
         position (used only when scheduled).
         """
-        y = np.asarray(y, dtype=float)
+        y0, y1, y2 = np.asarray(y, dtype=float).tolist()
+        return self.update_floats(y0, y1, y2, float(u_now), self._future(u_future), x_m)
+
+    def update_floats(
+        self,
+        y0: float,
+        y1: float,
+        y2: float,
+        u_now: float,
+        u_future: list[float],
+        x_m: float | None = None,
+    ) -> float:
+        """:meth:`update` with the measurement and the inputs already as floats."""
         if not self._started:
-            self.reset(y)
-        d = self._pick_design(x_m, float(y[1] - y[2]))
-        residual = y - d.C @ self.x_hat
-        f_err = float(self.C_d @ residual)  # Eq. 21
-        p = self.params
-        self._integral += f_err
-        self.load_hat_n = p.load_kp * f_err + p.load_ki_per_s * (
-            self.T * self._integral - 0.5 * self.T * f_err
-        )  # Eq. 23
-        u = np.array([u_now, self.load_hat_n + self.coulomb_force_n()])
-        self.x_hat = d.A_LC @ self.x_hat + d.L @ y + d.B @ u  # Eq. 19
-        return self.predict(u_future)
+            self.reset(np.array([y0, y1, y2]))
+        self._pick(x_m, y1 - y2)
+        x0, x1, x2, x3 = self._x
+        x0, x1, x2, x3, self._integral, self.load_hat_n = observer_step(
+            x0, x1, x2, x3, self._integral, y0, y1, y2, u_now, self._k, self._gains, math.tanh
+        )
+        self._x = [x0, x1, x2, x3]
+        return self._predict(x0, x1, x2, x3, u_future)
+
+    def _future(self, u_future) -> list[float]:
+        future = np.asarray(u_future, dtype=float).ravel().tolist()
+        if len(future) != self.n - 1:
+            raise ValueError(f"u_future has {len(future)} inputs; the horizon needs {self.n - 1}")
+        return future
 
     def coulomb_force_n(self) -> float:
         """The seal's Coulomb part at the estimated velocity (0 for the paper's viscous-only
         Eq. 3). Known from the machine like c_v, so the PI estimator need not chase it."""
-        if self.params.coulomb_friction < 0.5:
+        if not self._coulomb:
             return 0.0
-        fr = self.hydraulics.friction
-        return fr.coulomb_n * math.tanh(self.x_hat[1] / fr.coulomb_velocity_mps)
+        g = self._gains
+        return g[5] * math.tanh(self._x[1] / g[6])
+
+    def _predict(self, x0: float, x1: float, x2: float, x3: float, future: list[float]) -> float:
+        g = self._gains
+        coul = g[5] * math.tanh(x1 / g[6]) if self._coulomb else 0.0
+        return observer_predict(x0, x1, x2, x3, future, self.load_hat_n + coul, self._k)
 
     def predict(self, u_future: np.ndarray) -> float:
         """dp at k+n from x_hat(k+1) and the inputs u(k+1..k+n-1) (Eq. 20)."""
-        load = self.load_hat_n + self.coulomb_force_n()
-        z = np.concatenate([self.x_hat, np.asarray(u_future, dtype=float), [load]])
-        x_bar = self.design.predictor @ z
-        return float(x_bar[2] - x_bar[3])
+        x0, x1, x2, x3 = self._x
+        return self._predict(x0, x1, x2, x3, self._future(u_future))
 
     @property
     def dp_hat_pa(self) -> float:
-        return float(self.x_hat[2] - self.x_hat[3])
+        return self._x[2] - self._x[3]
 
 
 def constant_future(u_now: float, n: int) -> np.ndarray:
@@ -361,15 +546,25 @@ def replay(
     obs = PredictiveObserver(hydraulics, params, schedule)
     n = obs.n
     N = len(t_s)
-    u_pad = np.concatenate([np.asarray(u, dtype=float), np.full(n, u[-1] if N else 0.0)])
-    out = {k: np.zeros(N) for k in ("dp_hat_pa", "dp_pred_pa", "load_force_hat_n")}
-    alarms = np.zeros(N, dtype=bool)
+    u_list = np.asarray(u, dtype=float).tolist()
+    u_pad = u_list + [u_list[-1] if N else 0.0] * n
+    rows = np.asarray(y, dtype=float).reshape(N, 3).tolist()
+    xs = [None] * N if x_m is None else np.asarray(x_m, dtype=float).tolist()
+    margin, arm = params.alarm_margin_pa, params.alarm_arm_pa
+    update = obs.update_floats
+    pred, dp_hat, load, alarms = [], [], [], []
+    # The streaming step itself, on floats: the same numbers as update() sample by sample.
     for k in range(N):
-        pred = obs.update(
-            y[k], u_pad[k], u_pad[k + 1 : k + n], None if x_m is None else float(x_m[k])
-        )
-        out["dp_pred_pa"][k] = pred
-        out["dp_hat_pa"][k] = obs.dp_hat_pa
-        out["load_force_hat_n"][k] = obs.load_hat_n
-        alarms[k] = alarm(y[k, 1] - y[k, 2], pred, params.alarm_margin_pa, params.alarm_arm_pa)
-    return {"t_s": np.asarray(t_s, dtype=float), **out, "alarm": alarms}
+        y0, y1, y2 = rows[k]
+        p = update(y0, y1, y2, u_pad[k], u_pad[k + 1 : k + n], xs[k])
+        pred.append(p)
+        dp_hat.append(obs.dp_hat_pa)
+        load.append(obs.load_hat_n)
+        alarms.append(alarm(y1 - y2, p, margin, arm))
+    return {
+        "t_s": np.asarray(t_s, dtype=float),
+        "dp_hat_pa": np.array(dp_hat, dtype=float),
+        "dp_pred_pa": np.array(pred, dtype=float),
+        "load_force_hat_n": np.array(load, dtype=float),
+        "alarm": np.array(alarms, dtype=bool),
+    }

@@ -387,7 +387,8 @@ def _payload_range(text: str) -> list[float]:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from skidsteer import scenarios
-    from skidsteer.evaluation import plot_sweep, print_progress, sweep, sweep_rows, write_csv
+    from skidsteer.batch import sweep
+    from skidsteer.evaluation import plot_sweep, print_progress, sweep_rows, write_csv
 
     overrides, ramp = parse_overrides(args.set or [])
     if ramp is not None:

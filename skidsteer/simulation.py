@@ -30,7 +30,7 @@ from skidsteer.control import (
     samples,
 )
 from skidsteer.energy import energy_balance
-from skidsteer.machine import PAYLOAD_MAX_KG, Machine
+from skidsteer.machine import BOOM_JOINT, PAYLOAD_MAX_KG, Machine
 from skidsteer.params import RunParams
 from skidsteer.plant import Plant
 from skidsteer.scenarios import Scenario, resolve, with_payload
@@ -158,6 +158,16 @@ def kinematic_schedule() -> KinematicSchedule:
     return _SCHEDULE
 
 
+def gravity_torque_nm(mach: Machine, subtree_com: np.ndarray) -> np.ndarray:
+    """Machine.gravity_torque_nm for logged centres of mass of the boom subtree (T, 3), all at
+    once: the subtree's weight at its centre of mass (the frame is welded: axis and anchor are
+    fixed). Equal to the per-body sum to rounding (5e-16 relative)."""
+    m, d = mach.model, mach.data
+    joint = m.joint(BOOM_JOINT).id
+    weight = m.body_subtreemass[mach.boom_body_id] * m.opt.gravity
+    return -(np.cross(subtree_com - d.xanchor[joint], weight) @ d.xaxis[joint])
+
+
 def simulate(
     scenario: Scenario | str,
     payload_kg: float | None = None,
@@ -213,7 +223,6 @@ def simulate(
     u_prev = 0.0
     tf_every = max(1, samples(1.0 / rp.simulation.tf_rate_hz, dt))
     out = {k: np.zeros(n_steps) for k in BOOM_SIGNALS}
-    openings = np.zeros((n_steps, 2))
     n_tf = (n_steps + tf_every - 1) // tf_every
     tf_t = np.zeros(n_tf)
     tf_pos = np.zeros((n_tf, len(TF_BODIES), 3))
@@ -233,19 +242,31 @@ def simulate(
     # The moment row of the lift actuator has one entry, the boom DOF (bucket held rigid).
     assert int(d.moment_colind[moment_adr]) == mach.boom_dof_adr
     disp_cmd = 0.0
+    # The loop logs into preallocated arrays through views of MjData taken once (the binding
+    # builds a new array object on every attribute access); the derived columns follow the
+    # loop, element by element the same arithmetic. The joystick is sampled in one np.interp
+    # (the same values as one call per step).
+    joystick = sc.joystick(np.arange(n_steps) * dt)
+    state_view = plant.state
+    length, velocity = d.actuator_length, d.actuator_velocity
+    qpos, moment = d.qpos, d.actuator_moment
+    com = d.subtree_com[mach.boom_body_id]
+    states = np.zeros((n_steps, state_view.size))
+    lengths = np.zeros(n_steps)
+    arms = np.zeros(n_steps)
+    com_log = np.zeros((n_steps, 3))
+    o_cmd, o_phi, o_v = out["disp_cmd_m3"], out["phi_rad"], out["v_mps"]
+    boom_qpos = mach.boom_qpos_adr
     wall0 = time.perf_counter()
     with plant:
         for k in range(n_steps):
-            t = k * dt
             if k % ctl_every == 0:
-                s = plant.state
+                t = k * dt
+                s0, s1, s2 = state_view[:3].tolist()
                 y_v, y_pa, y_pb, y_x = sensors.measure(
-                    float(s[DISP]),
-                    float(s[P_A]),
-                    float(s[P_B]),
-                    float(d.actuator_length[act_id] - mach.retracted_length_m),
+                    s0, s1, s2, float(length[act_id] - mach.retracted_length_m)
                 )
-                u_op = sensors.joystick(float(sc.joystick(t)))
+                u_op = sensors.joystick(float(joystick[k]))
                 u_delayed = reference.push(u_op)
                 planned = controller.planned_command_m3(u_delayed)
                 # The delayed reference makes the next inputs known (paper: delay the present).
@@ -277,28 +298,29 @@ def simulate(
                 )
             applied = transport.push(disp_cmd)
             # Log the state at t (before the step): pressures, pose and their load.
-            s = plant.state
-            out["t_s"][k] = t
-            out["operator_cmd"][k] = sc.joystick(t)
-            out["disp_cmd_m3"][k] = disp_cmd
-            out["disp_m3"][k] = s[DISP]
-            out["p_a_pa"][k] = s[P_A]
-            out["p_b_pa"][k] = s[P_B]
-            out["p_charge_pa"][k] = s[P_L]
-            openings[k] = s[S_A:]
-            out["phi_rad"][k] = d.qpos[mach.boom_qpos_adr]
-            out["x_m"][k] = d.actuator_length[act_id] - mach.retracted_length_m
-            out["v_mps"][k] = d.actuator_velocity[act_id]
-            arm = d.actuator_moment[moment_adr]
-            out["m_eq_kg"][k] = j_d / (arm * arm)
-            out["load_force_n"][k] = mach.gravity_torque_nm() / arm
+            states[k] = state_view
+            o_cmd[k] = disp_cmd
+            o_phi[k] = qpos[boom_qpos]
+            lengths[k] = length[act_id]
+            o_v[k] = velocity[act_id]
+            arms[k] = moment[moment_adr]
+            com_log[k] = com
             if k % tf_every == 0:
                 i = k // tf_every
-                tf_t[i] = t
+                tf_t[i] = k * dt
                 tf_pos[i] = d.xpos[body_ids]
                 tf_quat[i] = d.xquat[body_ids]
             plant.step(applied)
     wall = time.perf_counter() - wall0
+
+    out["t_s"] = np.arange(n_steps) * dt
+    out["operator_cmd"] = joystick
+    for key, col in (("disp_m3", DISP), ("p_a_pa", P_A), ("p_b_pa", P_B), ("p_charge_pa", P_L)):
+        out[key] = states[:, col].copy()
+    openings = states[:, S_A:]
+    out["x_m"] = lengths - mach.retracted_length_m
+    out["m_eq_kg"] = j_d / (arms * arms)
+    out["load_force_n"] = gravity_torque_nm(mach, com_log) / arms
 
     # Derived signals, vectorised over the run (same pure functions as the step).
     state = np.stack(

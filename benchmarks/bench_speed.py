@@ -1,0 +1,338 @@
+"""Every figure of issue 9 (speed) in one table, measured in this one run on this machine.
+
+    python benchmarks/bench_speed.py                 # everything (two to three minutes)
+    python benchmarks/bench_speed.py --payloads 16   # a smaller sweep
+    python benchmarks/bench_speed.py --skip-sweep --skip-accuracy
+
+Rows (each a ratio of two timings taken here, so machine speed cancels):
+
+1. coupled step / bare step: ``simulate()``'s loop time per plant step (hydraulics in the
+   MuJoCo callback, control, observer, logging to memory) against a bare ``mj_step`` of the same
+   multibody model driven from a Python loop (lift force held in ``ctrl``, no callbacks); also
+   the real-time factor, and the accuracy that speed is bought at (max |dp| against a dt/8
+   reference over the lift-and-lower cycle of tests/test_hydraulics.py).
+2. sweep of N payloads: N ``simulate()`` calls one after another against
+   :func:`skidsteer.batch.simulate_batch` (all machines in one MuJoCo model, the hydraulics
+   vectorised over machines) and against the batch split over processes; the results' largest
+   difference from the single runs, relative to each signal's largest magnitude.
+3. observer: one streaming ``PredictiveObserver.update`` (microseconds) and a batch replay of a
+   10 s recording (milliseconds).
+4. recording: ``save_run`` (MCAP) of a 10 s run as a share of that run's ``simulate()``.
+
+Not a test: nothing is asserted; the exit status is 0 unless something fails.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from hydraulics.circuit import HydraulicParams
+from observer.predictive import PredictiveObserver
+from skidsteer.evaluation import replay_recording
+from skidsteer.machine import Machine
+from skidsteer.operator import JoystickProfile
+from skidsteer.record import save_run
+from skidsteer.scenarios import Scenario, resolve
+from skidsteer.simulation import simulate
+
+try:  # absent before issue 9
+    from hydraulics.circuit import linearly_implicit_step_fd, step_constants, step_kernel
+    from skidsteer import batch
+except ImportError:  # pragma: no cover - the "before" column
+    batch = step_kernel = None
+
+SCENARIO = "lower-fast"
+
+# 10 s: raise from lowered, hold, lower fast twice (pump-mode switching), as in bench_view.py.
+TEN_SECONDS = Scenario(
+    "ten-seconds",
+    "raise, hold, lower fast twice",
+    JoystickProfile.from_points(
+        [
+            [0.0, 0.0],
+            [0.3, 0.0],
+            [0.8, 1.0],
+            [3.0, 1.0],
+            [3.3, 0.0],
+            [3.8, 0.0],
+            [4.3, -1.0],
+            [5.6, -1.0],
+            [5.9, 0.0],
+            [6.3, 0.0],
+            [6.8, 1.0],
+            [7.8, 1.0],
+            [8.1, 0.0],
+            [8.3, -1.0],
+            [9.4, -1.0],
+            [9.7, 0.0],
+        ]
+    ),
+    duration_s=10.0,
+    start_fraction=0.05,
+)
+
+
+def best_of(fn, repeat: int) -> float:
+    return min(_timed(fn) for _ in range(repeat))
+
+
+def _timed(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def bare_step_us(payload_kg: float, steps: int, repeat: int) -> float:
+    """mj_step of the loader model from a Python loop, the boom held by a constant ctrl."""
+    mach = Machine(payload_kg)
+    m, d = mach.model, mach.data
+    lo, hi = mach.lift_range_rad()
+    mach.pose(0.5 * (lo + hi))
+    force = mach.load_force_n() / len(mach.lift_actuator_ids)
+    for i in mach.lift_actuator_ids:
+        d.ctrl[i] = force
+    qpos, qvel = d.qpos.copy(), d.qvel.copy()
+    step = mujoco.mj_step
+
+    def loop():
+        d.qpos[:] = qpos
+        d.qvel[:] = qvel
+        for _ in range(steps):
+            step(m, d)
+
+    return best_of(loop, repeat) / steps * 1e6
+
+
+def coupled(payload_kg: float, repeat: int):
+    runs = [simulate(SCENARIO, payload_kg=payload_kg) for _ in range(repeat)]
+    wall = min(r.wall_s for r in runs)
+    n = runs[0].boom["t_s"].size
+    return wall / n * 1e6, runs[0].scenario.duration_s / wall
+
+
+def circuit_step_us(repeat: int) -> tuple[float, float]:
+    """One circuit step alone: the fast path (floats) and the reference (FD Jacobian, numpy)."""
+    p = HydraulicParams()
+    c = step_constants(p)
+    s = [2e-5, 9e6, 2.3e6, 2.2e6, 0.01, 0.9]
+    n = 5000
+
+    def fast():
+        for _ in range(n):
+            step_kernel(*s, 1.5e-5, 0.3, -0.1, 1e-3, c)
+
+    state = np.array(s)
+
+    def reference():
+        for _ in range(n // 10):
+            linearly_implicit_step_fd(state, 1.5e-5, 0.3, -0.1, 1e-3, p)
+
+    return best_of(fast, repeat) / n * 1e6, best_of(reference, repeat) / (n // 10) * 1e6
+
+
+def accuracy_bar() -> float:
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+    from test_hydraulics import _cycle
+
+    dt = 1e-3
+    coarse = simulate(_cycle(), overrides={"simulation.timestep_s": dt})
+    fine = simulate(_cycle(), overrides={"simulation.timestep_s": dt / 8})
+    dp = np.interp(fine.boom["t_s"], coarse.boom["t_s"], coarse.boom["dp_pa"])
+    return float(np.max(np.abs(dp - fine.boom["dp_pa"]))) / 1e5
+
+
+def max_relative_difference(a, b) -> float:
+    """Largest |a - b| over every signal of two runs, relative to that signal's largest |b|."""
+    worst = 0.0
+    groups = [(a.boom, b.boom), (a.observer, b.observer)]
+    groups.append(
+        ({"pos": a.tf_pos, "quat": a.tf_quat_wxyz}, {"pos": b.tf_pos, "quat": b.tf_quat_wxyz})
+    )
+    for ga, gb in groups:
+        for k in gb:
+            x = np.asarray(ga[k], dtype=float)
+            y = np.asarray(gb[k], dtype=float)
+            scale = float(np.max(np.abs(y))) if y.size else 0.0
+            if scale > 0.0:
+                worst = max(worst, float(np.max(np.abs(x - y))) / scale)
+    return worst
+
+
+def sweep_figures(n_payloads: int, workers: int):
+    payloads = [float(p) for p in np.linspace(0.0, 840.0, n_payloads)]
+    sc = resolve(SCENARIO)
+    t0 = time.perf_counter()
+    singles = [simulate(sc, payload_kg=p) for p in payloads]
+    out = {"sequential_s": time.perf_counter() - t0}
+    with ProcessPoolExecutor(workers) as ex:
+        list(ex.map(_warm, range(workers)))
+        t0 = time.perf_counter()
+        list(ex.map(_simulate_payload, payloads))
+        out["processes_s"] = time.perf_counter() - t0
+        if batch is None:
+            return out
+        t0 = time.perf_counter()
+        batch.simulate_batch(sc, payloads, executor=ex, chunks=workers)
+        out["batch_processes_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    runs = batch.simulate_batch(sc, payloads)
+    out["batch_s"] = time.perf_counter() - t0
+    out["max_rel_diff"] = max(max_relative_difference(r, s) for r, s in zip(runs, singles))
+    out["not_identical"] = sorted(
+        {
+            k
+            for r, s in zip(runs, singles)
+            for k in s.boom
+            if not np.array_equal(r.boom[k], s.boom[k])
+        }
+        | {
+            k
+            for r, s in zip(runs, singles)
+            for k in s.observer
+            if not np.array_equal(r.observer[k], s.observer[k])
+        }
+    )
+    return out
+
+
+def _warm(_: int) -> None:
+    simulate("hold", payload_kg=0.0)
+
+
+def _simulate_payload(p: float) -> None:
+    simulate(SCENARIO, payload_kg=p)
+
+
+def observer_figures(repeat: int):
+    run = simulate(TEN_SECONDS)
+    b = run.boom
+    idx = np.arange(0, b["t_s"].size, 5)
+    y = np.column_stack([b["disp_m3"][idx], b["p_a_pa"][idx], b["p_b_pa"][idx]])
+    u = b["disp_cmd_m3"][idx]
+    x = b["x_m"][idx]
+    n = PredictiveObserver(HydraulicParams(), run.params.observer).n
+    u_pad = np.concatenate([u, np.full(n, u[-1])])
+    futures = [u_pad[k + 1 : k + n] for k in range(len(u))]
+
+    def stream():
+        obs = PredictiveObserver(run.params.hydraulics, run.params.observer)
+        t0 = time.perf_counter()
+        for k in range(len(u)):
+            obs.update(y[k], u[k], futures[k], x[k])
+        return (time.perf_counter() - t0) / len(u)
+
+    update_us = min(stream() for _ in range(repeat)) * 1e6
+
+    def replay():
+        replay_recording(b, run.observer["t_s"], run.params, run.params.observer)
+
+    replay_ms = best_of(replay, repeat) * 1e3
+    return update_us, replay_ms, run
+
+
+def recording_share(run, repeat: int):
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "run.mcap"
+        write_s = best_of(lambda: save_run(run, path), repeat)
+    t0 = time.perf_counter()
+    simulate(TEN_SECONDS)
+    run_s = time.perf_counter() - t0
+    return write_s, run_s
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--payloads", type=int, default=64, help="sweep size (default 64)")
+    ap.add_argument("--repeat", type=int, default=3, help="repeats; the best is reported")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--skip-sweep", action="store_true")
+    ap.add_argument("--skip-accuracy", action="store_true")
+    args = ap.parse_args(argv)
+
+    rows: list[tuple[str, str, str]] = []
+    # Interleaved, best of each: both figures see the same state of this (shared) machine.
+    bare, step_us, rtf = float("inf"), float("inf"), 0.0
+    for _ in range(args.repeat):
+        bare = min(bare, bare_step_us(0.0, 3000, 3))
+        us, r = coupled(0.0, 1)
+        step_us, rtf = min(step_us, us), max(rtf, r)
+    rows.append(("bare mj_step (Python loop)", f"{bare:.2f} us", ""))
+    rows.append((f"coupled step ({SCENARIO}, 0 kg), whole loop", f"{step_us:.2f} us", ""))
+    rows.append(("1. coupled / bare", f"{step_us / bare:.1f} x", "<= 3 x"))
+    rows.append(("   real-time factor", f"{rtf:.1f} x real time", ""))
+    if step_kernel is not None:
+        fast_us, ref_us = circuit_step_us(args.repeat)
+        rows.append(("   circuit step alone: fast path", f"{fast_us:.2f} us", ""))
+        rows.append(("   circuit step alone: FD-Jacobian reference", f"{ref_us:.1f} us", ""))
+    if not args.skip_accuracy:
+        rows.append(
+            ("   dp error vs dt/8 (lift-lower cycle)", f"{accuracy_bar():.3f} bar", "<= 0.5")
+        )
+
+    if not args.skip_sweep:
+        s = sweep_figures(args.payloads, args.workers)
+        n = args.payloads
+        rows.append((f"{n} single runs one after another", f"{s['sequential_s']:.2f} s", ""))
+        seq = s["sequential_s"]
+        rows.append(
+            (f"{n} single runs on {args.workers} processes", f"{s['processes_s']:.2f} s", "")
+        )
+        rows.append(
+            ("   sequential / single runs on processes", f"{seq / s['processes_s']:.1f} x", "")
+        )
+        if "batch_s" in s:
+            rows.append((f"batch of {n} (one process)", f"{s['batch_s']:.2f} s", ""))
+            rows.append(
+                (f"batch of {n} on {args.workers} processes", f"{s['batch_processes_s']:.2f} s", "")
+            )
+            rows.append(("2. sequential / batch", f"{seq / s['batch_s']:.1f} x", ">= 8 x"))
+            rows.append(
+                (
+                    "   sequential / batch on processes",
+                    f"{seq / s['batch_processes_s']:.1f} x",
+                    ">= 8 x",
+                )
+            )
+            rows.append(
+                ("   batch vs single, max rel. difference", f"{s['max_rel_diff']:.1e}", "<= 1e-9")
+            )
+            rows.append(
+                (
+                    "   signals not bit-identical",
+                    ", ".join(s["not_identical"]) or "none",
+                    "",
+                )
+            )
+
+    update_us, replay_ms, run10 = observer_figures(args.repeat)
+    rows.append(("3. observer streaming update", f"{update_us:.1f} us", "<= 20 us"))
+    rows.append(("   observer replay of 10 s", f"{replay_ms:.1f} ms", "<= 20 ms"))
+    write_s, run_s = recording_share(run10, args.repeat)
+    rows.append(("   simulate() of 10 s (whole call)", f"{run_s * 1e3:.0f} ms", ""))
+    rows.append(("   save_run() of it (MCAP)", f"{write_s * 1e3:.0f} ms", ""))
+    rows.append(("4. recording / run", f"{100 * write_s / run_s:.1f} %", "<= 10 %"))
+
+    w0 = max(len(r[0]) for r in rows)
+    w1 = max(len(r[1]) for r in rows)
+    print(f"{'figure':<{w0}}  {'value':>{w1}}  target")
+    print("-" * (w0 + w1 + 10))
+    for name, value, target in rows:
+        print(f"{name:<{w0}}  {value:>{w1}}  {target}")
+    print(
+        f"\nmujoco {mujoco.__version__}, numpy {np.__version__}, Python "
+        f"{sys.version.split()[0]}, {os.cpu_count()} CPUs; timings are the best of {args.repeat}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,268 @@
+"""The fast circuit step and batched runs (issue 9): same physics, same bits as single runs."""
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from hydraulics.circuit import (
+    N_STATES,
+    HydraulicParams,
+    clamp_state,
+    cylinder_force,
+    cylinder_force_kernel,
+    cylinder_force_kernel_batch,
+    derivatives,
+    linearly_implicit_step,
+    linearly_implicit_step_fd,
+    step_constants,
+    step_kernel,
+    step_kernel_batch,
+)
+from skidsteer import batch
+from skidsteer.evaluation import _run_and_score
+from skidsteer.machine import payload_spec
+from skidsteer.operator import JoystickProfile
+from skidsteer.scenarios import Scenario
+from skidsteer.simulation import simulate
+
+# The circuit state and the pose: these feed back, so they must match bit for bit.
+EXACT = ("t_s", "phi_rad", "x_m", "v_mps", "p_a_pa", "p_b_pa", "p_charge_pa", "disp_m3")
+SCALE = np.array([28e-6, 1e5, 1e5, 1e5, 1.0, 1.0])  # V_max, 1 bar, 1 bar, 1 bar, open, open
+
+STATES = st.tuples(
+    st.floats(-28e-6, 28e-6),
+    st.floats(-0.9e5, 250e5),
+    st.floats(-0.9e5, 250e5),
+    st.floats(0.5e5, 30e5),
+    st.floats(0.0, 1.0),
+    st.floats(0.0, 1.0),
+)
+
+
+def _central_jacobian(s, cmd, x, v, p, shrink=1.0):
+    eps = np.array([1e-12, 10.0, 10.0, 10.0, 1e-7, 1e-7]) * shrink
+    jac = np.zeros((N_STATES, N_STATES))
+    for j in range(N_STATES):
+        up, down = s.copy(), s.copy()
+        up[j] += eps[j]
+        down[j] -= eps[j]
+        jac[:, j] = (derivatives(up, cmd, x, v, p) - derivatives(down, cmd, x, v, p)) / (2 * eps[j])
+    return jac
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    state=STATES,
+    cmd=st.floats(-1.2, 1.2),
+    x=st.floats(-0.05, 0.7),
+    v=st.floats(-0.6, 0.6),
+)
+def test_fast_step_is_the_linearly_implicit_step_of_derivatives(state, cmd, x, v):
+    """The analytic Jacobian and structured solve give the step that a central-difference
+    Jacobian of derivatives() and a dense solve give (to 10 Pa, from states as far from
+    equilibrium as these; the old forward-difference Jacobian was off by up to 0.3 bar)."""
+    p = HydraulicParams()
+    s = np.array(state)
+    s[4:] = np.clip(s[4:], 1e-6, 1 - 1e-6)  # keep the central difference inside the clip
+    cmd *= p.pump.displacement_max_m3
+    h = 1e-3
+    f = derivatives(s, cmd, x, v, p)
+
+    def reference(shrink):
+        jac = _central_jacobian(s, cmd, x, v, p, shrink)
+        return clamp_state(s + np.linalg.solve(np.eye(N_STATES) - h * jac, h * f), p)
+
+    ref = reference(1.0)
+    # Where a difference straddles a corner of the (piecewise smooth) model it is no reference.
+    assume(np.all(np.abs(reference(0.25) - ref) / SCALE <= 1e-5))
+    fast = linearly_implicit_step(s, cmd, x, v, h, p)
+    assert np.all(np.abs(fast - ref) / SCALE <= 1e-4)
+
+
+def test_fast_step_agrees_with_the_finite_difference_reference_step():
+    p = HydraulicParams()
+    rng = np.random.default_rng(2)
+    for _ in range(200):
+        s = np.array([2e-5 * rng.uniform(-1, 1), 1e7, 2.2e6, 2.2e6, 0.0, 1.0])
+        s[1:4] *= rng.uniform(0.5, 1.5, 3)
+        args = (p.pump.displacement_max_m3 * rng.uniform(-1, 1), rng.uniform(0, 0.6), 0.1, 1e-3)
+        fast = linearly_implicit_step(s, *args, p)
+        ref = linearly_implicit_step_fd(s, *args, p)
+        assert np.all(np.abs(fast - ref) / SCALE < 0.01)
+
+
+def test_force_kernel_is_cylinder_force():
+    p = HydraulicParams()
+    c = step_constants(p)
+    for pa, pb, v in [(1e7, 2e6, 0.1), (2e6, 8e6, -0.3), (3e6, 3e6, 0.0), (-9e4, 2e5, 1e-4)]:
+        s = np.array([0.0, pa, pb, 2.2e6, 0.0, 0.0])
+        expected = float(cylinder_force(s, v, p))
+        assert cylinder_force_kernel(pa, pb, v, c) == pytest.approx(expected, rel=1e-12, abs=1e-9)
+
+
+def test_batch_kernels_give_the_scalar_bits():
+    p = HydraulicParams()
+    c = step_constants(p)
+    rng = np.random.default_rng(7)
+    n = 400
+    s = np.column_stack(
+        [
+            rng.uniform(-28e-6, 28e-6, n),
+            rng.uniform(-0.95e5, 250e5, n),
+            rng.uniform(-0.95e5, 250e5, n),
+            rng.uniform(-0.95e5, 30e5, n),
+            rng.uniform(0, 1, n),
+            rng.uniform(0, 1, n),
+        ]
+    )
+    cmd = rng.uniform(-30e-6, 30e-6, n)
+    x = rng.uniform(-0.05, 0.7, n)
+    v = rng.uniform(-0.6, 0.6, n)
+    cols = step_kernel_batch(*(s[:, j].copy() for j in range(N_STATES)), cmd, x, v, 1e-3, c)
+    arrays = np.stack(cols, axis=-1)
+    scalars = np.array([step_kernel(*s[i], cmd[i], x[i], v[i], 1e-3, c) for i in range(n)])
+    np.testing.assert_array_equal(arrays, scalars)
+    force = cylinder_force_kernel_batch(s[:, 1].copy(), s[:, 2].copy(), v, c)
+    one_by_one = [cylinder_force_kernel(s[i, 1], s[i, 2], v[i], c) for i in range(n)]
+    np.testing.assert_array_equal(force, one_by_one)
+    # linearly_implicit_step broadcasts over leading axes through the same arithmetic
+    np.testing.assert_array_equal(linearly_implicit_step(s, cmd, x, v, 1e-3, p), scalars)
+
+
+def _assert_same_run(b, s):
+    assert list(b.boom) == list(s.boom)
+    assert list(b.observer) == list(s.observer)
+    for key in EXACT:
+        np.testing.assert_array_equal(b.boom[key], s.boom[key], err_msg=key)
+    for group_b, group_s in ((b.boom, s.boom), (b.observer, s.observer)):
+        for key, ref in group_s.items():
+            got = group_b[key]
+            if ref.dtype == bool:
+                np.testing.assert_array_equal(got, ref, err_msg=key)
+                continue
+            scale = max(float(np.max(np.abs(ref))), 1e-300)
+            # load_force_n may take the gravity torque through another (equal) formula
+            assert float(np.max(np.abs(got - ref))) <= 1e-12 * scale, key
+    np.testing.assert_array_equal(b.tf_t_s, s.tf_t_s)
+    np.testing.assert_array_equal(b.tf_pos, s.tf_pos)
+    np.testing.assert_array_equal(b.tf_quat_wxyz, s.tf_quat_wxyz)
+    for key, value in s.extra["energy_j"].items():
+        assert b.extra["energy_j"][key] == pytest.approx(value, rel=1e-12, abs=1e-12), key
+    assert b.extra["controller"] == s.extra["controller"]
+    assert b.scenario == s.scenario and b.params == s.params and b.seed == s.seed
+    sb, ss = b.summary(), s.summary()
+    for key in ("wall_s", "real_time_factor", "energy_j"):
+        sb.pop(key)
+        ss.pop(key)
+    assert sb == ss
+
+
+@pytest.mark.parametrize(
+    "scenario, payloads, overrides, seed, controller",
+    [
+        ("lower-fast", [0.0, 100.0, 840.0], {}, 0, None),
+        ("raise-lower", [0.0, 600.0], {}, 0, None),
+        ("lower-fast", [0.0, 300.0], {}, 0, "predictive"),
+        (
+            "lower-fast",
+            [0.0, 50.0],
+            {"sensors.pressure_noise_pa": 0.5e5, "sensors.command_noise": 0.03},
+            [3, 4],
+            None,
+        ),
+        (
+            "hold",
+            [0.0, 840.0],
+            {"observer.scheduled": 1.0, "control.transport_delay_s": 0.01},
+            0,
+            None,
+        ),
+    ],
+)
+def test_batch_equals_the_single_runs(scenario, payloads, overrides, seed, controller):
+    runs = batch.simulate_batch(scenario, payloads, overrides, seed, controller=controller)
+    seeds = seed if isinstance(seed, list) else [seed] * len(payloads)
+    for p, sd, b in zip(payloads, seeds, runs):
+        s = simulate(scenario, payload_kg=p, overrides=overrides, seed=sd, controller=controller)
+        _assert_same_run(b, s)
+        assert b.extra["mjcf_xml"] == s.extra["mjcf_xml"]
+
+
+def test_end_stops_stay_within_1e_9():
+    """While machines sit on an end stop MuJoCo solves their constraints together: the
+    documented caveat, a few 1e-15 relative here."""
+    sc = Scenario(
+        "stops",
+        "lift into the top stop, lower into the bottom stop",
+        JoystickProfile.from_points(
+            [[0, 0], [0.2, 0], [0.5, 1.0], [2.5, 1.0], [2.7, 0.0], [3.0, -1.0], [6.0, -1.0]]
+        ),
+        duration_s=6.5,
+        start_fraction=0.6,
+    )
+    payloads = [0.0, 840.0]
+    runs = batch.simulate_batch(sc, payloads, mjcf_xml=False)
+    for p, b in zip(payloads, runs):
+        s = simulate(sc, payload_kg=p)
+        x = s.boom["x_m"]
+        assert np.any(x >= s.params.hydraulics.cylinder.stroke_m) and np.any(x <= 0.0)
+        for key, ref in s.boom.items():
+            scale = max(float(np.max(np.abs(ref))), 1e-300)
+            assert float(np.max(np.abs(b.boom[key] - ref))) <= 1e-9 * scale, key
+
+
+def test_chunks_on_an_executor_give_the_same_runs():
+    payloads = [0.0, 200.0, 400.0]
+    whole = batch.simulate_batch("hold", payloads, mjcf_xml=False)
+    with ThreadPoolExecutor(2) as ex:
+        split = batch.simulate_batch("hold", payloads, executor=ex, chunks=2, mjcf_xml=False)
+    assert [r.payload_kg for r in split] == payloads
+    for a, b in zip(split, whole):
+        for key in a.boom:
+            np.testing.assert_array_equal(a.boom[key], b.boom[key])
+
+
+def test_batched_sweep_returns_the_sweep_results():
+    payloads = [0.0, 400.0]
+    got = batch.sweep("lower-fast", payloads)
+    for r, p in zip(got, payloads):
+        ref = _run_and_score(("lower-fast", p, {}, 0))
+        assert r["payload_kg"] == ref["payload_kg"]
+        assert r["score"] == ref["score"]
+        assert r["summary"]["quadrant_switches"] == ref["summary"]["quadrant_switches"]
+
+
+def test_fleet_machines_are_the_single_models():
+    """Each machine's rows of the combined model are its own model's (masses, inertias,
+    kinematics, joints, tendons, actuators; the lift gain is 1 = force through ctrl)."""
+    payloads = [0.0, 333.0, 1680.0]
+    fleet = batch.Fleet(payloads, 1e-3)
+    m = fleet.model
+    for i, p in enumerate(payloads):
+        single = payload_spec(p)
+        single.option.timestep = 1e-3
+        s = single.compile()
+        bodies = slice(1 + i * (s.nbody - 1), 1 + (i + 1) * (s.nbody - 1))
+        for name in ("body_mass", "body_inertia", "body_ipos", "body_iquat", "body_pos"):
+            np.testing.assert_array_equal(getattr(m, name)[bodies], getattr(s, name)[1:], name)
+        for name in ("jnt_range", "dof_damping", "dof_armature", "tendon_range", "site_pos"):
+            a = getattr(s, name)
+            np.testing.assert_array_equal(getattr(m, name)[i * len(a) : (i + 1) * len(a)], a)
+        for name in ("actuator_gainprm", "actuator_biasprm", "actuator_gear"):
+            a = getattr(s, name)
+            np.testing.assert_array_equal(getattr(m, name)[i * len(a) : (i + 1) * len(a)], a)
+    for name in ("timestep", "integrator", "solver", "iterations", "tolerance", "disableflags"):
+        assert getattr(m.opt, name) == getattr(s.opt, name), name
+
+
+def test_bad_batch_input():
+    assert batch.simulate_batch("hold", []) == []
+    with pytest.raises(ValueError, match="seeds"):
+        batch.simulate_batch("hold", [0.0, 1.0], seed=[1])
+    with pytest.raises(ValueError, match="seed"):
+        batch.simulate_batch("hold", [0.0], seed=[-1])
+    with pytest.raises(ValueError, match="payload_kg"):
+        batch.simulate_batch("hold", [0.0, 5000.0])
