@@ -8,6 +8,13 @@ of the measured dp (within the alarm margin; see :func:`observer.predictive.alar
 is predicted when an alarm episode started in the ``window_s`` before it (and after the
 previous crossing); its lead is t_crossing - t_alarm. Alarm episodes matched to no crossing are
 false alarms; crossings with no alarm are missed.
+
+A crossing that comes less than ``graze_s`` (default: the horizon) after the previous one is a
+*graze*: dp dipped through the band and straight back. Its alarm would have to be raised
+before the previous crossing had happened, i.e. while the measured dp was still on the side it
+is about to return to, which an alarm "prediction opposite to the present sign" cannot do; so
+grazes are counted and reported apart (``grazes``, ``missed_grazes``, ``lead_min_clear_s``),
+not hidden.
 """
 
 from __future__ import annotations
@@ -88,10 +95,12 @@ def score(
     hysteresis_pa: float = DEFAULT_HYSTERESIS_PA,
     window_s: float = DEFAULT_WINDOW_S,
     crossings: list[Crossing] | None = None,
+    graze_s: float | None = None,
 ) -> dict:
     """Lead time per crossing, false alarms, missed crossings, prediction RMS/max error."""
     if crossings is None:
         crossings = true_crossings(truth_t_s, truth_dp_pa, hysteresis_pa)
+    graze_s = horizon_s if graze_s is None else graze_s
     onsets = alarm_onsets(obs_t_s, alarm)
     used = np.zeros(len(onsets), dtype=bool)
     rows = []
@@ -100,9 +109,8 @@ def score(
         lo = max(prev, c.t_s - window_s)
         cand = np.nonzero((onsets > lo) & (onsets <= c.t_s) & ~used)[0]
         if cand.size:
+            # The latest onset in the window: the episode running into the crossing.
             j = int(cand[-1])
-            # The episode that is running into the crossing: the earliest onset of the run of
-            # onsets that follows it without a gap longer than one sample.
             used[cand] = True
             t_alarm = float(onsets[j])
             rows.append(
@@ -112,6 +120,7 @@ def score(
                     "lead_s": round(c.t_s - t_alarm, 6),
                     "first": c.first,
                     "direction": c.direction,
+                    "graze": c.t_s - prev < graze_s,
                 }
             )
         else:
@@ -122,16 +131,21 @@ def score(
                     "lead_s": None,
                     "first": c.first,
                     "direction": c.direction,
+                    "graze": c.t_s - prev < graze_s,
                 }
             )
         prev = c.t_s
     rms, mx = prediction_errors(truth_t_s, truth_dp_pa, obs_t_s, pred_dp_pa, horizon_s)
     leads = [r["lead_s"] for r in rows if r["lead_s"] is not None]
+    clear = [r["lead_s"] for r in rows if r["lead_s"] is not None and not r["graze"]]
     first = [r["lead_s"] for r in rows if r["first"] and r["lead_s"] is not None]
     return {
         "crossings": rows,
         "false_alarms": int(np.sum(~used)),
         "missed": int(sum(r["lead_s"] is None for r in rows)),
+        "grazes": int(sum(r["graze"] for r in rows)),
+        "missed_grazes": int(sum(r["graze"] and r["lead_s"] is None for r in rows)),
+        "lead_min_clear_s": min(clear) if clear else None,
         "rms_error_pa": rms,
         "max_error_pa": mx,
         "lead_min_s": min(leads) if leads else None,

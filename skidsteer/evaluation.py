@@ -105,6 +105,7 @@ def sweep_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
         row: dict[str, Any] = {
             "payload_kg": r["payload_kg"],
             "true_crossings": r["score"]["true_crossings"],
+            "grazes": r["score"]["observer"]["grazes"],
             "quadrant_switches": r["summary"]["quadrant_switches"],
         }
         for name in PREDICTORS:
@@ -117,7 +118,11 @@ def sweep_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
             row[f"{name}_min_lead_ms"] = (
                 round(1e3 * s["lead_min_s"], 1) if s["lead_min_s"] is not None else None
             )
+            row[f"{name}_min_lead_clear_ms"] = (
+                round(1e3 * s["lead_min_clear_s"], 1) if s["lead_min_clear_s"] is not None else None
+            )
             row[f"{name}_missed"] = s["missed"]
+            row[f"{name}_missed_grazes"] = s["missed_grazes"]
             row[f"{name}_false_alarms"] = s["false_alarms"]
             row[f"{name}_rms_error_bar"] = round(s["rms_error_pa"] / 1e5, 2)
             row[f"{name}_max_error_bar"] = round(s["max_error_pa"] / 1e5, 2)
