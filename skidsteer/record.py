@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 from importlib import metadata as importlib_metadata
 from pathlib import Path
@@ -13,14 +14,20 @@ from skidsteer.simulation import Run
 VERSIONED_PACKAGES = ("skidsteer-dc", "mujoco", "numpy", "scipy", "mcap", "protobuf")
 
 
-def package_versions() -> dict[str, str]:
-    out = {}
+@functools.cache
+def _versions() -> tuple[tuple[str, str], ...]:
+    out = []
     for name in VERSIONED_PACKAGES:
         try:
-            out[name] = importlib_metadata.version(name)
+            out.append((name, importlib_metadata.version(name)))
         except importlib_metadata.PackageNotFoundError:
-            out[name] = "not installed"
-    return out
+            out.append((name, "not installed"))
+    return tuple(out)
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of the packages that shape a recording (read once per process)."""
+    return dict(_versions())
 
 
 def run_metadata(run: Run) -> dict[str, Any]:

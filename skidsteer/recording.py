@@ -12,6 +12,12 @@ log_time = publish_time = simulation time in integer nanoseconds, ``round(t_s * 
 time or random value is written; the header's library string is fixed), so the same inputs give
 the same bytes. Writing is crash-safe: ``NAME.partial`` is written, finished, fsynced and then
 renamed over ``NAME``; on any error the partial file is removed and nothing else is touched.
+The file is framed here in bulk (``_write_mcap``: Message records built with numpy, chunks
+joined from whole runs of records, the few other records through ``mcap.records``) in exactly
+the bytes ``mcap.writer.Writer`` produces with its defaults when the messages are added one by
+one (tests compare the two byte for byte, chunk splits included): ~1 MiB zstd chunks whose first
+also holds the schema and channel records, a MessageIndex per channel after each chunk, and a
+summary with schemas, channels, statistics, chunk/attachment/metadata indexes and offsets.
 
 The two skidsteer message types are built here from ``descriptor_pb2`` at import time (no protoc
 step). Rows are serialised directly from numpy arrays into the protobuf wire format (every field
@@ -47,6 +53,8 @@ from __future__ import annotations
 
 import json
 import os
+import struct
+import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -56,8 +64,25 @@ import mcap.writer as _mcap_writer
 import numpy as np
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.writer import CompressionType, Writer
+from mcap.records import (
+    Attachment,
+    AttachmentIndex,
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
+from mcap.writer import CompressionType
 from mcap_protobuf.decoder import DecoderFactory
 from mcap_protobuf.schema import build_file_descriptor_set
 
@@ -157,6 +182,8 @@ def _pick_compression() -> CompressionType:
 _COMPRESSION = _pick_compression()
 
 
+# Encoded rows of one channel: (n, size) uint8 when all rows have one size, else one bytes each.
+Payloads = np.ndarray | list[bytes]
 # (t_s (T,), body names, pos (T, B, 3), quat_wxyz (T, B, 4))
 TfArrays = tuple[np.ndarray, list[str], np.ndarray, np.ndarray]
 
@@ -300,8 +327,9 @@ def _validate_columns(
 
 def _encode_rows(
     spec: tuple[tuple[str, FieldKind], ...], cols: dict[str, np.ndarray], msg_type: type[Any]
-) -> list[bytes]:
-    """Serialise every row to protobuf bytes, vectorised through one numpy record array.
+) -> Payloads:
+    """Serialise every row to protobuf bytes, vectorised through one numpy record array: rows
+    ``(n, size)`` uint8, or one ``bytes`` per row from the fallback.
 
     Each row is a fixed-size record: (tag, value) for every field in field-number order. An
     int32 field fits this layout when all its varints have the same width (the usual case,
@@ -333,9 +361,7 @@ def _encode_rows(
     records = np.empty(n, dtype=np.dtype(layout))  # packed (align=False): no padding bytes
     for name, values in fill:
         records[name] = values
-    size = records.dtype.itemsize
-    buf = records.tobytes()
-    return [buf[i : i + size] for i in range(0, n * size, size)]
+    return records.view(np.uint8).reshape(n, records.dtype.itemsize)
 
 
 def _encode_rows_slow(
@@ -433,6 +459,281 @@ def _fsync_dir(directory: Path) -> None:
         os.close(fd)
 
 
+# --------------------------------------------------------------------------------------------
+# MCAP file, framed in bulk
+
+_MAGIC = _mcap_writer.MCAP0_MAGIC
+# A Message record without its data: opcode, record length, channel_id, sequence, log_time,
+# publish_time, all little-endian and packed (31 bytes).
+_MESSAGE_HEADER = np.dtype(
+    [("op", "u1"), ("len", "<u8"), ("ch", "<u2"), ("seq", "<u4"), ("log", "<u8"), ("pub", "<u8")]
+)
+_HEADER_SIZE = _MESSAGE_HEADER.itemsize
+_INDEX_ENTRY = np.dtype([("log", "<u8"), ("offset", "<u8")])
+
+
+def _compress(data: bytes) -> tuple[str, bytes]:
+    """Compress one chunk as mcap's Writer does (module-level one-shot, default level)."""
+    if _COMPRESSION == CompressionType.ZSTD:
+        return "zstd", _mcap_writer.zstandard.compress(data)
+    if _COMPRESSION == CompressionType.LZ4:
+        return "lz4", _mcap_writer.lz4.frame.compress(data)
+    return "", data
+
+
+def _records(*records: Any) -> bytes:
+    builder = RecordBuilder()
+    for record in records:
+        record.write(builder)
+    return builder.end()
+
+
+def _message_index(channel_id: int, log_times: np.ndarray, offsets: np.ndarray) -> bytes:
+    """A MessageIndex record: (log_time, offset in the chunk's records) of each message."""
+    entries = np.empty(len(log_times), _INDEX_ENTRY)
+    entries["log"] = log_times
+    entries["offset"] = offsets
+    body = entries.tobytes()
+    head = struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + len(body), channel_id, len(body))
+    return head + body
+
+
+def _message_records(
+    channel_id: int, t_ns: np.ndarray, payloads: Payloads
+) -> tuple[bytes, np.ndarray]:
+    """All Message records of one channel in row order (sequence = row index), and the size of
+    each record."""
+    n = len(t_ns)
+    fixed = isinstance(payloads, np.ndarray)
+    if fixed:
+        lengths = np.full(n, payloads.shape[1], np.int64)
+    else:
+        lengths = np.fromiter(map(len, payloads), np.int64, n)
+    sizes = lengths + _HEADER_SIZE
+    headers = np.empty(n, _MESSAGE_HEADER)
+    headers["op"] = Opcode.MESSAGE
+    headers["len"] = sizes - 9  # the record length excludes the opcode and the length itself
+    headers["ch"] = channel_id
+    headers["seq"] = np.arange(n, dtype=np.int64) & 0xFFFFFFFF
+    headers["log"] = t_ns
+    headers["pub"] = t_ns
+    if fixed:
+        out = np.empty((n, _HEADER_SIZE + payloads.shape[1]), np.uint8)
+        out[:, :_HEADER_SIZE] = headers.view(np.uint8).reshape(n, _HEADER_SIZE)
+        out[:, _HEADER_SIZE:] = payloads
+        return out.tobytes(), sizes
+    raw = headers.tobytes()
+    parts: list[bytes] = [b""] * (2 * n)
+    parts[0::2] = [raw[i : i + _HEADER_SIZE] for i in range(0, n * _HEADER_SIZE, _HEADER_SIZE)]
+    parts[1::2] = payloads
+    return b"".join(parts), sizes
+
+
+def _first_seen(ids: np.ndarray) -> list[int]:
+    """Distinct values of ``ids`` in order of first appearance (mcap's dict insertion order)."""
+    values, first = np.unique(ids, return_index=True)
+    return [int(v) for v in values[np.argsort(first)]]
+
+
+def _write_mcap(
+    fh: Any,
+    streams: list[tuple[str, str, bytes, np.ndarray, Payloads]],
+    meta: dict[str, str],
+    atts: dict[str, bytes],
+    t_all: np.ndarray,
+    ch_all: np.ndarray,
+    order: np.ndarray,
+    chunk_size: int,
+) -> None:
+    """Write the file in exactly the layout (and bytes) of ``mcap.writer.Writer`` with its
+    defaults, messages added one by one in ``order``: header, metadata, attachments, chunks
+    (the first also holds the schema and channel records) each followed by its MessageIndex
+    records, DataEnd (no data CRC), then the summary (schemas, channels, statistics, chunk /
+    attachment / metadata indexes, summary offsets), footer with summary CRC.
+
+    Only the Message records are framed here, in bulk from numpy (the library's per-message
+    path costs ~6 us a message); the few other records use the library's record classes. A
+    chunk is closed after the first message that takes its records past ``chunk_size`` bytes,
+    as the Writer does.
+    """
+    pos = 0
+
+    def emit(data: bytes) -> int:
+        nonlocal pos
+        start = pos
+        fh.write(data)
+        pos += len(data)
+        return start
+
+    emit(_MAGIC)
+    emit(_records(Header(profile="", library=LIBRARY)))
+
+    schemas: dict[str, Schema] = {}
+    channels: list[Channel] = []
+    chunk_prefix: list[Any] = []  # Writer.register_* puts these records into the open chunk
+    for topic, schema_name, schema_data, _, _ in streams:
+        if schema_name not in schemas:  # one schema record per message type
+            schema = Schema(
+                id=len(schemas) + 1, name=schema_name, encoding="protobuf", data=schema_data
+            )
+            schemas[schema_name] = schema
+            chunk_prefix.append(schema)
+        channel = Channel(
+            id=len(channels) + 1,
+            topic=topic,
+            message_encoding="protobuf",
+            schema_id=schemas[schema_name].id,
+            metadata={},
+        )
+        channels.append(channel)
+        chunk_prefix.append(channel)
+
+    data = _records(Metadata(name=METADATA_NAME, metadata=meta))
+    metadata_indexes = [MetadataIndex(offset=emit(data), length=len(data), name=METADATA_NAME)]
+    attachment_indexes: list[AttachmentIndex] = []
+    for name, blob in atts.items():
+        media_type = _media_type(name)
+        data = _records(
+            Attachment(create_time=0, log_time=0, name=name, media_type=media_type, data=blob)
+        )
+        attachment_indexes.append(
+            AttachmentIndex(
+                offset=emit(data),
+                length=len(data),
+                create_time=0,
+                log_time=0,
+                data_size=len(blob),
+                name=name,
+                media_type=media_type,
+            )
+        )
+
+    # Message records of each channel in row order, one after the other (stream-major); the
+    # file order interleaves runs of consecutive records of one channel.
+    built = [_message_records(ch.id, st[3], st[4]) for ch, st in zip(channels, streams)]
+    stream_major = memoryview(b"".join([b for b, _ in built]))
+    stream_sizes = np.concatenate([z for _, z in built])
+    n = len(order)
+    sizes = stream_sizes[order]
+    src = (np.cumsum(stream_sizes) - stream_sizes)[order]  # start of each record in stream_major
+    ends = np.cumsum(sizes)  # end of each record in the file-order concatenation
+    channel_of = np.array([c.id for c in channels], np.uint16)[ch_all[order]]
+    log_times = t_all[order].astype(np.uint64)
+
+    prefix = _records(*chunk_prefix)
+    chunk_indexes: list[ChunkIndex] = []
+    start = 0
+    while start < n:
+        head = len(prefix) if start == 0 else 0
+        base = int(ends[start - 1]) if start else 0
+        # First message whose end takes the chunk's records past chunk_size closes the chunk.
+        last = int(np.searchsorted(ends, base + chunk_size - head, side="right"))
+        stop = min(max(last + 1, start + 1), n)
+        # Copy runs of records that are consecutive in stream_major in one slice each.
+        src_c, size_c = src[start:stop], sizes[start:stop]
+        breaks = np.flatnonzero(src_c[1:] != src_c[:-1] + size_c[:-1]) + 1
+        lo = src_c[np.concatenate(([0], breaks))]
+        last = np.concatenate((breaks, [stop - start])) - 1
+        hi = src_c[last] + size_c[last]
+        body = b"".join([stream_major[a:b] for a, b in zip(lo.tolist(), hi.tolist())])
+        chunk_data = prefix + body if head else body
+        compression, compressed = _compress(chunk_data)
+        t_chunk = log_times[start:stop]
+        t_first, t_last = int(t_chunk.min()), int(t_chunk.max())
+        chunk = _records(
+            Chunk(
+                compression=compression,
+                data=compressed,
+                message_start_time=t_first,
+                message_end_time=t_last,
+                uncompressed_crc=zlib.crc32(chunk_data),
+                uncompressed_size=len(chunk_data),
+            )
+        )
+        chunk_start = emit(chunk)
+
+        offsets = head + (ends[start:stop] - sizes[start:stop]) - base
+        ch_chunk = channel_of[start:stop]
+        index_offsets: dict[int, int] = {}
+        index_parts: list[bytes] = []
+        index_length = 0
+        for cid in _first_seen(ch_chunk):
+            sel = ch_chunk == cid
+            index_offsets[cid] = pos + index_length
+            index_parts.append(_message_index(cid, t_chunk[sel], offsets[sel]))
+            index_length += len(index_parts[-1])
+        emit(b"".join(index_parts))
+        chunk_indexes.append(
+            ChunkIndex(
+                message_start_time=t_first,
+                message_end_time=t_last,
+                chunk_start_offset=chunk_start,
+                chunk_length=len(chunk),
+                message_index_offsets=index_offsets,
+                message_index_length=index_length,
+                compression=compression,
+                compressed_size=len(compressed),
+                uncompressed_size=len(chunk_data),
+            )
+        )
+        start = stop
+
+    emit(_records(DataEnd(data_section_crc=0)))
+
+    statistics = Statistics(
+        message_count=n,
+        schema_count=len(schemas),
+        channel_count=len(channels),
+        attachment_count=len(attachment_indexes),
+        metadata_count=len(metadata_indexes),
+        chunk_count=len(chunk_indexes),
+        message_start_time=int(log_times.min()) if n else 0,
+        message_end_time=int(log_times.max()) if n else 0,
+        channel_message_counts={
+            cid: int(np.count_nonzero(channel_of == cid)) for cid in _first_seen(channel_of)
+        },
+    )
+    summary_start = pos
+    groups: list[tuple[int, list[Any]]] = [
+        (Opcode.SCHEMA, list(schemas.values())),
+        (Opcode.CHANNEL, list(channels)),
+        (Opcode.STATISTICS, [statistics]),
+        (Opcode.CHUNK_INDEX, list(chunk_indexes)),
+        (Opcode.ATTACHMENT_INDEX, list(attachment_indexes)),
+        (Opcode.METADATA_INDEX, list(metadata_indexes)),
+    ]
+    summary_parts: list[bytes] = []
+    summary_offsets: list[SummaryOffset] = []
+    length = 0
+    for opcode, group in groups:
+        data = _records(*group)
+        summary_offsets.append(
+            SummaryOffset(
+                group_opcode=opcode, group_start=summary_start + length, group_length=len(data)
+            )
+        )
+        summary_parts.append(data)
+        length += len(data)
+    summary_offset_start = summary_start + length
+    summary_parts.append(_records(*summary_offsets))
+    summary = b"".join(summary_parts)
+    footer_head = struct.pack(
+        "<BQQQ", Opcode.FOOTER, 8 + 8 + 4, summary_start, summary_offset_start
+    )
+    summary_crc = zlib.crc32(footer_head, zlib.crc32(summary))
+    emit(summary)
+    emit(
+        _records(
+            Footer(
+                summary_start=summary_start,
+                summary_offset_start=summary_offset_start,
+                summary_crc=summary_crc,
+            )
+        )
+    )
+    emit(_MAGIC)
+
+
 def write_recording(
     path: str | os.PathLike[str],
     *,
@@ -456,7 +757,7 @@ def write_recording(
 
     # Validate and encode everything before touching the file system.
     boom_cols = _validate_columns("boom", _BOOM_SPEC, boom)
-    streams: list[tuple[str, str, bytes, np.ndarray, list[bytes]]] = [
+    streams: list[tuple[str, str, bytes, np.ndarray, Payloads]] = [
         (
             BOOM_TOPIC,
             "skidsteer.BoomState",
@@ -499,37 +800,10 @@ def write_recording(
     ch_all = np.concatenate([np.full(len(s[3]), i, np.int64) for i, s in enumerate(streams)])
     row_all = np.concatenate([np.arange(len(s[3]), dtype=np.int64) for s in streams])
     order = np.lexsort((row_all, ch_all, t_all))
-    payloads = [row for s in streams for row in s[4]]
 
     try:
         with open(partial, "wb") as fh:
-            writer = Writer(fh, chunk_size=chunk_size, compression=_COMPRESSION)
-            writer.start(profile="", library=LIBRARY)
-            schema_ids: dict[str, int] = {}
-            channel_ids: list[int] = []
-            for topic, schema_name, schema_data, _, _ in streams:
-                if schema_name not in schema_ids:  # one schema record per message type
-                    schema_ids[schema_name] = writer.register_schema(
-                        name=schema_name, encoding="protobuf", data=schema_data
-                    )
-                channel_ids.append(
-                    writer.register_channel(
-                        topic=topic, message_encoding="protobuf", schema_id=schema_ids[schema_name]
-                    )
-                )
-            writer.add_metadata(METADATA_NAME, meta)
-            for name, data in atts.items():
-                writer.add_attachment(
-                    create_time=0, log_time=0, name=name, media_type=_media_type(name), data=data
-                )
-            add = writer.add_message
-            ch_ids = [channel_ids[c] for c in ch_all.tolist()]
-            t_list = t_all.tolist()
-            row_list = row_all.tolist()
-            for k in order.tolist():
-                t = t_list[k]
-                add(ch_ids[k], t, payloads[k], t, row_list[k] & 0xFFFFFFFF)
-            writer.finish()
+            _write_mcap(fh, streams, meta, atts, t_all, ch_all, order, chunk_size)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(partial, final)

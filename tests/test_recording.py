@@ -270,39 +270,41 @@ def test_bad_tf_shape_rejected(tmp_path: Path) -> None:
     assert leftovers(tmp_path) == []
 
 
-class _FailingWriter(rec.Writer):
-    """mcap Writer that fails part-way through the messages, like a full disk would."""
+class _FailingCompress:
+    """Chunk compressor that fails at the second chunk, like a full disk would mid-write."""
 
-    seen_partial = False
-
-    def __init__(self, output: Any, **kwargs: Any) -> None:
-        super().__init__(output, **kwargs)
-        self._path = Path(output.name)
+    def __init__(self, path: Path) -> None:
+        self._path = path
         self._count = 0
+        self.seen_partial = False
 
-    def add_message(self, *args: Any, **kwargs: Any) -> None:
+    def __call__(self, data: bytes) -> tuple[str, bytes]:
         self._count += 1
-        if self._count == 500:
-            _FailingWriter.seen_partial = self._path.exists()
+        if self._count == 2:
+            self.seen_partial = self._path.exists()
             raise OSError("simulated failure mid-write")
-        super().add_message(*args, **kwargs)
+        return _REAL_COMPRESS(data)
+
+
+_REAL_COMPRESS = rec._compress
+SMALL_CHUNKS = 64 * 1024  # several chunks for a 2 s run
 
 
 def test_exception_mid_write_leaves_no_file(tmp_path: Path, monkeypatch: Any) -> None:
-    monkeypatch.setattr(rec, "Writer", _FailingWriter)
-    _FailingWriter.seen_partial = False
+    failing = _FailingCompress(tmp_path / "run.mcap.partial")
+    monkeypatch.setattr(rec, "_compress", failing)
     with pytest.raises(OSError, match="simulated failure mid-write"):
-        write(tmp_path / "run.mcap")
-    assert _FailingWriter.seen_partial, "the failure should happen while run.mcap.partial exists"
+        write(tmp_path / "run.mcap", chunk_size=SMALL_CHUNKS)
+    assert failing.seen_partial, "the failure should happen while run.mcap.partial exists"
     assert leftovers(tmp_path) == []
 
 
 def test_failed_overwrite_keeps_previous_file(tmp_path: Path, monkeypatch: Any) -> None:
     old = write(tmp_path / "run.mcap")
     before = old.read_bytes()
-    monkeypatch.setattr(rec, "Writer", _FailingWriter)
+    monkeypatch.setattr(rec, "_compress", _FailingCompress(tmp_path / "run.mcap.partial"))
     with pytest.raises(OSError):
-        write(tmp_path / "run.mcap")
+        write(tmp_path / "run.mcap", chunk_size=SMALL_CHUNKS)
     assert leftovers(tmp_path) == ["run.mcap"]
     assert old.read_bytes() == before
 
@@ -374,6 +376,163 @@ def test_mcap_reader_sees_contract(tmp_path: Path) -> None:
     assert first.translation.z == tf[2][0, 0, 2]
 
 
+def _library_writer_bytes(path: Path, chunk_size: int, **overrides: Any) -> bytes:
+    """The same run written message by message through mcap's own Writer, with the settings
+    write_recording documents (the reference for the bulk chunk writer)."""
+    from mcap.writer import Writer
+
+    boom, obs, tf = make_run()
+    kwargs: dict[str, Any] = dict(boom=boom, observer=obs, tf=tf)
+    kwargs.update(overrides)
+    streams = []
+    boom_cols = rec._validate_columns("boom", rec._BOOM_SPEC, kwargs["boom"])
+    streams.append(
+        (
+            "/boom/state",
+            "skidsteer.BoomState",
+            rec._SKIDSTEER_SCHEMA,
+            boom_cols["t_s"],
+            rec._encode_rows(rec._BOOM_SPEC, boom_cols, BoomState),
+        )
+    )
+    if kwargs["observer"] is not None:
+        cols = rec._validate_columns("observer", rec._OBSERVER_SPEC, kwargs["observer"])
+        streams.append(
+            (
+                "/observer/state",
+                "skidsteer.ObserverState",
+                rec._SKIDSTEER_SCHEMA,
+                cols["t_s"],
+                rec._encode_rows(rec._OBSERVER_SPEC, cols, rec.ObserverState),
+            )
+        )
+    if kwargs["tf"] is not None:
+        t, names, pos, quat = rec._validate_tf(kwargs["tf"])
+        t_ns = rec._t_ns(t, "tf")
+        streams.append(
+            (
+                "/tf",
+                "foxglove.FrameTransforms",
+                rec._TF_SCHEMA,
+                t,
+                rec._encode_tf(t_ns, names, pos, quat),
+            )
+        )
+    messages = []
+    for c, (_, _, _, t_s, rows) in enumerate(streams):
+        for r, (t, row) in enumerate(zip(rec._t_ns(t_s, "x").tolist(), rows, strict=True)):
+            messages.append((t, c, r, bytes(row)))
+    messages.sort(key=lambda m: m[:3])
+    with open(path, "wb") as fh:
+        writer = Writer(fh, chunk_size=chunk_size, compression=rec._COMPRESSION)
+        writer.start(profile="", library=rec.LIBRARY)
+        schema_ids: dict[str, int] = {}
+        channel_ids = []
+        for topic, schema_name, schema_data, _, _ in streams:
+            if schema_name not in schema_ids:
+                schema_ids[schema_name] = writer.register_schema(
+                    name=schema_name, encoding="protobuf", data=schema_data
+                )
+            channel_ids.append(
+                writer.register_channel(
+                    topic=topic, message_encoding="protobuf", schema_id=schema_ids[schema_name]
+                )
+            )
+        writer.add_metadata("scenario", rec._metadata_strings(METADATA))
+        writer.add_attachment(
+            create_time=0, log_time=0, name="skidsteer.xml", media_type="application/xml", data=MJCF
+        )
+        for t, c, r, data in messages:
+            writer.add_message(channel_ids[c], t, data, t, r)
+        writer.finish()
+    return path.read_bytes()
+
+
+@pytest.mark.parametrize("chunk_size", [1024 * 1024, SMALL_CHUNKS, 1000, 1])
+def test_same_bytes_as_mcap_writer(tmp_path: Path, chunk_size: int) -> None:
+    """The bulk chunk writer reproduces mcap's Writer byte for byte, chunk splits included."""
+    ours = write(tmp_path / "ours.mcap", chunk_size=chunk_size).read_bytes()
+    assert ours == _library_writer_bytes(tmp_path / "lib.mcap", chunk_size)
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        dict(observer=None, tf=None),
+        dict(tf=None),
+        dict(boom={f: np.zeros(0) for f in BOOM_FIELDS}, observer=None, tf=None),
+    ],
+)
+def test_same_bytes_as_mcap_writer_subsets(tmp_path: Path, overrides: dict[str, Any]) -> None:
+    ours = write(tmp_path / "ours.mcap", chunk_size=SMALL_CHUNKS, **overrides).read_bytes()
+    assert ours == _library_writer_bytes(tmp_path / "lib.mcap", SMALL_CHUNKS, **overrides)
+
+
+def test_int32_fallback_same_bytes_as_mcap_writer(tmp_path: Path) -> None:
+    """Rows of different sizes (mixed varint widths) take the per-row path; same bytes."""
+    boom, _, _ = make_run()
+    boom["quadrant"] = np.resize(np.array([-1, 2, 300, 4]), boom["t_s"].size)
+    ours = write(tmp_path / "ours.mcap", boom=boom, chunk_size=SMALL_CHUNKS).read_bytes()
+    assert ours == _library_writer_bytes(tmp_path / "lib.mcap", SMALL_CHUNKS, boom=boom)
+
+
+@pytest.mark.parametrize("chunk_size", [1024 * 1024, SMALL_CHUNKS])
+def test_mcap_indexed_and_streaming_readers(tmp_path: Path, chunk_size: int) -> None:
+    """mcap's indexed reader (summary, chunk and message indexes) and its streaming reader
+    (every record's framing, chunk and summary CRCs) both see the whole file."""
+    from mcap import records as r
+    from mcap.opcode import Opcode
+    from mcap.stream_reader import StreamReader
+
+    path = write(tmp_path / "run.mcap", chunk_size=chunk_size)
+    boom, obs, tf = make_run()
+    n_msgs = boom["t_s"].size + obs["t_s"].size + tf[0].size
+    with open(path, "rb") as fh:
+        reader = make_reader(fh, validate_crcs=True)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        indexed = [(ch.topic, m.log_time, m.sequence) for _, ch, m in reader.iter_messages()]
+        unordered = [
+            (ch.topic, m.log_time, m.sequence)
+            for _, ch, m in reader.iter_messages(log_time_order=False)
+        ]
+        assert len(indexed) == n_msgs == summary.statistics.message_count
+        assert [m[1] for m in indexed] == sorted(m[1] for m in indexed)
+        assert sorted(unordered) == sorted(indexed)
+        n_chunks = summary.statistics.chunk_count
+        assert n_chunks == len(summary.chunk_indexes)
+        if chunk_size == SMALL_CHUNKS:
+            assert n_chunks > 3
+        # Each chunk index points at a chunk record and at one MessageIndex per channel.
+        data = path.read_bytes()
+        for ci in summary.chunk_indexes:
+            assert data[ci.chunk_start_offset] == Opcode.CHUNK
+            for offset in ci.message_index_offsets.values():
+                assert data[offset] == Opcode.MESSAGE_INDEX
+    with open(path, "rb") as fh:  # chunks broken up into their records, CRCs checked
+        records = list(StreamReader(fh, skip_magic=False, validate_crcs=True).records)
+    with open(path, "rb") as fh:  # chunks as records
+        top_level = [
+            type(x).__name__ for x in StreamReader(fh, emit_chunks=True, validate_crcs=True).records
+        ]
+    kinds = [type(x).__name__ for x in records]
+    assert kinds[0] == "Header" and kinds[-1] == "Footer"
+    messages = [x for x in records if isinstance(x, r.Message)]
+    assert len(messages) == n_msgs
+    streamed = sorted(
+        (summary.channels[m.channel_id].topic, m.log_time, m.sequence) for m in messages
+    )
+    assert streamed == sorted(indexed)
+    # File order: time order, ties by channel order, then row.
+    assert [(m.log_time) for m in messages] == sorted(m.log_time for m in messages)
+    assert top_level.count("Chunk") == n_chunks
+    assert kinds.count("MessageIndex") == sum(
+        len(ci.message_index_offsets) for ci in summary.chunk_indexes
+    )
+    assert kinds.count("ChunkIndex") == n_chunks and kinds.count("DataEnd") == 1
+    assert kinds.count("Statistics") == 1 and kinds.count("SummaryOffset") == 6
+
+
 def test_fast_encoding_is_valid_protobuf() -> None:
     """The vectorised encoder writes every field; protobuf must parse it to the same values and,
     without zero values (which protobuf omits), to the same bytes."""
@@ -382,7 +541,8 @@ def test_fast_encoding_is_valid_protobuf() -> None:
     cols["quadrant"] = rng.integers(1, 5, size=50)
     checked = rec._validate_columns("boom", rec._BOOM_SPEC, cols)
     rows = rec._encode_rows(rec._BOOM_SPEC, checked, BoomState)
-    for k, row in enumerate(rows):
+    assert isinstance(rows, np.ndarray) and rows.shape[0] == 50  # the fixed-size fast path
+    for k, row in enumerate(r.tobytes() for r in rows):
         msg = BoomState.FromString(row)
         expected = BoomState(**{f: checked[f][k].item() for f in BOOM_FIELDS})
         assert msg == expected
@@ -490,6 +650,22 @@ def test_rerun_cli_converts_recording(tmp_path: Path) -> None:
     )
     assert check.returncode == 0, check.stderr
     # Table rows: status, id, chunks, topic, issues ("—" when none).
+    rows = [line.split() for line in check.stdout.splitlines()]
+    status = {r[3]: (r[0], r[4:]) for r in rows if len(r) >= 5 and r[1].isdigit()}
+    for topic in ("/boom/state", "/observer/state", "/tf"):
+        assert status.get(topic) == ("ok", ["—"]), check.stdout
+
+
+def test_rerun_cli_checks_multi_chunk_recording(tmp_path: Path) -> None:
+    cli = _rerun_cli()
+    if cli is None:
+        pytest.skip("no rerun CLI installed")
+    path = write(tmp_path / "run.mcap", chunk_size=SMALL_CHUNKS)
+    env = {**os.environ, "CI": "1"}  # no usage analytics from a test
+    check = subprocess.run(
+        [*cli, "mcap", "check", str(path)], env=env, capture_output=True, text=True, timeout=120
+    )
+    assert check.returncode == 0, check.stderr
     rows = [line.split() for line in check.stdout.splitlines()]
     status = {r[3]: (r[0], r[4:]) for r in rows if len(r) >= 5 and r[1].isdigit()}
     for topic in ("/boom/state", "/observer/state", "/tf"):
