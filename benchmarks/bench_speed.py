@@ -183,9 +183,16 @@ def sweep_figures(n_payloads: int, workers: int):
         t0 = time.perf_counter()
         batch.simulate_batch(sc, payloads, executor=ex, chunks=workers)
         out["batch_processes_s"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    runs = batch.simulate_batch(sc, payloads)
-    out["batch_s"] = time.perf_counter() - t0
+    # Best of two, after a collection: the 64 single runs held above otherwise slow the first
+    # batch by tens of percent (allocation and GC), which is not the batch's cost.
+    import gc
+
+    gc.collect()
+    out["batch_s"] = float("inf")
+    for _ in range(2):
+        t0 = time.perf_counter()
+        runs = batch.simulate_batch(sc, payloads)
+        out["batch_s"] = min(out["batch_s"], time.perf_counter() - t0)
     out["max_rel_diff"] = max(max_relative_difference(r, s) for r, s in zip(runs, singles))
     out["not_identical"] = sorted(
         {
