@@ -10,31 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from skidsteer.operator import JoystickProfile
-from skidsteer.scenarios import Scenario
+from skidsteer.scenarios import Scenario, builtin
 from skidsteer.simulation import simulate
 
 
 def cycle() -> Scenario:
-    pts = [
-        [0, 0],
-        [0.2, 0],
-        [1.2, 0.6],
-        [2.2, 0.6],
-        [2.7, 0],
-        [3.0, 0],
-        [4.0, -0.5],
-        [5.0, -0.5],
-        [5.5, 0],
-    ]
-    return Scenario(
-        "cycle",
-        "lift and lower",
-        JoystickProfile.from_points(pts),
-        duration_s=6.0,
-        payload_kg=400.0,
-        start_fraction=0.1,
-    )
+    return builtin("lift-lower")
 
 
 def main() -> None:

@@ -72,11 +72,11 @@ from skidsteer.energy import energy_balance
 from skidsteer.machine import (
     BOOM_JOINT,
     LIFT_TENDONS,
-    PAYLOAD_HALF_SIZE_M,
     TILT_ACTUATOR,
     TILT_JOINT,
     Machine,
     payload_spec,
+    set_payload,
     validate_payload_kg,
 )
 from skidsteer.params import RunParams
@@ -99,22 +99,6 @@ def _tanh(a: np.ndarray) -> np.ndarray:
 
 def _log(a: np.ndarray) -> np.ndarray:
     return np.fromiter(map(math.log, a.tolist()), float, len(a))
-
-
-def _set_payload(spec: mujoco.MjSpec, payload_kg: float) -> None:
-    """The payload body as :func:`skidsteer.machine.payload_spec` sets it (tests check that
-    the two give the same model)."""
-    body = spec.body("payload")
-    a, b, c = (2.0 * h for h in PAYLOAD_HALF_SIZE_M)
-    mass = max(payload_kg, 1e-3)
-    body.explicitinertial = True
-    body.mass = mass
-    body.ipos = [0.0, 0.0, 0.0]
-    body.inertia = [
-        mass * (b * b + c * c) / 12.0,
-        mass * (a * a + c * c) / 12.0,
-        mass * (a * a + b * b) / 12.0,
-    ]
 
 
 def _ancestor(m: mujoco.MjModel, body: int, root: int) -> bool:
@@ -163,7 +147,7 @@ class Fleet:
             base.delete(geom)
         for i, p in enumerate(self.payloads_kg):
             child = base.copy()
-            _set_payload(child, validate_payload_kg(p))
+            set_payload(child, validate_payload_kg(p))
             parent.worldbody.add_frame().attach_body(child.body("frame"), f"m{i}/", "")
         self.model = parent.compile()
         _copy_option(self.model.opt, self.machine.model.opt)
@@ -617,7 +601,7 @@ def _simulate_batch(
 
     def xml_of(payload_kg: float) -> str:
         spec = plant_spec.copy()
-        _set_payload(spec, payload_kg)
+        set_payload(spec, payload_kg)
         spec.compile()
         return spec.to_xml()
 

@@ -47,10 +47,9 @@ def validate_payload_kg(payload_kg: float) -> float:
     return value
 
 
-def payload_spec(payload_kg: float, model_xml: Path = MODEL_XML) -> mujoco.MjSpec:
-    """The model as an MjSpec with the payload body's mass and solid-box inertia set."""
+def set_payload(spec: mujoco.MjSpec, payload_kg: float) -> None:
+    """Give the spec's payload body ``payload_kg`` with the inertia of a solid heap box."""
     payload_kg = validate_payload_kg(payload_kg)
-    spec = mujoco.MjSpec.from_file(str(model_xml))
     body = spec.body("payload")
     a, b, c = (2.0 * h for h in PAYLOAD_HALF_SIZE_M)
     # MuJoCo rejects an exactly massless leaf; 1 g stands for "empty" (1e-6 of the bucket).
@@ -63,6 +62,13 @@ def payload_spec(payload_kg: float, model_xml: Path = MODEL_XML) -> mujoco.MjSpe
         mass * (a * a + c * c) / 12.0,
         mass * (a * a + b * b) / 12.0,
     ]
+
+
+def payload_spec(payload_kg: float, model_xml: Path = MODEL_XML) -> mujoco.MjSpec:
+    """The model as an MjSpec with the payload body's mass and solid-box inertia set."""
+    payload_kg = validate_payload_kg(payload_kg)
+    spec = mujoco.MjSpec.from_file(str(model_xml))
+    set_payload(spec, payload_kg)
     return spec
 
 

@@ -160,6 +160,31 @@ def lift_slow(ramp_s: float = 1.0) -> Scenario:
     )
 
 
+@register("lift-lower")
+def lift_lower() -> Scenario:
+    """A smooth lift-and-lower cycle with 400 kg that never leaves I and IV: the reference for
+    timestep convergence (benchmarks/convergence.py, tests/test_hydraulics.py)."""
+    pts = [
+        [0, 0],
+        [0.2, 0],
+        [1.2, 0.6],
+        [2.2, 0.6],
+        [2.7, 0],
+        [3.0, 0],
+        [4.0, -0.5],
+        [5.0, -0.5],
+        [5.5, 0],
+    ]
+    return Scenario(
+        "lift-lower",
+        "lift and lower 400 kg at 50-60 % joystick",
+        JoystickProfile.from_points(pts),
+        duration_s=6.0,
+        payload_kg=400.0,
+        start_fraction=0.1,
+    )
+
+
 @register("lower-slow")
 def lower_slow(ramp_s: float = 1.0) -> Scenario:
     """Empty-bucket lowering at 40 % joystick, slow enough never to leave quadrant IV."""

@@ -1,30 +1,18 @@
 """Four-quadrant velocity control with the prediction (issue 8), and energy accounting."""
 
-import numpy as np
 import pytest
 
+from skidsteer.evaluation import control_metrics
 from skidsteer.simulation import simulate
 
 
 def _lowering_metrics(run):
-    b = run.boom
-    t, u = b["t_s"], b["operator_cmd"]
-    p = run.params.hydraulics
-    v_full = p.pump.speed_rev_s * p.pump.displacement_max_m3 / p.cylinder.piston_area_m2
-    delay = run.params.control.reference_delay_s
-    v_demand = np.interp(t - delay, t, u) * v_full
-    # Steady lowering: full demand for at least 0.5 s.
-    steady = (np.interp(t - delay - 0.5, t, u) <= -0.999) & (v_demand <= -0.999 * v_full)
-    v = b["v_mps"]
-    tracking = np.mean(np.abs(v[steady] - v_demand[steady])) / v_full
-    x = b["x_m"]
-    travel = x[0] - x.min()
-    t90 = t[np.argmax(x <= x[0] - 0.9 * travel)]
+    m = control_metrics(run)
     return {
-        "p2p": np.ptp(v[steady]),
-        "tracking": tracking,
-        "t90": t90,
-        "switches": run.quadrant_switches(),
+        "p2p": m["p2p_mps"],
+        "tracking": m["tracking"],
+        "t90": m["t90_s"],
+        "switches": m["quadrant_switches"],
     }
 
 

@@ -21,9 +21,8 @@ from hydraulics.circuit import (
     linearly_implicit_step,
     quadrant,
 )
-from skidsteer.operator import JoystickProfile
 from skidsteer.plant import Plant
-from skidsteer.scenarios import Scenario
+from skidsteer.scenarios import builtin
 from skidsteer.simulation import simulate
 
 HOLD_PAYLOADS_KG = [0.0, 200.0, 500.0, 840.0]
@@ -210,25 +209,7 @@ def test_every_parameter_has_unit_and_source():
 
 
 def _cycle():
-    pts = [
-        [0, 0],
-        [0.2, 0],
-        [1.2, 0.6],
-        [2.2, 0.6],
-        [2.7, 0],
-        [3.0, 0],
-        [4.0, -0.5],
-        [5.0, -0.5],
-        [5.5, 0],
-    ]
-    return Scenario(
-        "cycle",
-        "lift and lower",
-        JoystickProfile.from_points(pts),
-        duration_s=6.0,
-        payload_kg=400.0,
-        start_fraction=0.1,
-    )
+    return builtin("lift-lower")
 
 
 def test_timestep_convergence_within_half_a_bar():
