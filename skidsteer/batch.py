@@ -88,6 +88,7 @@ from skidsteer.simulation import (
     TF_BODIES,
     Run,
     kinematic_schedule,
+    run_params,
 )
 
 __all__ = ["Fleet", "run_and_score", "simulate_batch", "sweep"]
@@ -383,16 +384,9 @@ def _simulate_batch(
     for s in seeds:
         if isinstance(s, bool) or not isinstance(s, int) or s < 0:
             raise ValueError(f"seed={s!r} must be a non-negative integer")
-    rp = (params or RunParams()).with_overrides(dict(sc0.overrides))
-    rp = rp.with_overrides(overrides or {})
+    rp, ctl_every = run_params(sc0, overrides, params)
     hp = rp.hydraulics
     dt = rp.simulation.timestep_s
-    ctl_every = samples(rp.control.period_s, dt)
-    if ctl_every < 1 or abs(ctl_every * dt - rp.control.period_s) > 1e-9:
-        raise ValueError(
-            f"control.period_s={rp.control.period_s!r} must be a whole multiple of "
-            f"simulation.timestep_s={dt!r}"
-        )
     N = len(payloads)
     sensors = [Sensors(rp.sensors, np.random.default_rng(s)) for s in seeds]
     predictive = sc0.controller == "predictive"

@@ -168,6 +168,24 @@ def gravity_torque_nm(mach: Machine, subtree_com: np.ndarray) -> np.ndarray:
     return -(np.cross(subtree_com - d.xanchor[joint], weight) @ d.xaxis[joint])
 
 
+def run_params(
+    sc: Scenario, overrides: dict[str, float] | None, params: RunParams | None = None
+) -> tuple[RunParams, int]:
+    """The run's parameters (defaults, then the scenario's overrides, then the caller's) and
+    the plant steps per control sample; refuses a control period that is not a whole number
+    of steps."""
+    rp = (params or RunParams()).with_overrides(dict(sc.overrides))
+    rp = rp.with_overrides(overrides or {})
+    dt = rp.simulation.timestep_s
+    ctl_every = samples(rp.control.period_s, dt)
+    if ctl_every < 1 or abs(ctl_every * dt - rp.control.period_s) > 1e-9:
+        raise ValueError(
+            f"control.period_s={rp.control.period_s!r} must be a whole multiple of "
+            f"simulation.timestep_s={dt!r}"
+        )
+    return rp, ctl_every
+
+
 def simulate(
     scenario: Scenario | str,
     payload_kg: float | None = None,
@@ -188,16 +206,9 @@ def simulate(
         sc = dataclasses.replace(sc, controller=controller)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"seed={seed!r} must be a non-negative integer")
-    rp = (params or RunParams()).with_overrides(dict(sc.overrides))
-    rp = rp.with_overrides(overrides or {})
+    rp, ctl_every = run_params(sc, overrides, params)
     hp = rp.hydraulics
     dt = rp.simulation.timestep_s
-    ctl_every = samples(rp.control.period_s, dt)
-    if ctl_every < 1 or abs(ctl_every * dt - rp.control.period_s) > 1e-9:
-        raise ValueError(
-            f"control.period_s={rp.control.period_s!r} must be a whole multiple of "
-            f"simulation.timestep_s={dt!r}"
-        )
     rng = np.random.default_rng(seed)
     sensors = Sensors(rp.sensors, rng)
     if sc.controller == "predictive":
