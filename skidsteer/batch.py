@@ -411,11 +411,6 @@ def _simulate_batch(
     transport = DelayLine(samples(rp.control.transport_delay_s, dt))
 
     op = rp.observer
-    if abs(op.sample_time_s - rp.control.period_s) > 1e-12:
-        raise ValueError(
-            f"observer.sample_time_s={op.sample_time_s!r} must equal control.period_s="
-            f"{rp.control.period_s!r} (the observer runs with the controller)"
-        )
     template = PredictiveObserver(hp, op, kinematic_schedule() if op.scheduled >= 0.5 else None)
     obs = _Observers(template, N)
     n_h = template.n

@@ -202,15 +202,21 @@ def _check_out(path: Path) -> None:
         raise UsageError(f"--out {str(path)!r}: directory {str(parent)!r} is not writable")
 
 
-def cmd_run(args: argparse.Namespace) -> int:
+def _scenario(name_or_path: str, ramp_s: float | None = None):
+    """A built-in or TOML scenario, or a UsageError naming what is allowed."""
     from skidsteer import scenarios
+
+    try:
+        return scenarios.resolve(name_or_path, ramp_s)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def cmd_run(args: argparse.Namespace) -> int:
     from skidsteer.simulation import simulate
 
     overrides, ramp = parse_overrides(args.set or [])
-    try:
-        sc = scenarios.resolve(args.scenario, ramp)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    sc = _scenario(args.scenario, ramp)
     payload = args.payload_kg if args.payload_kg is not None else sc.payload_kg
     if args.out is None:
         out = Path("recordings") / f"{sc.name}_{payload:g}kg.mcap"
@@ -386,17 +392,13 @@ def _payload_range(text: str) -> list[float]:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from skidsteer import scenarios
     from skidsteer.batch import sweep
     from skidsteer.evaluation import plot_sweep, print_progress, sweep_rows, write_csv
 
     overrides, ramp = parse_overrides(args.set or [])
     if ramp is not None:
         raise UsageError("sweep takes no scenario.ramp_s; write a TOML scenario instead")
-    try:
-        scenarios.resolve(args.scenario)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    _scenario(args.scenario)
     out = Path(args.out) if args.out else Path("recordings") / f"sweep_{Path(args.scenario).stem}"
     if not (out.parent if str(out.parent) else Path(".")).is_dir():
         raise UsageError(f"--out {str(out)!r}: directory {str(out.parent)!r} does not exist")
@@ -499,12 +501,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from skidsteer.simulation import simulate
 
     overrides, ramp = parse_overrides(args.set or [])
-    from skidsteer import scenarios
 
-    try:
-        sc = scenarios.resolve(args.scenario, ramp)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    sc = _scenario(args.scenario, ramp)
     rows = []
     for payload in args.payload_kg:
         for ctl in ("baseline", "predictive"):

@@ -173,7 +173,7 @@ def run_params(
 ) -> tuple[RunParams, int]:
     """The run's parameters (defaults, then the scenario's overrides, then the caller's) and
     the plant steps per control sample; refuses a control period that is not a whole number
-    of steps."""
+    of steps, or an observer that does not run with the controller."""
     rp = (params or RunParams()).with_overrides(dict(sc.overrides))
     rp = rp.with_overrides(overrides or {})
     dt = rp.simulation.timestep_s
@@ -182,6 +182,11 @@ def run_params(
         raise ValueError(
             f"control.period_s={rp.control.period_s!r} must be a whole multiple of "
             f"simulation.timestep_s={dt!r}"
+        )
+    if abs(rp.observer.sample_time_s - rp.control.period_s) > 1e-12:
+        raise ValueError(
+            f"observer.sample_time_s={rp.observer.sample_time_s!r} must equal control.period_s="
+            f"{rp.control.period_s!r} (the observer runs with the controller)"
         )
     return rp, ctl_every
 
@@ -220,11 +225,6 @@ def simulate(
     transport = DelayLine(samples(rp.control.transport_delay_s, dt))
 
     op = rp.observer
-    if abs(op.sample_time_s - rp.control.period_s) > 1e-12:
-        raise ValueError(
-            f"observer.sample_time_s={op.sample_time_s!r} must equal control.period_s="
-            f"{rp.control.period_s!r} (the observer runs with the controller)"
-        )
     obs = PredictiveObserver(hp, op, kinematic_schedule() if op.scheduled >= 0.5 else None)
     n_h = obs.n
 
