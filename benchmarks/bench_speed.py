@@ -7,7 +7,8 @@
 Rows (each a ratio of two timings taken here, so machine speed cancels):
 
 1. coupled step / bare step: ``simulate()``'s loop time per plant step (hydraulics in the
-   MuJoCo callback, control, observer, logging to memory) against a bare ``mj_step`` of the same
+   compiled MuJoCo callback, control, observer, logging to memory; and the same with the Python
+   callbacks, ``simulation.native=0``) against a bare ``mj_step`` of the same
    multibody model driven from a Python loop (lift force held in ``ctrl``, no callbacks); also
    the real-time factor, and the accuracy that speed is bought at (max |dp| against a dt/8
    reference over the lift-and-lower cycle of tests/test_hydraulics.py).
@@ -112,8 +113,9 @@ def bare_step_us(payload_kg: float, steps: int, repeat: int) -> float:
     return best_of(loop, repeat) / steps * 1e6
 
 
-def coupled(payload_kg: float, repeat: int):
-    runs = [simulate(SCENARIO, payload_kg=payload_kg) for _ in range(repeat)]
+def coupled(payload_kg: float, repeat: int, native: float = 1.0):
+    ov = {"simulation.native": native}
+    runs = [simulate(SCENARIO, payload_kg=payload_kg, overrides=ov) for _ in range(repeat)]
     wall = min(r.wall_s for r in runs)
     n = runs[0].boom["t_s"].size
     return wall / n * 1e6, runs[0].scenario.duration_s / wall
@@ -268,14 +270,21 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[tuple[str, str, str]] = []
     # Interleaved, best of each: both figures see the same state of this (shared) machine.
     bare, step_us, rtf = float("inf"), float("inf"), 0.0
+    py_us, py_rtf = float("inf"), 0.0
+    coupled(0.0, 1)  # load the compiled callback (numba's cache) outside the timing
     for _ in range(args.repeat):
         bare = min(bare, bare_step_us(0.0, 3000, 3))
         us, r = coupled(0.0, 1)
         step_us, rtf = min(step_us, us), max(rtf, r)
+        us, r = coupled(0.0, 1, native=0.0)
+        py_us, py_rtf = min(py_us, us), max(py_rtf, r)
     rows.append(("bare mj_step (Python loop)", f"{bare:.2f} us", ""))
     rows.append((f"coupled step ({SCENARIO}, 0 kg), whole loop", f"{step_us:.2f} us", ""))
     rows.append(("1. coupled / bare", f"{step_us / bare:.1f} x", "<= 3 x"))
     rows.append(("   real-time factor", f"{rtf:.1f} x real time", ""))
+    rows.append(("   coupled, Python callbacks (simulation.native=0)", f"{py_us:.2f} us", ""))
+    rows.append(("   Python callbacks / bare", f"{py_us / bare:.1f} x", ""))
+    rows.append(("   real-time factor, Python callbacks", f"{py_rtf:.1f} x real time", ""))
     if step_kernel is not None:
         fast_us, ref_us = circuit_step_us(args.repeat)
         rows.append(("   circuit step alone: fast path", f"{fast_us:.2f} us", ""))

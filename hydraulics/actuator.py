@@ -10,10 +10,20 @@ circuit is advanced by one linearly-implicit step and ``act_dot`` is set to
 MuJoCo's callbacks are process-global: one dispatcher serves every installed actuator and
 finds it by the ``MjData`` it is called with. MuJoCo refuses to compile a model while act
 callbacks are installed, so compile first, then install.
+
+Two backends run the same step: ``native=False`` calls the Python kernels from Python
+callbacks (the readable reference); ``native=True`` installs the numba-compiled callback of
+:mod:`hydraulics.native`, which MuJoCo calls as C (bit-identical, several times faster). One
+backend at a time per process.
+
+Either backend can log each step from inside the callback (:meth:`HydraulicActuator.start_log`):
+the circuit state and any MjData values (probes) as MuJoCo saw them in that step, so that
+``mj_step(m, d, nstep=N)`` needs no Python between the steps.
 """
 
 from __future__ import annotations
 
+import math
 import weakref
 from collections.abc import Sequence
 
@@ -41,6 +51,8 @@ def hydraulic_actuator_spec(spec: mujoco.MjSpec, actuator_names: Sequence[str]) 
 
 
 _REGISTRY: dict[int, weakref.ref] = {}
+_NATIVE: set[int] = set()  # MjData ids with an installed native actuator
+_BACKEND: str | None = None
 
 
 def _dispatch_dyn(m: mujoco.MjModel, d: mujoco.MjData, actuator_id: int) -> float:
@@ -59,6 +71,16 @@ def _dispatch_bias(m: mujoco.MjModel, d: mujoco.MjData, actuator_id: int) -> flo
     return actuator.force_per_cylinder_n
 
 
+def _release_native(nat, data: mujoco.MjData) -> None:
+    global _BACKEND
+    nat.unregister(data)
+    _NATIVE.discard(id(data))
+    if not _REGISTRY and not _NATIVE:
+        mujoco.set_mjcb_act_dyn(None)
+        mujoco.set_mjcb_act_bias(None)
+        _BACKEND = None
+
+
 class HydraulicActuator:
     """Integrates the circuit for one (model, data) and applies its force to the lift tendons.
 
@@ -72,6 +94,7 @@ class HydraulicActuator:
         params: HydraulicParams,
         actuator_names: Sequence[str],
         retracted_length_m: float,
+        native: bool = False,
     ) -> None:
         self.model = model
         self.data = data
@@ -86,10 +109,11 @@ class HydraulicActuator:
                 f"expected {N_STATES}; build the model with hydraulic_actuator_spec()"
             )
         self.retracted_length_m = retracted_length_m
-        self.disp_cmd_m3 = 0.0
+        self.native = bool(native)
+        self._disp_cmd_m3 = 0.0
         self.dt_s = float(model.opt.timestep)
-        self.force_n = 0.0
-        self.force_per_cylinder_n = 0.0
+        self._force_n = 0.0
+        self._force_per_cylinder_n = 0.0
         self._n_cyl = len(ids)
         self._last_time: float | None = None
         self._last_v = 0.0
@@ -99,6 +123,91 @@ class HydraulicActuator:
         self._act_dot = data.act_dot[self.act_adr : self.act_adr + N_STATES]
         self._length = data.actuator_length
         self._velocity = data.actuator_velocity
+        self._log: np.ndarray | None = None
+        self._log_row = 0
+        self._probes: list[tuple[np.ndarray, int]] = []
+        if self.native:
+            self._native_slots()
+
+    def _native_slots(self) -> None:
+        from hydraulics import native as nat
+
+        self._nat = nat
+        i = np.zeros(nat.I_SIZE, dtype=np.int64)
+        f = np.zeros(nat.F_SIZE)
+        sid = self.state_actuator_id
+        i[nat.I_STATE_ID] = sid
+        i[nat.I_ACT] = self._act.ctypes.data
+        i[nat.I_ACT_DOT] = self._act_dot.ctypes.data
+        i[nat.I_LENGTH] = self._length.ctypes.data + 8 * sid
+        i[nat.I_VELOCITY] = self._velocity.ctypes.data + 8 * sid
+        i[nat.I_TIME] = nat.time_address(self.data)
+        c = step_constants(self.params)
+        f[nat.F_CONST : nat.F_CONST + len(c)] = c
+        f[nat.F_LAST_TIME] = math.nan
+        f[nat.F_DT] = self.dt_s
+        f[nat.F_RETRACTED] = self.retracted_length_m
+        f[nat.F_N_CYL] = self._n_cyl
+        self._islot, self._fslot = i, f
+
+    # -- inputs and outputs -------------------------------------------------------------------
+    @property
+    def disp_cmd_m3(self) -> float:
+        """V_d, the displacement command held over the next steps."""
+        return float(self._fslot[self._nat.F_CMD]) if self.native else self._disp_cmd_m3
+
+    @disp_cmd_m3.setter
+    def disp_cmd_m3(self, value: float) -> None:
+        if self.native:
+            self._fslot[self._nat.F_CMD] = value
+        else:
+            self._disp_cmd_m3 = value
+
+    @property
+    def force_n(self) -> float:
+        """Net cylinder force of the last step [N]."""
+        return float(self._fslot[self._nat.F_FORCE]) if self.native else self._force_n
+
+    @property
+    def force_per_cylinder_n(self) -> float:
+        if self.native:
+            return float(self._fslot[self._nat.F_FORCE_PER_CYL])
+        return self._force_per_cylinder_n
+
+    # -- logging from the callback ------------------------------------------------------------
+    def start_log(self, rows: int, probes: Sequence[tuple[np.ndarray, int]] = ()) -> np.ndarray:
+        """Log every following step: row k holds the circuit state entering step k, then
+        ``array[index]`` of each probe as it is during step k (positions and velocities at
+        the step's start, and what MuJoCo computed from them). ``array`` must be a
+        contiguous float64 view of MjData memory. Returns the (rows, N_STATES + probes)
+        buffer; rows beyond ``rows`` are not written."""
+        if len(probes) > 16:
+            raise ValueError(f"{len(probes)} probes: at most 16")
+        for arr, index in probes:
+            if arr.dtype != np.float64 or not arr.flags.c_contiguous or arr.ndim != 1:
+                raise ValueError("probes must be contiguous 1-D float64 views of MjData")
+            if not 0 <= index < arr.size:
+                raise ValueError(f"probe index {index} outside 0..{arr.size - 1}")
+        log = np.zeros((rows, N_STATES + len(probes)))
+        self._log, self._log_row, self._probes = log, 0, list(probes)
+        if self.native:
+            nat, i = self._nat, self._islot
+            i[nat.I_LOG_ROW] = 0
+            i[nat.I_LOG_ROWS] = rows
+            i[nat.I_LOG_COLS] = log.shape[1]
+            i[nat.I_N_PROBES] = len(probes)
+            for j, (arr, index) in enumerate(probes):
+                i[nat.I_PROBES + j] = arr.ctypes.data + 8 * index
+            i[nat.I_LOG] = log.ctypes.data
+        return log
+
+    def stop_log(self) -> int:
+        """Stop logging; the number of rows written."""
+        if self.native:
+            self._islot[self._nat.I_LOG] = 0
+            self._log_row = int(self._islot[self._nat.I_LOG_ROW])
+        self._log = None
+        return self._log_row
 
     # -- state access -------------------------------------------------------------------------
     @property
@@ -121,8 +230,8 @@ class HydraulicActuator:
         v = float(self._velocity[i])
         s0, s1, s2, s3, s4, s5 = self._act.tolist()
         c = step_constants(self.params)  # cached per parameter object
-        self.force_n = cylinder_force_kernel(s1, s2, v, c)
-        self.force_per_cylinder_n = self.force_n / self._n_cyl
+        self._force_n = cylinder_force_kernel(s1, s2, v, c)
+        self._force_per_cylinder_n = self._force_n / self._n_cyl
         # The piston moves during the step; feed the circuit its mid-step position and
         # velocity (extrapolated from the last step) so the coupling is second order.
         t = d.time
@@ -135,7 +244,7 @@ class HydraulicActuator:
         self._last_time, self._last_v = t, v
         x_mid = x + 0.5 * dt * v_mid
         n0, n1, n2, n3, n4, n5 = step_kernel(
-            s0, s1, s2, s3, s4, s5, float(self.disp_cmd_m3), x_mid, v_mid, dt, c
+            s0, s1, s2, s3, s4, s5, float(self._disp_cmd_m3), x_mid, v_mid, dt, c
         )
         # MuJoCo's Euler update act + dt * act_dot then lands on the step (to rounding).
         ad = self._act_dot
@@ -145,19 +254,49 @@ class HydraulicActuator:
         ad[3] = (n3 - s3) / dt
         ad[4] = (n4 - s4) / dt
         ad[5] = (n5 - s5) / dt
+        log = self._log
+        if log is not None and self._log_row < log.shape[0]:
+            row = log[self._log_row]
+            row[:N_STATES] = (s0, s1, s2, s3, s4, s5)
+            for j, (arr, index) in enumerate(self._probes):
+                row[N_STATES + j] = arr[index]
+            self._log_row += 1
 
     # -- installation -------------------------------------------------------------------------
     def install(self) -> HydraulicActuator:
-        _REGISTRY[id(self.data)] = weakref.ref(self)
-        mujoco.set_mjcb_act_dyn(_dispatch_dyn)
-        mujoco.set_mjcb_act_bias(_dispatch_bias)
+        global _BACKEND
+        backend = "native" if self.native else "python"
+        if _BACKEND not in (None, backend):
+            raise RuntimeError(
+                f"a {_BACKEND} hydraulic actuator is installed; MuJoCo's callbacks are "
+                f"process-global, so a {backend} one cannot run beside it"
+            )
+        _BACKEND = backend
+        if self.native:
+            self._nat.register(self.data, self._islot, self._fslot)
+            dyn, bias = self._nat.callbacks()
+            _NATIVE.add(id(self.data))
+            # A slot left in the table after its actuator is gone would be read by the next
+            # MjData at that address: take it out when the actuator is collected.
+            weakref.finalize(self, _release_native, self._nat, self.data)
+        else:
+            _REGISTRY[id(self.data)] = weakref.ref(self)
+            dyn, bias = _dispatch_dyn, _dispatch_bias
+        mujoco.set_mjcb_act_dyn(dyn)
+        mujoco.set_mjcb_act_bias(bias)
         return self
 
     def uninstall(self) -> None:
-        _REGISTRY.pop(id(self.data), None)
-        if not _REGISTRY:
+        global _BACKEND
+        if self.native:
+            self._nat.unregister(self.data)
+            _NATIVE.discard(id(self.data))
+        else:
+            _REGISTRY.pop(id(self.data), None)
+        if not _REGISTRY and not _NATIVE:
             mujoco.set_mjcb_act_dyn(None)
             mujoco.set_mjcb_act_bias(None)
+            _BACKEND = None
 
     def __enter__(self) -> HydraulicActuator:
         return self.install()

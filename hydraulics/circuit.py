@@ -361,100 +361,98 @@ def step_constants(p: HydraulicParams) -> StepConstants:
     return c
 
 
-def _make_kernels(exp, expm1, log1p, tanh, sqrt, clip, maximum, where, absolute, pair):
+def _make_kernels(
+    exp, expm1, log1p, tanh, sqrt, clip, maximum, where, absolute, pair, jit=lambda f: f
+):
     """Build (step, force) from primitive operations; see the comment above.
 
-    ``pair(fn, args_a, args_b)`` returns ``(fn(*args_a), fn(*args_b))``; the array form
-    stacks the two argument sets and calls ``fn`` once (the valve sides A and B are the same
-    expressions), which halves the number of numpy calls there.
+    ``pair(fn, args_a, args_b, shared)`` returns ``(fn(*args_a, *shared), fn(*args_b,
+    *shared))``; the array form stacks the two argument sets and calls ``fn`` once (the valve
+    sides A and B are the same expressions), which halves the number of numpy calls there.
+    ``pair=None`` calls the two sides directly, and ``jit`` compiles the inner functions:
+    numba's form (no function passed as an argument, so the compiled code can be cached).
     """
 
+    @jit
     def softplus(t):
         # log(1 + e^t) without overflow, and its derivative (the logistic function).
         e = exp(-absolute(t))
         r = 1.0 / (1.0 + e)
         return maximum(t, 0.0) + log1p(e), where(t >= 0.0, r, e * r)
 
+    if pair is None:
+
+        @jit
+        def softplus2(a, b):
+            return softplus(a), softplus(b)
+
+    else:
+
+        def softplus2(a, b):
+            return pair(softplus, (a,), (b,), ())
+
+    @jit
+    def side(p, q, s, hv, pl, hk4, c6, c):
+        """One line (p, its poppet s, h / its volume) against the other line q: POCV flow
+        (check_valve_flow), relief to L (relief_flow), bulk modulus, poppet target
+        (check_valve_target_opening) and the derivatives of each."""
+        cd, lam2, neg_inv_rw, r_set, r_cond_w, r_cond = c[9], c[10], c[11], c[12], c[13], c[14]
+        bulk, p_vap, neg_inv_knee, bulk_knee = c[23], c[24], c[25], c[26]
+        pilot, pilot_pw, inv_pilot_w, crack, inv_span = c[27], c[28], c[29], c[30], c[31]
+        d = pl - p
+        dd = d * d
+        u = dd + lam2
+        cs4 = cd / sqrt(sqrt(u))
+        o = cs4 * d
+        opening = clip(s, 0.0, 1.0)
+        # A poppet held at full opening (clamped) is saturated: no coupling through its
+        # opening, as in the forward-difference Jacobian this replaces. Coupling it makes
+        # the step fight the clamp: 57 instead of 17 bar against dt/8 in the 100 kg
+        # limit cycle of lower-fast.
+        ds = o * ((s >= 0.0) & (s < 1.0))
+        (sp_r, sg_r), (sp_p, sg_p) = softplus2((d + r_set) * neg_inv_rw, (q - pl) * inv_pilot_w)
+        em = expm1(maximum(p - p_vap, 0.0) * neg_inv_knee)
+        hk = bulk * maximum(-em, 1e-3) * hv
+        hdk = bulk_knee * (1.0 + em) * (-em > 1e-3) * hv
+        z = (d + pilot_pw * sp_p - crack) * inv_span
+        zc = clip(z, 0.0, 1.0)
+        g = (zc * zc * (3.0 - 2.0 * zc) - s) * hk4
+        dz = z * (1.0 - z) * c6 * ((z > 0.0) & (z < 1.0))
+        a_other = dz * (pilot * sg_p)
+        return (
+            opening * o,
+            opening * (cs4 * (1.0 - 0.5 * dd / u)),
+            ds,
+            r_cond_w * sp_r,
+            r_cond * sg_r,
+            hk,
+            hdk,
+            g,
+            -dz,
+            a_other,
+            dz - a_other,
+        )
+
+    if pair is None:
+
+        @jit
+        def side2(line_a, line_b, shared):
+            return side(*(line_a + shared)), side(*(line_b + shared))
+
+    else:
+
+        def side2(line_a, line_b, shared):
+            return pair(side, line_a, line_b, shared)
+
     def step(V, pa, pb, pl, sa, sb, cmd, x, v, h, c):
-        (
-            vmax,
-            rate_max,
-            inv_tau_p,
-            n,
-            kk,
-            a_p,
-            alpha_ap,
-            stroke,
-            base,
-            cd,
-            lam2,
-            neg_inv_rw,
-            r_set,
-            r_cond_w,
-            r_cond,
-            c_set,
-            inv_cw,
-            c_cond_w,
-            c_cond,
-            q_charge,
-            c_line,
-            v0p0,
-            p0_abs,
-            bulk,
-            p_vap,
-            neg_inv_knee,
-            bulk_knee,
-            pilot,
-            pilot_pw,
-            inv_pilot_w,
-            crack,
-            inv_span,
-            tau_s,
-            *_,
-        ) = c
+        vmax, rate_max, inv_tau_p, n, kk = c[0], c[1], c[2], c[3], c[4]
+        a_p, alpha_ap, stroke, base = c[5], c[6], c[7], c[8]
+        c_set, inv_cw, c_cond_w, c_cond, q_charge = c[15], c[16], c[17], c[18], c[19]
+        c_line, v0p0, p0_abs = c[20], c[21], c[22]
+        p_vap, inv_span, tau_s = c[24], c[31], c[32]
         m44 = 1.0 + h / tau_s
         hk4 = h / (tau_s * m44)
         c6 = 6.0 * h * inv_span / (tau_s * m44)
-
-        def side(p, q, s, hv):
-            """One line (p, its poppet s, h / its volume) against the other line q: POCV flow
-            (check_valve_flow), relief to L (relief_flow), bulk modulus, poppet target
-            (check_valve_target_opening) and the derivatives of each."""
-            d = pl - p
-            dd = d * d
-            u = dd + lam2
-            cs4 = cd / sqrt(sqrt(u))
-            o = cs4 * d
-            opening = clip(s, 0.0, 1.0)
-            # A poppet held at full opening (clamped) is saturated: no coupling through its
-            # opening, as in the forward-difference Jacobian this replaces. Coupling it makes
-            # the step fight the clamp: 57 instead of 17 bar against dt/8 in the 100 kg
-            # limit cycle of lower-fast.
-            ds = o * ((s >= 0.0) & (s < 1.0))
-            (sp_r, sg_r), (sp_p, sg_p) = pair(
-                softplus, ((d + r_set) * neg_inv_rw,), ((q - pl) * inv_pilot_w,)
-            )
-            em = expm1(maximum(p - p_vap, 0.0) * neg_inv_knee)
-            hk = bulk * maximum(-em, 1e-3) * hv
-            hdk = bulk_knee * (1.0 + em) * (-em > 1e-3) * hv
-            z = (d + pilot_pw * sp_p - crack) * inv_span
-            zc = clip(z, 0.0, 1.0)
-            g = (zc * zc * (3.0 - 2.0 * zc) - s) * hk4
-            dz = z * (1.0 - z) * c6 * ((z > 0.0) & (z < 1.0))
-            a_other = dz * (pilot * sg_p)
-            return (
-                opening * o,
-                opening * (cs4 * (1.0 - 0.5 * dd / u)),
-                ds,
-                r_cond_w * sp_r,
-                r_cond * sg_r,
-                hk,
-                hdk,
-                g,
-                -dz,
-                a_other,
-                dz - a_other,
-            )
 
         # Pump displacement (displacement_rate): d0 straight from its decoupled row.
         r = (clip(cmd, -vmax, vmax) - V) * inv_tau_p
@@ -463,26 +461,13 @@ def _make_kernels(exp, expm1, log1p, tanh, sqrt, clip, maximum, where, absolute,
         )
         q_net = n * V - kk * (pa - pb)  # pump B -> A less cross-port and piston leakage
         xc = clip(x, 0.0, stroke)
-        (
-            (ql_a, g_a, ds_a, qr_a, rc_a, hk_a, hdk_a, g4, a41, a42, a43),
-            (
-                ql_b,
-                g_b,
-                ds_b,
-                qr_b,
-                rc_b,
-                hk_b,
-                hdk_b,
-                g5,
-                a52,
-                a51,
-                a53,
-            ),
-        ) = pair(
-            side,
+        side_a, side_b = side2(
             (pa, pb, sa, h / (base + a_p * xc)),
             (pb, pa, sb, h / (base + alpha_ap * (stroke - xc))),
+            (pl, hk4, c6, c),
         )
+        ql_a, g_a, ds_a, qr_a, rc_a, hk_a, hdk_a, g4, a41, a42, a43 = side_a
+        ql_b, g_b, ds_b, qr_b, rc_b, hk_b, hdk_b, g5, a52, a51, a53 = side_b
         # Chambers A and B: h f and h J (rows 1 and 2).
         q_a = q_net - a_p * v + ql_a - qr_a
         gr_a = g_a + rc_a
@@ -568,10 +553,6 @@ def _scalar_maximum(a, b):
     return b if a < b else a
 
 
-def _scalar_pair(fn, a, b):
-    return fn(*a), fn(*b)
-
-
 def _elementwise(fn):
     def apply(a: np.ndarray) -> np.ndarray:
         return np.fromiter(map(fn, a.ravel().tolist()), float, a.size).reshape(a.shape)
@@ -583,8 +564,8 @@ def _array_clip(a, lo, hi):
     return np.minimum(np.maximum(a, lo), hi)
 
 
-def _array_pair(fn, a, b):
-    out = fn(*(np.array((x, y)) for x, y in zip(a, b)))
+def _array_pair(fn, a, b, shared):
+    out = fn(*(np.array((x, y)) for x, y in zip(a, b)), *shared)
     return tuple(o[0] for o in out), tuple(o[1] for o in out)
 
 
@@ -598,7 +579,7 @@ step_kernel, cylinder_force_kernel = _make_kernels(
     _scalar_maximum,
     _scalar_where,
     abs,
-    _scalar_pair,
+    None,
 )
 step_kernel.__doc__ = """One :func:`linearly_implicit_step` on plain floats.
 

@@ -23,6 +23,14 @@ class SimulationParams(Parameters):
         le=5e-3,
     )
     tf_rate_hz: float = param(50.0, "Hz", "DESIGN section 7: /tf at 50-100 Hz", gt=0.0, le=1000)
+    native: float = param(
+        1.0,
+        "-",
+        "chosen: 1 = the compiled callback (hydraulics.native), 0 = the Python one; the same "
+        "bits, about 5x apart in speed",
+        ge=0.0,
+        le=1.0,
+    )
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,7 @@ class Plant:
     """Machine (multibody) + hydraulic actuator, posed and at rest, ready to step.
 
     Use as a context manager (or call ``install``/``uninstall``): MuJoCo's act callbacks are
-    process-global.
+    process-global. ``native=True`` runs the compiled callback (hydraulics.native).
     """
 
     def __init__(
@@ -37,6 +37,7 @@ class Plant:
         *,
         timestep_s: float = DEFAULT_TIMESTEP_S,
         phi0_rad: float | None = None,
+        native: bool = False,
     ) -> None:
         self.params = params if params is not None else HydraulicParams()
         spec = payload_spec(payload_kg)
@@ -52,7 +53,12 @@ class Plant:
             )
         self.model, self.data = model, self.machine.data
         self.actuator = HydraulicActuator(
-            model, self.data, self.params, LIFT_TENDONS, self.machine.retracted_length_m
+            model,
+            self.data,
+            self.params,
+            LIFT_TENDONS,
+            self.machine.retracted_length_m,
+            native=native,
         )
         lo, hi = self.machine.lift_range_rad()
         self.lift_range_rad = (lo, hi)

@@ -12,9 +12,20 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+import mujoco
 import numpy as np
 
-from hydraulics.circuit import DISP, P_A, P_B, P_L, S_A, cylinder_force, flows, quadrant
+from hydraulics.circuit import (
+    DISP,
+    N_STATES,
+    P_A,
+    P_B,
+    P_L,
+    S_A,
+    cylinder_force,
+    flows,
+    quadrant,
+)
 from hydraulics.friction import friction_force
 from observer.predictive import (
     KinematicSchedule,
@@ -222,7 +233,7 @@ def simulate(
         controller = BaselineVelocityController(hp, rp.control)
     n_ref = samples(rp.control.reference_delay_s, rp.control.period_s)
     reference = DelayLine(n_ref)
-    transport = DelayLine(samples(rp.control.transport_delay_s, dt))
+    n_transport = samples(rp.control.transport_delay_s, dt)  # D/A delay in plant steps
 
     op = rp.observer
     obs = PredictiveObserver(hp, op, kinematic_schedule() if op.scheduled >= 0.5 else None)
@@ -239,7 +250,8 @@ def simulate(
     tf_pos = np.zeros((n_tf, len(TF_BODIES), 3))
     tf_quat = np.zeros((n_tf, len(TF_BODIES), 4))
 
-    plant = Plant(sc.payload_kg, hp, timestep_s=dt)
+    native = rp.simulation.native >= 0.5
+    plant = Plant(sc.payload_kg, hp, timestep_s=dt, native=native)
     lo, hi = plant.lift_range_rad
     end_margin_rad = 0.02  # start clear of the end stops
     phi0 = lo + end_margin_rad + sc.start_fraction * (hi - lo - 2 * end_margin_rad)
@@ -253,24 +265,32 @@ def simulate(
     # The moment row of the lift actuator has one entry, the boom DOF (bucket held rigid).
     assert int(d.moment_colind[moment_adr]) == mach.boom_dof_adr
     disp_cmd = 0.0
-    # The loop logs into preallocated arrays through views of MjData taken once (the binding
-    # builds a new array object on every attribute access); the derived columns follow the
-    # loop, element by element the same arithmetic. The joystick is sampled in one np.interp
-    # (the same values as one call per step).
+    # The actuator callback logs every step (state and the probes below) into one buffer, so
+    # MuJoCo runs the steps between two events (control sample, /tf sample, the transport
+    # delay handing on a new command) in one mj_step(nstep=...) call. The joystick is sampled
+    # in one np.interp (the same values as one call per step).
     joystick = sc.joystick(np.arange(n_steps) * dt)
     state_view = plant.state
-    length, velocity = d.actuator_length, d.actuator_velocity
-    qpos, moment = d.qpos, d.actuator_moment
-    com = d.subtree_com[mach.boom_body_id]
-    states = np.zeros((n_steps, state_view.size))
-    lengths = np.zeros(n_steps)
-    arms = np.zeros(n_steps)
-    com_log = np.zeros((n_steps, 3))
-    o_cmd, o_phi, o_v = out["disp_cmd_m3"], out["phi_rad"], out["v_mps"]
-    boom_qpos = mach.boom_qpos_adr
+    length = d.actuator_length
+    com = mach.boom_body_id * 3
+    probes = [
+        (d.qpos, mach.boom_qpos_adr),
+        (d.actuator_length, act_id),
+        (d.actuator_velocity, act_id),
+        (d.actuator_moment, moment_adr),
+        (d.subtree_com.reshape(-1), com),
+        (d.subtree_com.reshape(-1), com + 1),
+        (d.subtree_com.reshape(-1), com + 2),
+    ]
+    o_cmd = out["disp_cmd_m3"]
     wall0 = time.perf_counter()
     with plant:
-        for k in range(n_steps):
+        # What MuJoCo computed at the start (mj_forward in install): the pose columns below
+        # are logged one step late, as values read between the steps (see the shift after).
+        first = np.array([arr[i] for arr, i in probes])
+        log = plant.actuator.start_log(n_steps, probes)
+        k = 0
+        while k < n_steps:
             if k % ctl_every == 0:
                 t = k * dt
                 s0, s1, s2 = state_view[:3].tolist()
@@ -307,23 +327,35 @@ def simulate(
                 ob["alarm_extrapolated"][i] = alarm(
                     dp_meas, ob["dp_pred_extrapolated_pa"][i], margin, arm
                 )
-            applied = transport.push(disp_cmd)
-            # Log the state at t (before the step): pressures, pose and their load.
-            states[k] = state_view
-            o_cmd[k] = disp_cmd
-            o_phi[k] = qpos[boom_qpos]
-            lengths[k] = length[act_id]
-            o_v[k] = velocity[act_id]
-            arms[k] = moment[moment_adr]
-            com_log[k] = com
             if k % tf_every == 0:
                 i = k // tf_every
                 tf_t[i] = k * dt
                 tf_pos[i] = d.xpos[body_ids]
                 tf_quat[i] = d.xquat[body_ids]
-            plant.step(applied)
+            nxt = min(
+                n_steps,
+                (k // ctl_every + 1) * ctl_every,
+                (k // tf_every + 1) * tf_every,
+                n_transport + ((k - n_transport) // ctl_every + 1) * ctl_every,
+            )
+            o_cmd[k:nxt] = disp_cmd
+            # The transport delay hands on the command of n steps ago (0 before that).
+            plant.actuator.disp_cmd_m3 = o_cmd[k - n_transport] if k >= n_transport else 0.0
+            mujoco.mj_step(m, d, nstep=nxt - k)
+            k = nxt
+        rows = plant.actuator.stop_log()
     wall = time.perf_counter() - wall0
 
+    if rows != n_steps:
+        raise RuntimeError(f"the actuator logged {rows} of {n_steps} steps")
+    states = log[:, :N_STATES]
+    out["phi_rad"] = log[:, N_STATES].copy()
+    # Row k of the rest is what MuJoCo computed during step k, at the state entering it; the
+    # loop this replaces read them after the step, one step late: keep that alignment
+    # (reference runs, the batch runner).
+    late = np.vstack([first[1:], log[:-1, N_STATES + 1 :]])
+    lengths, o_v, arms, com_log = late[:, 0], late[:, 1].copy(), late[:, 2], late[:, 3:6]
+    out["v_mps"] = o_v
     out["t_s"] = np.arange(n_steps) * dt
     out["operator_cmd"] = joystick
     for key, col in (("disp_m3", DISP), ("p_a_pa", P_A), ("p_b_pa", P_B), ("p_charge_pa", P_L)):

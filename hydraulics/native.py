@@ -1,0 +1,305 @@
+"""The hydraulic actuator callback compiled to machine code (numba), called by MuJoCo directly.
+
+The Python callbacks of :mod:`hydraulics.actuator` cost a round trip through the interpreter
+three times per step; the circuit step itself, in Python floats, costs three times a bare
+``mj_step``. Here the same kernels (:func:`hydraulics.circuit._make_kernels`, the same source,
+compiled by numba: bit-identical results) run inside a ``cfunc`` that MuJoCo calls as a C
+function pointer, so ``mj_step(m, d, nstep=N)`` runs N coupled steps without Python.
+
+MuJoCo hands a callback only ``(m, d, actuator_id)``. Each installed actuator therefore owns
+two small arrays (its *slot*: addresses into its ``MjData`` and the numbers it needs), and a
+process-global table maps the ``MjData`` address to the slot. The compiled code reaches that
+table through an external symbol resolved by ``llvmlite.binding.add_symbol``, which keeps the
+compiled functions cacheable across processes (numba's cache in ``__pycache__``).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+
+import llvmlite.binding as ll
+import llvmlite.ir as ir
+import mujoco
+import numpy as np
+from numba import carray, cfunc, njit, types
+from numba.extending import intrinsic
+
+from hydraulics.circuit import N_STATES, _make_kernels
+
+MAX_ACTUATORS = 16
+MAX_PROBES = 16
+
+# int64 slot
+I_STATE_ID = 0  # actuator id whose dyn callback advances the circuit
+I_ACT = 1  # address of act[act_adr]
+I_ACT_DOT = 2  # address of act_dot[act_adr]
+I_LENGTH = 3  # address of actuator_length[state id]
+I_VELOCITY = 4  # address of actuator_velocity[state id]
+I_TIME = 5  # address of d->time
+I_LOG = 6  # address of the log buffer (0: not logging)
+I_LOG_ROW = 7  # next row to write
+I_LOG_ROWS = 8  # rows in the buffer
+I_LOG_COLS = 9
+I_N_PROBES = 10
+I_PROBES = 11  # MAX_PROBES addresses of doubles to copy into each log row
+I_SIZE = I_PROBES + MAX_PROBES
+
+# float64 slot
+F_CMD = 0  # V_d [m^3/rev]
+F_LAST_TIME = 1  # time of the last advance (NaN: none)
+F_LAST_V = 2
+F_FORCE_PER_CYL = 3
+F_FORCE = 4
+F_DT = 5
+F_RETRACTED = 6
+F_N_CYL = 7  # cylinders sharing the force
+F_CONST = 8  # the StepConstants
+N_CONST = 40
+F_SIZE = F_CONST + N_CONST
+
+# The table: [d address, int slot address, float slot address] per installed actuator.
+_TABLE = np.zeros(3 * MAX_ACTUATORS, dtype=np.int64)
+_SYMBOL = "skidsteer_hydraulics_native_table_v1"
+ll.add_symbol(_SYMBOL, _TABLE.ctypes.data)
+
+
+@intrinsic
+def _table_ptr(typingctx):
+    sig = types.CPointer(types.int64)()
+
+    def codegen(context, builder, signature, args):
+        module = builder.module
+        gv = module.globals.get(_SYMBOL)
+        if gv is None:
+            gv = ir.GlobalVariable(module, ir.IntType(64), _SYMBOL)
+            gv.linkage = "external"
+        return builder.bitcast(gv, ir.IntType(64).as_pointer())
+
+    return sig, codegen
+
+
+@intrinsic
+def _address(typingctx, ptr):
+    sig = types.int64(types.voidptr)
+
+    def codegen(context, builder, signature, args):
+        return builder.ptrtoint(args[0], ir.IntType(64))
+
+    return sig, codegen
+
+
+@intrinsic
+def _load(typingctx, addr):
+    sig = types.float64(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.load(builder.inttoptr(args[0], ir.DoubleType().as_pointer()))
+
+    return sig, codegen
+
+
+@intrinsic
+def _store(typingctx, addr, value):
+    sig = types.void(types.int64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        builder.store(args[1], builder.inttoptr(args[0], ir.DoubleType().as_pointer()))
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _int_slot(typingctx, addr):
+    sig = types.CPointer(types.int64)(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], ir.IntType(64).as_pointer())
+
+    return sig, codegen
+
+
+@intrinsic
+def _float_slot(typingctx, addr):
+    sig = types.CPointer(types.float64)(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], ir.DoubleType().as_pointer())
+
+    return sig, codegen
+
+
+_jit = njit(cache=True)
+
+
+@_jit
+def _clip(a, lo, hi):
+    return lo if a < lo else (hi if a > hi else a)
+
+
+@_jit
+def _where(cond, a, b):
+    return a if cond else b
+
+
+@_jit
+def _maximum(a, b):
+    return b if a < b else a
+
+
+@_jit
+def _absolute(a):
+    return abs(a)
+
+
+_step_py, _force_py = _make_kernels(
+    math.exp,
+    math.expm1,
+    math.log1p,
+    math.tanh,
+    math.sqrt,
+    _clip,
+    _maximum,
+    _where,
+    _absolute,
+    None,
+    jit=_jit,
+)
+step_kernel_native = _jit(_step_py)
+cylinder_force_kernel_native = _jit(_force_py)
+
+
+@_jit
+def _find(d_addr):
+    table = _table_ptr()
+    for j in range(MAX_ACTUATORS):
+        if table[3 * j] == d_addr:
+            return table[3 * j + 1], table[3 * j + 2]
+    return 0, 0
+
+
+@_jit
+def _advance(ia, fa, actuator_id):
+    """HydraulicActuator.advance, on the slot: the same steps in the same order."""
+    s = _int_slot(ia)
+    f = _float_slot(fa)
+    if actuator_id != s[I_STATE_ID]:
+        return
+    act, act_dot = s[I_ACT], s[I_ACT_DOT]
+    c = carray(_float_slot(fa + 8 * F_CONST), N_CONST)
+    x = _load(s[I_LENGTH]) - f[F_RETRACTED]
+    v = _load(s[I_VELOCITY])
+    s0, s1, s2 = _load(act), _load(act + 8), _load(act + 16)
+    s3, s4, s5 = _load(act + 24), _load(act + 32), _load(act + 40)
+    force = cylinder_force_kernel_native(s1, s2, v, c)
+    f[F_FORCE] = force
+    f[F_FORCE_PER_CYL] = force / f[F_N_CYL]
+    t = _load(s[I_TIME])
+    dt = f[F_DT]
+    last = f[F_LAST_TIME]
+    if not math.isnan(last) and abs(t - last - dt) < 1e-12:
+        v_mid = v + 0.5 * (v - f[F_LAST_V])
+    else:
+        v_mid = v
+    f[F_LAST_TIME] = t
+    f[F_LAST_V] = v
+    x_mid = x + 0.5 * dt * v_mid
+    n0, n1, n2, n3, n4, n5 = step_kernel_native(
+        s0, s1, s2, s3, s4, s5, f[F_CMD], x_mid, v_mid, dt, c
+    )
+    _store(act_dot, (n0 - s0) / dt)
+    _store(act_dot + 8, (n1 - s1) / dt)
+    _store(act_dot + 16, (n2 - s2) / dt)
+    _store(act_dot + 24, (n3 - s3) / dt)
+    _store(act_dot + 32, (n4 - s4) / dt)
+    _store(act_dot + 40, (n5 - s5) / dt)
+    log = s[I_LOG]
+    row = s[I_LOG_ROW]
+    if log != 0 and row < s[I_LOG_ROWS]:
+        base = log + 8 * row * s[I_LOG_COLS]
+        _store(base, s0)
+        _store(base + 8, s1)
+        _store(base + 16, s2)
+        _store(base + 24, s3)
+        _store(base + 32, s4)
+        _store(base + 40, s5)
+        for j in range(s[I_N_PROBES]):
+            _store(base + 8 * (N_STATES + j), _load(s[I_PROBES + j]))
+        s[I_LOG_ROW] = row + 1
+
+
+_SIG = types.float64(types.voidptr, types.voidptr, types.int32)
+
+
+@cfunc(_SIG, cache=True)
+def _act_dyn(m, d, actuator_id):
+    ia, fa = _find(_address(d))
+    if ia != 0:
+        _advance(ia, fa, actuator_id)
+    return 0.0
+
+
+@cfunc(_SIG, cache=True)
+def _act_bias(m, d, actuator_id):
+    ia, fa = _find(_address(d))
+    if ia == 0:
+        return 0.0
+    return _float_slot(fa)[F_FORCE_PER_CYL]
+
+
+_TIME_OFFSET: int | None = None
+
+
+def time_address(data: mujoco.MjData) -> int:
+    """Address of ``d->time``: found once by writing two marker values and looking for them
+    in the struct (the Python binding gives no address for scalar fields)."""
+    global _TIME_OFFSET
+    base = int(data._address)
+    if _TIME_OFFSET is None:
+        saved = data.time
+        size = 1 << 20
+        offsets = None
+        for marker in (-1.234567890123e-77, 9.87654321e-66):
+            data.time = marker
+            raw = np.frombuffer(ctypes.string_at(base, size), dtype=np.float64)
+            hits = set(np.flatnonzero(raw == marker).tolist())
+            offsets = hits if offsets is None else offsets & hits
+        data.time = saved
+        if not offsets or len(offsets) != 1:
+            raise RuntimeError("could not locate mjData.time for the native callback")
+        _TIME_OFFSET = 8 * offsets.pop()
+    addr = base + _TIME_OFFSET
+    if ctypes.c_double.from_address(addr).value != data.time:
+        raise RuntimeError("mjData.time is not where the native callback expects it")
+    return addr
+
+
+def register(data: mujoco.MjData, int_slot: np.ndarray, float_slot: np.ndarray) -> None:
+    """Route the callbacks for ``data`` to this slot (one actuator per MjData)."""
+    d_addr = int(data._address)
+    free = None
+    for j in range(MAX_ACTUATORS):
+        if _TABLE[3 * j] == d_addr or (free is None and _TABLE[3 * j] == 0):
+            free = j
+            if _TABLE[3 * j] == d_addr:
+                break
+    if free is None:
+        raise RuntimeError(f"at most {MAX_ACTUATORS} native hydraulic actuators at once")
+    _TABLE[3 * free + 1] = int_slot.ctypes.data
+    _TABLE[3 * free + 2] = float_slot.ctypes.data
+    _TABLE[3 * free] = d_addr
+
+
+def unregister(data: mujoco.MjData) -> bool:
+    """Remove ``data``'s slot; True when no native actuator is left."""
+    d_addr = int(data._address)
+    for j in range(MAX_ACTUATORS):
+        if _TABLE[3 * j] == d_addr:
+            _TABLE[3 * j : 3 * j + 3] = 0
+    return not _TABLE[0::3].any()
+
+
+def callbacks() -> tuple[object, object]:
+    """The (act_dyn, act_bias) C function pointers for ``mujoco.set_mjcb_*``."""
+    return _act_dyn.ctypes, _act_bias.ctypes

@@ -1,0 +1,96 @@
+"""The compiled actuator callback (hydraulics.native) against the Python one."""
+
+import math
+import random
+
+import mujoco
+import numpy as np
+import pytest
+
+from hydraulics import native
+from hydraulics.circuit import HydraulicParams, cylinder_force_kernel, step_constants, step_kernel
+from skidsteer.plant import Plant
+from skidsteer.simulation import simulate
+
+
+def test_compiled_kernels_equal_the_python_floats():
+    """numba compiles the same source; over random states the bits agree."""
+    c = step_constants(HydraulicParams())
+    ca = np.array(c)
+    rng = random.Random(3)
+    for _ in range(2000):
+        s = (
+            rng.uniform(-3e-5, 3e-5),
+            rng.uniform(-0.9e5, 250e5),
+            rng.uniform(-0.9e5, 250e5),
+            rng.uniform(0.0, 30e5),
+            rng.uniform(-0.1, 1.1),
+            rng.uniform(-0.1, 1.1),
+        )
+        args = (*s, rng.uniform(-3e-5, 3e-5), rng.uniform(-0.1, 0.7), rng.uniform(-1, 1), 1e-3)
+        assert native.step_kernel_native(*args, ca) == step_kernel(*args, c)
+        f = (s[1], s[2], args[8])
+        assert native.cylinder_force_kernel_native(*f, ca) == cylinder_force_kernel(*f, c)
+
+
+@pytest.mark.parametrize(
+    "scenario,payload,controller,overrides",
+    [
+        ("lower-fast", 0.0, "baseline", {}),
+        ("lower-fast", 100.0, "predictive", {}),
+        ("raise-lower", 400.0, "baseline", {"control.transport_delay_s": 0.012}),
+    ],
+)
+def test_native_and_python_runs_are_bit_identical(scenario, payload, controller, overrides):
+    runs = [
+        simulate(
+            scenario,
+            payload_kg=payload,
+            controller=controller,
+            overrides={**overrides, "simulation.native": flag},
+        )
+        for flag in (0.0, 1.0)
+    ]
+    py, nat = runs
+    assert py.quadrant_switches() == nat.quadrant_switches()
+    for group in ("boom", "observer"):
+        for key, value in getattr(py, group).items():
+            np.testing.assert_array_equal(getattr(nat, group)[key], value, err_msg=key)
+    np.testing.assert_array_equal(nat.tf_pos, py.tf_pos)
+
+
+def test_callback_log_holds_each_step():
+    """Row k: the state entering step k, and MuJoCo's values during step k."""
+    plant = Plant(200.0, native=True)
+    d = plant.data
+    sid = plant.actuator.state_actuator_id
+    with plant:
+        log = plant.actuator.start_log(40, [(d.qpos, 0), (d.actuator_velocity, sid)])
+        states, qpos = [], []
+        for _ in range(30):
+            states.append(plant.state.copy())
+            qpos.append(float(d.qpos[0]))
+            plant.step(-1e-5)
+        assert plant.actuator.stop_log() == 30
+        mujoco.mj_step(plant.model, d)  # not logged any more
+    np.testing.assert_array_equal(log[:30, :6], np.array(states))
+    np.testing.assert_array_equal(log[:30, 6], qpos)
+    assert not log[30:].any()
+    assert np.all(log[5:30, 7] < 0.0)  # lowering
+
+
+def test_backends_do_not_mix():
+    """MuJoCo's callbacks are process-global: one backend at a time, with a clear error."""
+    a, b = Plant(0.0, native=True), Plant(0.0, native=False)
+    with a:
+        with pytest.raises(RuntimeError, match="native hydraulic actuator is installed"):
+            b.install()
+    with b:  # after the native one left, the Python one runs
+        b.step(0.0)
+        assert math.isfinite(b.actuator.force_n)
+
+
+def test_bad_probe_rejected():
+    plant = Plant(0.0, native=True)
+    with pytest.raises(ValueError, match="probe index 99"):
+        plant.actuator.start_log(3, [(plant.data.qpos, 99)])
