@@ -56,6 +56,7 @@ import os
 import struct
 import zlib
 from collections.abc import Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -472,10 +473,19 @@ _HEADER_SIZE = _MESSAGE_HEADER.itemsize
 _INDEX_ENTRY = np.dtype([("log", "<u8"), ("offset", "<u8")])
 
 
+# Sampled floats barely compress: zstd's default level 3 leaves 71 % of a 10 s run, level 1
+# 74 %, at 2.7 times the speed (4.5 instead of 12 ms), which keeps writing under 10 % of a run.
+ZSTD_LEVEL = 1
+
+
+def _zstd_compress(data: bytes) -> bytes:
+    return _mcap_writer.zstandard.ZstdCompressor(level=ZSTD_LEVEL).compress(data)
+
+
 def _compress(data: bytes) -> tuple[str, bytes]:
-    """Compress one chunk as mcap's Writer does (module-level one-shot, default level)."""
+    """Compress one chunk as mcap's Writer does (one-shot frame), at ``ZSTD_LEVEL``."""
     if _COMPRESSION == CompressionType.ZSTD:
-        return "zstd", _mcap_writer.zstandard.compress(data)
+        return "zstd", _zstd_compress(data)
     if _COMPRESSION == CompressionType.LZ4:
         return "lz4", _mcap_writer.lz4.frame.compress(data)
     return "", data
@@ -621,7 +631,10 @@ def _write_mcap(
     log_times = t_all[order].astype(np.uint64)
 
     prefix = _records(*chunk_prefix)
-    chunk_indexes: list[ChunkIndex] = []
+    # Chunk boundaries and bodies first, so that the chunks compress in parallel (zstd and
+    # lz4 release the GIL; the output does not depend on it).
+    bounds: list[tuple[int, int, int, int]] = []  # start, stop, head, base
+    bodies: list[bytes] = []
     start = 0
     while start < n:
         head = len(prefix) if start == 0 else 0
@@ -636,8 +649,19 @@ def _write_mcap(
         last = np.concatenate((breaks, [stop - start])) - 1
         hi = src_c[last] + size_c[last]
         body = b"".join([stream_major[a:b] for a, b in zip(lo.tolist(), hi.tolist())])
-        chunk_data = prefix + body if head else body
-        compression, compressed = _compress(chunk_data)
+        bodies.append(prefix + body if head else body)
+        bounds.append((start, stop, head, base))
+        start = stop
+    if len(bodies) > 1:
+        with ThreadPoolExecutor(min(len(bodies), os.cpu_count() or 1)) as pool:
+            packed = list(pool.map(_compress, bodies))
+    else:
+        packed = [_compress(b) for b in bodies]
+
+    chunk_indexes: list[ChunkIndex] = []
+    for (start, stop, head, base), chunk_data, (compression, compressed) in zip(
+        bounds, bodies, packed
+    ):
         t_chunk = log_times[start:stop]
         t_first, t_last = int(t_chunk.min()), int(t_chunk.max())
         chunk = _records(
@@ -676,7 +700,6 @@ def _write_mcap(
                 uncompressed_size=len(chunk_data),
             )
         )
-        start = stop
 
     emit(_records(DataEnd(data_section_crc=0)))
 

@@ -423,7 +423,12 @@ def _library_writer_bytes(path: Path, chunk_size: int, **overrides: Any) -> byte
         for r, (t, row) in enumerate(zip(rec._t_ns(t_s, "x").tolist(), rows, strict=True)):
             messages.append((t, c, r, bytes(row)))
     messages.sort(key=lambda m: m[:3])
-    with open(path, "wb") as fh:
+    import mcap.writer
+
+    zstd = getattr(mcap.writer, "zstandard", None)
+    with open(path, "wb") as fh, pytest.MonkeyPatch.context() as mp:
+        if zstd is not None:  # the level write_recording chooses, in mcap's own Writer
+            mp.setattr(zstd, "compress", rec._zstd_compress)
         writer = Writer(fh, chunk_size=chunk_size, compression=rec._COMPRESSION)
         writer.start(profile="", library=rec.LIBRARY)
         schema_ids: dict[str, int] = {}
