@@ -496,8 +496,12 @@ class PredictiveObserver:
 
     def predict(self, u_future: np.ndarray) -> float:
         """dp at k+n from x_hat(k+1) and the inputs u(k+1..k+n-1) (Eq. 20)."""
+        return self.predict_floats(self._future(u_future))
+
+    def predict_floats(self, u_future: list[float]) -> float:
+        """:meth:`predict` with the n - 1 inputs already a list of floats."""
         x0, x1, x2, x3 = self._x
-        return self._predict(x0, x1, x2, x3, self._future(u_future))
+        return self._predict(x0, x1, x2, x3, u_future)
 
     @property
     def dp_hat_pa(self) -> float:

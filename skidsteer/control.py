@@ -94,6 +94,14 @@ class BaselineVelocityController:
         """The command the controller means to apply (what the observer is told is coming)."""
         return self.displacement_command_m3(joystick_delayed)
 
+    def planned_commands_m3(self, joysticks: list[float]) -> list[float]:
+        """:meth:`planned_command_m3` of each queued joystick value (the same floats)."""
+        if type(self).planned_command_m3 is not BaselineVelocityController.planned_command_m3:
+            return [self.planned_command_m3(u) for u in joysticks]
+        k, v = self._disp_per_velocity, self.velocity_max_mps
+        vmax = self.params.pump.displacement_max_m3
+        return [min(max(k * (u * v), -vmax), vmax) for u in joysticks]
+
 
 @dataclass(frozen=True)
 class PredictiveControlParams(Parameters):

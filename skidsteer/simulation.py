@@ -31,8 +31,6 @@ from observer.predictive import (
     KinematicSchedule,
     PredictiveObserver,
     alarm,
-    constant_future,
-    extrapolated_future,
 )
 from skidsteer.control import (
     BaselineVelocityController,
@@ -79,6 +77,8 @@ OBSERVER_SIGNALS = (
     "alarm_constant",
     "alarm_extrapolated",
 )
+# What the loop collects per control sample (the horizon is a constant), in that order.
+OBSERVER_COLUMNS = tuple(k for k in OBSERVER_SIGNALS if k != "horizon_s")
 
 
 @dataclass
@@ -283,6 +283,9 @@ def simulate(
         (d.subtree_com.reshape(-1), com + 2),
     ]
     o_cmd = out["disp_cmd_m3"]
+    predictive = controller.name == "predictive"
+    margin, arm = op.alarm_margin_pa, op.alarm_arm_pa
+    samples_out: list[tuple[float, ...]] = []  # one row of OBSERVER_COLUMNS per control sample
     wall0 = time.perf_counter()
     with plant:
         # What MuJoCo computed at the start (mj_forward in install): the pose columns below
@@ -292,40 +295,39 @@ def simulate(
         k = 0
         while k < n_steps:
             if k % ctl_every == 0:
-                t = k * dt
                 s0, s1, s2 = state_view[:3].tolist()
                 y_v, y_pa, y_pb, y_x = sensors.measure(
                     s0, s1, s2, float(length[act_id] - mach.retracted_length_m)
                 )
-                u_op = sensors.joystick(float(joystick[k]))
-                u_delayed = reference.push(u_op)
+                u_delayed = reference.push(sensors.joystick(float(joystick[k])))
                 planned = controller.planned_command_m3(u_delayed)
                 # The delayed reference makes the next inputs known (paper: delay the present).
-                queued = [controller.planned_command_m3(q) for q in reference.contents()]
+                queued = controller.planned_commands_m3(reference.contents())
                 future = (queued + [queued[-1] if queued else planned] * n_h)[: n_h - 1]
-                y = np.array([y_v, y_pa, y_pb])
-                i = k // ctl_every
-                ob["dp_pred_pa"][i] = obs.update(y, planned, np.array(future), y_x)
+                dp_pred = obs.update_floats(y_v, y_pa, y_pb, planned, future, y_x)
                 dp_meas = y_pa - y_pb
                 disp_cmd = planned
-                if controller.name == "predictive":
-                    disp_cmd = controller.govern_m3(planned, dp_meas, ob["dp_pred_pa"][i])
+                if predictive:
+                    disp_cmd = controller.govern_m3(planned, dp_meas, dp_pred)
                 if disp_cmd != planned:
                     # Eq. 19 is linear in u: move x_hat(k+1) to the input actually applied.
                     obs.x_hat = obs.x_hat + obs.design.B[:, 0] * (disp_cmd - planned)
-                ob["dp_pred_constant_pa"][i] = obs.predict(constant_future(disp_cmd, n_h))
-                ob["dp_pred_extrapolated_pa"][i] = obs.predict(
-                    extrapolated_future(disp_cmd, u_prev, n_h)
-                )
+                pred_const = obs.predict_floats([disp_cmd] * (n_h - 1))
+                step_u = disp_cmd - u_prev
+                pred_extra = obs.predict_floats([disp_cmd + step_u * j for j in range(1, n_h)])
                 u_prev = disp_cmd
-                ob["t_s"][i] = t
-                ob["dp_hat_pa"][i] = obs.dp_hat_pa
-                ob["load_force_hat_n"][i] = obs.load_hat_n
-                margin, arm = op.alarm_margin_pa, op.alarm_arm_pa
-                ob["alarm"][i] = alarm(dp_meas, ob["dp_pred_pa"][i], margin, arm)
-                ob["alarm_constant"][i] = alarm(dp_meas, ob["dp_pred_constant_pa"][i], margin, arm)
-                ob["alarm_extrapolated"][i] = alarm(
-                    dp_meas, ob["dp_pred_extrapolated_pa"][i], margin, arm
+                samples_out.append(
+                    (
+                        k * dt,
+                        obs.dp_hat_pa,
+                        dp_pred,
+                        obs.load_hat_n,
+                        alarm(dp_meas, dp_pred, margin, arm),
+                        pred_const,
+                        pred_extra,
+                        alarm(dp_meas, pred_const, margin, arm),
+                        alarm(dp_meas, pred_extra, margin, arm),
+                    )
                 )
             if k % tf_every == 0:
                 i = k // tf_every
@@ -383,6 +385,9 @@ def simulate(
     out["cylinder_force_n"] = cylinder_force(state, out["v_mps"], hp)
     out["charge_flow_m3_s"] = flows(state, hp).charge_line_out
     energy = energy_balance(out["t_s"], state, out["v_mps"], out["load_force_n"], hp)
+    columns = np.array(samples_out, dtype=float).reshape(-1, len(OBSERVER_COLUMNS))
+    for j, key in enumerate(OBSERVER_COLUMNS):
+        ob[key] = columns[:, j].copy()
     ob["horizon_s"][:] = op.horizon_s
     for key in ("alarm", "alarm_constant", "alarm_extrapolated"):
         ob[key] = ob[key].astype(bool)
