@@ -303,3 +303,36 @@ def unregister(data: mujoco.MjData) -> bool:
 def callbacks() -> tuple[object, object]:
     """The (act_dyn, act_bias) C function pointers for ``mujoco.set_mjcb_*``."""
     return _act_dyn.ctypes, _act_bias.ctypes
+
+
+@_jit
+def step_many(states, cmd, x, v, dt, c):
+    """:func:`hydraulics.circuit.step_kernel_batch` compiled: ``states`` (N_STATES, N) ->
+    next states (N_STATES, N), machine by machine (the same bits as the scalar kernel)."""
+    out = np.empty_like(states)
+    for i in range(states.shape[1]):
+        r = step_kernel_native(
+            states[0, i],
+            states[1, i],
+            states[2, i],
+            states[3, i],
+            states[4, i],
+            states[5, i],
+            cmd[i],
+            x[i],
+            v[i],
+            dt,
+            c,
+        )
+        for j in range(N_STATES):
+            out[j, i] = r[j]
+    return out
+
+
+@_jit
+def force_many(p_a, p_b, v, c):
+    """:func:`hydraulics.circuit.cylinder_force_kernel_batch` compiled."""
+    out = np.empty_like(p_a)
+    for i in range(p_a.size):
+        out[i] = cylinder_force_kernel_native(p_a[i], p_b[i], v[i], c)
+    return out

@@ -453,7 +453,18 @@ def _simulate_batch(
     lift0, lift1 = fleet.lift_ids
     n_cyl = len(fleet.lift_ids)
     retracted = fleet.retracted_length_m
-    c = step_constants(hp)
+    if rp.simulation.native >= 0.5:  # the compiled kernels, machine by machine (same bits)
+        from hydraulics import native
+
+        c = np.array(step_constants(hp))
+        step_batch, force_batch = native.step_many, native.force_many
+    else:
+        c = step_constants(hp)
+        force_batch = cylinder_force_kernel_batch
+
+        def step_batch(S, cmd, x, v, dt, c):
+            return np.array(step_kernel_batch(*S, cmd, x, v, dt, c))
+
     joystick = scs[0].joystick(np.arange(n_steps) * dt)
 
     states = np.zeros((n_steps, N_STATES, N))
@@ -567,7 +578,7 @@ def _simulate_batch(
         x = len_log[k + 1] - retracted
         arm_log[k + 1] = moment[moment_adr]
         com_log[k + 1] = subtree_com[boom_body]
-        force = cylinder_force_kernel_batch(S[P_A], S[P_B], v, c) / n_cyl
+        force = force_batch(S[P_A], S[P_B], v, c) / n_cyl
         ctrl[lift0] = force
         ctrl[lift1] = force
         now = d.time
@@ -578,7 +589,7 @@ def _simulate_batch(
         last_time, last_v = now, v
         x_mid = x + 0.5 * dt * v_mid
         cmd[:] = applied
-        nxt = np.array(step_kernel_batch(*S, cmd, x_mid, v_mid, dt, c))
+        nxt = step_batch(S, cmd, x_mid, v_mid, dt, c)
         S = S + (nxt - S) / dt * dt
         step2(m, d)
     wall = time.perf_counter() - wall0
