@@ -504,8 +504,9 @@ def _simulate_batch(
                 planned_l, future_l = [], []
                 for i, (ctl, ref) in enumerate(zip(controllers, references)):
                     u_delayed = ref.push(sensors[i].joystick(u_raw))
-                    planned_i = ctl.planned_command_m3(u_delayed)
-                    queued = [ctl.planned_command_m3(q) for q in ref.contents()]
+                    planned_i, queued = ctl.plan_m3(
+                        u_delayed, ref.contents(), float(obs.load[i]), float(y2[i])
+                    )
                     planned_l.append(planned_i)
                     future_l.append(
                         (queued + [queued[-1] if queued else planned_i] * n_h)[: n_h - 1]
@@ -515,8 +516,7 @@ def _simulate_batch(
             else:
                 ctl, ref = controllers[0], references[0]
                 u_delayed = ref.push(sensors[0].joystick(u_raw))
-                planned = ctl.planned_command_m3(u_delayed)
-                queued = [ctl.planned_command_m3(q) for q in ref.contents()]
+                planned, queued = ctl.plan_m3(u_delayed, ref.contents())
                 future = (queued + [queued[-1] if queued else planned] * n_h)[: n_h - 1]
             i_ob = k // ctl_every
             pred = obs.update(y0, y1, y2, planned, future, y_x)

@@ -7,8 +7,8 @@ of Eq. 1 (v = n V / A_p) in both directions, so a switch to quadrant III at the 
 the boom 1/alpha faster: that is the uncontrolled behaviour the paper shows in Fig. 3.
 
 The operator's command reaches the controller through a reference delay of
-``reference_delay_s`` (default: the observer horizon, 30 ms), so that the observer knows the
-next inputs in advance (paper, "delay the present").
+``reference_delay_s`` (default: the observer horizon, 50 ms), so that the observer and the
+predictive controller know the next inputs in advance (paper, "delay the present").
 """
 
 from __future__ import annotations
@@ -94,6 +94,20 @@ class BaselineVelocityController:
         """The command the controller means to apply (what the observer is told is coming)."""
         return self.displacement_command_m3(joystick_delayed)
 
+    def plan_m3(
+        self,
+        joystick_delayed: float,
+        queued: list[float],
+        load_n: float = 0.0,
+        p_low_pa: float = 0.0,
+    ) -> tuple[float, list[float]]:
+        """The command planned for now and for the queued (known future) joystick values; called
+        once per sample, with the reference delay line's contents, the observer's load estimate
+        and the measured rod-side pressure (unused here)."""
+        return self.planned_command_m3(joystick_delayed), [
+            self.planned_command_m3(q) for q in queued
+        ]
+
 
 @dataclass(frozen=True)
 class PredictiveControlParams(Parameters):
@@ -112,13 +126,6 @@ class PredictiveControlParams(Parameters):
         ge=0.0,
         le=50e5,
     )
-    relax_per_s: float = param(
-        1.0,
-        "V_max/s",
-        "chosen: rate at which a held command may still grow while guarded",
-        ge=0.0,
-        le=100.0,
-    )
     dwell_s: float = param(
         0.0,
         "s",
@@ -127,18 +134,88 @@ class PredictiveControlParams(Parameters):
         ge=0.0,
         le=5.0,
     )
+    gravity_mps2: float = param(
+        1.2,
+        "m/s^2",
+        "F_L / m_eq of the raised boom (machine: 1.19-1.25 for 0-150 kg near the top, more "
+        "lower down); the acceleration limit takes m_eq = F_hat / this",
+        gt=0.0,
+        le=20.0,
+    )
+    accel_floor_pa: float = param(
+        1.0e5,
+        "Pa",
+        "chosen (robustness sweep): the plan's lowering acceleration is what gravity gives "
+        "with dp held at this (F_hat less nominal seal friction and the rod-side push)",
+        ge=0.0,
+        le=50e5,
+    )
+    accel_min_mps2: float = param(
+        0.05,
+        "m/s^2",
+        "chosen: least lowering acceleration the limit allows (the III mapping takes over)",
+        ge=0.0,
+        le=10.0,
+    )
+    scale_down_s: float = param(
+        0.1,
+        "s",
+        "chosen (robustness sweep): while the prediction is below the guard the acceleration "
+        "limit is scaled down, from 1 to 0 in this time",
+        gt=0.0,
+        le=10.0,
+    )
+    scale_up_s: float = param(
+        0.1, "s", "chosen: and back up, 0 to 1, in this time otherwise", gt=0.0, le=10.0
+    )
+    shaper_s: float = param(
+        0.045,
+        "s",
+        "chosen: half spacing of the zero-phase ZV shaper on the known reference (T_n / 4 of "
+        "the 5-6 Hz boom resonance); at most the reference delay; 0 = off",
+        ge=0.0,
+        le=0.5,
+    )
+    pump_lead: float = param(
+        1.0,
+        "0/1",
+        "1 = invert the pump's first-order lag tau_p with the next planned value",
+        ge=0.0,
+        le=1.0,
+    )
+    damping_per_bar: float = param(
+        0.015,
+        "V_max/bar",
+        "chosen (robustness sweep): dynamic pressure feedback, V_d -= this x (dp - its "
+        "low-pass), an electronic cross-port leak that damps the boom resonance",
+        ge=0.0,
+        le=1.0,
+    )
+    damping_lp_s: float = param(
+        0.02,
+        "s",
+        "chosen: time constant of the low-pass taken off dp (the feedback passes 5 Hz, not "
+        "the ramps)",
+        gt=0.0,
+        le=10.0,
+    )
 
 
 class PredictiveVelocityController(BaselineVelocityController):
     """Four-quadrant velocity control on the observer's prediction (docs/control.md).
 
-    1. Pressure shaping over the horizon: while lowering in IV, if the prediction of the
-       planned inputs says dp is falling below ``guard_pa``, the command's magnitude may grow
-       only at ``relax_per_s``: gravity is not asked for more acceleration than it can give.
-    2. If the prediction still crosses (by more than ``switch_pa``), the Eq. 1 mapping of III,
-       V_d = alpha A_p v_d / n, is taken before the switch (the pump lags tau_p), so the
-       velocity stays continuous instead of jumping by 1/alpha; it is kept at least
-       ``dwell_s`` and left once measured and predicted dp are back above ``guard_pa``.
+    1. Acceleration the load can give: while lowering, the plan's speed may grow only at
+       a_max = (F_hat - F_c - c_v v - A_p (floor + (1 - alpha) p_B)) / m_eq, m_eq = F_hat / g,
+       scaled down while the prediction of the plan says dp falls below ``guard_pa``.
+    2. Feed-forward over the horizon: the reference is known ``reference_delay_s`` ahead; a
+       zero-phase ZV shaper keeps the 5-6 Hz resonance out of the plan without delaying it,
+       and the pump's lag tau_p is inverted with the next planned value.
+    3. Dynamic pressure feedback (``damping_per_bar``) damps what the shaper cannot cancel
+       (breakaway, model errors).
+    4. If the prediction still crosses (by more than ``switch_pa``), the Eq. 1 mapping of III,
+       V_d = alpha A_p v_d / n, is taken before the switch, so the velocity stays continuous
+       instead of jumping by 1/alpha; left once measured and predicted dp are back above
+       ``guard_pa`` (after ``dwell_s``).
     """
 
     name = "predictive"
@@ -150,11 +227,16 @@ class PredictiveVelocityController(BaselineVelocityController):
         predictive: PredictiveControlParams | None = None,
     ) -> None:
         super().__init__(params, control)
-        self.predictive = predictive or PredictiveControlParams()
+        self.predictive = pc = predictive or PredictiveControlParams()
         self.alpha = params.cylinder.area_ratio
         self.mode_iii = False
         self.mode_time_s = 0.0
-        self.last_m3 = 0.0
+        self._d = samples(pc.shaper_s, control.period_s)
+        self._hist: deque[float] = deque([0.0] * self._d, maxlen=self._d or None)
+        self._a = math.exp(-control.period_s / params.pump.tau_s) if pc.pump_lead >= 0.5 else 0.0
+        self._limited_m3 = 0.0
+        self._scale = 1.0
+        self._dp_lp: float | None = None
 
     def planned_command_m3(self, joystick_delayed: float) -> float:
         base = super().displacement_command_m3(joystick_delayed)
@@ -162,21 +244,68 @@ class PredictiveVelocityController(BaselineVelocityController):
             return self.alpha * base
         return base
 
+    def _accel_limited(self, base: list[float], load_n: float, p_low_pa: float) -> list[float]:
+        """The base plan with its lowering acceleration limited to what the load can give."""
+        pc, hp = self.predictive, self.params
+        a_p, fr, per_v = hp.cylinder.piston_area_m2, hp.friction, self._disp_per_velocity
+        hold_n = a_p * (pc.accel_floor_pa + (1.0 - self.alpha) * p_low_pa)
+        mass_kg = max(load_n, 1.0) / pc.gravity_mps2
+        prev = self._limited_m3
+        out = []
+        for b in base:
+            if b < prev and b < 0.0:
+                speed = max(-prev, 0.0) / per_v
+                acc = (load_n - fr.coulomb_n - fr.viscous_n_s_m * speed - hold_n) / mass_kg
+                acc = max(acc * self._scale, pc.accel_min_mps2)
+                b = max(b, min(prev, 0.0) - acc * per_v * self.control.period_s)
+            out.append(b)
+            prev = b
+        return out
+
+    def plan_m3(
+        self,
+        joystick_delayed: float,
+        queued: list[float],
+        load_n: float = 0.0,
+        p_low_pa: float = 0.0,
+    ) -> tuple[float, list[float]]:
+        """The plan over the known reference: acceleration limit, zero-phase ZV shaper (half
+        at k - d, half at k + d), pump lag inverted, the III mapping when in it."""
+        base = [self.displacement_command_m3(u) for u in [joystick_delayed, *queued]]
+        base = self._accel_limited(base, load_n, p_low_pa)
+        self._limited_m3 = base[0]
+        d, m = self._d, len(queued)
+        seq = [*self._hist, *base]
+        seq += [seq[-1]] * (m + 2 + 2 * d - len(seq))
+        if d:
+            self._hist.append(base[0])
+        shaped = [0.5 * (seq[j] + seq[j + 2 * d]) for j in range(m + 2)]
+        a = self._a
+        vmax = self.params.pump.displacement_max_m3
+        out = []
+        for j in range(m + 1):
+            c = min(max((shaped[j + 1] - a * shaped[j]) / (1.0 - a), -vmax), vmax)
+            out.append(self.alpha * c if c < 0.0 and self.mode_iii else c)
+        return out[0], out[1:]
+
     def govern_m3(self, planned_m3: float, dp_meas_pa: float, dp_plan_pa: float) -> float:
         """The command to apply now, given the observer's prediction of the plan."""
         pc = self.predictive
-        self.mode_time_s += self.control.period_s
+        T = self.control.period_s
+        if self._dp_lp is None:
+            self._dp_lp = dp_meas_pa
+        dp_ac = dp_meas_pa - self._dp_lp
+        self._dp_lp += T / pc.damping_lp_s * dp_ac
+        self.mode_time_s += T
+        out = planned_m3
         if planned_m3 >= 0.0:
             self.mode_iii = False
-            self.last_m3 = planned_m3
-            return planned_m3
-        out = planned_m3
-        if not self.mode_iii:
-            hold = min(self.last_m3, 0.0)
-            if planned_m3 < hold and dp_plan_pa < pc.guard_pa and dp_plan_pa < dp_meas_pa:
-                # Speeding up now would take dp below the guard: let gravity catch up.
-                step = pc.relax_per_s * self.params.pump.displacement_max_m3 * self.control.period_s
-                out = max(planned_m3, hold - step)
+        elif not self.mode_iii:
+            if dp_plan_pa < pc.guard_pa and dp_plan_pa < dp_meas_pa:
+                # Speeding up as planned would take dp below the guard: ask gravity for less.
+                self._scale = max(0.0, self._scale - T / pc.scale_down_s)
+            else:
+                self._scale = min(1.0, self._scale + T / pc.scale_up_s)
             if dp_plan_pa < -pc.switch_pa and dp_meas_pa < pc.guard_pa:
                 # Quadrant III is coming anyway: take its mapping now, the pump lags tau_p.
                 self.mode_iii = True
@@ -188,5 +317,5 @@ class PredictiveVelocityController(BaselineVelocityController):
             self.mode_iii = False
             self.mode_time_s = 0.0
             out = planned_m3 / self.alpha
-        self.last_m3 = out
-        return out
+        vmax = self.params.pump.displacement_max_m3
+        return min(max(out - pc.damping_per_bar * vmax * dp_ac / 1e5, -vmax), vmax)

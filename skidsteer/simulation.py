@@ -279,9 +279,10 @@ def simulate(
                 )
                 u_op = sensors.joystick(float(joystick[k]))
                 u_delayed = reference.push(u_op)
-                planned = controller.planned_command_m3(u_delayed)
                 # The delayed reference makes the next inputs known (paper: delay the present).
-                queued = [controller.planned_command_m3(q) for q in reference.contents()]
+                planned, queued = controller.plan_m3(
+                    u_delayed, reference.contents(), obs.load_hat_n, y_pb
+                )
                 future = (queued + [queued[-1] if queued else planned] * n_h)[: n_h - 1]
                 y = np.array([y_v, y_pa, y_pb])
                 i = k // ctl_every

@@ -13,6 +13,7 @@ def _lowering_metrics(run):
         "tracking": m["tracking"],
         "t90": m["t90_s"],
         "switches": m["quadrant_switches"],
+        "lag": m["lag_s"],
     }
 
 
@@ -35,6 +36,7 @@ def test_predictive_control_removes_the_oscillation(pairs, payload):
     assert pred["p2p"] <= 0.2 * base["p2p"], (base["p2p"], pred["p2p"])
     assert pred["switches"] <= 2  # one excursion at most (a graze counts twice)
     assert pred["tracking"] <= 0.10, pred["tracking"]
+    assert pred["lag"] <= 0.10, pred["lag"]  # the delay felt, the 50 ms reference delay included
 
 
 @pytest.mark.parametrize("payload", [400.0, 840.0])
@@ -62,7 +64,8 @@ _CORNERS = [
     "overrides", _CORNERS, ids=["K-20%,f-30%", "K-20%,f+30%", "K+20%,f-30%", "K+20%,f+30%"]
 )
 def test_robust_to_bulk_modulus_and_friction(overrides, payload):
-    """+-20 % bulk modulus, +-30 % seal friction (the observer keeps its nominal model)."""
+    """+-20 % bulk modulus, +-30 % seal friction (observer and controller are built from the
+    run's parameters: they see the perturbed values; docs/control.md has the nominal-model case)."""
     kw = {"payload_kg": payload, "overrides": overrides}
     base = _lowering_metrics(simulate("lower-fast", controller="baseline", **kw))
     pred = _lowering_metrics(simulate("lower-fast", controller="predictive", **kw))
@@ -72,6 +75,7 @@ def test_robust_to_bulk_modulus_and_friction(overrides, payload):
         assert pred["p2p"] <= base["p2p"] + 0.01
     assert pred["switches"] <= 2
     assert pred["tracking"] <= 0.10
+    assert pred["lag"] <= 0.10, pred["lag"]
 
 
 def test_energy_balance_closes():
