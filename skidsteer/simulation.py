@@ -300,9 +300,10 @@ def simulate(
                     s0, s1, s2, float(length[act_id] - mach.retracted_length_m)
                 )
                 u_delayed = reference.push(sensors.joystick(float(joystick[k])))
-                planned = controller.planned_command_m3(u_delayed)
                 # The delayed reference makes the next inputs known (paper: delay the present).
-                queued = controller.planned_commands_m3(reference.contents())
+                planned, queued = controller.plan_m3(
+                    u_delayed, reference.contents(), obs.load_hat_n, y_pb
+                )
                 future = (queued + [queued[-1] if queued else planned] * n_h)[: n_h - 1]
                 dp_pred = obs.update_floats(y_v, y_pa, y_pb, planned, future, y_x)
                 dp_meas = y_pa - y_pb
