@@ -63,7 +63,9 @@ def _seed(text: str) -> int:
     return value
 
 
-def parse_overrides(items: Sequence[str]) -> tuple[dict[str, float], float | None]:
+def parse_overrides(
+    items: Sequence[str], flag: str = "--set"
+) -> tuple[dict[str, float], float | None]:
     """``NAME=VALUE`` pairs -> (run-parameter overrides, scenario ramp or None)."""
     from skidsteer.params import RunParams
 
@@ -75,21 +77,21 @@ def parse_overrides(items: Sequence[str]) -> tuple[dict[str, float], float | Non
         name = name.strip()
         if not sep or not name:
             raise UsageError(
-                f"--set {item!r} is malformed; expected NAME=VALUE, NAME from `skidsteer params`"
+                f"{flag} {item!r} is malformed; expected NAME=VALUE, NAME from `skidsteer params`"
             )
         try:
             value = float(text)
         except ValueError:
-            raise UsageError(f"--set {item!r}: value {text!r} is not a number") from None
+            raise UsageError(f"{flag} {item!r}: value {text!r} is not a number") from None
         if name == "scenario.ramp_s":
             ramp = value
             continue
         try:
             base.with_override(name, value)
         except KeyError as exc:
-            raise UsageError(f"--set {item!r}: {exc.args[0]}") from None
+            raise UsageError(f"{flag} {item!r}: {exc.args[0]}") from None
         except ValueError as exc:
-            raise UsageError(f"--set {item!r}: {exc}") from None
+            raise UsageError(f"{flag} {item!r}: {exc}") from None
         overrides[name] = value
     return overrides, ramp
 
@@ -216,6 +218,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     from skidsteer.simulation import simulate
 
     overrides, ramp = parse_overrides(args.set or [])
+    plant_overrides, _ = parse_overrides(args.plant_set or [], flag="--plant-set")
+    for name in plant_overrides:
+        if not name.startswith("hydraulics."):
+            raise UsageError(f"--plant-set {name!r}: only hydraulics.* parameters (the machine)")
     sc = _scenario(args.scenario, ramp)
     payload = args.payload_kg if args.payload_kg is not None else sc.payload_kg
     if args.out is None:
@@ -226,7 +232,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     _check_out(out)
     try:
         run = simulate(
-            sc, payload_kg=payload, overrides=overrides, seed=args.seed, controller=args.controller
+            sc,
+            payload_kg=payload,
+            overrides=overrides,
+            seed=args.seed,
+            controller=args.controller,
+            plant_overrides=plant_overrides,
         )
     except (ValueError, KeyError) as exc:
         raise UsageError(str(exc.args[0] if isinstance(exc, KeyError) else exc)) from None
@@ -503,42 +514,90 @@ def cmd_compare(args: argparse.Namespace) -> int:
     overrides, ramp = parse_overrides(args.set or [])
 
     sc = _scenario(args.scenario, ramp)
+    cases: list[tuple[str, dict[str, float]]] = [("nominal", {})]
+    if args.robustness:
+        cases = [(name, ov) for name, ov in robustness_cases()]
+    total = 2 * len(args.payload_kg) * len(cases)
     rows = []
-    for payload in args.payload_kg:
-        for ctl in ("baseline", "predictive"):
-            run = simulate(sc, payload_kg=payload, overrides=overrides, controller=ctl)
-            rows.append(
-                {
-                    "payload_kg": payload,
-                    "controller": ctl,
-                    **control_metrics(run),
-                    "energy_j": run.summary()["energy_j"],
-                }
-            )
-            print(
-                f"\r  {len(rows)}/{2 * len(args.payload_kg)} runs",
-                end="",
-                file=sys.stderr,
-                flush=True,
-            )
+    for case, plant in cases:
+        for payload in args.payload_kg:
+            for ctl in ("baseline", "predictive"):
+                run = simulate(
+                    sc,
+                    payload_kg=payload,
+                    overrides=overrides,
+                    controller=ctl,
+                    plant_overrides=plant,
+                )
+                rows.append(
+                    {
+                        "case": case,
+                        "payload_kg": payload,
+                        "controller": ctl,
+                        **control_metrics(run),
+                        "energy_j": run.summary()["energy_j"],
+                    }
+                )
+                print(f"\r  {len(rows)}/{total} runs", end="", file=sys.stderr, flush=True)
     print(file=sys.stderr)
     if args.json:
         print(json.dumps(rows, indent=2))
         return 0
     print(
-        f"{'payload':>8} {'controller':<11} {'switches':>8} {'v p2p':>7} {'tracking':>8} "
-        f"{'lag':>6} {'t90':>6} {'dp min':>7} {'III pumping':>11} {'recovered':>9}"
+        f"{'case':<15} {'payload':>7} {'controller':<11} {'switches':>8} {'v p2p':>7} "
+        f"{'tracking':>8} {'lag':>6} {'t90':>6} {'dp min':>7} {'III pumping':>11} {'recovered':>9}"
     )
     for r in rows:
         e = r["energy_j"]
         print(
-            f"{r['payload_kg']:8.0f} {r['controller']:<11} {r['quadrant_switches']:8d} "
+            f"{r['case']:<15} {r['payload_kg']:7.0f} {r['controller']:<11} "
+            f"{r['quadrant_switches']:8d} "
             f"{r['p2p_mps']:6.3f}m {100 * r['tracking']:7.1f}% {r['lag_s']:5.3f}s "
             f"{r['t90_s']:5.2f}s {r['dp_min_bar']:6.1f}b "
             f"{e['pump_shaft_quadrant_III_j'] / 1e3:9.2f}kJ "
             f"{e['recovered_motoring_j'] / 1e3:7.2f}kJ"
         )
+    if args.robustness:
+        pred = [r for r in rows if r["controller"] == "predictive"]
+        base = {(r["case"], r["payload_kg"]): r for r in rows if r["controller"] == "baseline"}
+        ratios = [
+            r["p2p_mps"] / base[(r["case"], r["payload_kg"])]["p2p_mps"]
+            for r in pred
+            if base[(r["case"], r["payload_kg"])]["quadrant_switches"] >= 3
+        ]
+        print(
+            f"predictive, worst of {len(pred)}: "
+            f"switches {max(r['quadrant_switches'] for r in pred)}"
+            f", lag {max(r['lag_s'] for r in pred):.3f} s"
+            f", tracking {100 * max(r['tracking'] for r in pred):.1f} %"
+            f", p2p / baseline {max(ratios, default=float('nan')):.3f} (where it oscillates)"
+            f", dp min {min(r['dp_min_bar'] for r in pred):.1f} bar"
+        )
     return 0
+
+
+def robustness_cases() -> list[tuple[str, dict[str, float]]]:
+    """Issue 8's sweep: bulk modulus +-20 %, seal friction +-30 %, as changes of the machine
+    only (the observer and controller keep the nominal model)."""
+    from skidsteer.params import RunParams
+
+    h = RunParams().hydraulics
+    fr = h.friction
+    out = []
+    for k in (0.8, 1.0, 1.2):
+        for f in (0.7, 1.0, 1.3):
+            out.append(
+                (
+                    f"K{k:.1f} f{f:.1f}",
+                    {
+                        "hydraulics.bulk_modulus_pa": h.bulk_modulus_pa * k,
+                        "hydraulics.friction.coulomb_n": fr.coulomb_n * f,
+                        "hydraulics.friction.breakaway_n": fr.breakaway_n * f,
+                        "hydraulics.friction.viscous_n_s_m": fr.viscous_n_s_m * f,
+                    },
+                )
+            )
+    return out
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -575,6 +634,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME=VALUE",
         help="override a parameter (see `skidsteer params`); repeatable",
     )
+    s.add_argument(
+        "--plant-set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="change a hydraulics.* parameter of the machine only: the observer and the "
+        "controller keep the nominal model (model error); repeatable",
+    )
     s.add_argument("--seed", type=_seed, default=0)
     s.add_argument("--out", default=None, help="recording path (.mcap)")
     s.add_argument(
@@ -600,6 +666,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("scenario", nargs="?", default="lower-fast")
     s.add_argument("--payload-kg", type=_payload_range, default=_payload_range("0,75,150,400,840"))
     s.add_argument("--set", action="append", metavar="NAME=VALUE")
+    s.add_argument(
+        "--robustness",
+        action="store_true",
+        help="each payload over bulk modulus +-20 %% x seal friction +-30 %% in the machine "
+        "only (the observer and controller keep the nominal model); worst case last",
+    )
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_compare)
 

@@ -44,6 +44,7 @@ def run_metadata(run: Run) -> dict[str, Any]:
         "controller": run.extra.get("controller", sc.controller),
         "joystick": sc.joystick.points(),
         "overrides": dict(sorted(sc.overrides.items())),
+        "plant_overrides": run.extra.get("plant_overrides", {}),
         "parameters": run.params.as_flat_dict(),
         "package_versions": package_versions(),
         "summary": {

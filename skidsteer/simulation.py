@@ -209,11 +209,15 @@ def simulate(
     seed: int = 0,
     params: RunParams | None = None,
     controller: str | None = None,
+    plant_overrides: dict[str, float] | None = None,
 ) -> Run:
     """Run ``scenario`` headless and return its signals.
 
     ``payload_kg`` replaces the scenario's payload; ``overrides`` (dotted names, see
     ``skidsteer params``) are applied after the scenario's own; ``seed`` feeds the sensor noise.
+    ``plant_overrides`` (``hydraulics.*`` names) change the machine only: the observer and the
+    controller keep the parameters above, as a real controller keeps its nominal model
+    (robustness studies). ``run.params`` are those nominal ones; the recording names both.
     """
     sc = resolve(scenario) if isinstance(scenario, str) else scenario
     if payload_kg is not None:
@@ -223,7 +227,14 @@ def simulate(
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"seed={seed!r} must be a non-negative integer")
     rp, ctl_every = run_params(sc, overrides, params)
-    hp = rp.hydraulics
+    plant_overrides = dict(plant_overrides or {})
+    for name in plant_overrides:
+        if not name.startswith("hydraulics."):
+            raise ValueError(
+                f"plant override {name!r}: only hydraulics.* parameters belong to the plant"
+            )
+    hp = rp.hydraulics  # what the observer and the controller are designed with
+    plant_hp = rp.with_overrides(plant_overrides).hydraulics if plant_overrides else hp
     dt = rp.simulation.timestep_s
     rng = np.random.default_rng(seed)
     sensors = Sensors(rp.sensors, rng)
@@ -251,7 +262,7 @@ def simulate(
     tf_quat = np.zeros((n_tf, len(TF_BODIES), 4))
 
     native = rp.simulation.native >= 0.5
-    plant = Plant(sc.payload_kg, hp, timestep_s=dt, native=native)
+    plant = Plant(sc.payload_kg, plant_hp, timestep_s=dt, native=native)
     lo, hi = plant.lift_range_rad
     end_margin_rad = 0.02  # start clear of the end stops
     phi0 = lo + end_margin_rad + sc.start_fraction * (hi - lo - 2 * end_margin_rad)
@@ -382,10 +393,11 @@ def simulate(
     )
     out["dp_pa"] = out["p_a_pa"] - out["p_b_pa"]
     out["quadrant"] = quadrant(out["disp_m3"], out["dp_pa"]).astype(float)
-    out["friction_n"] = friction_force(out["v_mps"], out["p_a_pa"], out["p_b_pa"], hp.friction)
-    out["cylinder_force_n"] = cylinder_force(state, out["v_mps"], hp)
-    out["charge_flow_m3_s"] = flows(state, hp).charge_line_out
-    energy = energy_balance(out["t_s"], state, out["v_mps"], out["load_force_n"], hp)
+    hf = plant_hp.friction
+    out["friction_n"] = friction_force(out["v_mps"], out["p_a_pa"], out["p_b_pa"], hf)
+    out["cylinder_force_n"] = cylinder_force(state, out["v_mps"], plant_hp)
+    out["charge_flow_m3_s"] = flows(state, plant_hp).charge_line_out
+    energy = energy_balance(out["t_s"], state, out["v_mps"], out["load_force_n"], plant_hp)
     columns = np.array(samples_out, dtype=float).reshape(-1, len(OBSERVER_COLUMNS))
     for j, key in enumerate(OBSERVER_COLUMNS):
         ob[key] = columns[:, j].copy()
@@ -396,4 +408,6 @@ def simulate(
     run.extra["mjcf_xml"] = plant.spec.to_xml()
     run.extra["controller"] = controller.name
     run.extra["energy_j"] = energy
+    if plant_overrides:
+        run.extra["plant_overrides"] = dict(sorted(plant_overrides.items()))
     return run

@@ -1,5 +1,6 @@
 """Four-quadrant velocity control with the prediction (issue 8), and energy accounting."""
 
+import numpy as np
 import pytest
 
 from skidsteer.evaluation import control_metrics
@@ -64,9 +65,9 @@ _CORNERS = [
     "overrides", _CORNERS, ids=["K-20%,f-30%", "K-20%,f+30%", "K+20%,f-30%", "K+20%,f+30%"]
 )
 def test_robust_to_bulk_modulus_and_friction(overrides, payload):
-    """+-20 % bulk modulus, +-30 % seal friction (observer and controller are built from the
-    run's parameters: they see the perturbed values; docs/control.md has the nominal-model case)."""
-    kw = {"payload_kg": payload, "overrides": overrides}
+    """+-20 % bulk modulus, +-30 % seal friction in the machine; the observer and the
+    controller keep the nominal model (plant_overrides)."""
+    kw = {"payload_kg": payload, "plant_overrides": overrides}
     base = _lowering_metrics(simulate("lower-fast", controller="baseline", **kw))
     pred = _lowering_metrics(simulate("lower-fast", controller="predictive", **kw))
     if base["switches"] >= 3:  # the baseline oscillates here: 80 % less swing
@@ -100,3 +101,40 @@ def test_oscillation_wastes_energy_in_quadrant_iii(pairs):
     base = pairs[0.0]["baseline"].summary()["energy_j"]
     pred = pairs[0.0]["predictive"].summary()["energy_j"]
     assert base["pump_shaft_quadrant_III_j"] > 10 * max(pred["pump_shaft_quadrant_III_j"], 1.0)
+
+
+def test_plant_overrides_change_the_machine_not_the_model():
+    """A plant-only change moves the truth, while the observer's design stays nominal."""
+    nominal = simulate("lower-fast", payload_kg=150.0, controller="predictive")
+    stiff = simulate(
+        "lower-fast",
+        payload_kg=150.0,
+        controller="predictive",
+        plant_overrides={"hydraulics.bulk_modulus_pa": 1.44e9},
+    )
+    both = simulate(
+        "lower-fast",
+        payload_kg=150.0,
+        controller="predictive",
+        overrides={"hydraulics.bulk_modulus_pa": 1.44e9},
+    )
+    assert stiff.params == nominal.params  # the model the observer and controller use
+    assert stiff.extra["plant_overrides"] == {"hydraulics.bulk_modulus_pa": 1.44e9}
+    assert not np.array_equal(stiff.boom["dp_pa"], nominal.boom["dp_pa"])
+    assert not np.array_equal(stiff.observer["dp_pred_pa"], both.observer["dp_pred_pa"])
+    with pytest.raises(ValueError, match="only hydraulics"):
+        simulate("hold", plant_overrides={"observer.horizon_steps": 6})
+
+
+def test_compare_robustness_cli(capsys):
+    """`skidsteer compare --robustness`: nine machine variants per payload, nominal model."""
+    import json
+
+    from skidsteer.cli import main
+
+    assert main(["compare", "--robustness", "--payload-kg", "0", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert len(rows) == 18 and len({r["case"] for r in rows}) == 9
+    pred = [r for r in rows if r["controller"] == "predictive"]
+    assert max(r["lag_s"] for r in pred) <= 0.10
+    assert max(r["quadrant_switches"] for r in pred) <= 2
