@@ -470,8 +470,8 @@ def _simulate_batch(
     states = np.zeros((n_steps, N_STATES, N))
     cmd_log = np.zeros((n_steps, N))
     phi_log = np.zeros((n_steps, N))
-    # What MuJoCo computed at the start of the previous step (what simulate() logs after
-    # mj_step): row k + 1 is filled right after mj_step1 of step k.
+    # What MuJoCo computed from the state entering each step: row 0 before the first (what the
+    # sensors read at k = 0), row k + 1 right after mj_step1 of step k (logged as step k).
     len_log = np.zeros((n_steps + 1, N))
     vel_log = np.zeros((n_steps + 1, N))
     arm_log = np.zeros((n_steps + 1, N))
@@ -605,7 +605,7 @@ def _simulate_batch(
         spec.compile()
         return spec.to_xml()
 
-    torque = fleet.gravity_torque_nm(com_log[:n_steps])
+    torque = fleet.gravity_torque_nm(com_log[1:])
     t_s = np.arange(n_steps) * dt
     runs = []
     for i in range(N):
@@ -613,15 +613,15 @@ def _simulate_batch(
         st = np.ascontiguousarray(states[:, :, i])
         out["t_s"] = t_s.copy()
         out["phi_rad"] = phi_log[:, i].copy()
-        out["x_m"] = len_log[:n_steps, i] - retracted
-        out["v_mps"] = vel_log[:n_steps, i].copy()
+        out["x_m"] = len_log[1:, i] - retracted
+        out["v_mps"] = vel_log[1:, i].copy()
         out["p_a_pa"] = st[:, P_A].copy()
         out["p_b_pa"] = st[:, P_B].copy()
         out["p_charge_pa"] = st[:, P_L].copy()
         out["disp_m3"] = st[:, DISP].copy()
         out["disp_cmd_m3"] = cmd_log[:, i].copy()
         out["operator_cmd"] = joystick.copy()
-        arms = arm_log[:n_steps, i]
+        arms = arm_log[1:, i]
         out["load_force_n"] = torque[:, i] / arms
         out["m_eq_kg"] = j_d[i] / (arms * arms)
         state = np.stack(

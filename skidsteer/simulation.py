@@ -299,9 +299,6 @@ def simulate(
     samples_out: list[tuple[float, ...]] = []  # one row of OBSERVER_COLUMNS per control sample
     wall0 = time.perf_counter()
     with plant:
-        # What MuJoCo computed at the start (mj_forward in install): the pose columns below
-        # are logged one step late, as values read between the steps (see the shift after).
-        first = np.array([arr[i] for arr, i in probes])
         log = plant.actuator.start_log(n_steps, probes)
         k = 0
         while k < n_steps:
@@ -364,11 +361,10 @@ def simulate(
         raise RuntimeError(f"the actuator logged {rows} of {n_steps} steps")
     states = log[:, :N_STATES]
     out["phi_rad"] = log[:, N_STATES].copy()
-    # Row k of the rest is what MuJoCo computed during step k, at the state entering it; the
-    # loop this replaces read them after the step, one step late: keep that alignment
-    # (reference runs, the batch runner).
-    late = np.vstack([first[1:], log[:-1, N_STATES + 1 :]])
-    lengths, o_v, arms, com_log = late[:, 0], late[:, 1].copy(), late[:, 2], late[:, 3:6]
+    # Row k: what MuJoCo computed during step k from the state entering it, the same instant
+    # as the circuit state of row k.
+    pose = log[:, N_STATES + 1 :]
+    lengths, o_v, arms, com_log = pose[:, 0], pose[:, 1].copy(), pose[:, 2], pose[:, 3:6]
     out["v_mps"] = o_v
     out["t_s"] = np.arange(n_steps) * dt
     out["operator_cmd"] = joystick
