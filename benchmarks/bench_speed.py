@@ -1,6 +1,6 @@
 """Every figure of issue 9 (speed) in one table, measured in this one run on this machine.
 
-    python benchmarks/bench_speed.py                 # everything (two to three minutes)
+    python benchmarks/bench_speed.py                 # everything (about ten seconds)
     python benchmarks/bench_speed.py --payloads 16   # a smaller sweep
     python benchmarks/bench_speed.py --skip-sweep --skip-accuracy
 
