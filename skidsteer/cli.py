@@ -514,11 +514,18 @@ def cmd_compare(args: argparse.Namespace) -> int:
     overrides, ramp = parse_overrides(args.set or [])
 
     sc = _scenario(args.scenario, ramp)
+    if args.plot is not None:
+        plot = Path(args.plot)
+        if plot.suffix.lower() != ".png":
+            raise UsageError(f"--plot {args.plot!r}: the figure is written as .png")
+        if not plot.parent.is_dir():
+            raise UsageError(f"--plot {args.plot!r}: directory {str(plot.parent)!r} does not exist")
     cases: list[tuple[str, dict[str, float]]] = [("nominal", {})]
     if args.robustness:
         cases = [(name, ov) for name, ov in robustness_cases()]
     total = 2 * len(args.payload_kg) * len(cases)
     rows = []
+    nominal_runs: dict[float, dict[str, object]] = {}
     for case, plant in cases:
         for payload in args.payload_kg:
             for ctl in ("baseline", "predictive"):
@@ -538,8 +545,20 @@ def cmd_compare(args: argparse.Namespace) -> int:
                         "energy_j": run.summary()["energy_j"],
                     }
                 )
+                if not plant:
+                    nominal_runs.setdefault(payload, {})[ctl] = run
                 print(f"\r  {len(rows)}/{total} runs", end="", file=sys.stderr, flush=True)
     print(file=sys.stderr)
+    if args.plot is not None:
+        from skidsteer.plotting import plot_control_comparison
+
+        if not nominal_runs:  # the robustness cases hold the nominal machine as "K1.0 f1.0"
+            nominal_runs = {
+                p: {c: simulate(sc, payload_kg=p, overrides=overrides, controller=c) for c in CTL}
+                for p in args.payload_kg
+            }
+        plot_control_comparison(nominal_runs, args.plot)
+        print(f"wrote {args.plot}", file=sys.stderr)
     if args.json:
         print(json.dumps(rows, indent=2))
         return 0
@@ -574,6 +593,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
             f", dp min {min(r['dp_min_bar'] for r in pred):.1f} bar"
         )
     return 0
+
+
+CTL = ("baseline", "predictive")
 
 
 def robustness_cases() -> list[tuple[str, dict[str, float]]]:
@@ -666,6 +688,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("scenario", nargs="?", default="lower-fast")
     s.add_argument("--payload-kg", type=_payload_range, default=_payload_range("0,75,150,400,840"))
     s.add_argument("--set", action="append", metavar="NAME=VALUE")
+    s.add_argument("--plot", default=None, metavar="FILE.png", help="v, dp, quadrant per payload")
     s.add_argument(
         "--robustness",
         action="store_true",

@@ -71,3 +71,47 @@ def plot_recording(path: str | Path, out: str | Path, title: str | None = None) 
     fig.savefig(out, dpi=90)
     plt.close(fig)
     return out
+
+
+def plot_control_comparison(runs: dict[float, dict[str, object]], out: str | Path) -> Path:
+    """Baseline against predictive control: v with the delayed demand, dp, quadrant; one
+    column per payload (``runs[payload][controller]`` are :class:`Run` objects)."""
+    payloads = list(runs)
+    fig, ax = plt.subplots(
+        3,
+        len(payloads),
+        figsize=(4 * len(payloads), 5.2),
+        sharex=True,
+        squeeze=False,
+        gridspec_kw={"height_ratios": [1.3, 1.1, 1]},
+    )
+    for j, payload in enumerate(payloads):
+        run = None
+        for name, run in runs[payload].items():
+            b = run.boom
+            t = b["t_s"]
+            ax[0, j].plot(t, b["v_mps"], lw=1.0, label=name)
+            ax[1, j].plot(t, b["dp_pa"] / 1e5, lw=1.0)
+            ax[2, j].step(t, b["quadrant"], lw=1.0, where="post")
+        p = run.params.hydraulics
+        v_full = p.pump.speed_rev_s * p.pump.displacement_max_m3 / p.cylinder.piston_area_m2
+        delay = run.params.control.reference_delay_s
+        demand = np.interp(t - delay, t, b["operator_cmd"]) * v_full
+        ax[0, j].plot(t, demand, "k:", lw=0.8, label="demand (delayed)")
+        ax[0, j].set_title(f"{run.scenario.name}, {payload:g} kg", fontsize=10)
+        ax[0, j].legend(fontsize=7)
+        ax[1, j].axhline(0.0, color="0.7", lw=0.8)
+        ax[2, j].set_yticks([1, 2, 3, 4], ["I", "II", "III", "IV"])
+        ax[2, j].set_xlabel("time [s]")
+        for a in ax[:, j]:
+            a.grid(alpha=0.3)
+    ax[0, 0].set_ylabel("v [m/s]")
+    ax[1, 0].set_ylabel("dp [bar]")
+    ax[2, 0].set_ylabel("quadrant")
+    fig.tight_layout()
+    out = Path(out)
+    tmp = out.with_name(out.stem + ".partial.png")
+    fig.savefig(tmp, dpi=80)
+    plt.close(fig)
+    tmp.replace(out)
+    return out

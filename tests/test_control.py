@@ -138,3 +138,14 @@ def test_compare_robustness_cli(capsys):
     pred = [r for r in rows if r["controller"] == "predictive"]
     assert max(r["lag_s"] for r in pred) <= 0.10
     assert max(r["quadrant_switches"] for r in pred) <= 2
+
+
+def test_compare_plot(tmp_path, capsys):
+    from skidsteer.cli import main
+
+    out = tmp_path / "cmp.png"
+    assert main(["compare", "--payload-kg", "0", "--plot", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(tmp_path.glob("*.partial*"))
+    assert main(["compare", "--plot", str(tmp_path / "x.svg")]) == 2
+    assert "is written as .png" in capsys.readouterr().err
