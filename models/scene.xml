@@ -1,7 +1,10 @@
 <mujoco model="skidsteer scene">
   <include file="skidsteer.xml"/>
 
-  <option timestep="0.001" integrator="implicitfast"/>
+  <!-- No geom collides (contype 0 everywhere): skip collision detection altogether. -->
+  <option timestep="0.001" integrator="implicitfast">
+    <flag contact="disable"/>
+  </option>
 
   <statistic center="0.3 0 1.3" extent="4.5"/>
 

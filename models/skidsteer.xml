@@ -11,7 +11,10 @@
 <mujoco model="skidsteer">
   <compiler angle="radian" autolimits="true"/>
 
-  <option timestep="0.001" integrator="implicitfast"/>
+  <!-- No geom collides (contype 0 everywhere): skip collision detection altogether. -->
+  <option timestep="0.001" integrator="implicitfast">
+    <flag contact="disable"/>
+  </option>
 
   <default>
     <default class="skidsteer">
