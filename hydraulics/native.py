@@ -252,23 +252,34 @@ _TIME_OFFSET: int | None = None
 
 
 def time_address(data: mujoco.MjData) -> int:
-    """Address of ``d->time``: found once by writing two marker values and looking for them
-    in the struct (the Python binding gives no address for scalar fields)."""
+    """Address of ``d->time``: found once by writing marker values and looking for them in the
+    struct (the Python binding gives no address for scalar fields). The scan reads forward in
+    small blocks and stops at the first hit, so it never reads past the struct: ``time`` is
+    followed by some 250 pointer fields (mjdata.h)."""
     global _TIME_OFFSET
     base = int(data._address)
     if _TIME_OFFSET is None:
         saved = data.time
-        size = 1 << 20
-        offsets = None
-        for marker in (-1.234567890123e-77, 9.87654321e-66):
+        marker, check = -1.234567890123e-77, 9.87654321e-66
+        block = 1024
+        found = None
+        try:
             data.time = marker
-            raw = np.frombuffer(ctypes.string_at(base, size), dtype=np.float64)
-            hits = set(np.flatnonzero(raw == marker).tolist())
-            offsets = hits if offsets is None else offsets & hits
-        data.time = saved
-        if not offsets or len(offsets) != 1:
+            for start in range(0, 1 << 20, block):
+                raw = np.frombuffer(ctypes.string_at(base + start, block), dtype=np.float64)
+                hits = np.flatnonzero(raw == marker)
+                if hits.size:
+                    found = start + 8 * int(hits[0])
+                    break
+            if found is not None:
+                data.time = check
+                if ctypes.c_double.from_address(base + found).value != check:
+                    found = None
+        finally:
+            data.time = saved
+        if found is None:
             raise RuntimeError("could not locate mjData.time for the native callback")
-        _TIME_OFFSET = 8 * offsets.pop()
+        _TIME_OFFSET = found
     addr = base + _TIME_OFFSET
     if ctypes.c_double.from_address(addr).value != data.time:
         raise RuntimeError("mjData.time is not where the native callback expects it")
