@@ -71,10 +71,11 @@ def _dispatch_bias(m: mujoco.MjModel, d: mujoco.MjData, actuator_id: int) -> flo
     return actuator.force_per_cylinder_n
 
 
-def _release_native(nat, data: mujoco.MjData) -> None:
+def _release_native(nat, data: mujoco.MjData, int_slot: np.ndarray) -> None:
     global _BACKEND
-    nat.unregister(data)
-    _NATIVE.discard(id(data))
+    nat.unregister(data, int_slot)
+    if not nat.registered(data):
+        _NATIVE.discard(id(data))
     if not _REGISTRY and not _NATIVE:
         mujoco.set_mjcb_act_dyn(None)
         mujoco.set_mjcb_act_bias(None)
@@ -126,6 +127,7 @@ class HydraulicActuator:
         self._log: np.ndarray | None = None
         self._log_row = 0
         self._probes: list[tuple[np.ndarray, int]] = []
+        self._finalizer: weakref.finalize | None = None
         if self.native:
             self._native_slots()
 
@@ -266,6 +268,10 @@ class HydraulicActuator:
     def install(self) -> HydraulicActuator:
         global _BACKEND
         backend = "native" if self.native else "python"
+        for key in [k for k, ref in _REGISTRY.items() if ref() is None]:
+            del _REGISTRY[key]  # collected while installed
+        if _BACKEND == "python" and not _REGISTRY:
+            _BACKEND = None
         if _BACKEND not in (None, backend):
             raise RuntimeError(
                 f"a {_BACKEND} hydraulic actuator is installed; MuJoCo's callbacks are "
@@ -277,8 +283,12 @@ class HydraulicActuator:
             dyn, bias = self._nat.callbacks()
             _NATIVE.add(id(self.data))
             # A slot left in the table after its actuator is gone would be read by the next
-            # MjData at that address: take it out when the actuator is collected.
-            weakref.finalize(self, _release_native, self._nat, self.data)
+            # MjData at that address: take it out when the actuator is collected (only its
+            # own slot; uninstall detaches this).
+            if self._finalizer is None or not self._finalizer.alive:
+                self._finalizer = weakref.finalize(
+                    self, _release_native, self._nat, self.data, self._islot
+                )
         else:
             _REGISTRY[id(self.data)] = weakref.ref(self)
             dyn, bias = _dispatch_dyn, _dispatch_bias
@@ -289,8 +299,12 @@ class HydraulicActuator:
     def uninstall(self) -> None:
         global _BACKEND
         if self.native:
-            self._nat.unregister(self.data)
-            _NATIVE.discard(id(self.data))
+            if self._finalizer is not None:
+                self._finalizer.detach()
+                self._finalizer = None
+            self._nat.unregister(self.data, self._islot)
+            if not self._nat.registered(self.data):
+                _NATIVE.discard(id(self.data))
         else:
             _REGISTRY.pop(id(self.data), None)
         if not _REGISTRY and not _NATIVE:

@@ -16,7 +16,11 @@ compiled functions cacheable across processes (numba's cache in ``__pycache__``)
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
 import llvmlite.binding as ll
 import llvmlite.ir as ir
@@ -130,7 +134,36 @@ def _float_slot(typingctx, addr):
     return sig, codegen
 
 
-_jit = njit(cache=True)
+def _source_hash() -> str:
+    """Hash of the hydraulics package's sources: numba keys a cached function on its own code
+    and closure only, not on what it calls, so the cached callbacks carry this in their
+    closure and are rebuilt when any circuit source changes."""
+    here = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for path in sorted(here.glob("*.py")):
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+SOURCE_HASH = _source_hash()
+
+
+def _cache_or_not(decorate: Callable[..., Any], **options: Any) -> Callable[[Any], Any]:
+    """numba's decorator with ``cache=True``, or without where no cache directory can be
+    written (a read-only install with no writable user cache): compiled each process then."""
+
+    def wrap(fn: Any) -> Any:
+        try:
+            return decorate(cache=True, **options)(fn)
+        except RuntimeError:  # "cannot cache function ...: no locator available"
+            return decorate(cache=False, **options)(fn)
+
+    return wrap
+
+
+_jit = _cache_or_not(njit)  # plain functions: their own code is their whole key
+_inline = njit(cache=False)  # closures over compiled functions: compiled into their callers
 
 
 @_jit
@@ -164,10 +197,12 @@ _step_py, _force_py = _make_kernels(
     _where,
     _absolute,
     None,
-    jit=_jit,
+    jit=_inline,
 )
-step_kernel_native = _jit(_step_py)
-cylinder_force_kernel_native = _jit(_force_py)
+# Not cached themselves (their closures hold dispatchers, whose pickles differ per process);
+# the cached callbacks below compile them in.
+step_kernel_native = _inline(_step_py)
+cylinder_force_kernel_native = _inline(_force_py)
 
 
 @_jit
@@ -179,7 +214,7 @@ def _find(d_addr):
     return 0, 0
 
 
-@_jit
+@_inline
 def _advance(ia, fa, actuator_id):
     """HydraulicActuator.advance, on the slot: the same steps in the same order."""
     s = _int_slot(ia)
@@ -232,20 +267,28 @@ def _advance(ia, fa, actuator_id):
 _SIG = types.float64(types.voidptr, types.voidptr, types.int32)
 
 
-@cfunc(_SIG, cache=True)
-def _act_dyn(m, d, actuator_id):
-    ia, fa = _find(_address(d))
-    if ia != 0:
-        _advance(ia, fa, actuator_id)
-    return 0.0
-
-
-@cfunc(_SIG, cache=True)
-def _act_bias(m, d, actuator_id):
-    ia, fa = _find(_address(d))
-    if ia == 0:
+def _make_callbacks(source_hash: str) -> tuple[Any, Any]:
+    def act_dyn(m, d, actuator_id):
+        if len(source_hash) == 0:  # never: the hash is in the closure for the cache key
+            return -1.0
+        ia, fa = _find(_address(d))
+        if ia != 0:
+            _advance(ia, fa, actuator_id)
         return 0.0
-    return _float_slot(fa)[F_FORCE_PER_CYL]
+
+    def act_bias(m, d, actuator_id):
+        if len(source_hash) == 0:
+            return -1.0
+        ia, fa = _find(_address(d))
+        if ia == 0:
+            return 0.0
+        return _float_slot(fa)[F_FORCE_PER_CYL]
+
+    compile_cfunc = _cache_or_not(lambda **o: cfunc(_SIG, **o))
+    return compile_cfunc(act_dyn), compile_cfunc(act_bias)
+
+
+_act_dyn, _act_bias = _make_callbacks(SOURCE_HASH)
 
 
 _TIME_OFFSET: int | None = None
@@ -281,7 +324,8 @@ def time_address(data: mujoco.MjData) -> int:
             raise RuntimeError("could not locate mjData.time for the native callback")
         _TIME_OFFSET = found
     addr = base + _TIME_OFFSET
-    if ctypes.c_double.from_address(addr).value != data.time:
+    value, now = ctypes.c_double.from_address(addr).value, data.time
+    if value != now and not (math.isnan(value) and math.isnan(now)):
         raise RuntimeError("mjData.time is not where the native callback expects it")
     return addr
 
@@ -302,13 +346,21 @@ def register(data: mujoco.MjData, int_slot: np.ndarray, float_slot: np.ndarray) 
     _TABLE[3 * free] = d_addr
 
 
-def unregister(data: mujoco.MjData) -> bool:
-    """Remove ``data``'s slot; True when no native actuator is left."""
+def unregister(data: mujoco.MjData, int_slot: np.ndarray | None = None) -> bool:
+    """Remove ``data``'s slot (only if it is ``int_slot``, when given: a later actuator on
+    the same MjData keeps its own); True when no native actuator is left."""
     d_addr = int(data._address)
     for j in range(MAX_ACTUATORS):
-        if _TABLE[3 * j] == d_addr:
+        if _TABLE[3 * j] == d_addr and (
+            int_slot is None or _TABLE[3 * j + 1] == int_slot.ctypes.data
+        ):
             _TABLE[3 * j : 3 * j + 3] = 0
     return not _TABLE[0::3].any()
+
+
+def registered(data: mujoco.MjData) -> bool:
+    """Whether some native actuator is installed for ``data``."""
+    return bool((_TABLE[0::3] == int(data._address)).any())
 
 
 def callbacks() -> tuple[object, object]:
@@ -316,34 +368,41 @@ def callbacks() -> tuple[object, object]:
     return _act_dyn.ctypes, _act_bias.ctypes
 
 
-@_jit
-def step_many(states, cmd, x, v, dt, c):
-    """:func:`hydraulics.circuit.step_kernel_batch` compiled: ``states`` (N_STATES, N) ->
-    next states (N_STATES, N), machine by machine (the same bits as the scalar kernel)."""
-    out = np.empty_like(states)
-    for i in range(states.shape[1]):
-        r = step_kernel_native(
-            states[0, i],
-            states[1, i],
-            states[2, i],
-            states[3, i],
-            states[4, i],
-            states[5, i],
-            cmd[i],
-            x[i],
-            v[i],
-            dt,
-            c,
-        )
-        for j in range(N_STATES):
-            out[j, i] = r[j]
-    return out
+def _make_batch_kernels(source_hash: str) -> tuple[Any, Any]:
+    def step_many(states, cmd, x, v, dt, c):
+        """:func:`hydraulics.circuit.step_kernel_batch` compiled: ``states`` (N_STATES, N) ->
+        next states (N_STATES, N), machine by machine (the same bits as the scalar kernel)."""
+        out = np.empty_like(states)
+        if len(source_hash) == 0:  # never: the hash is in the closure for the cache key
+            return out
+        for i in range(states.shape[1]):
+            r = step_kernel_native(
+                states[0, i],
+                states[1, i],
+                states[2, i],
+                states[3, i],
+                states[4, i],
+                states[5, i],
+                cmd[i],
+                x[i],
+                v[i],
+                dt,
+                c,
+            )
+            for j in range(N_STATES):
+                out[j, i] = r[j]
+        return out
+
+    def force_many(p_a, p_b, v, c):
+        """:func:`hydraulics.circuit.cylinder_force_kernel_batch` compiled."""
+        out = np.empty_like(p_a)
+        if len(source_hash) == 0:
+            return out
+        for i in range(p_a.size):
+            out[i] = cylinder_force_kernel_native(p_a[i], p_b[i], v[i], c)
+        return out
+
+    return _jit(step_many), _jit(force_many)
 
 
-@_jit
-def force_many(p_a, p_b, v, c):
-    """:func:`hydraulics.circuit.cylinder_force_kernel_batch` compiled."""
-    out = np.empty_like(p_a)
-    for i in range(p_a.size):
-        out[i] = cylinder_force_kernel_native(p_a[i], p_b[i], v[i], c)
-    return out
+step_many, force_many = _make_batch_kernels(SOURCE_HASH)

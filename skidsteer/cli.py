@@ -12,9 +12,12 @@ import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from hydraulics.circuit import HydraulicParams
 
 
 class UsageError(Exception):
@@ -522,7 +525,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
             raise UsageError(f"--plot {args.plot!r}: directory {str(plot.parent)!r} does not exist")
     cases: list[tuple[str, dict[str, float]]] = [("nominal", {})]
     if args.robustness:
-        cases = [(name, ov) for name, ov in robustness_cases()]
+        from skidsteer.simulation import run_params
+
+        cases = robustness_cases(run_params(sc, overrides)[0].hydraulics)
     total = 2 * len(args.payload_kg) * len(cases)
     rows = []
     nominal_runs: dict[float, dict[str, object]] = {}
@@ -598,12 +603,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
 CTL = ("baseline", "predictive")
 
 
-def robustness_cases() -> list[tuple[str, dict[str, float]]]:
-    """Issue 8's sweep: bulk modulus +-20 %, seal friction +-30 %, as changes of the machine
-    only (the observer and controller keep the nominal model)."""
-    from skidsteer.params import RunParams
+def robustness_cases(h: HydraulicParams | None = None) -> list[tuple[str, dict[str, float]]]:
+    """Issue 8's sweep around ``h`` (default: the defaults): bulk modulus +-20 %, seal friction
+    +-30 %, as changes of the machine only (the observer and controller keep ``h``)."""
+    if h is None:
+        from skidsteer.params import RunParams
 
-    h = RunParams().hydraulics
+        h = RunParams().hydraulics
     fr = h.friction
     out = []
     for k in (0.8, 1.0, 1.2):

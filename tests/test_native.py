@@ -94,3 +94,72 @@ def test_bad_probe_rejected():
     plant = Plant(0.0, native=True)
     with pytest.raises(ValueError, match="probe index 99"):
         plant.actuator.start_log(3, [(plant.data.qpos, 99)])
+
+
+def test_a_collected_actuator_leaves_a_newer_one_alone():
+    """Uninstalled, then replaced on the same MjData: collecting the old actuator must not
+    remove the new one's slot (the callbacks would silently stop)."""
+    import gc
+
+    from hydraulics.actuator import HydraulicActuator
+    from skidsteer.machine import LIFT_TENDONS
+
+    plant = Plant(0.0, native=True)
+    m, d = plant.model, plant.data
+    args = (m, d, plant.params, LIFT_TENDONS, plant.machine.retracted_length_m)
+    old = HydraulicActuator(*args, native=True)
+    old.install()
+    old.uninstall()
+    new = HydraulicActuator(*args, native=True)
+    new.set_state(plant.state.copy())
+    new.install()
+    try:
+        del old
+        gc.collect()
+        assert native.registered(d)
+        mujoco.mj_step(m, d, nstep=20)
+        assert new.force_n > 0.0  # still computed: the boom is held
+    finally:
+        new.uninstall()
+    assert not native.registered(d)
+
+
+def test_cached_callback_follows_an_edit_of_the_circuit(tmp_path):
+    """numba caches the callback by its own code; the hydraulics sources' hash in its closure
+    makes an edited circuit.py recompile it instead of running the old physics."""
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    for name in ("hydraulics", "skidsteer", "observer", "models"):
+        shutil.copytree(root / name, tmp_path / name, ignore=shutil.ignore_patterns("__pycache__"))
+    check = (
+        "import numpy as np\n"
+        "from skidsteer.simulation import simulate\n"
+        "a, b = (simulate('lower-fast', overrides={'simulation.native': f}) for f in (0.0, 1.0))\n"
+        "print(np.array_equal(a.boom['p_a_pa'], b.boom['p_a_pa']), float(a.boom['p_a_pa'][-1]))\n"
+    )
+
+    def run() -> tuple[str, str]:
+        out = subprocess.run(
+            [sys.executable, "-c", check],
+            cwd=tmp_path,
+            env={"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin"},
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        return tuple(out.stdout.split())
+
+    same, p_end = run()
+    assert same == "True"
+    circuit = tmp_path / "hydraulics" / "circuit.py"
+    text = circuit.read_text()
+    edited = text.replace("q_net = n * V - kk * (pa - pb)", "q_net = 1.01 * n * V - kk * (pa - pb)")
+    assert edited != text
+    circuit.write_text(edited)
+    same_after, p_end_after = run()
+    assert same_after == "True"  # the native callback follows the edit
+    assert p_end_after != p_end
