@@ -46,16 +46,12 @@ from hydraulics.circuit import (
     P_L,
     S_A,
     S_B,
-    cylinder_force,
     cylinder_force_kernel_batch,
-    flows,
     holding_pressure_a,
     initial_state,
-    quadrant,
     step_constants,
     step_kernel_batch,
 )
-from hydraulics.friction import friction_force
 from hydraulics.valves import check_valve_target_opening
 from observer.predictive import (
     PredictiveObserver,
@@ -68,7 +64,6 @@ from skidsteer.control import (
     PredictiveVelocityController,
     samples,
 )
-from skidsteer.energy import energy_balance
 from skidsteer.machine import (
     BOOM_JOINT,
     LIFT_TENDONS,
@@ -83,10 +78,10 @@ from skidsteer.params import RunParams
 from skidsteer.scenarios import Scenario, resolve, with_payload
 from skidsteer.sensors import Sensors
 from skidsteer.simulation import (
-    BOOM_SIGNALS,
     OBSERVER_SIGNALS,
     TF_BODIES,
     Run,
+    boom_signals,
     kinematic_schedule,
     run_params,
 )
@@ -609,38 +604,19 @@ def _simulate_batch(
     t_s = np.arange(n_steps) * dt
     runs = []
     for i in range(N):
-        out: dict[str, np.ndarray] = dict.fromkeys(BOOM_SIGNALS)  # simulate's key order
-        st = np.ascontiguousarray(states[:, :, i])
-        out["t_s"] = t_s.copy()
-        out["phi_rad"] = phi_log[:, i].copy()
-        out["x_m"] = len_log[1:, i] - retracted
-        out["v_mps"] = vel_log[1:, i].copy()
-        out["p_a_pa"] = st[:, P_A].copy()
-        out["p_b_pa"] = st[:, P_B].copy()
-        out["p_charge_pa"] = st[:, P_L].copy()
-        out["disp_m3"] = st[:, DISP].copy()
-        out["disp_cmd_m3"] = cmd_log[:, i].copy()
-        out["operator_cmd"] = joystick.copy()
         arms = arm_log[1:, i]
-        out["load_force_n"] = torque[:, i] / arms
-        out["m_eq_kg"] = j_d[i] / (arms * arms)
-        state = np.stack(
-            [
-                out["disp_m3"],
-                out["p_a_pa"],
-                out["p_b_pa"],
-                out["p_charge_pa"],
-                st[:, S_A].copy(),
-                st[:, S_B].copy(),
-            ],
-            axis=-1,
+        out, energy = boom_signals(
+            t_s.copy(),
+            states[:, :, i],
+            phi_rad=phi_log[:, i].copy(),
+            x_m=len_log[1:, i] - retracted,
+            v_mps=vel_log[1:, i].copy(),
+            disp_cmd_m3=cmd_log[:, i].copy(),
+            operator_cmd=joystick.copy(),
+            load_force_n=torque[:, i] / arms,
+            m_eq_kg=j_d[i] / (arms * arms),
+            params=hp,
         )
-        out["dp_pa"] = out["p_a_pa"] - out["p_b_pa"]
-        out["quadrant"] = quadrant(out["disp_m3"], out["dp_pa"]).astype(float)
-        out["friction_n"] = friction_force(out["v_mps"], out["p_a_pa"], out["p_b_pa"], hp.friction)
-        out["cylinder_force_n"] = cylinder_force(state, out["v_mps"], hp)
-        out["charge_flow_m3_s"] = flows(state, hp).charge_line_out
-        energy = energy_balance(out["t_s"], state, out["v_mps"], out["load_force_n"], hp)
         o = {key: ob[key][:, i].copy() for key in OBSERVER_SIGNALS}
         o["horizon_s"][:] = op.horizon_s
         for key in ("alarm", "alarm_constant", "alarm_extrapolated"):

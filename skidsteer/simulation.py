@@ -22,6 +22,8 @@ from hydraulics.circuit import (
     P_B,
     P_L,
     S_A,
+    S_B,
+    HydraulicParams,
     cylinder_force,
     flows,
     quadrant,
@@ -179,6 +181,55 @@ def gravity_torque_nm(mach: Machine, subtree_com: np.ndarray) -> np.ndarray:
     return -(np.cross(subtree_com - d.xanchor[joint], weight) @ d.xaxis[joint])
 
 
+def boom_signals(
+    t_s: np.ndarray,
+    states: np.ndarray,
+    *,
+    phi_rad: np.ndarray,
+    x_m: np.ndarray,
+    v_mps: np.ndarray,
+    disp_cmd_m3: np.ndarray,
+    operator_cmd: np.ndarray,
+    load_force_n: np.ndarray,
+    m_eq_kg: np.ndarray,
+    params: HydraulicParams,
+) -> tuple[dict[str, np.ndarray], dict[str, float]]:
+    """The ``/boom/state`` columns (in ``BOOM_SIGNALS`` order) and the energy balance of a
+    run, from its logged circuit states (T, N_STATES) and motion: the derived signals are the
+    same pure functions as the step, vectorised over the run. Shared by simulate() and the
+    batch, so both derive them alike."""
+    states = np.ascontiguousarray(states)
+    out: dict[str, np.ndarray] = dict.fromkeys(BOOM_SIGNALS)  # the canonical column order
+    out["t_s"] = t_s
+    out["phi_rad"] = phi_rad
+    out["x_m"] = x_m
+    out["v_mps"] = v_mps
+    for key, col in (("disp_m3", DISP), ("p_a_pa", P_A), ("p_b_pa", P_B), ("p_charge_pa", P_L)):
+        out[key] = states[:, col].copy()
+    out["disp_cmd_m3"] = disp_cmd_m3
+    out["operator_cmd"] = operator_cmd
+    out["load_force_n"] = load_force_n
+    out["m_eq_kg"] = m_eq_kg
+    state = np.stack(
+        [
+            out["disp_m3"],
+            out["p_a_pa"],
+            out["p_b_pa"],
+            out["p_charge_pa"],
+            states[:, S_A].copy(),
+            states[:, S_B].copy(),
+        ],
+        axis=-1,
+    )
+    out["dp_pa"] = out["p_a_pa"] - out["p_b_pa"]
+    out["quadrant"] = quadrant(out["disp_m3"], out["dp_pa"]).astype(float)
+    out["friction_n"] = friction_force(out["v_mps"], out["p_a_pa"], out["p_b_pa"], params.friction)
+    out["cylinder_force_n"] = cylinder_force(state, out["v_mps"], params)
+    out["charge_flow_m3_s"] = flows(state, params).charge_line_out
+    energy = energy_balance(out["t_s"], state, out["v_mps"], out["load_force_n"], params)
+    return out, energy
+
+
 def run_params(
     sc: Scenario, overrides: dict[str, float] | None, params: RunParams | None = None
 ) -> tuple[RunParams, int]:
@@ -255,7 +306,7 @@ def simulate(
     ob = {k: np.zeros(n_obs) for k in OBSERVER_SIGNALS}
     u_prev = 0.0
     tf_every = max(1, samples(1.0 / rp.simulation.tf_rate_hz, dt))
-    out = {k: np.zeros(n_steps) for k in BOOM_SIGNALS}
+    o_cmd = np.zeros(n_steps)  # V_d per step (held between control samples)
     n_tf = (n_steps + tf_every - 1) // tf_every
     tf_t = np.zeros(n_tf)
     tf_pos = np.zeros((n_tf, len(TF_BODIES), 3))
@@ -293,7 +344,6 @@ def simulate(
         (d.subtree_com.reshape(-1), com + 1),
         (d.subtree_com.reshape(-1), com + 2),
     ]
-    o_cmd = out["disp_cmd_m3"]
     predictive = controller.name == "predictive"
     margin, arm = op.alarm_margin_pa, op.alarm_arm_pa
     samples_out: list[tuple[float, ...]] = []  # one row of OBSERVER_COLUMNS per control sample
@@ -359,41 +409,22 @@ def simulate(
 
     if rows != n_steps:
         raise RuntimeError(f"the actuator logged {rows} of {n_steps} steps")
-    states = log[:, :N_STATES]
-    out["phi_rad"] = log[:, N_STATES].copy()
     # Row k: what MuJoCo computed during step k from the state entering it, the same instant
     # as the circuit state of row k.
     pose = log[:, N_STATES + 1 :]
-    lengths, o_v, arms, com_log = pose[:, 0], pose[:, 1].copy(), pose[:, 2], pose[:, 3:6]
-    out["v_mps"] = o_v
-    out["t_s"] = np.arange(n_steps) * dt
-    out["operator_cmd"] = joystick
-    for key, col in (("disp_m3", DISP), ("p_a_pa", P_A), ("p_b_pa", P_B), ("p_charge_pa", P_L)):
-        out[key] = states[:, col].copy()
-    openings = states[:, S_A:]
-    out["x_m"] = lengths - mach.retracted_length_m
-    out["m_eq_kg"] = j_d / (arms * arms)
-    out["load_force_n"] = gravity_torque_nm(mach, com_log) / arms
-
-    # Derived signals, vectorised over the run (same pure functions as the step).
-    state = np.stack(
-        [
-            out["disp_m3"],
-            out["p_a_pa"],
-            out["p_b_pa"],
-            out["p_charge_pa"],
-            openings[:, 0],
-            openings[:, 1],
-        ],
-        axis=-1,
+    arms = pose[:, 2]
+    out, energy = boom_signals(
+        np.arange(n_steps) * dt,
+        log[:, :N_STATES],
+        phi_rad=log[:, N_STATES].copy(),
+        x_m=pose[:, 0] - mach.retracted_length_m,
+        v_mps=pose[:, 1].copy(),
+        disp_cmd_m3=o_cmd,
+        operator_cmd=joystick,
+        load_force_n=gravity_torque_nm(mach, pose[:, 3:6]) / arms,
+        m_eq_kg=j_d / (arms * arms),
+        params=plant_hp,
     )
-    out["dp_pa"] = out["p_a_pa"] - out["p_b_pa"]
-    out["quadrant"] = quadrant(out["disp_m3"], out["dp_pa"]).astype(float)
-    hf = plant_hp.friction
-    out["friction_n"] = friction_force(out["v_mps"], out["p_a_pa"], out["p_b_pa"], hf)
-    out["cylinder_force_n"] = cylinder_force(state, out["v_mps"], plant_hp)
-    out["charge_flow_m3_s"] = flows(state, plant_hp).charge_line_out
-    energy = energy_balance(out["t_s"], state, out["v_mps"], out["load_force_n"], plant_hp)
     columns = np.array(samples_out, dtype=float).reshape(-1, len(OBSERVER_COLUMNS))
     for j, key in enumerate(OBSERVER_COLUMNS):
         ob[key] = columns[:, j].copy()
