@@ -562,6 +562,7 @@ def _simulate_batch(
         cmd_log[k] = disp_cmd
         phi_log[k] = qpos[boom_qpos]
         if k % tf_every == 0:
+            mujoco.mj_kinematics(m, d)  # poses at t_k, as simulate() takes them
             i_tf = k // tf_every
             tf_t[i_tf] = k * dt
             tf_pos[i_tf] = d.xpos[tf_body]

@@ -389,6 +389,9 @@ def simulate(
                     )
                 )
             if k % tf_every == 0:
+                # The poses MuJoCo holds between steps are from the last step's start: bring
+                # them to t_k (changes nothing the next step uses: it recomputes them).
+                mujoco.mj_kinematics(m, d)
                 i = k // tf_every
                 tf_t[i] = k * dt
                 tf_pos[i] = d.xpos[body_ids]

@@ -217,3 +217,14 @@ def test_default_output_path(tmp_path):
     assert res.returncode == 0, res.stderr
     assert (tmp_path / "recordings" / "hold_50kg.mcap").is_file()
     assert Path(tmp_path / "recordings").is_dir()
+
+
+def test_tf_poses_are_at_their_stamps():
+    """The /tf boom rotation equals the logged boom angle at the same instant (MuJoCo's poses
+    between steps are from the step's start; the loop brings them to t_k)."""
+    run = simulate("lower-fast", payload_kg=0.0)
+    b = run.boom
+    idx = np.searchsorted(b["t_s"], run.tf_t_s)
+    q = run.tf_quat_wxyz[:, 0]  # boom: a rotation about the pivot's axis (world -y)
+    angle = -2.0 * np.arctan2(q[:, 2], q[:, 0])
+    np.testing.assert_allclose(angle, b["phi_rad"][idx], atol=1e-12)
