@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hydraulics.circuit import DISP, P_A, P_B, P_L, HydraulicParams, flows, quadrant
+from hydraulics.circuit import DISP, P_A, P_B, P_L, Flows, HydraulicParams, flows, quadrant
 from hydraulics.friction import friction_force
 
 
@@ -24,14 +24,16 @@ def energy_balance(
     v_mps: np.ndarray,
     load_force_n: np.ndarray,
     params: HydraulicParams,
+    circuit_flows: Flows | None = None,
 ) -> dict[str, float]:
-    """Energies in joules over the run; ``state`` (N, N_STATES), the rest (N,)."""
+    """Energies in joules over the run; ``state`` (N, N_STATES), the rest (N,);
+    ``circuit_flows`` = ``flows(state, params)`` when the caller has them already."""
     s = np.asarray(state)
     dp = s[:, P_A] - s[:, P_B]
     n = params.pump.speed_rev_s
     shaft = n * s[:, DISP] * dp
     quad = quadrant(s[:, DISP], dp)
-    q = flows(s, params)
+    q = flows(s, params) if circuit_flows is None else circuit_flows
     p_a, p_b, p_l = s[:, P_A], s[:, P_B], s[:, P_L]
     out: dict[str, float] = {}
     for k, name in ((1, "I"), (2, "II"), (3, "III"), (4, "IV")):

@@ -225,8 +225,9 @@ def boom_signals(
     out["quadrant"] = quadrant(out["disp_m3"], out["dp_pa"]).astype(float)
     out["friction_n"] = friction_force(out["v_mps"], out["p_a_pa"], out["p_b_pa"], params.friction)
     out["cylinder_force_n"] = cylinder_force(state, out["v_mps"], params)
-    out["charge_flow_m3_s"] = flows(state, params).charge_line_out
-    energy = energy_balance(out["t_s"], state, out["v_mps"], out["load_force_n"], params)
+    q = flows(state, params)
+    out["charge_flow_m3_s"] = q.charge_line_out
+    energy = energy_balance(out["t_s"], state, out["v_mps"], out["load_force_n"], params, q)
     return out, energy
 
 
