@@ -99,7 +99,7 @@ class HydraulicActuator:
     ) -> None:
         self.model = model
         self.data = data
-        self.params = params
+        self._params = params
         ids = [int(model.actuator(n).id) for n in actuator_names]
         self.state_actuator_id = ids[0]
         self.force_actuator_ids = ids
@@ -151,6 +151,12 @@ class HydraulicActuator:
         f[nat.F_RETRACTED] = self.retracted_length_m
         f[nat.F_N_CYL] = self._n_cyl
         self._islot, self._fslot = i, f
+
+    @property
+    def params(self) -> HydraulicParams:
+        """The circuit's parameters, fixed for the actuator's life (the compiled callback holds
+        their step constants; build a new actuator to change them)."""
+        return self._params
 
     # -- inputs and outputs -------------------------------------------------------------------
     @property
