@@ -40,7 +40,6 @@ from dataclasses import asdict, dataclass, field
 from typing import Literal
 
 import numpy as np
-from scipy.signal import cont2discrete
 
 from hydraulics.charge import charge_capacitance
 from hydraulics.circuit import HydraulicParams
@@ -469,6 +468,8 @@ class LinearModel:
         if not (math.isfinite(sample_time_s) and sample_time_s > 0.0):
             raise ModelError(f"sample_time_s={sample_time_s!r} must be positive")
         b_aug = np.hstack([self.G, self.G_load])
+        from scipy.signal import cont2discrete  # here: importing scipy.signal costs ~1 s
+
         a_d, b_d, c_d, _d, _dt = cont2discrete(
             (self.F, b_aug, self.C, np.zeros((self.C.shape[0], 2))),
             sample_time_s,

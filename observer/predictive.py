@@ -37,7 +37,6 @@ from bisect import bisect_right
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import place_poles
 
 from hydraulics.circuit import HydraulicParams
 from hydraulics.parameters import Parameters, param
@@ -230,6 +229,8 @@ def design(
     a_s = np.linalg.solve(s_x, A @ s_x)
     c_s = np.linalg.solve(s_y, C @ s_x)
     try:
+        from scipy.signal import place_poles  # here: importing scipy.signal costs ~1 s
+
         l_s = place_poles(a_s.T, c_s.T, targets).gain_matrix.T
     except ValueError as exc:
         raise ObserverDesignError(f"pole placement at {targets} failed: {exc}") from None
