@@ -149,3 +149,19 @@ def test_compare_plot(tmp_path, capsys):
     assert not list(tmp_path.glob("*.partial*"))
     assert main(["compare", "--plot", str(tmp_path / "x.svg")]) == 2
     assert "is written as .png" in capsys.readouterr().err
+
+
+def test_plant_set_cli(tmp_path, capsys):
+    """`run --plant-set` reaches the recording's metadata; a non-machine name exits 2."""
+    from skidsteer.cli import main
+    from skidsteer.record import load_metadata
+
+    out = tmp_path / "r.mcap"
+    args = ["run", "hold", "--plant-set", "hydraulics.bulk_modulus_pa=1e9", "--out", str(out)]
+    assert main(args) == 0
+    assert load_metadata(out)["plant_overrides"] == {"hydraulics.bulk_modulus_pa": 1e9}
+    capsys.readouterr()
+    bad = ["run", "hold", "--plant-set", "observer.horizon_steps=6", "--out", str(tmp_path / "x")]
+    assert main(bad) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "only hydraulics" in err[0]
