@@ -159,7 +159,10 @@ class Machine:
 
     def cylinder_length_at(self, phi_rad: float) -> float:
         """Pin-to-pin cylinder length at boom angle ``phi_rad`` (kinematics only)."""
-        d = mujoco.MjData(self.model)
+        d = self.__dict__.get("_scratch")
+        if d is None:  # one scratch MjData (allocating one per call was most of a run's set-up)
+            d = self._scratch = mujoco.MjData(self.model)
+        d.qpos[:] = self.model.qpos0
         d.qpos[self.boom_qpos_adr] = phi_rad
         mujoco.mj_kinematics(self.model, d)
         mujoco.mj_tendon(self.model, d)
