@@ -115,23 +115,23 @@ def score(
             t_alarm = float(onsets[j])
             rows.append(
                 {
-                    "t_true_s": c.t_s,
+                    "t_true_s": float(c.t_s),
                     "t_alarm_s": t_alarm,
-                    "lead_s": round(c.t_s - t_alarm, 6),
-                    "first": c.first,
-                    "direction": c.direction,
-                    "graze": c.t_s - prev < graze_s,
+                    "lead_s": round(float(c.t_s) - t_alarm, 6),
+                    "first": bool(c.first),
+                    "direction": int(c.direction),
+                    "graze": bool(c.t_s - prev < graze_s),
                 }
             )
         else:
             rows.append(
                 {
-                    "t_true_s": c.t_s,
+                    "t_true_s": float(c.t_s),
                     "t_alarm_s": None,
                     "lead_s": None,
-                    "first": c.first,
-                    "direction": c.direction,
-                    "graze": c.t_s - prev < graze_s,
+                    "first": bool(c.first),
+                    "direction": int(c.direction),
+                    "graze": bool(c.t_s - prev < graze_s),
                 }
             )
         prev = c.t_s

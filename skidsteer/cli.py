@@ -278,7 +278,10 @@ def cmd_plot(args: argparse.Namespace) -> int:
         raise UsageError(f"--out {str(out)!r} must end in .png")
     if not out.parent.is_dir():
         raise UsageError(f"--out {str(out)!r}: directory {str(out.parent)!r} does not exist")
-    plot_recording(path, out)
+    try:
+        plot_recording(path, out)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     print(out)
     return 0
 
@@ -460,7 +463,7 @@ def cmd_view(args: argparse.Namespace) -> int:
             raise UsageError(f"--save {args.save!r}: directory {str(out.parent)!r} does not exist")
     try:
         saved = recording_to_rerun(path, rrd_path=args.save, spawn=args.save is None)
-    except NoDisplayError as exc:
+    except (NoDisplayError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     if saved is not None:
         print(saved)

@@ -65,7 +65,9 @@ import mcap.writer as _mcap_writer
 import numpy as np
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from google.protobuf.message import DecodeError
 from mcap.data_stream import RecordBuilder
+from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
 from mcap.records import (
@@ -857,7 +859,17 @@ def _columns_from_messages(msg_type: type[Any], messages: list[Any]) -> dict[str
 
 
 def read_recording(path: str | os.PathLike[str]) -> Recording:
-    """Read a recording written by :func:`write_recording` with mcap's own reader."""
+    """Read a recording written by :func:`write_recording` with mcap's own reader; a file that
+    is not a complete MCAP recording raises ValueError naming it."""
+    try:
+        return _read_recording(path)
+    except (McapError, struct.error, EOFError, DecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(
+            f"{path}: not a readable MCAP recording ({type(exc).__name__}: {exc})"
+        ) from None
+
+
+def _read_recording(path: str | os.PathLike[str]) -> Recording:
     decoders = DecoderFactory()
     with open(path, "rb") as fh:
         reader = make_reader(fh, decoder_factories=[decoders])

@@ -18,6 +18,7 @@ Built-in scenarios are registered by name (dm_control-style decorator); users wr
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 import tomllib
 from collections.abc import Callable
@@ -82,6 +83,12 @@ def builtin(name: str, ramp_s: float | None = None) -> Scenario:
         )
     if ramp_s is None:
         return _BUILDERS[name]()
+    with_ramp = [n for n, b in _BUILDERS.items() if "ramp_s" in inspect.signature(b).parameters]
+    if name not in with_ramp:
+        raise ValueError(
+            f"scenario {name!r} has no joystick ramp; scenario.ramp_s applies to: "
+            f"{', '.join(with_ramp)}"
+        )
     if not math.isfinite(ramp_s) or not 0.01 <= ramp_s <= 5.0:
         raise ValueError(f"scenario.ramp_s={ramp_s!r} is outside the allowed range [0.01, 5] s")
     return _BUILDERS[name](ramp_s=ramp_s)

@@ -183,6 +183,7 @@ def test_cli_run_json_and_plot(tmp_path):
         (["run", "hold", "--out", "/nonexistent-dir/x.mcap"], "does not exist"),
         (["run", "hold", "--out", "x.txt"], ".mcap"),
         (["run", "BROKEN"], "TOML"),
+        (["run", "hold", "--set", "scenario.ramp_s=0.2"], "has no joystick ramp"),
     ],
 )
 def test_cli_bad_input_exit_2_and_nothing_written(tmp_path, args, needle):
@@ -228,3 +229,33 @@ def test_tf_poses_are_at_their_stamps():
     q = run.tf_quat_wxyz[:, 0]  # boom: a rotation about the pivot's axis (world -y)
     angle = -2.0 * np.arctan2(q[:, 2], q[:, 0])
     np.testing.assert_allclose(angle, b["phi_rad"][idx], atol=1e-12)
+
+
+@pytest.mark.parametrize("command", ["plot", "score", "view"])
+def test_cli_unreadable_recording_exit_2(tmp_path, command):
+    """A truncated or foreign file: one line naming it, exit 2, nothing written."""
+    good = tmp_path / "good.mcap"
+    assert _cli("run", "hold", "--out", str(good)).returncode == 0
+    bad = tmp_path / "cut.mcap"
+    bad.write_bytes(good.read_bytes()[:5000])
+    extra = {
+        "plot": ["--out", str(tmp_path / "p.png")],
+        "view": ["--save", str(tmp_path / "v.rrd")],
+    }
+    res = _cli(command, str(bad), *extra.get(command, []))
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "not a readable MCAP recording" in lines[0], res.stderr
+    assert not list(tmp_path.glob("p.png*")) and not list(tmp_path.glob("v.rrd*"))
+
+
+def test_cli_score_json_with_crossings(tmp_path):
+    """The lead table holds plain JSON values (it held numpy bools and failed to print)."""
+    import json
+
+    rec = tmp_path / "lf.mcap"
+    assert _cli("run", "lower-fast", "--out", str(rec)).returncode == 0
+    res = _cli("score", str(rec), "--json")
+    assert res.returncode == 0, res.stderr
+    crossings = json.loads(res.stdout)["observer"]["crossings"]
+    assert len(crossings) >= 10 and all(isinstance(c["first"], bool) for c in crossings)
