@@ -417,6 +417,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise UsageError("sweep takes no scenario.ramp_s; write a TOML scenario instead")
     _scenario(args.scenario)
     out = Path(args.out) if args.out else Path("recordings") / f"sweep_{Path(args.scenario).stem}"
+    if not args.out:
+        out.parent.mkdir(parents=True, exist_ok=True)  # the default place, as `run` makes it
     if not (out.parent if str(out.parent) else Path(".")).is_dir():
         raise UsageError(f"--out {str(out)!r}: directory {str(out.parent)!r} does not exist")
     print(f"sweep {args.scenario}: {len(args.payload_kg)} payloads", file=sys.stderr)
@@ -488,6 +490,8 @@ def cmd_tradeoff(args: argparse.Namespace) -> int:
     if any(h != v or not 1 <= h <= 40 for h, v in zip(horizons, args.horizons)):
         raise UsageError(f"--horizons {args.horizons}: whole numbers of samples, 1 to 40")
     out = Path(args.out)
+    if args.out == DEFAULT_TRADEOFF_OUT:
+        out.parent.mkdir(parents=True, exist_ok=True)  # the default place, as `run` makes it
     if not (out.parent if str(out.parent) else Path(".")).is_dir():
         raise UsageError(f"--out {str(out)!r}: directory {str(out.parent)!r} does not exist")
     print("simulating the reference runs", file=sys.stderr)
@@ -571,19 +575,20 @@ def cmd_compare(args: argparse.Namespace) -> int:
         print(json.dumps(rows, indent=2))
         return 0
     print(
-        f"{'case':<15} {'payload':>7} {'controller':<11} {'switches':>8} {'v p2p':>7} "
-        f"{'tracking':>8} {'lag':>6} {'t90':>6} {'dp min':>7} {'III pumping':>11} {'recovered':>9}"
+        f"{'case':<15} {'kg':>5} {'controller':<11} {'switches':>8} {'v p2p m/s':>9} "
+        f"{'track %':>7} {'lag s':>6} {'t90 s':>6} {'dp min bar':>10} {'III pump kJ':>11} "
+        f"{'recov. kJ':>9}"
     )
     for r in rows:
         e = r["energy_j"]
         print(
-            f"{r['case']:<15} {r['payload_kg']:7.0f} {r['controller']:<11} "
-            f"{r['quadrant_switches']:8d} "
-            f"{r['p2p_mps']:6.3f}m {100 * r['tracking']:7.1f}% {r['lag_s']:5.3f}s "
-            f"{r['t90_s']:5.2f}s {r['dp_min_bar']:6.1f}b "
-            f"{e['pump_shaft_quadrant_III_j'] / 1e3:9.2f}kJ "
-            f"{e['recovered_motoring_j'] / 1e3:7.2f}kJ"
+            f"{r['case']:<15} {r['payload_kg']:5.0f} {r['controller']:<11} "
+            f"{r['quadrant_switches']:8d} {r['p2p_mps']:9.3f} {100 * r['tracking']:7.1f} "
+            f"{r['lag_s']:6.3f} {r['t90_s']:6.2f} {r['dp_min_bar']:10.1f} "
+            f"{e['pump_shaft_quadrant_III_j'] / 1e3:11.2f} {e['recovered_motoring_j'] / 1e3:9.2f}"
         )
+    if any(math.isnan(r["lag_s"]) for r in rows):
+        print("(nan: the scenario has no lowering; the figures are about lowering)")
     if args.robustness:
         pred = [r for r in rows if r["controller"] == "predictive"]
         base = {(r["case"], r["payload_kg"]): r for r in rows if r["controller"] == "baseline"}
@@ -604,6 +609,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 CTL = ("baseline", "predictive")
+DEFAULT_TRADEOFF_OUT = "recordings/tradeoff"
 
 
 def robustness_cases(h: HydraulicParams | None = None) -> list[tuple[str, dict[str, float]]]:
@@ -716,7 +722,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="prediction horizons in samples of T (comma list)",
     )
     s.add_argument("--set", action="append", metavar="NAME=VALUE")
-    s.add_argument("--out", default="recordings/tradeoff", help="path stem for CSV and PNG")
+    s.add_argument("--out", default=DEFAULT_TRADEOFF_OUT, help="path stem for CSV and PNG")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_tradeoff)
 

@@ -76,7 +76,13 @@ def test_fast_step_is_the_linearly_implicit_step_of_derivatives(state, cmd, x, v
         return clamp_state(s + np.linalg.solve(np.eye(N_STATES) - h * jac, h * f), p)
 
     ref = reference(1.0)
-    # Where a difference straddles a corner of the (piecewise smooth) model it is no reference.
+    # Where a difference straddles a corner of the (piecewise smooth) model it is no reference:
+    # the swash-rate limit's kink (hypothesis found cmd = 0.3 V_max from rest, exactly on it),
+    pump = p.pump
+    rate = (np.clip(cmd, -pump.displacement_max_m3, pump.displacement_max_m3) - s[0]) / pump.tau_s
+    rate_max = pump.swash_rate_max_per_s * pump.displacement_max_m3
+    assume(abs(abs(rate) - rate_max) > 1e-3 * rate_max)
+    # and the others, seen as a central difference that changes when shrunk.
     assume(np.all(np.abs(reference(0.25) - ref) / SCALE <= 1e-5))
     fast = linearly_implicit_step(s, cmd, x, v, h, p)
     assert np.all(np.abs(fast - ref) / SCALE <= 1e-4)
