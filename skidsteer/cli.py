@@ -128,13 +128,14 @@ def cmd_info(args: argparse.Namespace) -> int:
     )
     print(f"  lift range: {lo:.4f} to {hi:.4f} rad ({math.degrees(hi - lo):.1f} deg)")
     print(
-        f"  {'phi [rad]':>10} {'x [m]':>8} {'dphi/dx':>9} {'J_D':>9} {'m_eq MuJoCo':>12} "
-        f"{'m_eq Eq.4':>10} {'F_L [kN]':>9}"
+        f"  {'phi [rad]':>10} {'x [m]':>8} {'dphi/dx':>13} {'J_D':>11} {'m_eq MuJoCo':>12} "
+        f"{'m_eq Eq.4':>10} {'F_L [kN]':>9}\n"
+        f"  {'':>10} {'':>8} {'[rad/m]':>13} {'[kg m^2]':>11} {'[kg]':>12} {'[kg]':>10}"
     )
     for p in points:
         print(
-            f"  {p['phi_rad']:10.4f} {p['extension_m']:8.4f} {p['dphi_dx_rad_per_m']:9.4f} "
-            f"{p['j_d_kg_m2']:9.1f} {p['m_eq_kg']:12.1f} {p['m_eq_eq4_kg']:10.1f} "
+            f"  {p['phi_rad']:10.4f} {p['extension_m']:8.4f} {p['dphi_dx_rad_per_m']:13.4f} "
+            f"{p['j_d_kg_m2']:11.1f} {p['m_eq_kg']:12.1f} {p['m_eq_eq4_kg']:10.1f} "
             f"{p['load_force_n'] / 1e3:9.3f}"
         )
     return 0
@@ -472,6 +473,43 @@ def cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from skidsteer.recording import read_recording
+
+    path = Path(args.path)
+    if not path.is_file():
+        raise UsageError(f"recording {str(path)!r} does not exist")
+    stem = Path(args.out) if args.out else path.with_suffix("")
+    if not (stem.parent if str(stem.parent) else Path(".")).is_dir():
+        raise UsageError(f"--out {str(stem)!r}: directory {str(stem.parent)!r} does not exist")
+    try:
+        rec = read_recording(path)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    written = []
+    for name, columns in (("boom", rec.boom), ("observer", rec.observer)):
+        if not columns:
+            continue
+        out = stem.with_name(f"{stem.name}.{name}.csv")
+        _write_columns_csv(columns, out)
+        written.append(str(out))
+    print("\n".join(written))
+    return 0
+
+
+def _write_columns_csv(columns: dict[str, np.ndarray], out: Path) -> None:
+    """One column per signal (names carry their SI unit), written to a temporary name first."""
+    names = list(columns)
+    table = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
+    tmp = out.with_name(out.name + ".partial")
+    try:
+        np.savetxt(tmp, table, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
+        tmp.replace(out)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
 def _number_list(text: str) -> list[float]:
     try:
         values = [float(v) for v in text.split(",") if v.strip()]
@@ -725,6 +763,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default=DEFAULT_TRADEOFF_OUT, help="path stem for CSV and PNG")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_tradeoff)
+
+    s = sub.add_parser("export", help="a recording's signals as CSV (for MATLAB, Excel, ...)")
+    s.add_argument("path")
+    s.add_argument(
+        "--out",
+        default=None,
+        metavar="STEM",
+        help="writes STEM.boom.csv (1 kHz) and STEM.observer.csv (default: next to the file)",
+    )
+    s.set_defaults(func=cmd_export)
 
     s = sub.add_parser("view", help="the recording on a Rerun timeline (3D boom + signals)")
     s.add_argument("path")

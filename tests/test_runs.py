@@ -259,3 +259,19 @@ def test_cli_score_json_with_crossings(tmp_path):
     assert res.returncode == 0, res.stderr
     crossings = json.loads(res.stdout)["observer"]["crossings"]
     assert len(crossings) >= 10 and all(isinstance(c["first"], bool) for c in crossings)
+
+
+def test_cli_export_csv_equals_the_run(tmp_path):
+    """`skidsteer export`: one CSV per channel, columns named as the recording's fields, the
+    values of the run to 10 significant digits."""
+    rec = tmp_path / "h.mcap"
+    assert _cli("run", "hold", "--payload-kg", "200", "--out", str(rec)).returncode == 0
+    res = _cli("export", str(rec), "--out", str(tmp_path / "h"))
+    assert res.returncode == 0, res.stderr
+    boom = np.genfromtxt(tmp_path / "h.boom.csv", delimiter=",", names=True)
+    run = simulate("hold", payload_kg=200.0)
+    np.testing.assert_allclose(boom["p_a_pa"], run.boom["p_a_pa"], rtol=1e-9)
+    np.testing.assert_allclose(boom["t_s"], run.boom["t_s"], atol=1e-12)
+    obs = np.genfromtxt(tmp_path / "h.observer.csv", delimiter=",", names=True)
+    assert len(obs) == len(run.observer["t_s"])
+    assert not list(tmp_path.glob("*.partial"))
