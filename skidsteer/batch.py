@@ -647,11 +647,14 @@ def run_and_score(
     payloads_kg: Sequence[float],
     overrides: dict[str, float] | None = None,
     seed: int = 0,
+    controller: str | None = None,
 ) -> list[dict[str, Any]]:
     """``skidsteer.evaluation``'s run-and-score job for a chunk of payloads, as one batch."""
     from skidsteer.evaluation import score_arrays
 
-    runs = simulate_batch(scenario, payloads_kg, overrides, seed, mjcf_xml=False)
+    runs = simulate_batch(
+        scenario, payloads_kg, overrides, seed, controller=controller, mjcf_xml=False
+    )
     return [
         {"payload_kg": float(p), "summary": r.summary(), "score": score_arrays(r.boom, r.observer)}
         for p, r in zip(payloads_kg, runs)
@@ -666,17 +669,21 @@ def sweep(
     executor: Executor | None = None,
     progress: Callable[[int, int], None] | None = None,
     chunks: int | None = None,
+    controller: str | None = None,
 ) -> list[dict[str, Any]]:
     """:func:`skidsteer.evaluation.sweep` with the runs batched: the same results (the runs
     are the single runs, bit for bit), ``chunks`` batches (default: 1 without an executor, 2
-    with one) spread over ``executor`` (a process pool, a Dask client's executor, ...)."""
+    with one) spread over ``executor`` (a process pool, a Dask client's executor, ...);
+    ``controller`` replaces the scenario's (``baseline`` or ``predictive``)."""
     payloads = [float(p) for p in payloads_kg]
     parts = _split(len(payloads), chunks or (2 if executor is not None else 1))
-    jobs = [([payloads[i] for i in part], dict(overrides or {}), seed) for part in parts]
+    jobs = [
+        ([payloads[i] for i in part], dict(overrides or {}), seed, controller) for part in parts
+    ]
     results: list[dict[str, Any]] = []
     if executor is None:
-        for chunk, ov, sd in jobs:
-            results.extend(run_and_score(scenario, chunk, ov, sd))
+        for chunk, ov, sd, ctl in jobs:
+            results.extend(run_and_score(scenario, chunk, ov, sd, ctl))
             if progress:
                 progress(len(results), len(payloads))
         return results

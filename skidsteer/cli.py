@@ -424,7 +424,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise UsageError(f"--out {str(out)!r}: directory {str(out.parent)!r} does not exist")
     print(f"sweep {args.scenario}: {len(args.payload_kg)} payloads", file=sys.stderr)
     results = sweep(
-        args.scenario, args.payload_kg, overrides, seed=args.seed, progress=print_progress
+        args.scenario,
+        args.payload_kg,
+        overrides,
+        seed=args.seed,
+        progress=print_progress,
+        controller=args.controller,
     )
     rows = sweep_rows(results)
     write_csv(rows, out.with_suffix(".csv"))
@@ -813,6 +818,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--set", action="append", metavar="NAME=VALUE")
     s.add_argument("--seed", type=_seed, default=0)
+    s.add_argument(
+        "--controller",
+        choices=("baseline", "predictive"),
+        default=None,
+        help="velocity controller (default: the scenario's, else baseline)",
+    )
     s.add_argument("--out", default=None, help="path stem for the CSV and PNG")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_sweep)

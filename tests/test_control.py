@@ -165,3 +165,14 @@ def test_plant_set_cli(tmp_path, capsys):
     assert main(bad) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "only hydraulics" in err[0]
+
+
+def test_sweep_takes_the_controller():
+    """batch.sweep(controller=...) runs the predictive controller, the same run as simulate()."""
+    from skidsteer import batch
+
+    (row,) = batch.sweep("lower-fast", [0.0], controller="predictive")
+    single = simulate("lower-fast", payload_kg=0.0, controller="predictive")
+    assert row["summary"]["controller"] == "predictive"
+    assert row["summary"]["quadrant_switches"] == single.quadrant_switches() == 0
+    assert row["summary"]["dp_min_pa"] == single.summary()["dp_min_pa"]
