@@ -54,7 +54,8 @@ class ObserverParams(Parameters):
         10.0,
         "samples",
         "chosen (docs/observer.md): n = 10, 50 ms; the paper's n = 6 (30 ms) gives leads near "
-        "25 ms on this truth",
+        "25 ms on this truth; inputs beyond control.reference_delay_s are held at the last "
+        "known one",
         ge=1.0,
         le=100.0,
     )
