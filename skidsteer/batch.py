@@ -83,6 +83,7 @@ from skidsteer.simulation import (
     Run,
     boom_signals,
     kinematic_schedule,
+    plant_params,
     run_params,
 )
 
@@ -324,6 +325,7 @@ def simulate_batch(
     executor: Executor | None = None,
     chunks: int | None = None,
     mjcf_xml: bool = True,
+    plant_overrides: dict[str, float] | None = None,
 ) -> list[Run]:
     """:func:`~skidsteer.simulation.simulate` of ``scenario`` at every payload, all at once.
 
@@ -353,11 +355,14 @@ def simulate_batch(
                 params,
                 controller,
                 mjcf_xml=mjcf_xml,
+                plant_overrides=plant_overrides,
             )
             for part in parts
         ]
         return [run for f in futures for run in f.result()]
-    return _simulate_batch(scenario, payloads, overrides, seeds, params, controller, mjcf_xml)
+    return _simulate_batch(
+        scenario, payloads, overrides, seeds, params, controller, mjcf_xml, plant_overrides
+    )
 
 
 def _simulate_batch(
@@ -368,6 +373,7 @@ def _simulate_batch(
     params: RunParams | None,
     controller_name: str | None,
     mjcf_xml: bool,
+    plant_overrides: dict[str, float] | None = None,
 ) -> list[Run]:
     # -- the set-up of simulate(), once ---------------------------------------------------------
     sc0 = resolve(scenario) if isinstance(scenario, str) else scenario
@@ -380,7 +386,8 @@ def _simulate_batch(
         if isinstance(s, bool) or not isinstance(s, int) or s < 0:
             raise ValueError(f"seed={s!r} must be a non-negative integer")
     rp, ctl_every = run_params(sc0, overrides, params)
-    hp = rp.hydraulics
+    hp = rp.hydraulics  # what the observers and the controllers are designed with
+    plant_hp = plant_params(rp, plant_overrides)  # the machines'
     dt = rp.simulation.timestep_s
     N = len(payloads)
     sensors = [Sensors(rp.sensors, np.random.default_rng(s)) for s in seeds]
@@ -422,9 +429,9 @@ def _simulate_batch(
     # -- the machines (Plant + plant.rest(phi0) of simulate, for all) ---------------------------
     fleet = Fleet(payloads, dt)
     mach = fleet.machine
-    if abs(mach.stroke_m - hp.cylinder.stroke_m) > 1e-3:
+    if abs(mach.stroke_m - plant_hp.cylinder.stroke_m) > 1e-3:
         raise ValueError(
-            f"hydraulics.cylinder.stroke_m={hp.cylinder.stroke_m!r} does not match "
+            f"hydraulics.cylinder.stroke_m={plant_hp.cylinder.stroke_m!r} does not match "
             f"the model's tendon range {mach.stroke_m:.4f} m (models/skidsteer.xml)"
         )
     lo, hi = mach.lift_range_rad()
@@ -432,12 +439,12 @@ def _simulate_batch(
     phi0 = lo + end_margin_rad + sc0.start_fraction * (hi - lo - 2 * end_margin_rad)
     fleet.pose(phi0)
     loads = fleet.load_force_n()
-    p_l = hp.charge.relief_setting_pa
+    p_l = plant_hp.charge.relief_setting_pa
     state0 = []
     for i in range(N):
-        s = initial_state(hp, holding_pressure_a(loads[i], p_l, hp), p_l)
-        s[S_A] = check_valve_target_opening(s[P_A], s[P_B], s[P_L], hp.pocv)
-        s[S_B] = check_valve_target_opening(s[P_B], s[P_A], s[P_L], hp.pocv)
+        s = initial_state(plant_hp, holding_pressure_a(loads[i], p_l, plant_hp), p_l)
+        s[S_A] = check_valve_target_opening(s[P_A], s[P_B], s[P_L], plant_hp.pocv)
+        s[S_B] = check_valve_target_opening(s[P_B], s[P_A], s[P_L], plant_hp.pocv)
         s[DISP] = 0.0
         state0.append(s)
     S = np.array(state0).T.copy()  # (N_STATES, N): row j is state j of every machine
@@ -451,10 +458,10 @@ def _simulate_batch(
     if rp.simulation.native >= 0.5:  # the compiled kernels, machine by machine (same bits)
         from hydraulics import native
 
-        c = np.array(step_constants(hp))
+        c = np.array(step_constants(plant_hp))
         step_batch, force_batch = native.step_many, native.force_many
     else:
-        c = step_constants(hp)
+        c = step_constants(plant_hp)
         force_batch = cylinder_force_kernel_batch
 
         def step_batch(S, cmd, x, v, dt, c):
@@ -616,7 +623,7 @@ def _simulate_batch(
             operator_cmd=joystick.copy(),
             load_force_n=torque[:, i] / arms,
             m_eq_kg=j_d[i] / (arms * arms),
-            params=hp,
+            params=plant_hp,
         )
         o = {key: ob[key][:, i].copy() for key in OBSERVER_SIGNALS}
         o["horizon_s"][:] = op.horizon_s
@@ -638,6 +645,8 @@ def _simulate_batch(
             run.extra["mjcf_xml"] = xml_of(payloads[i])
         run.extra["controller"] = controllers[0].name
         run.extra["energy_j"] = energy
+        if plant_overrides:
+            run.extra["plant_overrides"] = dict(sorted(plant_overrides.items()))
         runs.append(run)
     return runs
 
@@ -648,12 +657,19 @@ def run_and_score(
     overrides: dict[str, float] | None = None,
     seed: int = 0,
     controller: str | None = None,
+    plant_overrides: dict[str, float] | None = None,
 ) -> list[dict[str, Any]]:
     """``skidsteer.evaluation``'s run-and-score job for a chunk of payloads, as one batch."""
     from skidsteer.evaluation import score_arrays
 
     runs = simulate_batch(
-        scenario, payloads_kg, overrides, seed, controller=controller, mjcf_xml=False
+        scenario,
+        payloads_kg,
+        overrides,
+        seed,
+        controller=controller,
+        mjcf_xml=False,
+        plant_overrides=plant_overrides,
     )
     return [
         {"payload_kg": float(p), "summary": r.summary(), "score": score_arrays(r.boom, r.observer)}
@@ -670,20 +686,24 @@ def sweep(
     progress: Callable[[int, int], None] | None = None,
     chunks: int | None = None,
     controller: str | None = None,
+    plant_overrides: dict[str, float] | None = None,
 ) -> list[dict[str, Any]]:
     """:func:`skidsteer.evaluation.sweep` with the runs batched: the same results (the runs
     are the single runs, bit for bit), ``chunks`` batches (default: 1 without an executor, 2
     with one) spread over ``executor`` (a process pool, a Dask client's executor, ...);
-    ``controller`` replaces the scenario's (``baseline`` or ``predictive``)."""
+    ``controller`` replaces the scenario's (``baseline`` or ``predictive``);
+    ``plant_overrides`` change the machines only (the observer keeps the nominal model)."""
     payloads = [float(p) for p in payloads_kg]
     parts = _split(len(payloads), chunks or (2 if executor is not None else 1))
+    plant = dict(plant_overrides or {})
     jobs = [
-        ([payloads[i] for i in part], dict(overrides or {}), seed, controller) for part in parts
+        ([payloads[i] for i in part], dict(overrides or {}), seed, controller, plant)
+        for part in parts
     ]
     results: list[dict[str, Any]] = []
     if executor is None:
-        for chunk, ov, sd, ctl in jobs:
-            results.extend(run_and_score(scenario, chunk, ov, sd, ctl))
+        for chunk, ov, sd, ctl, pl in jobs:
+            results.extend(run_and_score(scenario, chunk, ov, sd, ctl, pl))
             if progress:
                 progress(len(results), len(payloads))
         return results

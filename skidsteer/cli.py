@@ -218,14 +218,19 @@ def _scenario(name_or_path: str, ramp_s: float | None = None):
         raise UsageError(str(exc)) from None
 
 
+def _plant_overrides(items: Sequence[str] | None) -> dict[str, float]:
+    plant_overrides, _ = parse_overrides(items or [], flag="--plant-set")
+    for name in plant_overrides:
+        if not name.startswith("hydraulics."):
+            raise UsageError(f"--plant-set {name!r}: only hydraulics.* parameters (the machine)")
+    return plant_overrides
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from skidsteer.simulation import simulate
 
     overrides, ramp = parse_overrides(args.set or [])
-    plant_overrides, _ = parse_overrides(args.plant_set or [], flag="--plant-set")
-    for name in plant_overrides:
-        if not name.startswith("hydraulics."):
-            raise UsageError(f"--plant-set {name!r}: only hydraulics.* parameters (the machine)")
+    plant_overrides = _plant_overrides(args.plant_set)
     sc = _scenario(args.scenario, ramp)
     payload = args.payload_kg if args.payload_kg is not None else sc.payload_kg
     if args.out is None:
@@ -416,6 +421,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     overrides, ramp = parse_overrides(args.set or [])
     if ramp is not None:
         raise UsageError("sweep takes no scenario.ramp_s; write a TOML scenario instead")
+    plant_overrides = _plant_overrides(args.plant_set)
     _scenario(args.scenario)
     out = Path(args.out) if args.out else Path("recordings") / f"sweep_{Path(args.scenario).stem}"
     if not args.out:
@@ -430,6 +436,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         seed=args.seed,
         progress=print_progress,
         controller=args.controller,
+        plant_overrides=plant_overrides,
     )
     rows = sweep_rows(results)
     write_csv(rows, out.with_suffix(".csv"))
@@ -823,6 +830,13 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("baseline", "predictive"),
         default=None,
         help="velocity controller (default: the scenario's, else baseline)",
+    )
+    s.add_argument(
+        "--plant-set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="change a hydraulics.* parameter of the machines only (the observer keeps the "
+        "nominal model: its robustness to model error); repeatable",
     )
     s.add_argument("--out", default=None, help="path stem for the CSV and PNG")
     s.add_argument("--json", action="store_true")

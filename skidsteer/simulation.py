@@ -231,6 +231,19 @@ def boom_signals(
     return out, energy
 
 
+def plant_params(rp: RunParams, plant_overrides: dict[str, float] | None) -> HydraulicParams:
+    """The machine's hydraulics: ``rp``'s, changed by ``plant_overrides`` (``hydraulics.*``
+    names only; the observer and the controller keep ``rp``'s)."""
+    for name in plant_overrides or {}:
+        if not name.startswith("hydraulics."):
+            raise ValueError(
+                f"plant override {name!r}: only hydraulics.* parameters belong to the plant"
+            )
+    if not plant_overrides:
+        return rp.hydraulics
+    return rp.with_overrides(dict(plant_overrides)).hydraulics
+
+
 def run_params(
     sc: Scenario, overrides: dict[str, float] | None, params: RunParams | None = None
 ) -> tuple[RunParams, int]:
@@ -280,13 +293,8 @@ def simulate(
         raise ValueError(f"seed={seed!r} must be a non-negative integer")
     rp, ctl_every = run_params(sc, overrides, params)
     plant_overrides = dict(plant_overrides or {})
-    for name in plant_overrides:
-        if not name.startswith("hydraulics."):
-            raise ValueError(
-                f"plant override {name!r}: only hydraulics.* parameters belong to the plant"
-            )
     hp = rp.hydraulics  # what the observer and the controller are designed with
-    plant_hp = rp.with_overrides(plant_overrides).hydraulics if plant_overrides else hp
+    plant_hp = plant_params(rp, plant_overrides)
     dt = rp.simulation.timestep_s
     rng = np.random.default_rng(seed)
     sensors = Sensors(rp.sensors, rng)

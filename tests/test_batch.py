@@ -272,3 +272,21 @@ def test_bad_batch_input():
         batch.simulate_batch("hold", [0.0], seed=[-1])
     with pytest.raises(ValueError, match="payload_kg"):
         batch.simulate_batch("hold", [0.0, 5000.0])
+
+
+def test_batch_plant_overrides_equal_the_single_runs():
+    """A model error in the machines only (the observer nominal): batch and simulate agree
+    bit for bit, and the truth moves while the observer's design does not."""
+    plant = {"hydraulics.bulk_modulus_pa": 0.96e9, "hydraulics.friction.coulomb_n": 1950.0}
+    payloads = [0.0, 150.0]
+    runs = batch.simulate_batch("lower-fast", payloads, plant_overrides=plant)
+    nominal = batch.simulate_batch("lower-fast", payloads)
+    for p, r, n in zip(payloads, runs, nominal):
+        s = simulate("lower-fast", payload_kg=p, plant_overrides=plant)
+        for key in s.boom:
+            np.testing.assert_array_equal(r.boom[key], s.boom[key], err_msg=key)
+        for key in s.observer:
+            np.testing.assert_array_equal(r.observer[key], s.observer[key], err_msg=key)
+        assert r.extra["plant_overrides"] == dict(sorted(plant.items()))
+        assert r.params == n.params
+        assert not np.array_equal(r.boom["dp_pa"], n.boom["dp_pa"])
