@@ -50,6 +50,8 @@ def hydraulic_actuator_spec(spec: mujoco.MjSpec, actuator_names: Sequence[str]) 
             act.actdim = N_STATES
 
 
+MAX_PROBES = 16  # MjData values a step's log row can copy (the compiled slot has room for these)
+
 _REGISTRY: dict[int, weakref.ref] = {}
 _NATIVE: set[int] = set()  # MjData ids with an installed native actuator
 _BACKEND: str | None = None
@@ -189,8 +191,8 @@ class HydraulicActuator:
         the step's start, and what MuJoCo computed from them). ``array`` must be a
         contiguous float64 view of MjData memory. Returns the (rows, N_STATES + probes)
         buffer; rows beyond ``rows`` are not written."""
-        if len(probes) > 16:
-            raise ValueError(f"{len(probes)} probes: at most 16")
+        if len(probes) > MAX_PROBES:
+            raise ValueError(f"{len(probes)} probes: at most {MAX_PROBES}")
         for arr, index in probes:
             if arr.dtype != np.float64 or not arr.flags.c_contiguous or arr.ndim != 1:
                 raise ValueError("probes must be contiguous 1-D float64 views of MjData")

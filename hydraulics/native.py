@@ -29,10 +29,10 @@ import numpy as np
 from numba import carray, cfunc, njit, types
 from numba.extending import intrinsic
 
+from hydraulics.actuator import MAX_PROBES
 from hydraulics.circuit import N_STATES, _make_kernels
 
 MAX_ACTUATORS = 16
-MAX_PROBES = 16
 
 # int64 slot
 I_STATE_ID = 0  # actuator id whose dyn callback advances the circuit

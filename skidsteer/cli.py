@@ -12,12 +12,9 @@ import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NoReturn
+from typing import Any, NoReturn
 
 import numpy as np
-
-if TYPE_CHECKING:
-    from hydraulics.circuit import HydraulicParams
 
 
 class UsageError(Exception):
@@ -219,10 +216,13 @@ def _scenario(name_or_path: str, ramp_s: float | None = None):
 
 
 def _plant_overrides(items: Sequence[str] | None) -> dict[str, float]:
+    from skidsteer.simulation import check_plant_overrides
+
     plant_overrides, _ = parse_overrides(items or [], flag="--plant-set")
-    for name in plant_overrides:
-        if not name.startswith("hydraulics."):
-            raise UsageError(f"--plant-set {name!r}: only hydraulics.* parameters (the machine)")
+    try:
+        check_plant_overrides(plant_overrides)
+    except ValueError as exc:
+        raise UsageError(f"--plant-set: {exc}") from None
     return plant_overrides
 
 
@@ -582,6 +582,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
             raise UsageError(f"--plot {args.plot!r}: directory {str(plot.parent)!r} does not exist")
     cases: list[tuple[str, dict[str, float]]] = [("nominal", {})]
     if args.robustness:
+        from skidsteer.evaluation import robustness_cases
         from skidsteer.simulation import run_params
 
         cases = robustness_cases(run_params(sc, overrides)[0].hydraulics)
@@ -662,29 +663,23 @@ CTL = ("baseline", "predictive")
 DEFAULT_TRADEOFF_OUT = "recordings/tradeoff"
 
 
-def robustness_cases(h: HydraulicParams | None = None) -> list[tuple[str, dict[str, float]]]:
-    """Issue 8's sweep around ``h`` (default: the defaults): bulk modulus +-20 %, seal friction
-    +-30 %, as changes of the machine only (the observer and controller keep ``h``)."""
-    if h is None:
-        from skidsteer.params import RunParams
+def _controller_arg(s: argparse.ArgumentParser) -> None:
+    s.add_argument(
+        "--controller",
+        choices=CTL,
+        default=None,
+        help="velocity controller (default: the scenario's, else baseline)",
+    )
 
-        h = RunParams().hydraulics
-    fr = h.friction
-    out = []
-    for k in (0.8, 1.0, 1.2):
-        for f in (0.7, 1.0, 1.3):
-            out.append(
-                (
-                    f"K{k:.1f} f{f:.1f}",
-                    {
-                        "hydraulics.bulk_modulus_pa": h.bulk_modulus_pa * k,
-                        "hydraulics.friction.coulomb_n": fr.coulomb_n * f,
-                        "hydraulics.friction.breakaway_n": fr.breakaway_n * f,
-                        "hydraulics.friction.viscous_n_s_m": fr.viscous_n_s_m * f,
-                    },
-                )
-            )
-    return out
+
+def _plant_set_arg(s: argparse.ArgumentParser) -> None:
+    s.add_argument(
+        "--plant-set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="change a hydraulics.* parameter of the machine only: the observer and the "
+        "controller keep the nominal model (model error); repeatable",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -721,21 +716,10 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME=VALUE",
         help="override a parameter (see `skidsteer params`); repeatable",
     )
-    s.add_argument(
-        "--plant-set",
-        action="append",
-        metavar="NAME=VALUE",
-        help="change a hydraulics.* parameter of the machine only: the observer and the "
-        "controller keep the nominal model (model error); repeatable",
-    )
+    _plant_set_arg(s)
     s.add_argument("--seed", type=_seed, default=0)
     s.add_argument("--out", default=None, help="recording path (.mcap)")
-    s.add_argument(
-        "--controller",
-        choices=("baseline", "predictive"),
-        default=None,
-        help="velocity controller (default: the scenario's, else baseline)",
-    )
+    _controller_arg(s)
     s.add_argument(
         "--view",
         action="store_true",
@@ -825,19 +809,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--set", action="append", metavar="NAME=VALUE")
     s.add_argument("--seed", type=_seed, default=0)
-    s.add_argument(
-        "--controller",
-        choices=("baseline", "predictive"),
-        default=None,
-        help="velocity controller (default: the scenario's, else baseline)",
-    )
-    s.add_argument(
-        "--plant-set",
-        action="append",
-        metavar="NAME=VALUE",
-        help="change a hydraulics.* parameter of the machines only (the observer keeps the "
-        "nominal model: its robustness to model error); repeatable",
-    )
+    _controller_arg(s)
+    _plant_set_arg(s)
     s.add_argument("--out", default=None, help="path stem for the CSV and PNG")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_sweep)

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from hydraulics.circuit import HydraulicParams
 from observer import scoring
 from observer.predictive import ObserverParams, replay
 from skidsteer.params import RunParams
@@ -395,3 +396,26 @@ def control_metrics(run: Any) -> dict[str, float]:
         "t90_s": float(t[np.argmax(x <= x[0] - 0.9 * travel)]),
         "dp_min_bar": float(b["dp_pa"].min() / 1e5),
     }
+
+
+def robustness_cases(h: HydraulicParams | None = None) -> list[tuple[str, dict[str, float]]]:
+    """Issue 8's sweep around ``h`` (default: the defaults): bulk modulus +-20 %, seal friction
+    +-30 %, as changes of the machine only (the observer and controller keep ``h``)."""
+    if h is None:
+        h = HydraulicParams()
+    fr = h.friction
+    out = []
+    for k in (0.8, 1.0, 1.2):
+        for f in (0.7, 1.0, 1.3):
+            out.append(
+                (
+                    f"K{k:.1f} f{f:.1f}",
+                    {
+                        "hydraulics.bulk_modulus_pa": h.bulk_modulus_pa * k,
+                        "hydraulics.friction.coulomb_n": fr.coulomb_n * f,
+                        "hydraulics.friction.breakaway_n": fr.breakaway_n * f,
+                        "hydraulics.friction.viscous_n_s_m": fr.viscous_n_s_m * f,
+                    },
+                )
+            )
+    return out

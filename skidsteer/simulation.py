@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -231,14 +232,20 @@ def boom_signals(
     return out, energy
 
 
-def plant_params(rp: RunParams, plant_overrides: dict[str, float] | None) -> HydraulicParams:
-    """The machine's hydraulics: ``rp``'s, changed by ``plant_overrides`` (``hydraulics.*``
-    names only; the observer and the controller keep ``rp``'s)."""
-    for name in plant_overrides or {}:
+def check_plant_overrides(names: Iterable[str]) -> None:
+    """Only hydraulics.* parameters belong to the machine (the rest is controller, observer,
+    sensors, simulation)."""
+    for name in names:
         if not name.startswith("hydraulics."):
             raise ValueError(
                 f"plant override {name!r}: only hydraulics.* parameters belong to the plant"
             )
+
+
+def plant_params(rp: RunParams, plant_overrides: dict[str, float] | None) -> HydraulicParams:
+    """The machine's hydraulics: ``rp``'s, changed by ``plant_overrides`` (``hydraulics.*``
+    names only; the observer and the controller keep ``rp``'s)."""
+    check_plant_overrides(plant_overrides or {})
     if not plant_overrides:
         return rp.hydraulics
     return rp.with_overrides(dict(plant_overrides)).hydraulics

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from skidsteer.evaluation import control_metrics
+from skidsteer.evaluation import control_metrics, robustness_cases
 from skidsteer.simulation import simulate
 
 
@@ -48,15 +48,9 @@ def test_loaded_runs_lose_nothing(pairs, payload):
     assert pred["switches"] == 0
 
 
+# The four corners of issue 8's sweep (the K x friction grid of `compare --robustness`).
 _CORNERS = [
-    {
-        "hydraulics.bulk_modulus_pa": k,
-        "hydraulics.friction.coulomb_n": 1500.0 * f,
-        "hydraulics.friction.breakaway_n": 2500.0 * f,
-        "hydraulics.friction.viscous_n_s_m": 8000.0 * f,
-    }
-    for k in (0.96e9, 1.44e9)
-    for f in (0.7, 1.3)
+    dict(robustness_cases())[name] for name in ("K0.8 f0.7", "K0.8 f1.3", "K1.2 f0.7", "K1.2 f1.3")
 ]
 
 
@@ -176,3 +170,14 @@ def test_sweep_takes_the_controller():
     assert row["summary"]["controller"] == "predictive"
     assert row["summary"]["quadrant_switches"] == single.quadrant_switches() == 0
     assert row["summary"]["dp_min_pa"] == single.summary()["dp_min_pa"]
+
+
+def test_queued_plan_is_the_plan_of_each_value():
+    """The baseline maps the queued joystick values in one comprehension; it must give the
+    floats planned_command_m3 gives one by one (the observer's future inputs)."""
+    from hydraulics.circuit import HydraulicParams
+    from skidsteer.control import BaselineVelocityController, ControlParams
+
+    ctl = BaselineVelocityController(HydraulicParams(), ControlParams())
+    queue = [-1.2, -1.0, -0.37, 0.0, 0.004, 0.5, 1.0, 1.3]
+    assert ctl.planned_commands_m3(queue) == [ctl.planned_command_m3(u) for u in queue]
