@@ -8,8 +8,9 @@ circuit is advanced by one linearly-implicit step and ``act_dot`` is set to
 ``mjcb_act_bias`` each cylinder receives its share of the net force at the current state.
 
 MuJoCo's callbacks are process-global: one dispatcher serves every installed actuator and
-finds it by the ``MjData`` it is called with. MuJoCo refuses to compile a model while act
-callbacks are installed, so compile first, then install.
+finds it by the ``MjData`` and the actuator id it is called with, so one model may carry
+several circuits (a fleet of machines in :mod:`skidsteer.batch`). MuJoCo refuses to compile a
+model while act callbacks are installed, so compile first, then install.
 
 Two backends run the same step: ``native=False`` calls the Python kernels from Python
 callbacks (the readable reference); ``native=True`` installs the numba-compiled callback of
@@ -24,6 +25,7 @@ the circuit state and any MjData values (probes) as MuJoCo saw them in that step
 from __future__ import annotations
 
 import math
+import threading
 import weakref
 from collections.abc import Sequence
 
@@ -52,28 +54,50 @@ def hydraulic_actuator_spec(spec: mujoco.MjSpec, actuator_names: Sequence[str]) 
 
 MAX_PROBES = 16  # MjData values a step's log row can copy (the compiled slot has room for these)
 
-_REGISTRY: dict[int, weakref.ref] = {}
+# id(MjData) -> {actuator id: the Python-backend actuator driving it}
+_REGISTRY: dict[int, dict[int, weakref.ref]] = {}
 _NATIVE: set[int] = set()  # MjData ids with an installed native actuator
 _BACKEND: str | None = None
+# Installing and removing touch process-global tables: one thread at a time (re-entrant: a
+# collected actuator's finalizer may run inside a locked section).
+_LOCK = threading.RLock()
+
+
+def _lookup(d: mujoco.MjData, actuator_id: int) -> HydraulicActuator | None:
+    routes = _REGISTRY.get(id(d))
+    ref = routes.get(actuator_id) if routes is not None else None
+    return ref() if ref is not None else None
 
 
 def _dispatch_dyn(m: mujoco.MjModel, d: mujoco.MjData, actuator_id: int) -> float:
-    ref = _REGISTRY.get(id(d))
-    actuator = ref() if ref is not None else None
+    actuator = _lookup(d, actuator_id)
     if actuator is not None and actuator_id == actuator.state_actuator_id:
         actuator.advance(d)
     return 0.0
 
 
 def _dispatch_bias(m: mujoco.MjModel, d: mujoco.MjData, actuator_id: int) -> float:
-    ref = _REGISTRY.get(id(d))
-    actuator = ref() if ref is not None else None
+    actuator = _lookup(d, actuator_id)
     if actuator is None:
         return 0.0
     return actuator.force_per_cylinder_n
 
 
+def _drop_python(data_id: int, actuator: HydraulicActuator | None) -> None:
+    """Take ``actuator``'s routes (None: the collected ones) out of the Python registry."""
+    routes = _REGISTRY.get(data_id, {})
+    for a in [a for a, ref in routes.items() if ref() is actuator]:
+        del routes[a]
+    if not routes:
+        _REGISTRY.pop(data_id, None)
+
+
 def _release_native(nat, data: mujoco.MjData, int_slot: np.ndarray) -> None:
+    with _LOCK:
+        _release_native_locked(nat, data, int_slot)
+
+
+def _release_native_locked(nat, data: mujoco.MjData, int_slot: np.ndarray) -> None:
     global _BACKEND
     nat.unregister(data, int_slot)
     if not nat.registered(data):
@@ -98,6 +122,8 @@ class HydraulicActuator:
         actuator_names: Sequence[str],
         retracted_length_m: float,
         native: bool = False,
+        *,
+        slots: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
         self.model = model
         self.data = data
@@ -131,14 +157,30 @@ class HydraulicActuator:
         self._probes: list[tuple[np.ndarray, int]] = []
         self._finalizer: weakref.finalize | None = None
         if self.native:
-            self._native_slots()
+            self._native_slots(slots)
 
-    def _native_slots(self) -> None:
+    def _native_slots(self, slots: tuple[np.ndarray, np.ndarray] | None) -> None:
         from hydraulics import native as nat
 
         self._nat = nat
-        i = np.zeros(nat.I_SIZE, dtype=np.int64)
-        f = np.zeros(nat.F_SIZE)
+        if slots is None:
+            i = np.zeros(nat.I_SIZE, dtype=np.int64)
+            f = np.zeros(nat.F_SIZE)
+        else:  # rows of the caller's arrays: a fleet sets every command in one write
+            i, f = slots
+            if (
+                i.shape != (nat.I_SIZE,)
+                or i.dtype != np.int64
+                or f.shape != (nat.F_SIZE,)
+                or f.dtype != np.float64
+                or not (i.flags.c_contiguous and f.flags.c_contiguous)
+            ):
+                raise ValueError(
+                    f"slots must be contiguous int64 ({nat.I_SIZE},) and float64 "
+                    f"({nat.F_SIZE},) arrays, got {i.dtype}{i.shape} and {f.dtype}{f.shape}"
+                )
+            i[:] = 0
+            f[:] = 0.0
         sid = self.state_actuator_id
         i[nat.I_STATE_ID] = sid
         i[nat.I_ACT] = self._act.ctypes.data
@@ -274,10 +316,14 @@ class HydraulicActuator:
 
     # -- installation -------------------------------------------------------------------------
     def install(self) -> HydraulicActuator:
+        with _LOCK:
+            return self._install()
+
+    def _install(self) -> HydraulicActuator:
         global _BACKEND
         backend = "native" if self.native else "python"
-        for key in [k for k, ref in _REGISTRY.items() if ref() is None]:
-            del _REGISTRY[key]  # collected while installed
+        for key in list(_REGISTRY):
+            _drop_python(key, None)  # collected while installed
         if _BACKEND == "python" and not _REGISTRY:
             _BACKEND = None
         if _BACKEND not in (None, backend):
@@ -287,7 +333,9 @@ class HydraulicActuator:
             )
         _BACKEND = backend
         if self.native:
-            self._nat.register(self.data, self._islot, self._fslot)
+            self._nat.register(
+                self.data, self.model.nu, self.force_actuator_ids, self._islot, self._fslot
+            )
             dyn, bias = self._nat.callbacks()
             _NATIVE.add(id(self.data))
             # A slot left in the table after its actuator is gone would be read by the next
@@ -298,13 +346,19 @@ class HydraulicActuator:
                     self, _release_native, self._nat, self.data, self._islot
                 )
         else:
-            _REGISTRY[id(self.data)] = weakref.ref(self)
+            routes = _REGISTRY.setdefault(id(self.data), {})
+            for a in self.force_actuator_ids:
+                routes[a] = weakref.ref(self)
             dyn, bias = _dispatch_dyn, _dispatch_bias
         mujoco.set_mjcb_act_dyn(dyn)
         mujoco.set_mjcb_act_bias(bias)
         return self
 
     def uninstall(self) -> None:
+        with _LOCK:
+            self._uninstall()
+
+    def _uninstall(self) -> None:
         global _BACKEND
         if self.native:
             if self._finalizer is not None:
@@ -314,7 +368,7 @@ class HydraulicActuator:
             if not self._nat.registered(self.data):
                 _NATIVE.discard(id(self.data))
         else:
-            _REGISTRY.pop(id(self.data), None)
+            _drop_python(id(self.data), self)
         if not _REGISTRY and not _NATIVE:
             mujoco.set_mjcb_act_dyn(None)
             mujoco.set_mjcb_act_bias(None)

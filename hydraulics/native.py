@@ -8,7 +8,9 @@ function pointer, so ``mj_step(m, d, nstep=N)`` runs N coupled steps without Pyt
 
 MuJoCo hands a callback only ``(m, d, actuator_id)``. Each installed actuator therefore owns
 two small arrays (its *slot*: addresses into its ``MjData`` and the numbers it needs), and a
-process-global table maps the ``MjData`` address to the slot. The compiled code reaches that
+process-global table maps each ``MjData`` address to a *route*, an array over the model's
+actuators holding the slot of each one's hydraulic actuator (several circuits can share one
+model: :mod:`skidsteer.batch` puts a fleet of machines in one). The compiled code reaches that
 table through an external symbol resolved by ``llvmlite.binding.add_symbol``, which keeps the
 compiled functions cacheable across processes (numba's cache in ``__pycache__``).
 """
@@ -18,7 +20,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +34,7 @@ from numba.extending import intrinsic
 from hydraulics.actuator import MAX_PROBES
 from hydraulics.circuit import N_STATES, _make_kernels
 
-MAX_ACTUATORS = 16
+MAX_DATAS = 64  # MjData with native actuators at once (each may hold many actuators)
 
 # int64 slot
 I_STATE_ID = 0  # actuator id whose dyn callback advances the circuit
@@ -46,7 +48,8 @@ I_LOG_ROW = 7  # next row to write
 I_LOG_ROWS = 8  # rows in the buffer
 I_LOG_COLS = 9
 I_N_PROBES = 10
-I_PROBES = 11  # MAX_PROBES addresses of doubles to copy into each log row
+I_FLOAT_SLOT = 11  # address of the float slot
+I_PROBES = 12  # MAX_PROBES addresses of doubles to copy into each log row
 I_SIZE = I_PROBES + MAX_PROBES
 
 # float64 slot
@@ -62,9 +65,11 @@ F_CONST = 8  # the StepConstants
 N_CONST = 40
 F_SIZE = F_CONST + N_CONST
 
-# The table: [d address, int slot address, float slot address] per installed actuator.
-_TABLE = np.zeros(3 * MAX_ACTUATORS, dtype=np.int64)
-_SYMBOL = "skidsteer_hydraulics_native_table_v1"
+# The table: [d address, route address, route length] per MjData. A route holds, for each
+# actuator id of the model, the address of its hydraulic actuator's int slot (0: none).
+_TABLE = np.zeros(3 * MAX_DATAS, dtype=np.int64)
+_ROUTES: dict[int, np.ndarray] = {}  # d address -> its route (kept alive here)
+_SYMBOL = "skidsteer_hydraulics_native_table_v2"
 ll.add_symbol(_SYMBOL, _TABLE.ctypes.data)
 
 
@@ -206,11 +211,17 @@ cylinder_force_kernel_native = _inline(_force_py)
 
 
 @_jit
-def _find(d_addr):
+def _find(d_addr, actuator_id):
+    """(int slot, float slot) addresses of ``actuator_id``'s hydraulic actuator, or (0, 0)."""
     table = _table_ptr()
-    for j in range(MAX_ACTUATORS):
+    for j in range(MAX_DATAS):
         if table[3 * j] == d_addr:
-            return table[3 * j + 1], table[3 * j + 2]
+            if actuator_id < 0 or actuator_id >= table[3 * j + 2]:
+                return 0, 0
+            ia = _int_slot(table[3 * j + 1])[actuator_id]
+            if ia == 0:
+                return 0, 0
+            return ia, _int_slot(ia)[I_FLOAT_SLOT]
     return 0, 0
 
 
@@ -271,7 +282,7 @@ def _make_callbacks(source_hash: str) -> tuple[Any, Any]:
     def act_dyn(m, d, actuator_id):
         if len(source_hash) == 0:  # never: the hash is in the closure for the cache key
             return -1.0
-        ia, fa = _find(_address(d))
+        ia, fa = _find(_address(d), actuator_id)
         if ia != 0:
             _advance(ia, fa, actuator_id)
         return 0.0
@@ -279,7 +290,7 @@ def _make_callbacks(source_hash: str) -> tuple[Any, Any]:
     def act_bias(m, d, actuator_id):
         if len(source_hash) == 0:
             return -1.0
-        ia, fa = _find(_address(d))
+        ia, fa = _find(_address(d), actuator_id)
         if ia == 0:
             return 0.0
         return _float_slot(fa)[F_FORCE_PER_CYL]
@@ -330,37 +341,57 @@ def time_address(data: mujoco.MjData) -> int:
     return addr
 
 
-def register(data: mujoco.MjData, int_slot: np.ndarray, float_slot: np.ndarray) -> None:
-    """Route the callbacks for ``data`` to this slot (one actuator per MjData)."""
+def register(
+    data: mujoco.MjData,
+    n_actuators: int,
+    actuator_ids: Sequence[int],
+    int_slot: np.ndarray,
+    float_slot: np.ndarray,
+) -> None:
+    """Route the callbacks for ``actuator_ids`` of ``data`` (a model with ``n_actuators``)
+    to this slot; an actuator already routed elsewhere is taken over."""
     d_addr = int(data._address)
-    free = None
-    for j in range(MAX_ACTUATORS):
-        if _TABLE[3 * j] == d_addr or (free is None and _TABLE[3 * j] == 0):
-            free = j
-            if _TABLE[3 * j] == d_addr:
-                break
-    if free is None:
-        raise RuntimeError(f"at most {MAX_ACTUATORS} native hydraulic actuators at once")
-    _TABLE[3 * free + 1] = int_slot.ctypes.data
-    _TABLE[3 * free + 2] = float_slot.ctypes.data
-    _TABLE[3 * free] = d_addr
+    route = _ROUTES.get(d_addr)
+    if route is None or route.size != n_actuators:
+        free = [j for j in range(MAX_DATAS) if _TABLE[3 * j] in (0, d_addr)]
+        if not free:
+            raise RuntimeError(f"native hydraulic actuators on at most {MAX_DATAS} MjData at once")
+        route = np.zeros(n_actuators, dtype=np.int64)
+        j = free[0]
+        _TABLE[3 * j : 3 * j + 3] = 0
+        _ROUTES[d_addr] = route
+        _TABLE[3 * j + 1] = route.ctypes.data
+        _TABLE[3 * j + 2] = n_actuators
+        _TABLE[3 * j] = d_addr
+    int_slot[I_FLOAT_SLOT] = float_slot.ctypes.data
+    for a in actuator_ids:
+        if not 0 <= a < n_actuators:
+            raise ValueError(f"actuator id {a} outside 0..{n_actuators - 1}")
+        route[a] = int_slot.ctypes.data
 
 
 def unregister(data: mujoco.MjData, int_slot: np.ndarray | None = None) -> bool:
-    """Remove ``data``'s slot (only if it is ``int_slot``, when given: a later actuator on
-    the same MjData keeps its own); True when no native actuator is left."""
+    """Remove ``data``'s routes (only those to ``int_slot``, when given: a later actuator on
+    the same MjData keeps its own); True when no native actuator is left anywhere."""
     d_addr = int(data._address)
-    for j in range(MAX_ACTUATORS):
-        if _TABLE[3 * j] == d_addr and (
-            int_slot is None or _TABLE[3 * j + 1] == int_slot.ctypes.data
-        ):
-            _TABLE[3 * j : 3 * j + 3] = 0
-    return not _TABLE[0::3].any()
+    route = _ROUTES.get(d_addr)
+    if route is not None:
+        if int_slot is None:
+            route[:] = 0
+        else:
+            route[route == int_slot.ctypes.data] = 0
+        if not route.any():
+            for j in range(MAX_DATAS):
+                if _TABLE[3 * j] == d_addr:
+                    _TABLE[3 * j : 3 * j + 3] = 0
+            del _ROUTES[d_addr]
+    return not _ROUTES
 
 
 def registered(data: mujoco.MjData) -> bool:
     """Whether some native actuator is installed for ``data``."""
-    return bool((_TABLE[0::3] == int(data._address)).any())
+    route = _ROUTES.get(int(data._address))
+    return route is not None and bool(route.any())
 
 
 def callbacks() -> tuple[object, object]:

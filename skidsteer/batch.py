@@ -1,15 +1,14 @@
 """Many runs at once: :func:`simulate` for a list of payloads (and seeds) in one MuJoCo model.
 
-MuJoCo's batch stepping (``mujoco.rollout``) refuses Python callbacks, and one callback per
-machine is what makes a single run slow, so here the machines are copies of the loader in one
-``MjModel`` (non-interacting: the loader has no contacts), driven through ``ctrl`` with the
-force from the hydraulic circuit, which is integrated outside MuJoCo and vectorised over the
-machines. The arithmetic is the single run's, operation for operation:
+The machines are copies of the Plant's loader, hydraulic actuators included, in one
+``MjModel`` (non-interacting: the loader has no contacts), each with its own circuit: one
+:class:`hydraulics.actuator.HydraulicActuator` per machine, all served by the compiled
+callback (:mod:`hydraulics.native` routes each actuator id to its machine's slot). So one
+``mj_step(nstep=...)`` advances every machine between two events, and the Python left per
+control sample is vectorised over machines. The arithmetic is the single run's:
 
-* the circuit step is :func:`hydraulics.circuit.step_kernel_batch`, the array build of the very
-  expressions :class:`hydraulics.actuator.HydraulicActuator` evaluates on floats (same bits);
-* ``mj_step1`` / force into ``ctrl`` / ``mj_step2`` is ``mj_step`` with the act callbacks; the
-  hydraulic state advances as MuJoCo's Euler update of ``act`` does (``s + dt * act_dot``);
+* the circuit step is the one the single run's callback computes (same kernel, same bits;
+  ``simulation.native=0`` runs the Python callbacks instead, the same bits again);
 * each machine's rows of the combined model are computed by the same code as its own model
   (tree-local dynamics), so the runs come out bit-identical to :func:`simulate`;
 * the observer is :func:`observer.predictive.observer_step` on arrays; sensors, controllers and
@@ -17,13 +16,12 @@ machines. The arithmetic is the single run's, operation for operation:
 
 One caveat: MuJoCo solves the constraints of all machines together, so while machines sit on
 an end stop (an active tendon or joint limit) their solutions can differ from the single runs'
-in the last bits (a few 1e-15 relative in tests/test_batch.py; the built-in scenarios never
+in the last bits (tests/test_batch.py bounds it at 1e-9 relative; the built-in scenarios never
 reach the stops). ``load_force_n`` comes from the boom subtree's centre of mass, equal to
 :meth:`~skidsteer.machine.Machine.gravity_torque_nm`'s per-body sum to about 5e-16.
 
-With ``executor``, :func:`simulate_batch` spreads chunks of payloads over processes (or a Dask
-cluster); on few cores that gains little for one sweep of 64 (the per-step cost is numpy's
-per-call overhead, nearly the same for 32 machines as for 64).
+With ``executor``, :func:`simulate_batch` spreads chunks of payloads over processes (or a
+Dask cluster); threads gain nothing here (the Python between two events holds the GIL).
 """
 
 from __future__ import annotations
@@ -37,7 +35,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from hydraulics.actuator import hydraulic_actuator_spec
+from hydraulics.actuator import HydraulicActuator, hydraulic_actuator_spec
 from hydraulics.circuit import (
     DISP,
     N_STATES,
@@ -46,11 +44,8 @@ from hydraulics.circuit import (
     P_L,
     S_A,
     S_B,
-    cylinder_force_kernel_batch,
     holding_pressure_a,
     initial_state,
-    step_constants,
-    step_kernel_batch,
 )
 from hydraulics.valves import check_valve_target_opening
 from observer.predictive import (
@@ -83,6 +78,7 @@ from skidsteer.simulation import (
     Run,
     boom_signals,
     kinematic_schedule,
+    next_event,
     plant_params,
     run_params,
 )
@@ -123,7 +119,7 @@ def _copy_option(dst: Any, src: Any) -> None:
 
 
 class Fleet:
-    """N loaders in one MjModel (prefix ``m<i>/``), lift force through ``ctrl``.
+    """N loaders in one MjModel (prefix ``m<i>/``), each with the Plant's hydraulic actuators.
 
     ``machine`` is a single :class:`~skidsteer.machine.Machine` (first payload) for everything
     that does not depend on the payload (kinematics, end stops, gains).
@@ -133,6 +129,7 @@ class Fleet:
         self.payloads_kg = [float(p) for p in payloads_kg]
         single = payload_spec(self.payloads_kg[0])
         single.option.timestep = timestep_s
+        hydraulic_actuator_spec(single, LIFT_TENDONS)
         self.machine = Machine(self.payloads_kg[0], model=single.compile())
         parent = mujoco.MjSpec()
         _copy_option(parent.option, single.option)
@@ -140,6 +137,7 @@ class Fleet:
         # they leave the dynamics alone and only cost kinematics; then a copy per payload.
         base = payload_spec(self.payloads_kg[0])
         base.option.timestep = timestep_s
+        hydraulic_actuator_spec(base, LIFT_TENDONS)  # the Plant's actuators, one circuit each
         for geom in list(base.geoms):
             base.delete(geom)
         for i, p in enumerate(self.payloads_kg):
@@ -155,6 +153,7 @@ class Fleet:
         def ids(fn, name: str) -> np.ndarray:
             return np.array([fn(f"m{i}/{name}") for i in range(n)], dtype=np.intp)
 
+        self.lift_names = [[f"m{i}/{t}" for t in LIFT_TENDONS] for i in range(n)]
         self.lift_ids = [ids(lambda s: m.actuator(s).id, t) for t in LIFT_TENDONS]
         self.tilt_act = ids(lambda s: m.actuator(s).id, TILT_ACTUATOR)
         self.boom_joint = ids(lambda s: m.joint(s).id, BOOM_JOINT)
@@ -164,6 +163,8 @@ class Fleet:
         self.tilt_dof = ids(lambda s: m.joint(s).dofadr[0], TILT_JOINT)
         self.boom_body = ids(lambda s: m.body(s).id, "boom")
         self.tf_body = np.stack([ids(lambda s: m.body(s).id, b) for b in TF_BODIES], axis=1)
+        # act of machine i's circuit: act[act_index[:, i]] (state j in row j)
+        self.act_index = m.actuator_actadr[self.lift_ids[0]][None, :] + np.arange(N_STATES)[:, None]
         mach = self.machine
         self.retracted_length_m = mach.retracted_length_m
         self.stroke_m = mach.stroke_m
@@ -324,7 +325,6 @@ def simulate_batch(
     *,
     executor: Executor | None = None,
     chunks: int | None = None,
-    mjcf_xml: bool = True,
     plant_overrides: dict[str, float] | None = None,
 ) -> list[Run]:
     """:func:`~skidsteer.simulation.simulate` of ``scenario`` at every payload, all at once.
@@ -334,8 +334,7 @@ def simulate_batch(
     returns (see the module docstring); ``seed`` is one seed for all or one per payload.
     ``wall_s`` of each run is its share of the batch loop. With ``executor`` the payloads are
     cut into ``chunks`` (default 2) contiguous batches, each run in one task (results in
-    order). ``mjcf_xml=False`` leaves out ``extra["mjcf_xml"]`` (a few ms per run: needed only
-    to record the model with the run).
+    order).
     """
     payloads = [float(p) for p in payloads_kg]
     if not payloads:
@@ -354,14 +353,19 @@ def simulate_batch(
                 [seeds[i] for i in part],
                 params,
                 controller,
-                mjcf_xml=mjcf_xml,
                 plant_overrides=plant_overrides,
             )
             for part in parts
         ]
         return [run for f in futures for run in f.result()]
     return _simulate_batch(
-        scenario, payloads, overrides, seeds, params, controller, mjcf_xml, plant_overrides
+        scenario,
+        payloads,
+        overrides,
+        seeds,
+        params,
+        controller,
+        plant_overrides,
     )
 
 
@@ -372,7 +376,6 @@ def _simulate_batch(
     seeds: list[int],
     params: RunParams | None,
     controller_name: str | None,
-    mjcf_xml: bool,
     plant_overrides: dict[str, float] | None = None,
 ) -> list[Run]:
     # -- the set-up of simulate(), once ---------------------------------------------------------
@@ -410,7 +413,6 @@ def _simulate_batch(
     controllers = [make_controller() for _ in range(N if per_machine else 1)]
     n_ref = samples(rp.control.reference_delay_s, rp.control.period_s)
     references = [DelayLine(n_ref) for _ in controllers]
-    transport = DelayLine(samples(rp.control.transport_delay_s, dt))
 
     op = rp.observer
     template = PredictiveObserver(hp, op, kinematic_schedule() if op.scheduled >= 0.5 else None)
@@ -428,6 +430,7 @@ def _simulate_batch(
 
     # -- the machines (Plant + plant.rest(phi0) of simulate, for all) ---------------------------
     fleet = Fleet(payloads, dt)
+    m, d = fleet.model, fleet.data
     mach = fleet.machine
     if abs(mach.stroke_m - plant_hp.cylinder.stroke_m) > 1e-3:
         raise ValueError(
@@ -437,189 +440,175 @@ def _simulate_batch(
     lo, hi = mach.lift_range_rad()
     end_margin_rad = 0.02  # start clear of the end stops
     phi0 = lo + end_margin_rad + sc0.start_fraction * (hi - lo - 2 * end_margin_rad)
+    native = rp.simulation.native >= 0.5
+    retracted = mach.retracted_length_m
+    if native:
+        from hydraulics import native as nat
+
+        int_slots = np.zeros((N, nat.I_SIZE), dtype=np.int64)
+        float_slots = np.zeros((N, nat.F_SIZE))
+    actuators: list[HydraulicActuator] = []
+    probes: list[list[tuple[np.ndarray, int]]] = []
     fleet.pose(phi0)
     loads = fleet.load_force_n()
+    j_d = np.array([fleet.j_d_kg_m2(i) for i in range(N)])
+    com = d.subtree_com.reshape(-1)
     p_l = plant_hp.charge.relief_setting_pa
-    state0 = []
     for i in range(N):
+        act = HydraulicActuator(
+            m,
+            d,
+            plant_hp,
+            fleet.lift_names[i],
+            retracted,
+            native=native,
+            slots=(int_slots[i], float_slots[i]) if native else None,
+        )
         s = initial_state(plant_hp, holding_pressure_a(loads[i], p_l, plant_hp), p_l)
         s[S_A] = check_valve_target_opening(s[P_A], s[P_B], s[P_L], plant_hp.pocv)
         s[S_B] = check_valve_target_opening(s[P_B], s[P_A], s[P_L], plant_hp.pocv)
         s[DISP] = 0.0
-        state0.append(s)
-    S = np.array(state0).T.copy()  # (N_STATES, N): row j is state j of every machine
-    j_d = np.array([fleet.j_d_kg_m2(i) for i in range(N)])
-    m, d = fleet.model, fleet.data
-    mujoco.mj_forward(m, d)  # Plant.install
-
-    lift0, lift1 = fleet.lift_ids
-    n_cyl = len(fleet.lift_ids)
-    retracted = fleet.retracted_length_m
-    if rp.simulation.native >= 0.5:  # the compiled kernels, machine by machine (same bits)
-        from hydraulics import native
-
-        c = np.array(step_constants(plant_hp))
-        step_batch, force_batch = native.step_many, native.force_many
-    else:
-        c = step_constants(plant_hp)
-        force_batch = cylinder_force_kernel_batch
-
-        def step_batch(S, cmd, x, v, dt, c):
-            return np.array(step_kernel_batch(*S, cmd, x, v, dt, c))
-
+        act.set_state(s)
+        actuators.append(act)
+        lift = int(fleet.lift_ids[0][i])
+        c3 = 3 * int(fleet.boom_body[i])
+        # What simulate() logs each step (its probes), for this machine's rows.
+        probes.append(
+            [
+                (d.qpos, int(fleet.boom_qpos[i])),
+                (d.actuator_length, lift),
+                (d.actuator_velocity, lift),
+                (d.actuator_moment, int(fleet.moment_adr[i])),
+                (com, c3),
+                (com, c3 + 1),
+                (com, c3 + 2),
+            ]
+        )
+    d.time = 0.0
     joystick = scs[0].joystick(np.arange(n_steps) * dt)
-
-    states = np.zeros((n_steps, N_STATES, N))
-    cmd_log = np.zeros((n_steps, N))
-    phi_log = np.zeros((n_steps, N))
-    # What MuJoCo computed from the state entering each step: row 0 before the first (what the
-    # sensors read at k = 0), row k + 1 right after mj_step1 of step k (logged as step k).
-    len_log = np.zeros((n_steps + 1, N))
-    vel_log = np.zeros((n_steps + 1, N))
-    arm_log = np.zeros((n_steps + 1, N))
-    com_log = np.zeros((n_steps + 1, N, 3))
-    length, velocity, qpos, moment = (
-        d.actuator_length,
-        d.actuator_velocity,
-        d.qpos,
-        d.actuator_moment,
-    )
-    subtree_com, ctrl = d.subtree_com, d.ctrl
-    boom_qpos, moment_adr, boom_body = fleet.boom_qpos, fleet.moment_adr, fleet.boom_body
-    len_log[0] = length[lift0]
-    vel_log[0] = velocity[lift0]
-    arm_log[0] = moment[moment_adr]
-    com_log[0] = subtree_com[boom_body]
-    tf_body = fleet.tf_body
+    o_cmd = np.zeros((n_steps, N))  # V_d per step and machine (held between control samples)
     margin, arm = op.alarm_margin_pa, op.alarm_arm_pa
-    step1, step2 = mujoco.mj_step1, mujoco.mj_step2
-    cmd = np.zeros(N)
-
-    disp_cmd: Any = 0.0
+    n_transport = samples(rp.control.transport_delay_s, dt)  # D/A delay in plant steps
+    disp_cmd: Any = np.zeros(N)
     u_prev: Any = 0.0
-    last_time = d.time  # the actuator's first call, in Plant.install's mj_forward
-    last_v = velocity[lift0]
+
+    act_index, lift0 = fleet.act_index, fleet.lift_ids[0]
+    installed: list[HydraulicActuator] = []
+    logs: list[np.ndarray] = []
     wall0 = time.perf_counter()
-    for k in range(n_steps):
-        if k % ctl_every == 0:
-            t = k * dt
-            x_meas = len_log[k] - retracted
-            if noisy_measure:
-                ys = [
-                    sensors[i].measure(float(S[DISP][i]), float(S[P_A][i]), float(S[P_B][i]), xm)
-                    for i, xm in enumerate(x_meas.tolist())
-                ]
-                y0, y1, y2, y_x = (np.array(col) for col in zip(*ys))
-            else:
-                y0, y1, y2, y_x = S[DISP], S[P_A], S[P_B], x_meas
-            u_raw = float(joystick[k])
-            if per_machine:
-                planned_l, future_l = [], []
-                for i, (ctl, ref) in enumerate(zip(controllers, references)):
-                    u_delayed = ref.push(sensors[i].joystick(u_raw))
-                    planned_i, queued = ctl.plan_m3(
-                        u_delayed, ref.contents(), float(obs.load[i]), float(y2[i])
-                    )
-                    planned_l.append(planned_i)
-                    future_l.append(
-                        (queued + [queued[-1] if queued else planned_i] * n_h)[: n_h - 1]
-                    )
-                planned: Any = np.array(planned_l)
-                future = [np.array(col) for col in zip(*future_l)] if n_h > 1 else []
-            else:
-                ctl, ref = controllers[0], references[0]
-                u_delayed = ref.push(sensors[0].joystick(u_raw))
-                planned, queued = ctl.plan_m3(u_delayed, ref.contents())
-                future = (queued + [queued[-1] if queued else planned] * n_h)[: n_h - 1]
-            i_ob = k // ctl_every
-            pred = obs.update(y0, y1, y2, planned, future, y_x)
-            ob["dp_pred_pa"][i_ob] = pred
-            dp_meas = y1 - y2
-            disp_cmd = planned
-            if predictive:
-                disp_cmd = np.array(
-                    [
-                        ctl.govern_m3(planned_l[i], dpm, pr)
-                        for i, (ctl, dpm, pr) in enumerate(
-                            zip(controllers, dp_meas.tolist(), ob["dp_pred_pa"][i_ob])
+    try:
+        for act in actuators:
+            installed.append(act.install())
+        mujoco.mj_forward(m, d)  # Plant.install
+        logs = [act.start_log(n_steps, pr) for act, pr in zip(actuators, probes)]
+        k = 0
+        while k < n_steps:
+            if k % ctl_every == 0:
+                t = k * dt
+                S = d.act[act_index]  # (N_STATES, N): row j is state j of every machine
+                x_meas = d.actuator_length[lift0] - retracted
+                if noisy_measure:
+                    ys = [
+                        sensors[i].measure(
+                            float(S[DISP][i]), float(S[P_A][i]), float(S[P_B][i]), xm
                         )
+                        for i, xm in enumerate(x_meas.tolist())
                     ]
+                    y0, y1, y2, y_x = (np.array(col) for col in zip(*ys))
+                else:
+                    y0, y1, y2, y_x = S[DISP], S[P_A], S[P_B], x_meas
+                u_raw = float(joystick[k])
+                if per_machine:
+                    planned_l, future_l = [], []
+                    for i, (ctl, ref) in enumerate(zip(controllers, references)):
+                        u_delayed = ref.push(sensors[i].joystick(u_raw))
+                        planned_i, queued = ctl.plan_m3(
+                            u_delayed, ref.contents(), float(obs.load[i]), float(y2[i])
+                        )
+                        planned_l.append(planned_i)
+                        future_l.append(
+                            (queued + [queued[-1] if queued else planned_i] * n_h)[: n_h - 1]
+                        )
+                    planned: Any = np.array(planned_l)
+                    future = [np.array(col) for col in zip(*future_l)] if n_h > 1 else []
+                else:
+                    ctl, ref = controllers[0], references[0]
+                    u_delayed = ref.push(sensors[0].joystick(u_raw))
+                    planned, queued = ctl.plan_m3(u_delayed, ref.contents())
+                    future = (queued + [queued[-1] if queued else planned] * n_h)[: n_h - 1]
+                i_ob = k // ctl_every
+                pred = obs.update(y0, y1, y2, planned, future, y_x)
+                ob["dp_pred_pa"][i_ob] = pred
+                dp_meas = y1 - y2
+                disp_cmd = planned
+                if predictive:
+                    disp_cmd = np.array(
+                        [
+                            ctl.govern_m3(planned_l[i], dpm, pr)
+                            for i, (ctl, dpm, pr) in enumerate(
+                                zip(controllers, dp_meas.tolist(), ob["dp_pred_pa"][i_ob])
+                            )
+                        ]
+                    )
+                    changed = disp_cmd != planned
+                    if changed.any():
+                        obs.shift_input(changed, disp_cmd - planned)
+                ob["dp_pred_constant_pa"][i_ob] = obs.predict([disp_cmd] * (n_h - 1))
+                ob["dp_pred_extrapolated_pa"][i_ob] = obs.predict(
+                    [disp_cmd + (disp_cmd - u_prev) * float(j) for j in range(1, n_h)]
                 )
-                changed = disp_cmd != planned
-                if changed.any():
-                    obs.shift_input(changed, disp_cmd - planned)
-            ob["dp_pred_constant_pa"][i_ob] = obs.predict([disp_cmd] * (n_h - 1))
-            ob["dp_pred_extrapolated_pa"][i_ob] = obs.predict(
-                [disp_cmd + (disp_cmd - u_prev) * float(j) for j in range(1, n_h)]
-            )
-            u_prev = disp_cmd
-            ob["t_s"][i_ob] = t
-            ob["dp_hat_pa"][i_ob] = obs.dp_hat
-            ob["load_force_hat_n"][i_ob] = obs.load
-            ob["alarm"][i_ob] = _alarms(dp_meas, pred, margin, arm)
-            ob["alarm_constant"][i_ob] = _alarms(
-                dp_meas, ob["dp_pred_constant_pa"][i_ob], margin, arm
-            )
-            ob["alarm_extrapolated"][i_ob] = _alarms(
-                dp_meas, ob["dp_pred_extrapolated_pa"][i_ob], margin, arm
-            )
-        applied = transport.push(disp_cmd)
-        # Log the state at t (before the step), as simulate() does.
-        states[k] = S
-        cmd_log[k] = disp_cmd
-        phi_log[k] = qpos[boom_qpos]
-        if k % tf_every == 0:
-            mujoco.mj_kinematics(m, d)  # poses at t_k, as simulate() takes them
-            i_tf = k // tf_every
-            tf_t[i_tf] = k * dt
-            tf_pos[i_tf] = d.xpos[tf_body]
-            tf_quat[i_tf] = d.xquat[tf_body]
-        # plant.step(applied): mj_step with HydraulicActuator.advance in its act callback.
-        step1(m, d)
-        v = vel_log[k + 1] = velocity[lift0]
-        len_log[k + 1] = length[lift0]
-        x = len_log[k + 1] - retracted
-        arm_log[k + 1] = moment[moment_adr]
-        com_log[k + 1] = subtree_com[boom_body]
-        force = force_batch(S[P_A], S[P_B], v, c) / n_cyl
-        ctrl[lift0] = force
-        ctrl[lift1] = force
-        now = d.time
-        if abs(now - last_time - dt) < 1e-12:
-            v_mid = v + 0.5 * (v - last_v)
-        else:
-            v_mid = v
-        last_time, last_v = now, v
-        x_mid = x + 0.5 * dt * v_mid
-        cmd[:] = applied
-        nxt = step_batch(S, cmd, x_mid, v_mid, dt, c)
-        S = S + (nxt - S) / dt * dt
-        step2(m, d)
+                u_prev = disp_cmd
+                ob["t_s"][i_ob] = t
+                ob["dp_hat_pa"][i_ob] = obs.dp_hat
+                ob["load_force_hat_n"][i_ob] = obs.load
+                ob["alarm"][i_ob] = _alarms(dp_meas, pred, margin, arm)
+                ob["alarm_constant"][i_ob] = _alarms(
+                    dp_meas, ob["dp_pred_constant_pa"][i_ob], margin, arm
+                )
+                ob["alarm_extrapolated"][i_ob] = _alarms(
+                    dp_meas, ob["dp_pred_extrapolated_pa"][i_ob], margin, arm
+                )
+            if k % tf_every == 0:
+                i_tf = k // tf_every
+                tf_t[i_tf] = k * dt
+                mujoco.mj_kinematics(m, d)  # poses at t_k, as simulate() takes them
+                tf_pos[i_tf] = d.xpos[fleet.tf_body]
+                tf_quat[i_tf] = d.xquat[fleet.tf_body]
+            nxt = next_event(k, n_steps, ctl_every, tf_every, n_transport)
+            o_cmd[k:nxt] = disp_cmd
+            applied = o_cmd[k - n_transport] if k >= n_transport else 0.0
+            if native:
+                float_slots[:, nat.F_CMD] = applied
+            else:
+                for act, u in zip(actuators, np.broadcast_to(applied, (N,)).tolist()):
+                    act.disp_cmd_m3 = u
+            mujoco.mj_step(m, d, nstep=nxt - k)
+            k = nxt
+        rows = [act.stop_log() for act in actuators]
+    finally:
+        for act in installed:
+            act.uninstall()
     wall = time.perf_counter() - wall0
+    if any(r != n_steps for r in rows):
+        raise RuntimeError(f"the actuators logged {min(rows)} of {n_steps} steps")
 
     # -- per run: the derived signals of simulate() ---------------------------------------------
-    plant_spec = payload_spec(payloads[0])  # the Plant's spec, as simulate() records it
-    plant_spec.option.timestep = dt
-    hydraulic_actuator_spec(plant_spec, LIFT_TENDONS)
-
-    def xml_of(payload_kg: float) -> str:
-        spec = plant_spec.copy()
-        set_payload(spec, payload_kg)
-        spec.compile()
-        return spec.to_xml()
-
-    torque = fleet.gravity_torque_nm(com_log[1:])
+    torque = fleet.gravity_torque_nm(
+        np.stack([log[:, N_STATES + 4 : N_STATES + 7] for log in logs], axis=1)
+    )
     t_s = np.arange(n_steps) * dt
     runs = []
     for i in range(N):
-        arms = arm_log[1:, i]
+        log = logs[i]
+        pose = log[:, N_STATES + 1 :]
+        arms = pose[:, 2]
         out, energy = boom_signals(
             t_s.copy(),
-            states[:, :, i],
-            phi_rad=phi_log[:, i].copy(),
-            x_m=len_log[1:, i] - retracted,
-            v_mps=vel_log[1:, i].copy(),
-            disp_cmd_m3=cmd_log[:, i].copy(),
+            log[:, :N_STATES],
+            phi_rad=log[:, N_STATES].copy(),
+            x_m=pose[:, 0] - retracted,
+            v_mps=pose[:, 1].copy(),
+            disp_cmd_m3=o_cmd[:, i].copy(),
             operator_cmd=joystick.copy(),
             load_force_n=torque[:, i] / arms,
             m_eq_kg=j_d[i] / (arms * arms),
@@ -641,8 +630,6 @@ def _simulate_batch(
             wall / N,
             observer=o,
         )
-        if mjcf_xml:
-            run.extra["mjcf_xml"] = xml_of(payloads[i])
         run.extra["controller"] = controllers[0].name
         run.extra["energy_j"] = energy
         if plant_overrides:
@@ -668,7 +655,6 @@ def run_and_score(
         overrides,
         seed,
         controller=controller,
-        mjcf_xml=False,
         plant_overrides=plant_overrides,
     )
     return [

@@ -23,6 +23,22 @@ from skidsteer.machine import LIFT_TENDONS, Machine, payload_spec
 DEFAULT_TIMESTEP_S = 1e-3
 
 
+def plant_spec(payload_kg: float, timestep_s: float = DEFAULT_TIMESTEP_S) -> mujoco.MjSpec:
+    """The Plant's model as an MjSpec: the loader with ``payload_kg``, ``timestep_s`` and the
+    lift actuators turned into the hydraulic pair."""
+    spec = payload_spec(payload_kg)
+    spec.option.timestep = timestep_s
+    hydraulic_actuator_spec(spec, LIFT_TENDONS)
+    return spec
+
+
+def plant_mjcf_xml(payload_kg: float, timestep_s: float = DEFAULT_TIMESTEP_S) -> str:
+    """The MJCF a run at ``payload_kg`` and ``timestep_s`` simulates (saved with its recording)."""
+    spec = plant_spec(payload_kg, timestep_s)
+    spec.compile()  # to_xml writes a compiled spec
+    return spec.to_xml()
+
+
 class Plant:
     """Machine (multibody) + hydraulic actuator, posed and at rest, ready to step.
 
@@ -40,9 +56,7 @@ class Plant:
         native: bool = False,
     ) -> None:
         self.params = params if params is not None else HydraulicParams()
-        spec = payload_spec(payload_kg)
-        spec.option.timestep = timestep_s
-        hydraulic_actuator_spec(spec, LIFT_TENDONS)
+        spec = plant_spec(payload_kg, timestep_s)
         self.spec = spec
         model = spec.compile()
         self.machine = Machine(payload_kg, model=model)

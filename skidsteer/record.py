@@ -55,9 +55,7 @@ def run_metadata(run: Run) -> dict[str, Any]:
 
 def save_run(run: Run, path: str | Path) -> Path:
     """Write ``run`` to ``path`` (crash-safe, deterministic: no wall-clock value is written)."""
-    attachments = {}
-    if "mjcf_xml" in run.extra:
-        attachments["skidsteer.xml"] = run.extra["mjcf_xml"].encode("utf-8")
+    attachments = {"skidsteer.xml": run.mjcf_xml().encode("utf-8")}
     return write_recording(
         path,
         boom=run.boom,

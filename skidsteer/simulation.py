@@ -104,6 +104,17 @@ class Run:
     def payload_kg(self) -> float:
         return self.scenario.payload_kg
 
+    def mjcf_xml(self) -> str:
+        """The MJCF of the simulated machine (recorded with the run), built on first use: it
+        costs about a millisecond and only a recording needs it."""
+        xml = self.extra.get("mjcf_xml")
+        if xml is None:
+            from skidsteer.plant import plant_mjcf_xml
+
+            xml = plant_mjcf_xml(self.payload_kg, self.params.simulation.timestep_s)
+            self.extra["mjcf_xml"] = xml
+        return xml
+
     def quadrant_switches(self) -> int:
         """Switches between quadrants III and IV while lowering (both sides lowering)."""
         q = self.boom["quadrant"]
@@ -274,6 +285,18 @@ def run_params(
     return rp, ctl_every
 
 
+def next_event(k: int, n_steps: int, ctl_every: int, tf_every: int, n_transport: int) -> int:
+    """The first step after ``k`` at which Python must act: a control sample, a /tf sample,
+    the transport delay handing on a new command, or the end; MuJoCo runs the steps between
+    in one ``mj_step(nstep=...)``."""
+    return min(
+        n_steps,
+        (k // ctl_every + 1) * ctl_every,
+        (k // tf_every + 1) * tf_every,
+        n_transport + ((k - n_transport) // ctl_every + 1) * ctl_every,
+    )
+
+
 def simulate(
     scenario: Scenario | str,
     payload_kg: float | None = None,
@@ -412,12 +435,7 @@ def simulate(
                 tf_t[i] = k * dt
                 tf_pos[i] = d.xpos[body_ids]
                 tf_quat[i] = d.xquat[body_ids]
-            nxt = min(
-                n_steps,
-                (k // ctl_every + 1) * ctl_every,
-                (k // tf_every + 1) * tf_every,
-                n_transport + ((k - n_transport) // ctl_every + 1) * ctl_every,
-            )
+            nxt = next_event(k, n_steps, ctl_every, tf_every, n_transport)
             o_cmd[k:nxt] = disp_cmd
             # The transport delay hands on the command of n steps ago (0 before that).
             plant.actuator.disp_cmd_m3 = o_cmd[k - n_transport] if k >= n_transport else 0.0
@@ -451,7 +469,6 @@ def simulate(
     for key in ("alarm", "alarm_constant", "alarm_extrapolated"):
         ob[key] = ob[key].astype(bool)
     run = Run(sc, rp, seed, out, tf_t, TF_BODIES, tf_pos, tf_quat, wall, observer=ob)
-    run.extra["mjcf_xml"] = plant.spec.to_xml()
     run.extra["controller"] = controller.name
     run.extra["energy_j"] = energy
     if plant_overrides:

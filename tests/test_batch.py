@@ -23,8 +23,8 @@ from hydraulics.circuit import (
 )
 from skidsteer import batch
 from skidsteer.evaluation import _run_and_score
-from skidsteer.machine import payload_spec
 from skidsteer.operator import JoystickProfile
+from skidsteer.plant import Plant
 from skidsteer.scenarios import Scenario
 from skidsteer.simulation import simulate
 
@@ -194,7 +194,7 @@ def test_batch_equals_the_single_runs(scenario, payloads, overrides, seed, contr
     for p, sd, b in zip(payloads, seeds, runs):
         s = simulate(scenario, payload_kg=p, overrides=overrides, seed=sd, controller=controller)
         _assert_same_run(b, s)
-        assert b.extra["mjcf_xml"] == s.extra["mjcf_xml"]
+        assert b.mjcf_xml() == s.mjcf_xml()
 
 
 def test_end_stops_stay_within_1e_9():
@@ -210,7 +210,7 @@ def test_end_stops_stay_within_1e_9():
         start_fraction=0.6,
     )
     payloads = [0.0, 840.0]
-    runs = batch.simulate_batch(sc, payloads, mjcf_xml=False)
+    runs = batch.simulate_batch(sc, payloads)
     for p, b in zip(payloads, runs):
         s = simulate(sc, payload_kg=p)
         x = s.boom["x_m"]
@@ -222,9 +222,9 @@ def test_end_stops_stay_within_1e_9():
 
 def test_chunks_on_an_executor_give_the_same_runs():
     payloads = [0.0, 200.0, 400.0]
-    whole = batch.simulate_batch("hold", payloads, mjcf_xml=False)
+    whole = batch.simulate_batch("hold", payloads)
     with ThreadPoolExecutor(2) as ex:
-        split = batch.simulate_batch("hold", payloads, executor=ex, chunks=2, mjcf_xml=False)
+        split = batch.simulate_batch("hold", payloads, executor=ex, chunks=2)
     assert [r.payload_kg for r in split] == payloads
     for a, b in zip(split, whole):
         for key in a.boom:
@@ -242,24 +242,30 @@ def test_batched_sweep_returns_the_sweep_results():
 
 
 def test_fleet_machines_are_the_single_models():
-    """Each machine's rows of the combined model are its own model's (masses, inertias,
-    kinematics, joints, tendons, actuators; the lift gain is 1 = force through ctrl)."""
+    """Each machine's rows of the combined model are its own Plant model's (masses, inertias,
+    kinematics, joints, tendons, the hydraulic actuators and their activations)."""
     payloads = [0.0, 333.0, 1680.0]
     fleet = batch.Fleet(payloads, 1e-3)
     m = fleet.model
     for i, p in enumerate(payloads):
-        single = payload_spec(p)
-        single.option.timestep = 1e-3
-        s = single.compile()
+        s = Plant(p, timestep_s=1e-3).model
         bodies = slice(1 + i * (s.nbody - 1), 1 + (i + 1) * (s.nbody - 1))
         for name in ("body_mass", "body_inertia", "body_ipos", "body_iquat", "body_pos"):
             np.testing.assert_array_equal(getattr(m, name)[bodies], getattr(s, name)[1:], name)
         for name in ("jnt_range", "dof_damping", "dof_armature", "tendon_range", "site_pos"):
             a = getattr(s, name)
             np.testing.assert_array_equal(getattr(m, name)[i * len(a) : (i + 1) * len(a)], a)
-        for name in ("actuator_gainprm", "actuator_biasprm", "actuator_gear"):
+        for name in (
+            "actuator_gainprm",
+            "actuator_biasprm",
+            "actuator_gear",
+            "actuator_dyntype",
+            "actuator_biastype",
+            "actuator_actnum",
+        ):
             a = getattr(s, name)
             np.testing.assert_array_equal(getattr(m, name)[i * len(a) : (i + 1) * len(a)], a)
+    assert m.na == len(payloads) * s.na
     for name in ("timestep", "integrator", "solver", "iterations", "tolerance", "disableflags"):
         assert getattr(m.opt, name) == getattr(s.opt, name), name
 
@@ -290,3 +296,16 @@ def test_batch_plant_overrides_equal_the_single_runs():
         assert r.extra["plant_overrides"] == dict(sorted(plant.items()))
         assert r.params == n.params
         assert not np.array_equal(r.boom["dp_pa"], n.boom["dp_pa"])
+
+
+def test_batch_on_the_python_callbacks_gives_the_same_bits():
+    """simulation.native=0: one Python-callback actuator per machine of the fleet (the
+    dispatcher routes by actuator id), bit-identical to the compiled fleet and single runs."""
+    payloads = [0.0, 500.0]
+    python = batch.simulate_batch("lower-fast", payloads, {"simulation.native": 0.0})
+    compiled = batch.simulate_batch("lower-fast", payloads)
+    for p, a, b in zip(payloads, python, compiled):
+        for key in b.boom:
+            np.testing.assert_array_equal(a.boom[key], b.boom[key], err_msg=key)
+        s = simulate("lower-fast", payload_kg=p)
+        np.testing.assert_array_equal(b.boom["dp_pa"], s.boom["dp_pa"])
