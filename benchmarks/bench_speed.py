@@ -13,9 +13,11 @@ Rows (each a ratio of two timings taken here, so machine speed cancels):
    the real-time factor, and the accuracy that speed is bought at (max |dp| against a dt/8
    reference over the lift-and-lower cycle of tests/test_hydraulics.py).
 2. sweep of N payloads: N ``simulate()`` calls one after another against
-   :func:`skidsteer.batch.simulate_batch` (all machines in one MuJoCo model, the hydraulics
-   vectorised over machines) and against the batch split over processes; the results' largest
-   difference from the single runs, relative to each signal's largest magnitude.
+   :func:`skidsteer.batch.simulate_batch` (machines in one MuJoCo model each with its compiled
+   circuit, the observers compiled over machines; by default on one thread per CPU, and on one
+   thread) and against the batch split over processes; the floor under it (MuJoCo alone
+   stepping the fleet); the results' largest difference from the single runs, relative to each
+   signal's largest magnitude.
 3. observer: one streaming ``PredictiveObserver.update`` (microseconds) and a batch replay of a
    10 s recording (milliseconds).
 4. recording: ``save_run`` (MCAP) of a 10 s run as a share of that run's ``simulate()``.
@@ -185,16 +187,24 @@ def sweep_figures(n_payloads: int, workers: int):
         t0 = time.perf_counter()
         batch.simulate_batch(sc, payloads, executor=ex, chunks=workers)
         out["batch_processes_s"] = time.perf_counter() - t0
-    # Best of two, after a collection: the 64 single runs held above otherwise slow the first
+    # Best of three, after a collection: the 64 single runs held above otherwise slow the first
     # batch by tens of percent (allocation and GC), which is not the batch's cost.
     import gc
 
-    gc.collect()
-    out["batch_s"] = float("inf")
-    for _ in range(2):
+    out["batch_s"] = out["batch_1_thread_s"] = float("inf")
+    for _ in range(3):
+        gc.collect()
         t0 = time.perf_counter()
         runs = batch.simulate_batch(sc, payloads)
         out["batch_s"] = min(out["batch_s"], time.perf_counter() - t0)
+        if hasattr(batch, "default_threads"):
+            gc.collect()
+            t0 = time.perf_counter()
+            batch.simulate_batch(sc, payloads, threads=1)
+            out["batch_1_thread_s"] = min(out["batch_1_thread_s"], time.perf_counter() - t0)
+    if hasattr(batch, "default_threads"):
+        out["threads"] = batch.default_threads(n_payloads)
+        out["fleet_bare_s"] = fleet_bare_s(payloads, int(round(sc.duration_s / 1e-3)))
     out["max_rel_diff"] = max(max_relative_difference(r, s) for r, s in zip(runs, singles))
     out["not_identical"] = sorted(
         {
@@ -211,6 +221,24 @@ def sweep_figures(n_payloads: int, workers: int):
         }
     )
     return out
+
+
+def fleet_bare_s(payloads: list[float], steps: int) -> float:
+    """The floor under any batch: MuJoCo alone stepping the 64-machine fleet model (each boom
+    held by a constant generalised force, no callbacks, no Python between the steps)."""
+    fleet = batch.Fleet(payloads, 1e-3)
+    m, d = fleet.model, fleet.data
+    lo, hi = fleet.machine.lift_range_rad()
+    fleet.pose(0.5 * (lo + hi))
+    d.qfrc_applied[:] = d.qfrc_bias
+    qpos = d.qpos.copy()
+
+    def loop():
+        d.qpos[:] = qpos
+        d.qvel[:] = 0.0
+        mujoco.mj_step(m, d, nstep=steps)
+
+    return best_of(loop, 3)
 
 
 def _warm(_: int) -> None:
@@ -306,7 +334,19 @@ def main(argv: list[str] | None = None) -> int:
             ("   sequential / single runs on processes", f"{seq / s['processes_s']:.1f} x", "")
         )
         if "batch_s" in s:
-            rows.append((f"batch of {n} (one process)", f"{s['batch_s']:.2f} s", ""))
+            threads = s.get("threads", 1)
+            rows.append(
+                (f"batch of {n} (one process, {threads} threads)", f"{s['batch_s']:.2f} s", "")
+            )
+            if "fleet_bare_s" in s:
+                rows.append((f"batch of {n} (one thread)", f"{s['batch_1_thread_s']:.2f} s", ""))
+                rows.append(
+                    (
+                        f"   floor: MuJoCo alone, {n} machines, one thread",
+                        f"{s['fleet_bare_s']:.2f} s",
+                        "",
+                    )
+                )
             rows.append(
                 (f"batch of {n} on {args.workers} processes", f"{s['batch_processes_s']:.2f} s", "")
             )

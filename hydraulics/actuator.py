@@ -227,12 +227,18 @@ class HydraulicActuator:
         return self._force_per_cylinder_n
 
     # -- logging from the callback ------------------------------------------------------------
-    def start_log(self, rows: int, probes: Sequence[tuple[np.ndarray, int]] = ()) -> np.ndarray:
+    def start_log(
+        self,
+        rows: int,
+        probes: Sequence[tuple[np.ndarray, int]] = (),
+        out: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Log every following step: row k holds the circuit state entering step k, then
         ``array[index]`` of each probe as it is during step k (positions and velocities at
         the step's start, and what MuJoCo computed from them). ``array`` must be a
         contiguous float64 view of MjData memory. Returns the (rows, N_STATES + probes)
-        buffer; rows beyond ``rows`` are not written."""
+        buffer (``out`` when given: a C-contiguous float64 array of that shape, e.g. one
+        machine's block of a fleet's log); rows beyond ``rows`` are not written."""
         if len(probes) > MAX_PROBES:
             raise ValueError(f"{len(probes)} probes: at most {MAX_PROBES}")
         for arr, index in probes:
@@ -240,7 +246,16 @@ class HydraulicActuator:
                 raise ValueError("probes must be contiguous 1-D float64 views of MjData")
             if not 0 <= index < arr.size:
                 raise ValueError(f"probe index {index} outside 0..{arr.size - 1}")
-        log = np.zeros((rows, N_STATES + len(probes)))
+        shape = (rows, N_STATES + len(probes))
+        if out is None:
+            log = np.zeros(shape)
+        elif out.shape != shape or out.dtype != np.float64 or not out.flags.c_contiguous:
+            raise ValueError(
+                f"out must be a C-contiguous float64 array of shape {shape}, got "
+                f"{out.dtype}{out.shape}"
+            )
+        else:
+            log = out
         self._log, self._log_row, self._probes = log, 0, list(probes)
         if self.native:
             nat, i = self._nat, self._islot

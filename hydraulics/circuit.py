@@ -184,16 +184,24 @@ def derivatives(
     return out
 
 
-def cylinder_force(state: np.ndarray, v_mps: np.ndarray, p: HydraulicParams) -> np.ndarray:
+def cylinder_force(
+    state: np.ndarray,
+    v_mps: np.ndarray,
+    p: HydraulicParams,
+    friction_n: np.ndarray | None = None,
+) -> np.ndarray:
     """Net force of both cylinders on the boom, positive extending: A_p (p_A - alpha p_B) - F_f.
 
     The pressure part is the right-hand side of Eq. 3 without the load; friction is the
-    Coulomb-Stribeck-viscous curve of :func:`hydraulics.friction.friction_force`.
+    Coulomb-Stribeck-viscous curve of :func:`hydraulics.friction.friction_force`
+    (``friction_n``, when the caller has it already).
     """
     s = np.asarray(state)
     a_p = p.cylinder.piston_area_m2
     pressure_force = a_p * (s[..., P_A] - p.cylinder.area_ratio * s[..., P_B])
-    return pressure_force - friction_force(v_mps, s[..., P_A], s[..., P_B], p.friction)
+    if friction_n is None:
+        friction_n = friction_force(v_mps, s[..., P_A], s[..., P_B], p.friction)
+    return pressure_force - friction_n
 
 
 def quadrant(disp_m3: np.ndarray, dp_pa: np.ndarray) -> np.ndarray:

@@ -310,51 +310,59 @@ def observer_gains(hydraulics: HydraulicParams, params: ObserverParams) -> tuple
     )
 
 
-def observer_step(x0, x1, x2, x3, integral, y0, y1, y2, u_now, k, g, tanh):
-    """Eq. 19, 21-23 on plain floats or on arrays over machines (same expressions, same bits).
+def make_observer_kernels(tanh, jit=None):
+    """Eq. 19-23 as (observer_step, observer_predict) over ``tanh``, compiled by ``jit`` when
+    given: one source for the streaming observer (Python floats) and the batch's compiled
+    loop over machines (:mod:`observer.batched`), so both give the same bits."""
 
-    ``k``: :func:`design_coefficients` (floats, or arrays per machine); ``g``:
-    :func:`observer_gains`; ``tanh``: math.tanh or its element-wise form. Returns
-    (x_hat(k+1) as four values, the new integral, F_hat).
-    """
-    cd1, cd2, kp, ki, T, f_c, v_c, coulomb = g
-    r1 = y1 - (k[4] * x0 + k[5] * x1 + k[6] * x2 + k[7] * x3)
-    r2 = y2 - (k[8] * x0 + k[9] * x1 + k[10] * x2 + k[11] * x3)
-    f_err = cd1 * r1 + cd2 * r2  # Eq. 21 (C_d has no V entry)
-    integral = integral + f_err
-    load = kp * f_err + ki * (T * integral - 0.5 * T * f_err)  # Eq. 23
-    u1 = load + f_c * tanh(x1 / v_c) if coulomb else load + 0.0
-    n0 = (
-        (k[12] * x0 + k[13] * x1 + k[14] * x2 + k[15] * x3)
-        + (k[28] * y0 + k[29] * y1 + k[30] * y2)
-        + (k[40] * u_now + k[41] * u1)
-    )
-    n1 = (
-        (k[16] * x0 + k[17] * x1 + k[18] * x2 + k[19] * x3)
-        + (k[31] * y0 + k[32] * y1 + k[33] * y2)
-        + (k[42] * u_now + k[43] * u1)
-    )
-    n2 = (
-        (k[20] * x0 + k[21] * x1 + k[22] * x2 + k[23] * x3)
-        + (k[34] * y0 + k[35] * y1 + k[36] * y2)
-        + (k[44] * u_now + k[45] * u1)
-    )
-    n3 = (
-        (k[24] * x0 + k[25] * x1 + k[26] * x2 + k[27] * x3)
-        + (k[37] * y0 + k[38] * y1 + k[39] * y2)
-        + (k[46] * u_now + k[47] * u1)
-    )
-    return n0, n1, n2, n3, integral, load
+    def observer_step(x0, x1, x2, x3, integral, y0, y1, y2, u_now, k, g):
+        """Eq. 19, 21-23 on plain floats. ``k``: :func:`design_coefficients` (a sequence of
+        floats); ``g``: :func:`observer_gains`. Returns (x_hat(k+1) as four values, the new
+        integral, F_hat)."""
+        cd1, cd2, kp, ki, T, f_c, v_c, coulomb = g
+        r1 = y1 - (k[4] * x0 + k[5] * x1 + k[6] * x2 + k[7] * x3)
+        r2 = y2 - (k[8] * x0 + k[9] * x1 + k[10] * x2 + k[11] * x3)
+        f_err = cd1 * r1 + cd2 * r2  # Eq. 21 (C_d has no V entry)
+        integral = integral + f_err
+        load = kp * f_err + ki * (T * integral - 0.5 * T * f_err)  # Eq. 23
+        u1 = load + f_c * tanh(x1 / v_c) if coulomb else load + 0.0
+        n0 = (
+            (k[12] * x0 + k[13] * x1 + k[14] * x2 + k[15] * x3)
+            + (k[28] * y0 + k[29] * y1 + k[30] * y2)
+            + (k[40] * u_now + k[41] * u1)
+        )
+        n1 = (
+            (k[16] * x0 + k[17] * x1 + k[18] * x2 + k[19] * x3)
+            + (k[31] * y0 + k[32] * y1 + k[33] * y2)
+            + (k[42] * u_now + k[43] * u1)
+        )
+        n2 = (
+            (k[20] * x0 + k[21] * x1 + k[22] * x2 + k[23] * x3)
+            + (k[34] * y0 + k[35] * y1 + k[36] * y2)
+            + (k[44] * u_now + k[45] * u1)
+        )
+        n3 = (
+            (k[24] * x0 + k[25] * x1 + k[26] * x2 + k[27] * x3)
+            + (k[37] * y0 + k[38] * y1 + k[39] * y2)
+            + (k[46] * u_now + k[47] * u1)
+        )
+        return n0, n1, n2, n3, integral, load
+
+    def observer_predict(x0, x1, x2, x3, future, load_total, k):
+        """Eq. 20 for dp = p_A - p_B, ``future`` = u(k+1 .. k+n-1)."""
+        acc = k[48] * x0 + k[49] * x1 + k[50] * x2 + k[51] * x3
+        j = 52
+        for u in future:
+            acc = acc + k[j] * u
+            j += 1
+        return acc + k[j] * load_total
+
+    if jit is None:
+        return observer_step, observer_predict
+    return jit(observer_step), jit(observer_predict)
 
 
-def observer_predict(x0, x1, x2, x3, future, load_total, k):
-    """Eq. 20 for dp = p_A - p_B: floats or arrays, ``future`` = u(k+1 .. k+n-1)."""
-    acc = k[48] * x0 + k[49] * x1 + k[50] * x2 + k[51] * x3
-    j = 52
-    for u in future:
-        acc = acc + k[j] * u
-        j += 1
-    return acc + k[j] * load_total
+observer_step, observer_predict = make_observer_kernels(math.tanh)
 
 
 class PredictiveObserver:
@@ -472,7 +480,7 @@ class PredictiveObserver:
         self._pick(x_m, y1 - y2)
         x0, x1, x2, x3 = self._x
         x0, x1, x2, x3, self._integral, self.load_hat_n = observer_step(
-            x0, x1, x2, x3, self._integral, y0, y1, y2, u_now, self._k, self._gains, math.tanh
+            x0, x1, x2, x3, self._integral, y0, y1, y2, u_now, self._k, self._gains
         )
         self._x = [x0, x1, x2, x3]
         return self._predict(x0, x1, x2, x3, u_future)

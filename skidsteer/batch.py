@@ -11,7 +11,8 @@ control sample is vectorised over machines. The arithmetic is the single run's:
   ``simulation.native=0`` runs the Python callbacks instead, the same bits again);
 * each machine's rows of the combined model are computed by the same code as its own model
   (tree-local dynamics), so the runs come out bit-identical to :func:`simulate`;
-* the observer is :func:`observer.predictive.observer_step` on arrays; sensors, controllers and
+* the observers are :class:`observer.batched.BatchedObserver` (the streaming observer's
+  kernels compiled, one loop over machines: same bits); sensors, controllers and
   delay lines are the single run's objects (one per machine where they hold state or noise).
 
 One caveat: MuJoCo solves the constraints of all machines together, so while machines sit on
@@ -20,16 +21,19 @@ in the last bits (tests/test_batch.py bounds it at 1e-9 relative; the built-in s
 reach the stops). ``load_force_n`` comes from the boom subtree's centre of mass, equal to
 :meth:`~skidsteer.machine.Machine.gravity_torque_nm`'s per-body sum to about 5e-16.
 
-With ``executor``, :func:`simulate_batch` spreads chunks of payloads over processes (or a
-Dask cluster); threads gain nothing here (the Python between two events holds the GIL).
+:func:`simulate_batch` runs parts of the fleet side by side on threads (the stepping and the
+compiled observer release the GIL), or, with ``executor``, spreads chunks of payloads over
+processes (or a Dask cluster).
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import Executor
+from concurrent.futures import Executor, ThreadPoolExecutor
 from typing import Any
 
 import mujoco
@@ -48,11 +52,8 @@ from hydraulics.circuit import (
     initial_state,
 )
 from hydraulics.valves import check_valve_target_opening
-from observer.predictive import (
-    PredictiveObserver,
-    observer_predict,
-    observer_step,
-)
+from observer.batched import BatchedObserver
+from observer.predictive import PredictiveObserver
 from skidsteer.control import (
     BaselineVelocityController,
     DelayLine,
@@ -83,15 +84,7 @@ from skidsteer.simulation import (
     run_params,
 )
 
-__all__ = ["Fleet", "run_and_score", "simulate_batch", "sweep"]
-
-
-def _tanh(a: np.ndarray) -> np.ndarray:
-    return np.fromiter(map(math.tanh, a.tolist()), float, len(a))
-
-
-def _log(a: np.ndarray) -> np.ndarray:
-    return np.fromiter(map(math.log, a.tolist()), float, len(a))
+__all__ = ["Fleet", "default_threads", "run_and_score", "simulate_batch", "sweep"]
 
 
 def _ancestor(m: mujoco.MjModel, body: int, root: int) -> bool:
@@ -214,99 +207,24 @@ class Fleet:
         return total
 
     def gravity_torque_nm(self, subtree_com: np.ndarray) -> np.ndarray:
-        """Torques of gravity about each boom pivot, from logged subtree centres (T, N, 3)."""
+        """Torques of gravity about each boom pivot, from logged subtree centres (N, T, 3)."""
         m, d = self.model, self.data
         out = np.empty(subtree_com.shape[:2])
-        for i in range(subtree_com.shape[1]):
+        for i in range(subtree_com.shape[0]):
             joint = int(self.boom_joint[i])
             weight = m.body_subtreemass[self.boom_body[i]] * m.opt.gravity
-            lever = subtree_com[:, i] - d.xanchor[joint]
-            out[:, i] = -(np.cross(lever, weight) @ d.xaxis[joint])
+            lever = subtree_com[i] - d.xanchor[joint]
+            out[i] = -(np.cross(lever, weight) @ d.xaxis[joint])
         return out
 
 
-class _Observers:
-    """PredictiveObserver.update/predict for N machines at once, on arrays (same bits)."""
-
-    def __init__(self, template: PredictiveObserver, n_machines: int) -> None:
-        self.t = template
-        self.n_machines = n_machines
-        self.coefs = template._coefs
-        self.table = np.array(template._coefs)  # (side, design, coefficient)
-        self.gains = template._gains
-        self.coulomb = template._coulomb
-        self.x = [np.zeros(n_machines) for _ in range(4)]
-        self.integral = np.zeros(n_machines)
-        self.load = np.zeros(n_machines)
-        self.k: Any = self.coefs[0][len(template.bank) // 2]
-        self.started = False
-        sch = template.schedule
-        if sch is not None:
-            self.grid = np.array(template._bank_log_list)
-            self.tables = tuple(
-                np.asarray(a, dtype=float)
-                for a in (sch.extension_m, sch.load0_n, sch.load_per_kg_n)
-                + (sch.m_eq0_kg, sch.m_eq_per_kg)
-            )
-
-    def _reset(self, y0: np.ndarray, y1: np.ndarray, y2: np.ndarray) -> None:
-        t = self.t
-        self.x = [y0.copy(), np.zeros(self.n_machines), y1.copy(), y2.copy()]
-        loads = [float(t.C_d @ np.array([a, b, c])) for a, b, c in zip(y0, y1, y2)]
-        self.load = np.array(loads)
-        ki = t.params.load_ki_per_s
-        self.integral = self.load / (ki * t.T) if ki > 0 else np.zeros(self.n_machines)
-        self.started = True
-
-    def _pick(self, x_m: np.ndarray, dp: np.ndarray) -> None:
-        side = np.where(dp >= 0.0, 0, 1)
-        if self.t.schedule is None:
-            design = np.zeros(self.n_machines, dtype=np.intp)
-        else:
-            x, l0, l1, m0, m1 = self.tables
-            f0 = np.interp(x_m, x, l0)
-            f1 = np.interp(x_m, x, l1)
-            pmax = self.t.schedule.payload_max_kg
-            payload = np.minimum(np.maximum((self.load - f0) / f1, 0.0), pmax)
-            m_eq = np.interp(x_m, x, m0) + payload * np.interp(x_m, x, m1)
-            lm = _log(m_eq)
-            design = np.argmin(np.abs(self.grid[None, :] - lm[:, None]), axis=1)
-        if np.all(side == side[0]) and np.all(design == design[0]):
-            self.k = self.coefs[int(side[0])][int(design[0])]
-        else:
-            self.k = np.ascontiguousarray(self.table[side, design].T)
-
-    def update(self, y0, y1, y2, u_now, future, x_m) -> np.ndarray:
-        if not self.started:
-            self._reset(y0, y1, y2)
-        self._pick(x_m, y1 - y2)
-        x0, x1, x2, x3 = self.x
-        x0, x1, x2, x3, self.integral, self.load = observer_step(
-            x0, x1, x2, x3, self.integral, y0, y1, y2, u_now, self.k, self.gains, _tanh
-        )
-        self.x = [x0, x1, x2, x3]
-        return self.predict(future)
-
-    def predict(self, future) -> np.ndarray:
-        x0, x1, x2, x3 = self.x
-        g = self.gains
-        coul = g[5] * _tanh(x1 / g[6]) if self.coulomb else 0.0
-        return observer_predict(x0, x1, x2, x3, future, self.load + coul, self.k)
-
-    def shift_input(self, changed: np.ndarray, delta: np.ndarray) -> None:
-        """x_hat += B[:, 0] * delta where ``changed`` (the governor's correction)."""
-        k = self.k
-        for j, col in enumerate((40, 42, 44, 46)):
-            self.x[j] = np.where(changed, self.x[j] + k[col] * delta, self.x[j])
-
-    @property
-    def dp_hat(self) -> np.ndarray:
-        return self.x[2] - self.x[3]
+MIN_MACHINES_PER_THREAD = 16  # below this the Python per sample outweighs what a thread gains
 
 
-def _alarms(dp: np.ndarray, pred: np.ndarray, margin: float, arm: float) -> np.ndarray:
-    """observer.predictive.alarm over machines."""
-    return (np.abs(dp) >= arm) & np.where(dp >= 0.0, pred < margin, pred > -margin)
+def default_threads(n_machines: int) -> int:
+    """Threads :func:`simulate_batch` uses for ``n_machines``: one per CPU, each with at least
+    ``MIN_MACHINES_PER_THREAD`` machines."""
+    return max(1, min(os.cpu_count() or 1, n_machines // MIN_MACHINES_PER_THREAD))
 
 
 def _split(n: int, parts: int) -> list[range]:
@@ -326,6 +244,7 @@ def simulate_batch(
     executor: Executor | None = None,
     chunks: int | None = None,
     plant_overrides: dict[str, float] | None = None,
+    threads: int | None = None,
 ) -> list[Run]:
     """:func:`~skidsteer.simulation.simulate` of ``scenario`` at every payload, all at once.
 
@@ -334,16 +253,30 @@ def simulate_batch(
     returns (see the module docstring); ``seed`` is one seed for all or one per payload.
     ``wall_s`` of each run is its share of the batch loop. With ``executor`` the payloads are
     cut into ``chunks`` (default 2) contiguous batches, each run in one task (results in
-    order).
+    order). Without one, the machines are cut into ``threads`` fleets run side by side on
+    threads (MuJoCo and the compiled callbacks and observer loops release the GIL; default:
+    one per CPU, at least 16 machines each, see :func:`default_threads`). The results do not
+    depend on either.
     """
+    if threads is not None and (
+        isinstance(threads, bool) or not isinstance(threads, int) or threads < 1
+    ):
+        raise ValueError(f"threads={threads!r} must be a positive integer")
     payloads = [float(p) for p in payloads_kg]
     if not payloads:
         return []
     seeds = [seed] * len(payloads) if isinstance(seed, int) else list(seed)
     if len(seeds) != len(payloads):
         raise ValueError(f"got {len(seeds)} seeds for {len(payloads)} payloads")
-    if executor is not None:
-        parts = _split(len(payloads), chunks or 2)
+    n_threads = default_threads(len(payloads)) if threads is None else threads
+    if executor is None and n_threads == 1:
+        return _simulate_batch(
+            scenario, payloads, overrides, seeds, params, controller, plant_overrides
+        )
+    with contextlib.ExitStack() as stack:
+        if executor is None:  # parts of the fleet side by side on threads
+            executor = stack.enter_context(ThreadPoolExecutor(n_threads))
+            chunks = n_threads
         futures = [
             executor.submit(
                 simulate_batch,
@@ -354,19 +287,11 @@ def simulate_batch(
                 params,
                 controller,
                 plant_overrides=plant_overrides,
+                threads=1,
             )
-            for part in parts
+            for part in _split(len(payloads), chunks or 2)
         ]
         return [run for f in futures for run in f.result()]
-    return _simulate_batch(
-        scenario,
-        payloads,
-        overrides,
-        seeds,
-        params,
-        controller,
-        plant_overrides,
-    )
 
 
 def _simulate_batch(
@@ -416,7 +341,7 @@ def _simulate_batch(
 
     op = rp.observer
     template = PredictiveObserver(hp, op, kinematic_schedule() if op.scheduled >= 0.5 else None)
-    obs = _Observers(template, N)
+    obs = BatchedObserver(template, N)
     n_h = template.n
 
     n_steps = int(math.floor(sc0.duration_s / dt + 0.5))
@@ -486,7 +411,7 @@ def _simulate_batch(
         )
     d.time = 0.0
     joystick = scs[0].joystick(np.arange(n_steps) * dt)
-    o_cmd = np.zeros((n_steps, N))  # V_d per step and machine (held between control samples)
+    o_cmd = np.zeros((N, n_steps))  # V_d per machine and step (held between control samples)
     margin, arm = op.alarm_margin_pa, op.alarm_arm_pa
     n_transport = samples(rp.control.transport_delay_s, dt)  # D/A delay in plant steps
     disp_cmd: Any = np.zeros(N)
@@ -494,13 +419,15 @@ def _simulate_batch(
 
     act_index, lift0 = fleet.act_index, fleet.lift_ids[0]
     installed: list[HydraulicActuator] = []
-    logs: list[np.ndarray] = []
     wall0 = time.perf_counter()
     try:
         for act in actuators:
             installed.append(act.install())
         mujoco.mj_forward(m, d)  # Plant.install
-        logs = [act.start_log(n_steps, pr) for act, pr in zip(actuators, probes)]
+        # (N, T, columns): machines lead, as boom_signals takes them; each logs its block.
+        logged = np.empty((N, n_steps, N_STATES + len(probes[0])))
+        for act, pr, block in zip(actuators, probes, logged):
+            act.start_log(n_steps, pr, out=block)
         k = 0
         while k < n_steps:
             if k % ctl_every == 0:
@@ -553,21 +480,16 @@ def _simulate_batch(
                     changed = disp_cmd != planned
                     if changed.any():
                         obs.shift_input(changed, disp_cmd - planned)
-                ob["dp_pred_constant_pa"][i_ob] = obs.predict([disp_cmd] * (n_h - 1))
-                ob["dp_pred_extrapolated_pa"][i_ob] = obs.predict(
-                    [disp_cmd + (disp_cmd - u_prev) * float(j) for j in range(1, n_h)]
-                )
+                const, extra, alarms = obs.baselines(disp_cmd, u_prev, dp_meas, pred, margin, arm)
                 u_prev = disp_cmd
+                ob["dp_pred_constant_pa"][i_ob] = const
+                ob["dp_pred_extrapolated_pa"][i_ob] = extra
                 ob["t_s"][i_ob] = t
                 ob["dp_hat_pa"][i_ob] = obs.dp_hat
                 ob["load_force_hat_n"][i_ob] = obs.load
-                ob["alarm"][i_ob] = _alarms(dp_meas, pred, margin, arm)
-                ob["alarm_constant"][i_ob] = _alarms(
-                    dp_meas, ob["dp_pred_constant_pa"][i_ob], margin, arm
-                )
-                ob["alarm_extrapolated"][i_ob] = _alarms(
-                    dp_meas, ob["dp_pred_extrapolated_pa"][i_ob], margin, arm
-                )
+                ob["alarm"][i_ob] = alarms[0]
+                ob["alarm_constant"][i_ob] = alarms[1]
+                ob["alarm_extrapolated"][i_ob] = alarms[2]
             if k % tf_every == 0:
                 i_tf = k // tf_every
                 tf_t[i_tf] = k * dt
@@ -575,8 +497,8 @@ def _simulate_batch(
                 tf_pos[i_tf] = d.xpos[fleet.tf_body]
                 tf_quat[i_tf] = d.xquat[fleet.tf_body]
             nxt = next_event(k, n_steps, ctl_every, tf_every, n_transport)
-            o_cmd[k:nxt] = disp_cmd
-            applied = o_cmd[k - n_transport] if k >= n_transport else 0.0
+            o_cmd[:, k:nxt] = np.reshape(disp_cmd, (-1, 1))
+            applied = o_cmd[:, k - n_transport] if k >= n_transport else 0.0
             if native:
                 float_slots[:, nat.F_CMD] = applied
             else:
@@ -592,28 +514,27 @@ def _simulate_batch(
     if any(r != n_steps for r in rows):
         raise RuntimeError(f"the actuators logged {min(rows)} of {n_steps} steps")
 
-    # -- per run: the derived signals of simulate() ---------------------------------------------
-    torque = fleet.gravity_torque_nm(
-        np.stack([log[:, N_STATES + 4 : N_STATES + 7] for log in logs], axis=1)
+    # -- per run: the derived signals of simulate(), for all machines at once ------------------
+    pose = logged[:, :, N_STATES + 1 :]
+    arms = pose[:, :, 2]
+    torque = fleet.gravity_torque_nm(pose[:, :, 3:6])
+    columns, energies = boom_signals(
+        np.arange(n_steps) * dt,
+        logged[:, :, :N_STATES],
+        phi_rad=logged[:, :, N_STATES],
+        x_m=pose[:, :, 0] - retracted,
+        v_mps=pose[:, :, 1],
+        disp_cmd_m3=o_cmd,
+        operator_cmd=joystick,
+        load_force_n=torque / arms,
+        m_eq_kg=j_d[:, None] / (arms * arms),
+        params=plant_hp,
     )
-    t_s = np.arange(n_steps) * dt
     runs = []
     for i in range(N):
-        log = logs[i]
-        pose = log[:, N_STATES + 1 :]
-        arms = pose[:, 2]
-        out, energy = boom_signals(
-            t_s.copy(),
-            log[:, :N_STATES],
-            phi_rad=log[:, N_STATES].copy(),
-            x_m=pose[:, 0] - retracted,
-            v_mps=pose[:, 1].copy(),
-            disp_cmd_m3=o_cmd[:, i].copy(),
-            operator_cmd=joystick.copy(),
-            load_force_n=torque[:, i] / arms,
-            m_eq_kg=j_d[i] / (arms * arms),
-            params=plant_hp,
-        )
+        # Machine i's row of each (N, T) column (a view: contiguous), the shared ones copied.
+        out = {k: v[i] if v.ndim == 2 else v.copy() for k, v in columns.items()}
+        energy = {k: float(v[i]) for k, v in energies.items()}
         o = {key: ob[key][:, i].copy() for key in OBSERVER_SIGNALS}
         o["horizon_s"][:] = op.horizon_s
         for key in ("alarm", "alarm_constant", "alarm_extrapolated"):
@@ -645,6 +566,7 @@ def run_and_score(
     seed: int = 0,
     controller: str | None = None,
     plant_overrides: dict[str, float] | None = None,
+    threads: int | None = None,
 ) -> list[dict[str, Any]]:
     """``skidsteer.evaluation``'s run-and-score job for a chunk of payloads, as one batch."""
     from skidsteer.evaluation import score_arrays
@@ -656,6 +578,7 @@ def run_and_score(
         seed,
         controller=controller,
         plant_overrides=plant_overrides,
+        threads=threads,
     )
     return [
         {"payload_kg": float(p), "summary": r.summary(), "score": score_arrays(r.boom, r.observer)}
@@ -693,7 +616,8 @@ def sweep(
             if progress:
                 progress(len(results), len(payloads))
         return results
-    futures = [executor.submit(run_and_score, scenario, *job) for job in jobs]
+    # One thread per task: the executor's workers are the parallelism.
+    futures = [executor.submit(run_and_score, scenario, *job, 1) for job in jobs]
     for f in futures:
         results.extend(f.result())
         if progress:

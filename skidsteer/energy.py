@@ -8,14 +8,22 @@ shaft (motoring, II and IV), energy the engine gets back.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from hydraulics.circuit import DISP, P_A, P_B, P_L, Flows, HydraulicParams, flows, quadrant
 from hydraulics.friction import friction_force
 
 
-def _integral(t: np.ndarray, p: np.ndarray) -> float:
-    return float(np.trapezoid(p, t)) if len(t) > 1 else 0.0
+def _integral(t: np.ndarray, p: np.ndarray) -> Any:
+    """Trapezoidal integral over time (the last axis); for (M, T) one per machine, each row
+    summed as the 1-D integral of that row is (contiguous rows: the same bits)."""
+    if len(t) < 2:
+        return 0.0 if np.ndim(p) == 1 else np.zeros(np.shape(p)[:-1])
+    if np.ndim(p) == 1:
+        return float(np.trapezoid(p, t))
+    return np.trapezoid(np.ascontiguousarray(p), t, axis=-1)
 
 
 def energy_balance(
@@ -25,17 +33,20 @@ def energy_balance(
     load_force_n: np.ndarray,
     params: HydraulicParams,
     circuit_flows: Flows | None = None,
-) -> dict[str, float]:
-    """Energies in joules over the run; ``state`` (N, N_STATES), the rest (N,);
-    ``circuit_flows`` = ``flows(state, params)`` when the caller has them already."""
+    friction_n: np.ndarray | None = None,
+) -> dict[str, Any]:
+    """Energies in joules over the run; ``state`` (T, N_STATES), the rest (T,); or several
+    machines at once, (M, T, N_STATES) and (M, T), giving an array of M energies per entry.
+    ``circuit_flows`` = ``flows(state, params)`` and ``friction_n`` the seal friction, when
+    the caller has them already."""
     s = np.asarray(state)
-    dp = s[:, P_A] - s[:, P_B]
+    dp = s[..., P_A] - s[..., P_B]
     n = params.pump.speed_rev_s
-    shaft = n * s[:, DISP] * dp
-    quad = quadrant(s[:, DISP], dp)
+    shaft = n * s[..., DISP] * dp
+    quad = quadrant(s[..., DISP], dp)
     q = flows(s, params) if circuit_flows is None else circuit_flows
-    p_a, p_b, p_l = s[:, P_A], s[:, P_B], s[:, P_L]
-    out: dict[str, float] = {}
+    p_a, p_b, p_l = s[..., P_A], s[..., P_B], s[..., P_L]
+    out: dict[str, Any] = {}
     for k, name in ((1, "I"), (2, "II"), (3, "III"), (4, "IV")):
         out[f"pump_shaft_quadrant_{name}_j"] = _integral(t_s, np.where(quad == k, shaft, 0.0))
     out["pump_shaft_net_j"] = _integral(t_s, shaft)
@@ -53,8 +64,8 @@ def energy_balance(
     )
     k_leak = params.pump.cross_port_leakage_m3_s_pa + params.cylinder.internal_leakage_m3_s_pa
     out["loss_leakage_j"] = _integral(t_s, k_leak * dp * dp)
-    out["loss_seal_friction_j"] = _integral(
-        t_s, friction_force(v_mps, p_a, p_b, params.friction) * v_mps
-    )
+    if friction_n is None:
+        friction_n = friction_force(v_mps, p_a, p_b, params.friction)
+    out["loss_seal_friction_j"] = _integral(t_s, friction_n * v_mps)
     out["work_against_gravity_j"] = _integral(t_s, load_force_n * v_mps)
     return out

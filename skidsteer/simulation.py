@@ -205,11 +205,13 @@ def boom_signals(
     load_force_n: np.ndarray,
     m_eq_kg: np.ndarray,
     params: HydraulicParams,
-) -> tuple[dict[str, np.ndarray], dict[str, float]]:
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """The ``/boom/state`` columns (in ``BOOM_SIGNALS`` order) and the energy balance of a
-    run, from its logged circuit states (T, N_STATES) and motion: the derived signals are the
-    same pure functions as the step, vectorised over the run. Shared by simulate() and the
-    batch, so both derive them alike."""
+    run, from its logged circuit states (T, N_STATES) and motion (T,): the derived signals
+    are the same pure functions as the step, vectorised over the run. The batch passes many
+    machines at once, (M, T, N_STATES) and (M, T) (``t_s`` and ``operator_cmd`` stay (T,)):
+    the same element-wise arithmetic, so the same bits per machine. Shared by simulate() and
+    the batch, so both derive them alike."""
     states = np.ascontiguousarray(states)
     out: dict[str, np.ndarray] = dict.fromkeys(BOOM_SIGNALS)  # the canonical column order
     out["t_s"] = t_s
@@ -217,7 +219,7 @@ def boom_signals(
     out["x_m"] = x_m
     out["v_mps"] = v_mps
     for key, col in (("disp_m3", DISP), ("p_a_pa", P_A), ("p_b_pa", P_B), ("p_charge_pa", P_L)):
-        out[key] = states[:, col].copy()
+        out[key] = states[..., col].copy()
     out["disp_cmd_m3"] = disp_cmd_m3
     out["operator_cmd"] = operator_cmd
     out["load_force_n"] = load_force_n
@@ -228,18 +230,20 @@ def boom_signals(
             out["p_a_pa"],
             out["p_b_pa"],
             out["p_charge_pa"],
-            states[:, S_A].copy(),
-            states[:, S_B].copy(),
+            states[..., S_A].copy(),
+            states[..., S_B].copy(),
         ],
         axis=-1,
     )
     out["dp_pa"] = out["p_a_pa"] - out["p_b_pa"]
     out["quadrant"] = quadrant(out["disp_m3"], out["dp_pa"]).astype(float)
     out["friction_n"] = friction_force(out["v_mps"], out["p_a_pa"], out["p_b_pa"], params.friction)
-    out["cylinder_force_n"] = cylinder_force(state, out["v_mps"], params)
+    out["cylinder_force_n"] = cylinder_force(state, out["v_mps"], params, out["friction_n"])
     q = flows(state, params)
     out["charge_flow_m3_s"] = q.charge_line_out
-    energy = energy_balance(out["t_s"], state, out["v_mps"], out["load_force_n"], params, q)
+    energy = energy_balance(
+        out["t_s"], state, out["v_mps"], out["load_force_n"], params, q, out["friction_n"]
+    )
     return out, energy
 
 

@@ -1,5 +1,6 @@
 """The fast circuit step and batched runs (issue 9): same physics, same bits as single runs."""
 
+import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -278,6 +279,23 @@ def test_bad_batch_input():
         batch.simulate_batch("hold", [0.0], seed=[-1])
     with pytest.raises(ValueError, match="payload_kg"):
         batch.simulate_batch("hold", [0.0, 5000.0])
+    with pytest.raises(ValueError, match="threads=0 must be a positive integer"):
+        batch.simulate_batch("hold", [0.0], threads=0)
+
+
+def test_threads_give_the_same_runs():
+    """Parts of the fleet on threads: the same bits as one fleet on one thread."""
+    payloads = [0.0, 150.0, 300.0, 840.0]
+    one = batch.simulate_batch("lower-fast", payloads, threads=1)
+    three = batch.simulate_batch("lower-fast", payloads, threads=3)
+    for a, b in zip(one, three):
+        assert a.payload_kg == b.payload_kg
+        for key in a.boom:
+            np.testing.assert_array_equal(a.boom[key], b.boom[key], err_msg=key)
+        for key in a.observer:
+            np.testing.assert_array_equal(a.observer[key], b.observer[key], err_msg=key)
+    assert batch.default_threads(1) == 1
+    assert batch.default_threads(10_000) == (os.cpu_count() or 1)
 
 
 def test_batch_plant_overrides_equal_the_single_runs():

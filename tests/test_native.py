@@ -94,6 +94,8 @@ def test_bad_probe_rejected():
     plant = Plant(0.0, native=True)
     with pytest.raises(ValueError, match="probe index 99"):
         plant.actuator.start_log(3, [(plant.data.qpos, 99)])
+    with pytest.raises(ValueError, match=r"shape \(3, 7\), got float64\(3, 6\)"):
+        plant.actuator.start_log(3, [(plant.data.qpos, 0)], out=np.zeros((3, 6)))
 
 
 def test_a_collected_actuator_leaves_a_newer_one_alone():

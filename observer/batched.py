@@ -1,0 +1,219 @@
+"""The predictive observer for many machines at once (the batch's), compiled by numba.
+
+:class:`BatchedObserver` holds one estimate per machine and advances all of them per sample
+in one compiled loop over machines. The loop calls the very kernels the streaming
+:class:`~observer.predictive.PredictiveObserver` runs on Python floats
+(:func:`~observer.predictive.make_observer_kernels`, compiled here: the same operations in
+the same order), so each machine's estimate, load and prediction are bit-identical to its own
+streaming observer's. The model pick of the scheduled observer (which design of the bank) is
+vectorised numpy (``np.interp`` and ``log`` as the streaming pick computes them).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from observer.predictive import PredictiveObserver, alarm, make_observer_kernels
+
+
+def _source_hash() -> str:
+    """numba keys a cached function on its own code and closure only; the kernels it calls
+    live in predictive.py, so the cached loops carry this hash and recompile when it changes."""
+    here = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for name in ("predictive.py", "batched.py"):
+        h.update((here / name).read_bytes())
+    return h.hexdigest()
+
+
+def _cached(fn: Any) -> Any:
+    try:
+        return njit(cache=True)(fn)
+    except RuntimeError:  # no writable cache directory: compiled each process
+        return njit(cache=False)(fn)
+
+
+_step, _predict = make_observer_kernels(math.tanh, jit=njit(cache=False))
+
+
+_alarm = njit(cache=False)(alarm)
+
+
+def _make_loops(source_hash: str) -> tuple[Any, Any]:
+    # Inputs shared by all machines come as arrays of one row (u_now (1,), future (1, n - 1)):
+    # row 0 is read for every machine, so nothing is broadcast per sample.
+    def update_many(x, integral, load, y0, y1, y2, u_now, k, g, future, out):
+        """PredictiveObserver.update_floats for every machine i: x (4, N), integral and load
+        (N,) updated in place; k (N, coefficients); u_now (N,) or (1,); future (N, n - 1) or
+        (1, n - 1); out (N,) the prediction with that future."""
+        if len(source_hash) == 0:  # never: the hash is in the closure for the cache key
+            return
+        shared_u = u_now.shape[0] == 1
+        shared_f = future.shape[0] == 1
+        for i in range(x.shape[1]):
+            kk = k[i]
+            u = u_now[0] if shared_u else u_now[i]
+            n0, n1, n2, n3, integral[i], load[i] = _step(
+                x[0, i], x[1, i], x[2, i], x[3, i], integral[i], y0[i], y1[i], y2[i], u, kk, g
+            )
+            x[0, i] = n0
+            x[1, i] = n1
+            x[2, i] = n2
+            x[3, i] = n3
+            coul = g[5] * math.tanh(n1 / g[6]) if g[7] else 0.0
+            f = future[0] if shared_f else future[i]
+            out[i] = _predict(n0, n1, n2, n3, f, load[i] + coul, kk)
+
+    def baselines_many(x, load, k, g, u_now, u_prev, dp, pred, margin, arm, const, extra, alarms):
+        """The rejected futures for every machine: u_now held (``const``) and the last two
+        inputs extrapolated (``extra``), as the single run builds them; and the alarms (3, N)
+        of ``pred``, ``const`` and ``extra`` against the measured ``dp``."""
+        if len(source_hash) == 0:
+            return
+        n_future = k.shape[1] - 53
+        held = np.empty(n_future)
+        ramp = np.empty(n_future)
+        shared_u = u_now.shape[0] == 1
+        shared_p = u_prev.shape[0] == 1
+        for i in range(x.shape[1]):
+            u = u_now[0] if shared_u else u_now[i]
+            up = u_prev[0] if shared_p else u_prev[i]
+            step_u = u - up
+            for j in range(n_future):
+                held[j] = u
+                ramp[j] = u + step_u * float(j + 1)
+            x1 = x[1, i]
+            coul = g[5] * math.tanh(x1 / g[6]) if g[7] else 0.0
+            total = load[i] + coul
+            const[i] = _predict(x[0, i], x1, x[2, i], x[3, i], held, total, k[i])
+            extra[i] = _predict(x[0, i], x1, x[2, i], x[3, i], ramp, total, k[i])
+            alarms[0, i] = _alarm(dp[i], pred[i], margin, arm)
+            alarms[1, i] = _alarm(dp[i], const[i], margin, arm)
+            alarms[2, i] = _alarm(dp[i], extra[i], margin, arm)
+
+    return _cached(update_many), _cached(baselines_many)
+
+
+_update_many, _baselines_many = _make_loops(_source_hash())
+
+
+class BatchedObserver:
+    """:class:`~observer.predictive.PredictiveObserver` for ``n_machines`` at once, all built
+    like ``template`` (one design bank, one set of gains); arrays over machines in and out."""
+
+    def __init__(self, template: PredictiveObserver, n_machines: int) -> None:
+        self.t = template
+        self.n_machines = n_machines
+        self.n = template.n
+        self.table = np.array(template._coefs)  # (side, design, coefficient)
+        self.gains = tuple(float(v) for v in template._gains[:7]) + (bool(template._gains[7]),)
+        self.x = np.zeros((4, n_machines))
+        self.integral = np.zeros(n_machines)
+        self.load = np.zeros(n_machines)
+        middle = len(template.bank) // 2
+        self.k = np.repeat(self.table[0, middle][None, :], n_machines, axis=0)
+        self.started = False
+        sch = template.schedule
+        if sch is not None:
+            self.grid = np.array(template._bank_log_list)
+            self.tables = tuple(
+                np.asarray(a, dtype=float)
+                for a in (sch.extension_m, sch.load0_n, sch.load_per_kg_n)
+                + (sch.m_eq0_kg, sch.m_eq_per_kg)
+            )
+
+    def _reset(self, y0: np.ndarray, y1: np.ndarray, y2: np.ndarray) -> None:
+        t = self.t
+        self.x = np.array([y0, np.zeros(self.n_machines), y1, y2], dtype=float)
+        loads = [float(t.C_d @ np.array([a, b, c])) for a, b, c in zip(y0, y1, y2)]
+        self.load = np.array(loads)
+        ki = t.params.load_ki_per_s
+        self.integral = self.load / (ki * t.T) if ki > 0 else np.zeros(self.n_machines)
+        self.started = True
+
+    def _pick(self, x_m: np.ndarray, dp: np.ndarray) -> None:
+        side = np.where(dp >= 0.0, 0, 1)
+        if self.t.schedule is None:
+            design = np.zeros(self.n_machines, dtype=np.intp)
+        else:
+            x, l0, l1, m0, m1 = self.tables
+            f0 = np.interp(x_m, x, l0)
+            f1 = np.interp(x_m, x, l1)
+            pmax = self.t.schedule.payload_max_kg
+            payload = np.minimum(np.maximum((self.load - f0) / f1, 0.0), pmax)
+            m_eq = np.interp(x_m, x, m0) + payload * np.interp(x_m, x, m1)
+            lm = np.fromiter(map(math.log, m_eq.tolist()), float, len(m_eq))
+            design = np.argmin(np.abs(self.grid[None, :] - lm[:, None]), axis=1)
+        self.k = self.table[side, design]
+
+    def _rows(self, values: Any, width: int) -> np.ndarray:
+        """(N, width) per machine, or (1, width) for one set of values shared by all; width 1
+        gives (N,) or (1,)."""
+        v = np.asarray(values, dtype=float)
+        if width == 1:
+            return v.reshape(-1)
+        if width == 0:
+            return np.zeros((1, 0))
+        return np.ascontiguousarray(v.reshape(width, -1).T)
+
+    def update(self, y0, y1, y2, u_now, future, x_m) -> np.ndarray:
+        """One sample for every machine: measurements y0..y2 and x_m (N,), the applied input
+        u_now (N,) or one for all, the known future inputs (n - 1 values or arrays); returns
+        the predicted dp (N,)."""
+        if not self.started:
+            self._reset(y0, y1, y2)
+        self._pick(x_m, y1 - y2)
+        out = np.empty(self.n_machines)
+        _update_many(
+            self.x,
+            self.integral,
+            self.load,
+            np.asarray(y0, dtype=float),
+            np.asarray(y1, dtype=float),
+            np.asarray(y2, dtype=float),
+            self._rows(u_now, 1),
+            self.k,
+            self.gains,
+            self._rows(future, self.n - 1),
+            out,
+        )
+        return out
+
+    def baselines(self, u_now, u_prev, dp_meas, pred, margin_pa: float, arm_pa: float):
+        """The paper's rejected futures (u_now held; u_now, u_prev extrapolated) predicted
+        from the present estimates, and the alarms of ``pred`` and of both (rows 0-2) by
+        :func:`~observer.predictive.alarm`: (const (N,), extra (N,), alarms (3, N) bool)."""
+        n = self.n_machines
+        const, extra = np.empty(n), np.empty(n)
+        alarms = np.empty((3, n), dtype=np.bool_)
+        _baselines_many(
+            self.x,
+            self.load,
+            self.k,
+            self.gains,
+            self._rows(u_now, 1),
+            self._rows(u_prev, 1),
+            np.asarray(dp_meas, dtype=float),
+            np.asarray(pred, dtype=float),
+            float(margin_pa),
+            float(arm_pa),
+            const,
+            extra,
+            alarms,
+        )
+        return const, extra, alarms
+
+    def shift_input(self, changed: np.ndarray, delta: np.ndarray) -> None:
+        """x_hat += B[:, 0] * delta where ``changed`` (the governor's correction)."""
+        for j, col in enumerate((40, 42, 44, 46)):
+            self.x[j] = np.where(changed, self.x[j] + self.k[:, col] * delta, self.x[j])
+
+    @property
+    def dp_hat(self) -> np.ndarray:
+        return self.x[2] - self.x[3]
