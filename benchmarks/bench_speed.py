@@ -228,7 +228,7 @@ def fleet_bare_s(payloads: list[float], steps: int) -> float:
     held by a constant generalised force, no callbacks, no Python between the steps)."""
     fleet = batch.Fleet(payloads, 1e-3)
     m, d = fleet.model, fleet.data
-    lo, hi = fleet.machine.lift_range_rad()
+    lo, hi = fleet.lift_range_rad
     fleet.pose(0.5 * (lo + hi))
     d.qfrc_applied[:] = d.qfrc_bias
     qpos = d.qpos.copy()

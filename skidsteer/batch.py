@@ -29,11 +29,14 @@ processes (or a Dask cluster).
 from __future__ import annotations
 
 import contextlib
+import copy
+import functools
 import math
 import os
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ThreadPoolExecutor
+from dataclasses import dataclass
 from typing import Any
 
 import mujoco
@@ -66,6 +69,7 @@ from skidsteer.machine import (
     TILT_ACTUATOR,
     TILT_JOINT,
     Machine,
+    payload_inertial,
     payload_spec,
     set_payload,
     validate_payload_kg,
@@ -111,37 +115,83 @@ def _copy_option(dst: Any, src: Any) -> None:
             pass
 
 
+def compile_fleet(payloads_kg: Sequence[float], timestep_s: float) -> mujoco.MjModel:
+    """N copies of the Plant's loader (prefix ``m<i>/``) in one model, compiled from specs."""
+    single = payload_spec(0.0)
+    single.option.timestep = timestep_s
+    parent = mujoco.MjSpec()
+    _copy_option(parent.option, single.option)
+    # One parse for all: the geoms are all visual (no contacts, explicit inertials), so they
+    # leave the dynamics alone and only cost kinematics; then a copy per payload.
+    base = payload_spec(0.0)
+    base.option.timestep = timestep_s
+    hydraulic_actuator_spec(base, LIFT_TENDONS)  # the Plant's actuators, one circuit each
+    for geom in list(base.geoms):
+        base.delete(geom)
+    for i, p in enumerate(payloads_kg):
+        child = base.copy()
+        set_payload(child, validate_payload_kg(p))
+        parent.worldbody.add_frame().attach_body(child.body("frame"), f"m{i}/", "")
+    model = parent.compile()
+    _copy_option(model.opt, single.compile().opt)
+    return model
+
+
+@dataclass(frozen=True)
+class _FleetTemplate:
+    model: mujoco.MjModel  # compiled with empty payloads; copied, never stepped
+    payload_body: np.ndarray  # body id of each machine's payload
+    lift_range_rad: tuple[float, float]
+    retracted_length_m: float
+    stroke_m: float
+    tilt_kp: float
+    subtree_size: int  # bodies of one machine's boom subtree (boom, bucket, payload)
+
+
+@functools.lru_cache(maxsize=8)
+def _fleet_template(n_machines: int, timestep_s: float) -> _FleetTemplate:
+    """Compiling N machines costs about a millisecond each; the payloads change only the
+    payload bodies' masses and inertias, so a fleet is a copy of this with those set."""
+    model = compile_fleet([0.0] * n_machines, timestep_s)
+    spec = payload_spec(0.0)
+    spec.option.timestep = timestep_s
+    hydraulic_actuator_spec(spec, LIFT_TENDONS)
+    mach = Machine(0.0, model=spec.compile())  # the payload-free facts of one machine
+    sm = mach.model
+    boom = int(sm.body("boom").id)
+    return _FleetTemplate(
+        model=model,
+        payload_body=np.array([model.body(f"m{i}/payload").id for i in range(n_machines)]),
+        lift_range_rad=mach.lift_range_rad(),
+        retracted_length_m=mach.retracted_length_m,
+        stroke_m=mach.stroke_m,
+        tilt_kp=mach.tilt_kp,
+        subtree_size=sum(1 for b in range(sm.nbody) if _ancestor(sm, b, boom)),
+    )
+
+
 class Fleet:
     """N loaders in one MjModel (prefix ``m<i>/``), each with the Plant's hydraulic actuators.
 
-    ``machine`` is a single :class:`~skidsteer.machine.Machine` (first payload) for everything
-    that does not depend on the payload (kinematics, end stops, gains).
+    The model is a copy of a cached compiled fleet with the payload bodies' masses and
+    inertias set and MuJoCo's derived constants recomputed (``mj_setConst``): the same model,
+    array for array, as compiling the fleet with those payloads (:func:`compile_fleet`).
     """
 
     def __init__(self, payloads_kg: Sequence[float], timestep_s: float) -> None:
-        self.payloads_kg = [float(p) for p in payloads_kg]
-        single = payload_spec(self.payloads_kg[0])
-        single.option.timestep = timestep_s
-        hydraulic_actuator_spec(single, LIFT_TENDONS)
-        self.machine = Machine(self.payloads_kg[0], model=single.compile())
-        parent = mujoco.MjSpec()
-        _copy_option(parent.option, single.option)
-        # One parse for all: the geoms are all visual (no contacts, explicit inertials), so
-        # they leave the dynamics alone and only cost kinematics; then a copy per payload.
-        base = payload_spec(self.payloads_kg[0])
-        base.option.timestep = timestep_s
-        hydraulic_actuator_spec(base, LIFT_TENDONS)  # the Plant's actuators, one circuit each
-        for geom in list(base.geoms):
-            base.delete(geom)
-        for i, p in enumerate(self.payloads_kg):
-            child = base.copy()
-            set_payload(child, validate_payload_kg(p))
-            parent.worldbody.add_frame().attach_body(child.body("frame"), f"m{i}/", "")
-        self.model = parent.compile()
-        _copy_option(self.model.opt, self.machine.model.opt)
-        self.data = mujoco.MjData(self.model)
-        m = self.model
+        self.payloads_kg = [validate_payload_kg(p) for p in payloads_kg]
         n = len(self.payloads_kg)
+        tpl = _fleet_template(n, float(timestep_s))
+        self.model = m = copy.copy(tpl.model)
+        for body, p in zip(tpl.payload_body, self.payloads_kg):
+            m.body_mass[body], m.body_inertia[body] = payload_inertial(p)
+        self.data = mujoco.MjData(m)
+        mujoco.mj_setConst(m, self.data)
+        self.lift_range_rad = tpl.lift_range_rad
+        self.retracted_length_m = tpl.retracted_length_m
+        self.stroke_m = tpl.stroke_m
+        self.tilt_kp = tpl.tilt_kp
+        self.subtree_size = tpl.subtree_size
 
         def ids(fn, name: str) -> np.ndarray:
             return np.array([fn(f"m{i}/{name}") for i in range(n)], dtype=np.intp)
@@ -158,13 +208,6 @@ class Fleet:
         self.tf_body = np.stack([ids(lambda s: m.body(s).id, b) for b in TF_BODIES], axis=1)
         # act of machine i's circuit: act[act_index[:, i]] (state j in row j)
         self.act_index = m.actuator_actadr[self.lift_ids[0]][None, :] + np.arange(N_STATES)[:, None]
-        mach = self.machine
-        self.retracted_length_m = mach.retracted_length_m
-        self.stroke_m = mach.stroke_m
-        # Bodies of one machine's boom subtree (boom, bucket, payload), in body order.
-        sm = mach.model
-        boom = int(sm.body("boom").id)
-        self.subtree_size = sum(1 for b in range(sm.nbody) if _ancestor(sm, b, boom))
 
     def pose(self, phi_rad: float) -> None:
         """Machine.pose for every machine: boom at ``phi_rad``, bucket held, at rest."""
@@ -174,7 +217,7 @@ class Fleet:
         d.qpos[self.boom_qpos] = phi_rad
         d.ctrl[:] = 0.0
         mujoco.mj_forward(m, d)
-        kp = self.machine.tilt_kp
+        kp = self.tilt_kp
         d.ctrl[self.tilt_act] = d.qpos[self.tilt_qpos] + d.qfrc_bias[self.tilt_dof] / kp
         mujoco.mj_forward(m, d)
         # The sparse layout of actuator_moment exists once the transmission was computed.
@@ -356,17 +399,16 @@ def _simulate_batch(
     # -- the machines (Plant + plant.rest(phi0) of simulate, for all) ---------------------------
     fleet = Fleet(payloads, dt)
     m, d = fleet.model, fleet.data
-    mach = fleet.machine
-    if abs(mach.stroke_m - plant_hp.cylinder.stroke_m) > 1e-3:
+    if abs(fleet.stroke_m - plant_hp.cylinder.stroke_m) > 1e-3:
         raise ValueError(
             f"hydraulics.cylinder.stroke_m={plant_hp.cylinder.stroke_m!r} does not match "
-            f"the model's tendon range {mach.stroke_m:.4f} m (models/skidsteer.xml)"
+            f"the model's tendon range {fleet.stroke_m:.4f} m (models/skidsteer.xml)"
         )
-    lo, hi = mach.lift_range_rad()
+    lo, hi = fleet.lift_range_rad
     end_margin_rad = 0.02  # start clear of the end stops
     phi0 = lo + end_margin_rad + sc0.start_fraction * (hi - lo - 2 * end_margin_rad)
     native = rp.simulation.native >= 0.5
-    retracted = mach.retracted_length_m
+    retracted = fleet.retracted_length_m
     if native:
         from hydraulics import native as nat
 

@@ -47,21 +47,27 @@ def validate_payload_kg(payload_kg: float) -> float:
     return value
 
 
-def set_payload(spec: mujoco.MjSpec, payload_kg: float) -> None:
-    """Give the spec's payload body ``payload_kg`` with the inertia of a solid heap box."""
+def payload_inertial(payload_kg: float) -> tuple[float, list[float]]:
+    """Mass and principal inertia of the payload body: a solid heap box of ``payload_kg``."""
     payload_kg = validate_payload_kg(payload_kg)
-    body = spec.body("payload")
     a, b, c = (2.0 * h for h in PAYLOAD_HALF_SIZE_M)
     # MuJoCo rejects an exactly massless leaf; 1 g stands for "empty" (1e-6 of the bucket).
     mass = max(payload_kg, 1e-3)
-    body.explicitinertial = True
-    body.mass = mass
-    body.ipos = [0.0, 0.0, 0.0]
-    body.inertia = [
+    return mass, [
         mass * (b * b + c * c) / 12.0,
         mass * (a * a + c * c) / 12.0,
         mass * (a * a + b * b) / 12.0,
     ]
+
+
+def set_payload(spec: mujoco.MjSpec, payload_kg: float) -> None:
+    """Give the spec's payload body ``payload_kg`` with the inertia of a solid heap box."""
+    mass, inertia = payload_inertial(payload_kg)
+    body = spec.body("payload")
+    body.explicitinertial = True
+    body.mass = mass
+    body.ipos = [0.0, 0.0, 0.0]
+    body.inertia = inertia
 
 
 def payload_spec(payload_kg: float, model_xml: Path = MODEL_XML) -> mujoco.MjSpec:

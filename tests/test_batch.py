@@ -271,6 +271,24 @@ def test_fleet_machines_are_the_single_models():
         assert getattr(m.opt, name) == getattr(s.opt, name), name
 
 
+def test_fleet_from_the_template_is_the_compiled_fleet():
+    """A Fleet is a copy of a cached empty fleet with the payloads set and mj_setConst: every
+    array of its model equals compiling that fleet from specs."""
+    payloads = [0.0, 333.0, 1680.0, 12.5]
+    got = batch.Fleet(payloads, 1e-3).model
+    ref = batch.compile_fleet(payloads, 1e-3)
+    compared = 0
+    for name in dir(ref):
+        value = getattr(ref, name, None)
+        if name.startswith("_") or not isinstance(value, np.ndarray):
+            continue
+        np.testing.assert_array_equal(getattr(got, name), value, err_msg=name)
+        compared += 1
+    assert compared > 100
+    for name in ("timestep", "integrator", "gravity", "disableflags"):
+        np.testing.assert_array_equal(getattr(got.opt, name), getattr(ref.opt, name))
+
+
 def test_bad_batch_input():
     assert batch.simulate_batch("hold", []) == []
     with pytest.raises(ValueError, match="seeds"):
