@@ -351,23 +351,29 @@ def register(
     """Route the callbacks for ``actuator_ids`` of ``data`` (a model with ``n_actuators``)
     to this slot; an actuator already routed elsewhere is taken over."""
     d_addr = int(data._address)
+    # Addresses first: nothing below allocates, so no finalizer of an older actuator on this
+    # MjData can run (and empty the route) between looking the route up and writing to it.
+    int_addr, float_addr = int(int_slot.ctypes.data), int(float_slot.ctypes.data)
+    ids = [int(a) for a in actuator_ids]
+    for a in ids:
+        if not 0 <= a < n_actuators:
+            raise ValueError(f"actuator id {a} outside 0..{n_actuators - 1}")
     route = _ROUTES.get(d_addr)
     if route is None or route.size != n_actuators:
         free = [j for j in range(MAX_DATAS) if _TABLE[3 * j] in (0, d_addr)]
         if not free:
             raise RuntimeError(f"native hydraulic actuators on at most {MAX_DATAS} MjData at once")
         route = np.zeros(n_actuators, dtype=np.int64)
+        route_addr = int(route.ctypes.data)
         j = free[0]
         _TABLE[3 * j : 3 * j + 3] = 0
         _ROUTES[d_addr] = route
-        _TABLE[3 * j + 1] = route.ctypes.data
+        _TABLE[3 * j + 1] = route_addr
         _TABLE[3 * j + 2] = n_actuators
         _TABLE[3 * j] = d_addr
-    int_slot[I_FLOAT_SLOT] = float_slot.ctypes.data
-    for a in actuator_ids:
-        if not 0 <= a < n_actuators:
-            raise ValueError(f"actuator id {a} outside 0..{n_actuators - 1}")
-        route[a] = int_slot.ctypes.data
+    int_slot[I_FLOAT_SLOT] = float_addr
+    for a in ids:
+        route[a] = int_addr
 
 
 def unregister(data: mujoco.MjData, int_slot: np.ndarray | None = None) -> bool:

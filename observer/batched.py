@@ -33,10 +33,11 @@ def _source_hash() -> str:
 
 
 def _cached(fn: Any) -> Any:
+    # nogil: the loops touch arrays only, so parts of a fleet on threads run them side by side
     try:
-        return njit(cache=True)(fn)
+        return njit(cache=True, nogil=True)(fn)
     except RuntimeError:  # no writable cache directory: compiled each process
-        return njit(cache=False)(fn)
+        return njit(cache=False, nogil=True)(fn)
 
 
 _step, _predict = make_observer_kernels(math.tanh, jit=njit(cache=False))

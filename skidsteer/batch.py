@@ -15,11 +15,12 @@ control sample is vectorised over machines. The arithmetic is the single run's:
   kernels compiled, one loop over machines: same bits); sensors, controllers and
   delay lines are the single run's objects (one per machine where they hold state or noise).
 
-One caveat: MuJoCo solves the constraints of all machines together, so while machines sit on
-an end stop (an active tendon or joint limit) their solutions can differ from the single runs'
-in the last bits (tests/test_batch.py bounds it at 1e-9 relative; the built-in scenarios never
-reach the stops). ``load_force_n`` comes from the boom subtree's centre of mass, equal to
-:meth:`~skidsteer.machine.Machine.gravity_torque_nm`'s per-body sum to about 5e-16.
+One caveat: while machines sit on an end stop (an active tendon or joint limit) MuJoCo's
+constraint solve of the fleet can round differently from the single runs', and the stiff
+stop amplifies that: exact for the empty and rated machines of tests/test_batch.py, but a
+1200 kg machine pressed into both stops next to 300 and 1680 kg ones differs by up to 5 % of
+its dp range (and 2e-4 at 1680 kg). The built-in scenarios never reach the stops; a batch
+that does warns (``BatchEndStopWarning``): compare such runs against ``simulate()``.
 
 :func:`simulate_batch` runs parts of the fleet side by side on threads (the stepping and the
 compiled observer release the GIL), or, with ``executor``, spreads chunks of payloads over
@@ -32,8 +33,10 @@ import contextlib
 import copy
 import functools
 import math
+import numbers
 import os
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass
@@ -88,7 +91,14 @@ from skidsteer.simulation import (
     run_params,
 )
 
-__all__ = ["Fleet", "default_threads", "run_and_score", "simulate_batch", "sweep"]
+__all__ = [
+    "BatchEndStopWarning",
+    "Fleet",
+    "default_threads",
+    "run_and_score",
+    "simulate_batch",
+    "sweep",
+]
 
 
 def _ancestor(m: mujoco.MjModel, body: int, root: int) -> bool:
@@ -174,8 +184,9 @@ class Fleet:
     """N loaders in one MjModel (prefix ``m<i>/``), each with the Plant's hydraulic actuators.
 
     The model is a copy of a cached compiled fleet with the payload bodies' masses and
-    inertias set and MuJoCo's derived constants recomputed (``mj_setConst``): the same model,
-    array for array, as compiling the fleet with those payloads (:func:`compile_fleet`).
+    inertias set and MuJoCo's derived constants recomputed (``mj_setConst``, and the two mass
+    statistics of ``model.stat``): the same model, array for array and statistic for
+    statistic, as compiling the fleet with those payloads (:func:`compile_fleet`).
     """
 
     def __init__(self, payloads_kg: Sequence[float], timestep_s: float) -> None:
@@ -187,6 +198,16 @@ class Fleet:
             m.body_mass[body], m.body_inertia[body] = payload_inertial(p)
         self.data = mujoco.MjData(m)
         mujoco.mj_setConst(m, self.data)
+        # The compiler's statistics of the masses (mj_setConst leaves them): mean body mass and
+        # mean diagonal inertia at qpos0, summed in order as the compiler sums them.
+        mass = 0.0
+        for value in m.body_mass[1:].tolist():
+            mass += value
+        m.stat.meanmass = mass / (m.nbody - 1)
+        inertia = 0.0
+        for value in m.dof_M0.tolist():
+            inertia += value
+        m.stat.meaninertia = inertia / m.nv
         self.lift_range_rad = tpl.lift_range_rad
         self.retracted_length_m = tpl.retracted_length_m
         self.stroke_m = tpl.stroke_m
@@ -261,6 +282,10 @@ class Fleet:
         return out
 
 
+class BatchEndStopWarning(UserWarning):
+    """Some machine of a batch reached an end stop: its run may differ from ``simulate()``."""
+
+
 MIN_MACHINES_PER_THREAD = 16  # below this the Python per sample outweighs what a thread gains
 
 
@@ -298,8 +323,9 @@ def simulate_batch(
     cut into ``chunks`` (default 2) contiguous batches, each run in one task (results in
     order). Without one, the machines are cut into ``threads`` fleets run side by side on
     threads (MuJoCo and the compiled callbacks and observer loops release the GIL; default:
-    one per CPU, at least 16 machines each, see :func:`default_threads`). The results do not
-    depend on either.
+    one per CPU, at least 16 machines each, see :func:`default_threads`; one with
+    ``simulation.native=0``, whose Python callbacks stop MuJoCo compiling models on other
+    threads). The results do not depend on either.
     """
     if threads is not None and (
         isinstance(threads, bool) or not isinstance(threads, int) or threads < 1
@@ -308,9 +334,20 @@ def simulate_batch(
     payloads = [float(p) for p in payloads_kg]
     if not payloads:
         return []
-    seeds = [seed] * len(payloads) if isinstance(seed, int) else list(seed)
+    seeds = [seed] * len(payloads) if isinstance(seed, numbers.Integral) else list(seed)
     if len(seeds) != len(payloads):
         raise ValueError(f"got {len(seeds)} seeds for {len(payloads)} payloads")
+    rp, _ = run_params(
+        resolve(scenario) if isinstance(scenario, str) else scenario, overrides, params
+    )
+    if rp.simulation.native < 0.5:
+        # MuJoCo refuses to compile while Python act callbacks run: one thread at a time.
+        if threads is not None and threads > 1:
+            raise ValueError(
+                f"threads={threads!r} needs the compiled callbacks (simulation.native=1); "
+                "with simulation.native=0 the batch runs on one thread"
+            )
+        threads = 1
     n_threads = default_threads(len(payloads)) if threads is None else threads
     if executor is None and n_threads == 1:
         return _simulate_batch(
@@ -354,8 +391,9 @@ def _simulate_batch(
         sc0 = dataclasses.replace(sc0, controller=controller_name)
     scs = [with_payload(sc0, p) for p in payloads]
     for s in seeds:
-        if isinstance(s, bool) or not isinstance(s, int) or s < 0:
+        if isinstance(s, bool) or not isinstance(s, numbers.Integral) or s < 0:
             raise ValueError(f"seed={s!r} must be a non-negative integer")
+    seeds = [int(s) for s in seeds]
     rp, ctl_every = run_params(sc0, overrides, params)
     hp = rp.hydraulics  # what the observers and the controllers are designed with
     plant_hp = plant_params(rp, plant_overrides)  # the machines'
@@ -471,6 +509,7 @@ def _simulate_batch(
         for act, pr, block in zip(actuators, probes, logged):
             act.start_log(n_steps, pr, out=block)
         k = 0
+        at_stop = False  # a limit constraint active at some event
         while k < n_steps:
             if k % ctl_every == 0:
                 t = k * dt
@@ -547,6 +586,7 @@ def _simulate_batch(
                 for act, u in zip(actuators, np.broadcast_to(applied, (N,)).tolist()):
                     act.disp_cmd_m3 = u
             mujoco.mj_step(m, d, nstep=nxt - k)
+            at_stop = at_stop or d.nefc > 0
             k = nxt
         rows = [act.stop_log() for act in actuators]
     finally:
@@ -555,6 +595,13 @@ def _simulate_batch(
     wall = time.perf_counter() - wall0
     if any(r != n_steps for r in rows):
         raise RuntimeError(f"the actuators logged {min(rows)} of {n_steps} steps")
+    if at_stop and N > 1:
+        warnings.warn(
+            f"{sc0.name}: a machine of this batch reached an end stop; there the fleet's "
+            "constraint solve can differ from simulate() (see skidsteer.batch)",
+            BatchEndStopWarning,
+            stacklevel=3,
+        )
 
     # -- per run: the derived signals of simulate(), for all machines at once ------------------
     pose = logged[:, :, N_STATES + 1 :]

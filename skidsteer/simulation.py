@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -323,8 +324,9 @@ def simulate(
         sc = with_payload(sc, payload_kg)
     if controller is not None:
         sc = dataclasses.replace(sc, controller=controller)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
         raise ValueError(f"seed={seed!r} must be a non-negative integer")
+    seed = int(seed)
     rp, ctl_every = run_params(sc, overrides, params)
     plant_overrides = dict(plant_overrides or {})
     hp = rp.hydraulics  # what the observer and the controller are designed with

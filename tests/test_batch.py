@@ -29,8 +29,6 @@ from skidsteer.plant import Plant
 from skidsteer.scenarios import Scenario
 from skidsteer.simulation import simulate
 
-# The circuit state and the pose: these feed back, so they must match bit for bit.
-EXACT = ("t_s", "phi_rad", "x_m", "v_mps", "p_a_pa", "p_b_pa", "p_charge_pa", "disp_m3")
 SCALE = np.array([28e-6, 1e5, 1e5, 1e5, 1.0, 1.0])  # V_max, 1 bar, 1 bar, 1 bar, open, open
 
 STATES = st.tuples(
@@ -140,24 +138,16 @@ def test_batch_kernels_give_the_scalar_bits():
 
 
 def _assert_same_run(b, s):
+    """The batch's run is the single run, bit for bit: every signal, pose and energy."""
     assert list(b.boom) == list(s.boom)
     assert list(b.observer) == list(s.observer)
-    for key in EXACT:
-        np.testing.assert_array_equal(b.boom[key], s.boom[key], err_msg=key)
     for group_b, group_s in ((b.boom, s.boom), (b.observer, s.observer)):
         for key, ref in group_s.items():
-            got = group_b[key]
-            if ref.dtype == bool:
-                np.testing.assert_array_equal(got, ref, err_msg=key)
-                continue
-            scale = max(float(np.max(np.abs(ref))), 1e-300)
-            # load_force_n may take the gravity torque through another (equal) formula
-            assert float(np.max(np.abs(got - ref))) <= 1e-12 * scale, key
+            np.testing.assert_array_equal(group_b[key], ref, err_msg=key)
     np.testing.assert_array_equal(b.tf_t_s, s.tf_t_s)
     np.testing.assert_array_equal(b.tf_pos, s.tf_pos)
     np.testing.assert_array_equal(b.tf_quat_wxyz, s.tf_quat_wxyz)
-    for key, value in s.extra["energy_j"].items():
-        assert b.extra["energy_j"][key] == pytest.approx(value, rel=1e-12, abs=1e-12), key
+    assert b.extra["energy_j"] == s.extra["energy_j"]
     assert b.extra["controller"] == s.extra["controller"]
     assert b.scenario == s.scenario and b.params == s.params and b.seed == s.seed
     sb, ss = b.summary(), s.summary()
@@ -199,8 +189,8 @@ def test_batch_equals_the_single_runs(scenario, payloads, overrides, seed, contr
 
 
 def test_end_stops_stay_within_1e_9():
-    """While machines sit on an end stop MuJoCo solves their constraints together: the
-    documented caveat, a few 1e-15 relative here."""
+    """While machines sit on an end stop the fleet's constraint solve may round differently
+    (the documented caveat, which warns): the empty and the rated machine stay within 1e-9."""
     sc = Scenario(
         "stops",
         "lift into the top stop, lower into the bottom stop",
@@ -211,7 +201,8 @@ def test_end_stops_stay_within_1e_9():
         start_fraction=0.6,
     )
     payloads = [0.0, 840.0]
-    runs = batch.simulate_batch(sc, payloads)
+    with pytest.warns(batch.BatchEndStopWarning, match="reached an end stop"):
+        runs = batch.simulate_batch(sc, payloads)
     for p, b in zip(payloads, runs):
         s = simulate(sc, payload_kg=p)
         x = s.boom["x_m"]
@@ -271,10 +262,12 @@ def test_fleet_machines_are_the_single_models():
         assert getattr(m.opt, name) == getattr(s.opt, name), name
 
 
-def test_fleet_from_the_template_is_the_compiled_fleet():
+@pytest.mark.parametrize(
+    "payloads", [[0.0, 333.0, 1680.0, 12.5], np.linspace(0.0, 1680.0, 37).tolist()]
+)
+def test_fleet_from_the_template_is_the_compiled_fleet(payloads):
     """A Fleet is a copy of a cached empty fleet with the payloads set and mj_setConst: every
-    array of its model equals compiling that fleet from specs."""
-    payloads = [0.0, 333.0, 1680.0, 12.5]
+    array and statistic of its model equals compiling that fleet from specs."""
     got = batch.Fleet(payloads, 1e-3).model
     ref = batch.compile_fleet(payloads, 1e-3)
     compared = 0
@@ -287,6 +280,8 @@ def test_fleet_from_the_template_is_the_compiled_fleet():
     assert compared > 100
     for name in ("timestep", "integrator", "gravity", "disableflags"):
         np.testing.assert_array_equal(getattr(got.opt, name), getattr(ref.opt, name))
+    for name in ("meaninertia", "meanmass", "meansize", "extent", "center"):
+        np.testing.assert_array_equal(getattr(got.stat, name), getattr(ref.stat, name), name)
 
 
 def test_bad_batch_input():
@@ -299,6 +294,8 @@ def test_bad_batch_input():
         batch.simulate_batch("hold", [0.0, 5000.0])
     with pytest.raises(ValueError, match="threads=0 must be a positive integer"):
         batch.simulate_batch("hold", [0.0], threads=0)
+    with pytest.raises(ValueError, match="threads=2 needs the compiled callbacks"):
+        batch.simulate_batch("hold", [0.0, 1.0], {"simulation.native": 0.0}, threads=2)
 
 
 def test_threads_give_the_same_runs():
