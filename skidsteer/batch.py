@@ -37,7 +37,7 @@ import numbers
 import os
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
@@ -282,6 +282,19 @@ class Fleet:
         return out
 
 
+# One dict of hydraulics.* overrides for every machine, or one per machine.
+PlantOverrides = Mapping[str, float] | Sequence[Mapping[str, float] | None] | None
+
+
+def _per_machine_plants(plant_overrides: PlantOverrides, n: int) -> list[dict[str, float]]:
+    if plant_overrides is None or isinstance(plant_overrides, Mapping):
+        return [dict(plant_overrides or {})] * n
+    plants = [dict(po or {}) for po in plant_overrides]
+    if len(plants) != n:
+        raise ValueError(f"got {len(plants)} plant_overrides for {n} payloads")
+    return plants
+
+
 class BatchEndStopWarning(UserWarning):
     """Some machine of a batch reached an end stop: its run may differ from ``simulate()``."""
 
@@ -311,14 +324,16 @@ def simulate_batch(
     *,
     executor: Executor | None = None,
     chunks: int | None = None,
-    plant_overrides: dict[str, float] | None = None,
+    plant_overrides: PlantOverrides = None,
     threads: int | None = None,
 ) -> list[Run]:
     """:func:`~skidsteer.simulation.simulate` of ``scenario`` at every payload, all at once.
 
     Returns one :class:`~skidsteer.simulation.Run` per payload, in order, equal to what
-    ``simulate(scenario, payload_kg=p, overrides=..., seed=s, params=..., controller=...)``
-    returns (see the module docstring); ``seed`` is one seed for all or one per payload.
+    ``simulate(scenario, payload_kg=p, overrides=..., seed=s, params=..., controller=...,
+    plant_overrides=...)`` returns (see the module docstring); ``seed`` is one seed for all or
+    one per payload, ``plant_overrides`` (``hydraulics.*``: the machine, not the observer or
+    the controller) one dict for all or one per payload (Monte-Carlo over the plant).
     ``wall_s`` of each run is its share of the batch loop. With ``executor`` the payloads are
     cut into ``chunks`` (default 2) contiguous batches, each run in one task (results in
     order). Without one, the machines are cut into ``threads`` fleets run side by side on
@@ -337,6 +352,7 @@ def simulate_batch(
     seeds = [seed] * len(payloads) if isinstance(seed, numbers.Integral) else list(seed)
     if len(seeds) != len(payloads):
         raise ValueError(f"got {len(seeds)} seeds for {len(payloads)} payloads")
+    plants = _per_machine_plants(plant_overrides, len(payloads))
     rp, _ = run_params(
         resolve(scenario) if isinstance(scenario, str) else scenario, overrides, params
     )
@@ -350,9 +366,7 @@ def simulate_batch(
         threads = 1
     n_threads = default_threads(len(payloads)) if threads is None else threads
     if executor is None and n_threads == 1:
-        return _simulate_batch(
-            scenario, payloads, overrides, seeds, params, controller, plant_overrides
-        )
+        return _simulate_batch(scenario, payloads, overrides, seeds, params, controller, plants)
     with contextlib.ExitStack() as stack:
         if executor is None:  # parts of the fleet side by side on threads
             executor = stack.enter_context(ThreadPoolExecutor(n_threads))
@@ -366,7 +380,7 @@ def simulate_batch(
                 [seeds[i] for i in part],
                 params,
                 controller,
-                plant_overrides=plant_overrides,
+                plant_overrides=[plants[i] for i in part],
                 threads=1,
             )
             for part in _split(len(payloads), chunks or 2)
@@ -381,7 +395,7 @@ def _simulate_batch(
     seeds: list[int],
     params: RunParams | None,
     controller_name: str | None,
-    plant_overrides: dict[str, float] | None = None,
+    plants: list[dict[str, float]],
 ) -> list[Run]:
     # -- the set-up of simulate(), once ---------------------------------------------------------
     sc0 = resolve(scenario) if isinstance(scenario, str) else scenario
@@ -396,7 +410,10 @@ def _simulate_batch(
     seeds = [int(s) for s in seeds]
     rp, ctl_every = run_params(sc0, overrides, params)
     hp = rp.hydraulics  # what the observers and the controllers are designed with
-    plant_hp = plant_params(rp, plant_overrides)  # the machines'
+    # The machines' hydraulics, one parameter object per distinct set of overrides.
+    plant_keys = [tuple(sorted(po.items())) for po in plants]
+    by_key = {key: plant_params(rp, dict(key)) for key in dict.fromkeys(plant_keys)}
+    plant_hps = [by_key[key] for key in plant_keys]
     dt = rp.simulation.timestep_s
     N = len(payloads)
     sensors = [Sensors(rp.sensors, np.random.default_rng(s)) for s in seeds]
@@ -437,11 +454,12 @@ def _simulate_batch(
     # -- the machines (Plant + plant.rest(phi0) of simulate, for all) ---------------------------
     fleet = Fleet(payloads, dt)
     m, d = fleet.model, fleet.data
-    if abs(fleet.stroke_m - plant_hp.cylinder.stroke_m) > 1e-3:
-        raise ValueError(
-            f"hydraulics.cylinder.stroke_m={plant_hp.cylinder.stroke_m!r} does not match "
-            f"the model's tendon range {fleet.stroke_m:.4f} m (models/skidsteer.xml)"
-        )
+    for plant_hp in by_key.values():
+        if abs(fleet.stroke_m - plant_hp.cylinder.stroke_m) > 1e-3:
+            raise ValueError(
+                f"hydraulics.cylinder.stroke_m={plant_hp.cylinder.stroke_m!r} does not match "
+                f"the model's tendon range {fleet.stroke_m:.4f} m (models/skidsteer.xml)"
+            )
     lo, hi = fleet.lift_range_rad
     end_margin_rad = 0.02  # start clear of the end stops
     phi0 = lo + end_margin_rad + sc0.start_fraction * (hi - lo - 2 * end_margin_rad)
@@ -458,8 +476,9 @@ def _simulate_batch(
     loads = fleet.load_force_n()
     j_d = np.array([fleet.j_d_kg_m2(i) for i in range(N)])
     com = d.subtree_com.reshape(-1)
-    p_l = plant_hp.charge.relief_setting_pa
     for i in range(N):
+        plant_hp = plant_hps[i]
+        p_l = plant_hp.charge.relief_setting_pa
         act = HydraulicActuator(
             m,
             d,
@@ -604,26 +623,33 @@ def _simulate_batch(
         )
 
     # -- per run: the derived signals of simulate(), for all machines at once ------------------
+    # (one call per distinct plant: the derived signals take the parameters as scalars)
     pose = logged[:, :, N_STATES + 1 :]
     arms = pose[:, :, 2]
     torque = fleet.gravity_torque_nm(pose[:, :, 3:6])
-    columns, energies = boom_signals(
-        np.arange(n_steps) * dt,
-        logged[:, :, :N_STATES],
-        phi_rad=logged[:, :, N_STATES],
-        x_m=pose[:, :, 0] - retracted,
-        v_mps=pose[:, :, 1],
-        disp_cmd_m3=o_cmd,
-        operator_cmd=joystick,
-        load_force_n=torque / arms,
-        m_eq_kg=j_d[:, None] / (arms * arms),
-        params=plant_hp,
-    )
+    outs: list[dict[str, np.ndarray]] = [{} for _ in range(N)]
+    energy_of: list[dict[str, float]] = [{} for _ in range(N)]
+    for key, plant_hp in by_key.items():
+        rows_of = np.array([i for i in range(N) if plant_keys[i] == key])
+        columns, energies = boom_signals(
+            np.arange(n_steps) * dt,
+            logged[rows_of, :, :N_STATES],
+            phi_rad=logged[rows_of, :, N_STATES],
+            x_m=pose[rows_of, :, 0] - retracted,
+            v_mps=pose[rows_of, :, 1],
+            disp_cmd_m3=o_cmd[rows_of],
+            operator_cmd=joystick,
+            load_force_n=torque[rows_of] / arms[rows_of],
+            m_eq_kg=j_d[rows_of, None] / (arms[rows_of] * arms[rows_of]),
+            params=plant_hp,
+        )
+        for r, i in enumerate(rows_of.tolist()):
+            # Machine i's row of each (M, T) column (a view: contiguous), the shared copied.
+            outs[i] = {k: v[r] if v.ndim == 2 else v.copy() for k, v in columns.items()}
+            energy_of[i] = {k: float(v[r]) for k, v in energies.items()}
     runs = []
     for i in range(N):
-        # Machine i's row of each (N, T) column (a view: contiguous), the shared ones copied.
-        out = {k: v[i] if v.ndim == 2 else v.copy() for k, v in columns.items()}
-        energy = {k: float(v[i]) for k, v in energies.items()}
+        out, energy = outs[i], energy_of[i]
         o = {key: ob[key][:, i].copy() for key in OBSERVER_SIGNALS}
         o["horizon_s"][:] = op.horizon_s
         for key in ("alarm", "alarm_constant", "alarm_extrapolated"):
@@ -642,8 +668,8 @@ def _simulate_batch(
         )
         run.extra["controller"] = controllers[0].name
         run.extra["energy_j"] = energy
-        if plant_overrides:
-            run.extra["plant_overrides"] = dict(sorted(plant_overrides.items()))
+        if plants[i]:
+            run.extra["plant_overrides"] = dict(plant_keys[i])
         runs.append(run)
     return runs
 

@@ -342,3 +342,24 @@ def test_batch_on_the_python_callbacks_gives_the_same_bits():
             np.testing.assert_array_equal(a.boom[key], b.boom[key], err_msg=key)
         s = simulate("lower-fast", payload_kg=p)
         np.testing.assert_array_equal(b.boom["dp_pa"], s.boom["dp_pa"])
+
+
+def test_one_plant_per_machine_equals_the_single_runs():
+    """Monte-Carlo over the plant in one batch: each machine its own hydraulics.* overrides
+    (two share one set), each run the single run with those overrides, bit for bit."""
+    plants = [
+        {"hydraulics.bulk_modulus_pa": 0.96e9},
+        {},
+        {"hydraulics.friction.coulomb_n": 1950.0, "hydraulics.friction.breakaway_n": 2600.0},
+        {"hydraulics.bulk_modulus_pa": 0.96e9},
+    ]
+    payloads = [0.0, 150.0, 300.0, 840.0]
+    runs = batch.simulate_batch("lower-fast", payloads, plant_overrides=plants, threads=2)
+    for p, plant, r in zip(payloads, plants, runs):
+        s = simulate("lower-fast", payload_kg=p, plant_overrides=plant)
+        _assert_same_run(r, s)
+        assert r.extra.get("plant_overrides", {}) == s.extra.get("plant_overrides", {})
+    with pytest.raises(ValueError, match="got 1 plant_overrides for 2 payloads"):
+        batch.simulate_batch("hold", [0.0, 1.0], plant_overrides=[{}])
+    with pytest.raises(ValueError, match="only hydraulics"):
+        batch.simulate_batch("hold", [0.0], plant_overrides=[{"observer.horizon_steps": 3.0}])
