@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import dataclasses
 import functools
 import math
 import numbers
@@ -295,6 +296,32 @@ def _per_machine_plants(plant_overrides: PlantOverrides, n: int) -> list[dict[st
     return plants
 
 
+def _per_machine_scenarios(
+    scenario: Scenario | str | Sequence[Scenario | str], n: int, controller: str | None
+) -> list[Scenario]:
+    """One Scenario per machine (``controller`` replacing theirs); a batch shares the
+    duration, the start, the controller and the overrides (one observer design, one clock)."""
+    if isinstance(scenario, str | Scenario):
+        one = resolve(scenario) if isinstance(scenario, str) else scenario
+        scenarios = [one] * n
+    else:
+        scenarios = [resolve(s) if isinstance(s, str) else s for s in scenario]
+        if len(scenarios) != n:
+            raise ValueError(f"got {len(scenarios)} scenarios for {n} payloads")
+    if controller is not None:
+        scenarios = [dataclasses.replace(s, controller=controller) for s in scenarios]
+    first = scenarios[0]
+    for s in scenarios[1:]:
+        for name in ("duration_s", "start_fraction", "controller", "overrides"):
+            if getattr(s, name) != getattr(first, name):
+                raise ValueError(
+                    f"scenario {s.name!r}: {name}={getattr(s, name)!r} differs from "
+                    f"{first.name!r}'s {getattr(first, name)!r}; the scenarios of a batch "
+                    "share duration_s, start_fraction, controller and overrides"
+                )
+    return scenarios
+
+
 class BatchEndStopWarning(UserWarning):
     """Some machine of a batch reached an end stop: its run may differ from ``simulate()``."""
 
@@ -315,7 +342,7 @@ def _split(n: int, parts: int) -> list[range]:
 
 
 def simulate_batch(
-    scenario: Scenario | str,
+    scenario: Scenario | str | Sequence[Scenario | str],
     payloads_kg: Sequence[float],
     overrides: dict[str, float] | None = None,
     seed: int | Sequence[int] = 0,
@@ -333,7 +360,9 @@ def simulate_batch(
     ``simulate(scenario, payload_kg=p, overrides=..., seed=s, params=..., controller=...,
     plant_overrides=...)`` returns (see the module docstring); ``seed`` is one seed for all or
     one per payload, ``plant_overrides`` (``hydraulics.*``: the machine, not the observer or
-    the controller) one dict for all or one per payload (Monte-Carlo over the plant).
+    the controller) one dict for all or one per payload (Monte-Carlo over the plant);
+    ``scenario`` one for all or one per payload (commands: each machine its own joystick
+    profile; they must share duration, start, controller and overrides).
     ``wall_s`` of each run is its share of the batch loop. With ``executor`` the payloads are
     cut into ``chunks`` (default 2) contiguous batches, each run in one task (results in
     order). Without one, the machines are cut into ``threads`` fleets run side by side on
@@ -353,9 +382,8 @@ def simulate_batch(
     if len(seeds) != len(payloads):
         raise ValueError(f"got {len(seeds)} seeds for {len(payloads)} payloads")
     plants = _per_machine_plants(plant_overrides, len(payloads))
-    rp, _ = run_params(
-        resolve(scenario) if isinstance(scenario, str) else scenario, overrides, params
-    )
+    scenarios = _per_machine_scenarios(scenario, len(payloads), controller)
+    rp, _ = run_params(scenarios[0], overrides, params)
     if rp.simulation.native < 0.5:
         # MuJoCo refuses to compile while Python act callbacks run: one thread at a time.
         if threads is not None and threads > 1:
@@ -366,7 +394,7 @@ def simulate_batch(
         threads = 1
     n_threads = default_threads(len(payloads)) if threads is None else threads
     if executor is None and n_threads == 1:
-        return _simulate_batch(scenario, payloads, overrides, seeds, params, controller, plants)
+        return _simulate_batch(scenarios, payloads, overrides, seeds, params, plants)
     with contextlib.ExitStack() as stack:
         if executor is None:  # parts of the fleet side by side on threads
             executor = stack.enter_context(ThreadPoolExecutor(n_threads))
@@ -374,12 +402,11 @@ def simulate_batch(
         futures = [
             executor.submit(
                 simulate_batch,
-                scenario,
+                [scenarios[i] for i in part],
                 [payloads[i] for i in part],
                 overrides,
                 [seeds[i] for i in part],
                 params,
-                controller,
                 plant_overrides=[plants[i] for i in part],
                 threads=1,
             )
@@ -389,21 +416,16 @@ def simulate_batch(
 
 
 def _simulate_batch(
-    scenario: Scenario | str,
+    scenarios: list[Scenario],
     payloads: list[float],
     overrides: dict[str, float] | None,
     seeds: list[int],
     params: RunParams | None,
-    controller_name: str | None,
     plants: list[dict[str, float]],
 ) -> list[Run]:
     # -- the set-up of simulate(), once ---------------------------------------------------------
-    sc0 = resolve(scenario) if isinstance(scenario, str) else scenario
-    if controller_name is not None:
-        import dataclasses
-
-        sc0 = dataclasses.replace(sc0, controller=controller_name)
-    scs = [with_payload(sc0, p) for p in payloads]
+    sc0 = scenarios[0]
+    scs = [with_payload(sc, p) for sc, p in zip(scenarios, payloads)]
     for s in seeds:
         if isinstance(s, bool) or not isinstance(s, numbers.Integral) or s < 0:
             raise ValueError(f"seed={s!r} must be a non-negative integer")
@@ -431,8 +453,13 @@ def _simulate_batch(
         or sp.position_noise_m
         or sp.pressure_quantum_pa
     )
+    n_steps = int(math.floor(sc0.duration_s / dt + 0.5))
+    t_steps = np.arange(n_steps) * dt
+    joysticks = [sc.joystick(t_steps) for sc in scenarios]
+    shared_joystick = all(np.array_equal(j, joysticks[0]) for j in joysticks[1:])
+    joystick = joysticks[0] if shared_joystick else np.stack(joysticks)  # (T,) or (N, T)
     # One controller and one reference line for all unless they hold per-machine state.
-    per_machine = predictive or bool(sp.command_noise)
+    per_machine = predictive or bool(sp.command_noise) or not shared_joystick
     controllers = [make_controller() for _ in range(N if per_machine else 1)]
     n_ref = samples(rp.control.reference_delay_s, rp.control.period_s)
     references = [DelayLine(n_ref) for _ in controllers]
@@ -442,7 +469,6 @@ def _simulate_batch(
     obs = BatchedObserver(template, N)
     n_h = template.n
 
-    n_steps = int(math.floor(sc0.duration_s / dt + 0.5))
     n_obs = (n_steps + ctl_every - 1) // ctl_every
     ob = {k: np.zeros((n_obs, N)) for k in OBSERVER_SIGNALS}
     tf_every = max(1, samples(1.0 / rp.simulation.tf_rate_hz, dt))
@@ -509,7 +535,6 @@ def _simulate_batch(
             ]
         )
     d.time = 0.0
-    joystick = scs[0].joystick(np.arange(n_steps) * dt)
     o_cmd = np.zeros((N, n_steps))  # V_d per machine and step (held between control samples)
     margin, arm = op.alarm_margin_pa, op.alarm_arm_pa
     n_transport = samples(rp.control.transport_delay_s, dt)  # D/A delay in plant steps
@@ -544,11 +569,12 @@ def _simulate_batch(
                     y0, y1, y2, y_x = (np.array(col) for col in zip(*ys))
                 else:
                     y0, y1, y2, y_x = S[DISP], S[P_A], S[P_B], x_meas
-                u_raw = float(joystick[k])
+                u_raw = float(joystick[k]) if shared_joystick else joystick[:, k].tolist()
                 if per_machine:
                     planned_l, future_l = [], []
                     for i, (ctl, ref) in enumerate(zip(controllers, references)):
-                        u_delayed = ref.push(sensors[i].joystick(u_raw))
+                        u_i = u_raw if shared_joystick else u_raw[i]
+                        u_delayed = ref.push(sensors[i].joystick(u_i))
                         planned_i, queued = ctl.plan_m3(
                             u_delayed, ref.contents(), float(obs.load[i]), float(y2[i])
                         )
@@ -638,7 +664,7 @@ def _simulate_batch(
             x_m=pose[rows_of, :, 0] - retracted,
             v_mps=pose[rows_of, :, 1],
             disp_cmd_m3=o_cmd[rows_of],
-            operator_cmd=joystick,
+            operator_cmd=joystick if shared_joystick else joystick[rows_of],
             load_force_n=torque[rows_of] / arms[rows_of],
             m_eq_kg=j_d[rows_of, None] / (arms[rows_of] * arms[rows_of]),
             params=plant_hp,

@@ -1,6 +1,8 @@
 """The fast circuit step and batched runs (issue 9): same physics, same bits as single runs."""
 
+import dataclasses
 import os
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -363,3 +365,44 @@ def test_one_plant_per_machine_equals_the_single_runs():
         batch.simulate_batch("hold", [0.0, 1.0], plant_overrides=[{}])
     with pytest.raises(ValueError, match="only hydraulics"):
         batch.simulate_batch("hold", [0.0], plant_overrides=[{"observer.horizon_steps": 3.0}])
+
+
+def _lowering(name: str, depth: float, ramp_s: float) -> Scenario:
+    return Scenario(
+        name,
+        f"lower at {depth:g} of full speed, {ramp_s:g} s ramp",
+        JoystickProfile.from_points(
+            [[0.0, 0.0], [0.3, 0.0], [0.3 + ramp_s, -depth], [1.6, -depth], [1.9, 0.0]]
+        ),
+        duration_s=2.2,
+        start_fraction=0.9,
+    )
+
+
+@pytest.mark.parametrize("controller", [None, "predictive"])
+def test_one_command_per_machine_equals_the_single_runs(controller):
+    """Commands swept in one batch: each machine its own joystick profile (one repeated),
+    each run the single run of its scenario, bit for bit."""
+    scenarios = [
+        _lowering("fast", 1.0, 0.2),
+        _lowering("half", 0.5, 0.5),
+        _lowering("fast", 1.0, 0.2),
+        _lowering("slow-ramp", 0.8, 1.0),
+    ]
+    payloads = [0.0, 100.0, 400.0, 0.0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", batch.BatchEndStopWarning)  # clear of the stops
+        runs = batch.simulate_batch(scenarios, payloads, controller=controller, threads=2)
+    for sc, p, r in zip(scenarios, payloads, runs):
+        s = simulate(sc, payload_kg=p, controller=controller)
+        _assert_same_run(r, s)
+        assert r.scenario.name == sc.name
+    assert not np.array_equal(runs[0].boom["operator_cmd"], runs[1].boom["operator_cmd"])
+
+
+def test_scenarios_of_a_batch_share_the_clock():
+    longer = dataclasses.replace(_lowering("long", 1.0, 0.2), duration_s=4.0)
+    with pytest.raises(ValueError, match="'long': duration_s=4.0 differs from 'fast'"):
+        batch.simulate_batch([_lowering("fast", 1.0, 0.2), longer], [0.0, 0.0])
+    with pytest.raises(ValueError, match="got 1 scenarios for 2 payloads"):
+        batch.simulate_batch([_lowering("fast", 1.0, 0.2)], [0.0, 0.0])
