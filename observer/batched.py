@@ -156,11 +156,14 @@ class BatchedObserver:
     def _rows(self, values: Any, width: int) -> np.ndarray:
         """(N, width) per machine, or (1, width) for one set of values shared by all; width 1
         gives (N,) or (1,)."""
-        v = np.asarray(values, dtype=float)
-        if width == 1:
-            return v.reshape(-1)
         if width == 0:
             return np.zeros((1, 0))
+        if width == 1:
+            return np.asarray(values, dtype=float).reshape(-1)
+        try:
+            v = np.asarray(values, dtype=float)
+        except ValueError:  # floats beside per-machine arrays (a delay line filling up)
+            v = np.stack(np.broadcast_arrays(*(np.asarray(u, dtype=float) for u in values)))
         return np.ascontiguousarray(v.reshape(width, -1).T)
 
     def update(self, y0, y1, y2, u_now, future, x_m) -> np.ndarray:

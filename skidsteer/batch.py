@@ -459,7 +459,8 @@ def _simulate_batch(
     shared_joystick = all(np.array_equal(j, joysticks[0]) for j in joysticks[1:])
     joystick = joysticks[0] if shared_joystick else np.stack(joysticks)  # (T,) or (N, T)
     # One controller and one reference line for all unless they hold per-machine state.
-    per_machine = predictive or bool(sp.command_noise) or not shared_joystick
+    # (different commands alone need none: the baseline plans arrays of commands)
+    per_machine = predictive or bool(sp.command_noise)
     controllers = [make_controller() for _ in range(N if per_machine else 1)]
     n_ref = samples(rp.control.reference_delay_s, rp.control.period_s)
     references = [DelayLine(n_ref) for _ in controllers]
@@ -569,11 +570,11 @@ def _simulate_batch(
                     y0, y1, y2, y_x = (np.array(col) for col in zip(*ys))
                 else:
                     y0, y1, y2, y_x = S[DISP], S[P_A], S[P_B], x_meas
-                u_raw = float(joystick[k]) if shared_joystick else joystick[:, k].tolist()
+                u_raw: Any = float(joystick[k]) if shared_joystick else joystick[:, k]
                 if per_machine:
                     planned_l, future_l = [], []
                     for i, (ctl, ref) in enumerate(zip(controllers, references)):
-                        u_i = u_raw if shared_joystick else u_raw[i]
+                        u_i = u_raw if shared_joystick else float(u_raw[i])
                         u_delayed = ref.push(sensors[i].joystick(u_i))
                         planned_i, queued = ctl.plan_m3(
                             u_delayed, ref.contents(), float(obs.load[i]), float(y2[i])

@@ -16,6 +16,9 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
 
 from hydraulics.circuit import HydraulicParams
 from hydraulics.parameters import Parameters, param
@@ -68,6 +71,14 @@ class DelayLine:
         return list(self._buf)
 
 
+def clip(value: Any, lo: float, hi: float) -> Any:
+    """min(max(value, lo), hi) for a float, and the same element by element for an array
+    (a batch's machines, each with its own command): the same bits either way."""
+    if isinstance(value, np.ndarray):
+        return np.minimum(np.maximum(value, lo), hi)
+    return min(max(value, lo), hi)
+
+
 class BaselineVelocityController:
     """V_d = A_p v_d / n with v_d = u v_max: the I/IV mapping of Eq. 1 in all quadrants."""
 
@@ -88,7 +99,7 @@ class BaselineVelocityController:
     def displacement_command_m3(self, joystick_delayed: float) -> float:
         vmax = self.params.pump.displacement_max_m3
         disp = self._disp_per_velocity * self.velocity_demand_mps(joystick_delayed)
-        return min(max(disp, -vmax), vmax)
+        return clip(disp, -vmax, vmax)
 
     def planned_command_m3(self, joystick_delayed: float) -> float:
         """The command the controller means to apply (what the observer is told is coming)."""
@@ -100,6 +111,8 @@ class BaselineVelocityController:
             return [self.planned_command_m3(u) for u in joysticks]
         k, v = self._disp_per_velocity, self.velocity_max_mps
         vmax = self.params.pump.displacement_max_m3
+        if joysticks and isinstance(joysticks[-1], np.ndarray):  # a batch's own commands
+            return [clip(k * (u * v), -vmax, vmax) for u in joysticks]
         return [min(max(k * (u * v), -vmax), vmax) for u in joysticks]
 
     def plan_m3(

@@ -7,6 +7,7 @@ Optional white noise and quantisation from a seeded ``numpy.random.Generator``; 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -60,7 +61,13 @@ class Sensors:
             x_m += s.position_noise_m * n[3]
         return disp_m3, self._quantise(p_a_pa), self._quantise(p_b_pa), x_m
 
-    def joystick(self, u: float) -> float:
+    def joystick(self, u: Any) -> Any:
+        """The joystick as the controller reads it: noisy if asked, limited to [-1, 1]; an
+        array of noise-free commands (a batch's machines) element by element, same bits."""
+        if isinstance(u, np.ndarray):
+            if self.params.command_noise:
+                raise ValueError("command noise needs one joystick reading per machine")
+            return np.minimum(np.maximum(u, -1.0), 1.0)
         if self.params.command_noise:
             u += self.params.command_noise * float(self.rng.standard_normal())
         return min(max(u, -1.0), 1.0)
