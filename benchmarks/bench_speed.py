@@ -17,7 +17,8 @@ Rows (each a ratio of two timings taken here, so machine speed cancels):
    circuit, the observers compiled over machines; by default on one thread per CPU, and on one
    thread) and against the batch split over processes; the floor under it (MuJoCo alone
    stepping the fleet); the results' largest difference from the single runs, relative to each
-   signal's largest magnitude.
+   signal's largest magnitude; and the same comparison for a Monte-Carlo over the plant (64
+   machines, each its own bulk modulus and seal friction) and for 64 random commands.
 3. observer: one streaming ``PredictiveObserver.update`` (microseconds) and a batch replay of a
    10 s recording (milliseconds).
 4. recording: ``save_run`` (MCAP) of a 10 s run as a share of that run's ``simulate()``.
@@ -169,6 +170,53 @@ def max_relative_difference(a, b) -> float:
             if scale > 0.0:
                 worst = max(worst, float(np.max(np.abs(x - y))) / scale)
     return worst
+
+
+def other_sweeps(n: int) -> list[tuple[str, float, float, bool]]:
+    """Sweeps of the plant (Monte-Carlo over bulk modulus and seal friction) and of commands
+    (random lowering profiles): (label, one by one s, one batch s, bit-identical)."""
+    rng = np.random.default_rng(1)
+    plants = [
+        {"hydraulics.bulk_modulus_pa": k, "hydraulics.friction.coulomb_n": f}
+        for k, f in zip(rng.uniform(0.96e9, 1.44e9, n), rng.uniform(1050.0, 1950.0, n))
+    ]
+    commands = [
+        Scenario(
+            f"lower-{i}",
+            "random lowering",
+            JoystickProfile.from_points(
+                [[0.0, 0.0], [0.3, 0.0], [0.3 + r, -depth], [1.6, -depth], [1.9, 0.0]]
+            ),
+            duration_s=2.2,
+            start_fraction=0.9,
+        )
+        for i, (depth, r) in enumerate(zip(rng.uniform(0.3, 1.0, n), rng.uniform(0.05, 1.0, n)))
+    ]
+    out = []
+    jobs = [
+        (
+            f"{n} plants (Monte-Carlo, {SCENARIO} 0 kg)",
+            lambda: [simulate(SCENARIO, plant_overrides=po) for po in plants],
+            lambda: batch.simulate_batch(SCENARIO, [0.0] * n, plant_overrides=plants),
+        ),
+        (
+            f"{n} commands (random lowering, 0 kg)",
+            lambda: [simulate(sc) for sc in commands],
+            lambda: batch.simulate_batch(commands, [0.0] * n),
+        ),
+    ]
+    for label, singles, batched in jobs:
+        t0 = time.perf_counter()
+        one_by_one = singles()
+        t_single = time.perf_counter() - t0
+        t_batch = float("inf")
+        for _ in range(3):
+            t0 = time.perf_counter()
+            runs = batched()
+            t_batch = min(t_batch, time.perf_counter() - t0)
+        same = all(max_relative_difference(r, s) == 0.0 for r, s in zip(runs, one_by_one))
+        out.append((label, t_single, t_batch, same))
+    return out
 
 
 def sweep_figures(n_payloads: int, workers: int):
@@ -368,6 +416,16 @@ def main(argv: list[str] | None = None) -> int:
                     "",
                 )
             )
+
+        if "threads" in s:  # per-machine plants and scenarios
+            for label, t_single, t_batch, same in other_sweeps(n):
+                rows.append(
+                    (
+                        f"{label}: one by one / batch",
+                        f"{t_single:.2f} / {t_batch:.2f} s = {t_single / t_batch:.1f} x",
+                        "bit-identical" if same else "DIFFERENT",
+                    )
+                )
 
     update_us, replay_ms, run10 = observer_figures(args.repeat)
     rows.append(("3. observer streaming update", f"{update_us:.1f} us", "<= 20 us"))
