@@ -657,7 +657,12 @@ def _simulate_batch(
     outs: list[dict[str, np.ndarray]] = [{} for _ in range(N)]
     energy_of: list[dict[str, float]] = [{} for _ in range(N)]
     for key, plant_hp in by_key.items():
-        rows_of = np.array([i for i in range(N) if plant_keys[i] == key])
+        # all machines alike (the usual sweep): a view, not a gathered copy of the log
+        rows_of: Any = (
+            slice(None)
+            if len(by_key) == 1
+            else np.array([i for i in range(N) if plant_keys[i] == key])
+        )
         columns, energies = boom_signals(
             np.arange(n_steps) * dt,
             logged[rows_of, :, :N_STATES],
@@ -670,7 +675,7 @@ def _simulate_batch(
             m_eq_kg=j_d[rows_of, None] / (arms[rows_of] * arms[rows_of]),
             params=plant_hp,
         )
-        for r, i in enumerate(rows_of.tolist()):
+        for r, i in enumerate(range(N) if len(by_key) == 1 else rows_of.tolist()):
             # Machine i's row of each (M, T) column (a view: contiguous), the shared copied.
             outs[i] = {k: v[r] if v.ndim == 2 else v.copy() for k, v in columns.items()}
             energy_of[i] = {k: float(v[r]) for k, v in energies.items()}
