@@ -92,6 +92,12 @@ def _drop_python(data_id: int, actuator: HydraulicActuator | None) -> None:
         _REGISTRY.pop(data_id, None)
 
 
+def python_backend_installed() -> bool:
+    """Whether a Python-callback actuator is installed: MuJoCo then cannot compile a model
+    (it calls the act callbacks while compiling, and they cannot take its scratch data)."""
+    return _BACKEND == "python" and bool(_REGISTRY)
+
+
 def _release_native(nat, data: mujoco.MjData, int_slot: np.ndarray) -> None:
     with _LOCK:
         _release_native_locked(nat, data, int_slot)

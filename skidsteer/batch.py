@@ -73,6 +73,7 @@ from skidsteer.machine import (
     TILT_ACTUATOR,
     TILT_JOINT,
     Machine,
+    compile_spec,
     payload_inertial,
     payload_spec,
     set_payload,
@@ -143,8 +144,8 @@ def compile_fleet(payloads_kg: Sequence[float], timestep_s: float) -> mujoco.MjM
         child = base.copy()
         set_payload(child, validate_payload_kg(p))
         parent.worldbody.add_frame().attach_body(child.body("frame"), f"m{i}/", "")
-    model = parent.compile()
-    _copy_option(model.opt, single.compile().opt)
+    model = compile_spec(parent)
+    _copy_option(model.opt, compile_spec(single).opt)
     return model
 
 
@@ -167,7 +168,7 @@ def _fleet_template(n_machines: int, timestep_s: float) -> _FleetTemplate:
     spec = payload_spec(0.0)
     spec.option.timestep = timestep_s
     hydraulic_actuator_spec(spec, LIFT_TENDONS)
-    mach = Machine(0.0, model=spec.compile())  # the payload-free facts of one machine
+    mach = Machine(0.0, model=compile_spec(spec))  # the payload-free facts of one machine
     sm = mach.model
     boom = int(sm.body("boom").id)
     return _FleetTemplate(

@@ -47,6 +47,20 @@ def validate_payload_kg(payload_kg: float) -> float:
     return value
 
 
+def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
+    """``spec.compile()``, refused with a clear error while a Python-callback hydraulic
+    actuator is installed anywhere in the process (MuJoCo's compiler would fail inside it)."""
+    from hydraulics.actuator import python_backend_installed
+
+    if python_backend_installed():
+        raise RuntimeError(
+            "cannot compile a MuJoCo model while a hydraulic actuator with Python callbacks "
+            "(simulation.native=0) is installed: MuJoCo calls the callbacks while compiling; "
+            "run such runs one at a time, or use the compiled callbacks (simulation.native=1)"
+        )
+    return spec.compile()
+
+
 def payload_inertial(payload_kg: float) -> tuple[float, list[float]]:
     """Mass and principal inertia of the payload body: a solid heap box of ``payload_kg``."""
     payload_kg = validate_payload_kg(payload_kg)
@@ -81,7 +95,7 @@ def payload_spec(payload_kg: float, model_xml: Path = MODEL_XML) -> mujoco.MjSpe
 def load_model(payload_kg: float = 0.0, *, scene: bool = False) -> mujoco.MjModel:
     """Compile the loader model with ``payload_kg`` in the bucket (0 to PAYLOAD_MAX_KG)."""
     spec = payload_spec(payload_kg, SCENE_XML if scene else MODEL_XML)
-    return spec.compile()
+    return compile_spec(spec)
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ from hydraulics.circuit import (
     initial_state,
 )
 from hydraulics.valves import check_valve_target_opening
-from skidsteer.machine import LIFT_TENDONS, Machine, payload_spec
+from skidsteer.machine import LIFT_TENDONS, Machine, compile_spec, payload_spec
 
 DEFAULT_TIMESTEP_S = 1e-3
 
@@ -35,7 +35,7 @@ def plant_spec(payload_kg: float, timestep_s: float = DEFAULT_TIMESTEP_S) -> muj
 def plant_mjcf_xml(payload_kg: float, timestep_s: float = DEFAULT_TIMESTEP_S) -> str:
     """The MJCF a run at ``payload_kg`` and ``timestep_s`` simulates (saved with its recording)."""
     spec = plant_spec(payload_kg, timestep_s)
-    spec.compile()  # to_xml writes a compiled spec
+    compile_spec(spec)  # to_xml writes a compiled spec
     return spec.to_xml()
 
 
@@ -58,7 +58,7 @@ class Plant:
         self.params = params if params is not None else HydraulicParams()
         spec = plant_spec(payload_kg, timestep_s)
         self.spec = spec
-        model = spec.compile()
+        model = compile_spec(spec)
         self.machine = Machine(payload_kg, model=model)
         if abs(self.machine.stroke_m - self.params.cylinder.stroke_m) > 1e-3:
             raise ValueError(

@@ -90,6 +90,18 @@ def test_backends_do_not_mix():
         assert math.isfinite(b.actuator.force_n)
 
 
+def test_no_compile_beside_python_callbacks():
+    """MuJoCo's compiler calls the act callbacks and fails inside Python ones: a clear error
+    instead of MuJoCo's "Python exception raised"; the compiled callbacks do not stop it."""
+    python = Plant(0.0, native=False)
+    with python:
+        with pytest.raises(RuntimeError, match="while a hydraulic actuator with Python"):
+            Plant(100.0)
+    compiled = Plant(0.0, native=True)
+    with compiled:
+        assert Plant(100.0).model.nu == compiled.model.nu
+
+
 def test_bad_probe_rejected():
     plant = Plant(0.0, native=True)
     with pytest.raises(ValueError, match="probe index 99"):
