@@ -52,13 +52,7 @@ from hydraulics.circuit import (
     N_STATES,
     P_A,
     P_B,
-    P_L,
-    S_A,
-    S_B,
-    holding_pressure_a,
-    initial_state,
 )
-from hydraulics.valves import check_valve_target_opening
 from observer.batched import BatchedObserver
 from observer.predictive import PredictiveObserver
 from skidsteer.control import (
@@ -80,6 +74,7 @@ from skidsteer.machine import (
     validate_payload_kg,
 )
 from skidsteer.params import RunParams
+from skidsteer.plant import holding_state
 from skidsteer.scenarios import Scenario, resolve, with_payload
 from skidsteer.sensors import Sensors
 from skidsteer.simulation import (
@@ -506,7 +501,6 @@ def _simulate_batch(
     com = d.subtree_com.reshape(-1)
     for i in range(N):
         plant_hp = plant_hps[i]
-        p_l = plant_hp.charge.relief_setting_pa
         act = HydraulicActuator(
             m,
             d,
@@ -516,11 +510,7 @@ def _simulate_batch(
             native=native,
             slots=(int_slots[i], float_slots[i]) if native else None,
         )
-        s = initial_state(plant_hp, holding_pressure_a(loads[i], p_l, plant_hp), p_l)
-        s[S_A] = check_valve_target_opening(s[P_A], s[P_B], s[P_L], plant_hp.pocv)
-        s[S_B] = check_valve_target_opening(s[P_B], s[P_A], s[P_L], plant_hp.pocv)
-        s[DISP] = 0.0
-        act.set_state(s)
+        act.set_state(holding_state(plant_hp, float(loads[i])))
         actuators.append(act)
         lift = int(fleet.lift_ids[0][i])
         c3 = 3 * int(fleet.boom_body[i])

@@ -23,6 +23,17 @@ from skidsteer.machine import LIFT_TENDONS, Machine, compile_spec, payload_spec
 DEFAULT_TIMESTEP_S = 1e-3
 
 
+def holding_state(params: HydraulicParams, load_force_n: float) -> np.ndarray:
+    """The circuit at rest under ``load_force_n``: zero displacement, the charge line at its
+    relief setting, the holding pressure in A and the check valves where they settle."""
+    p_l = params.charge.relief_setting_pa
+    state = initial_state(params, holding_pressure_a(load_force_n, p_l, params), p_l)
+    state[S_A] = check_valve_target_opening(state[P_A], state[P_B], state[P_L], params.pocv)
+    state[S_B] = check_valve_target_opening(state[P_B], state[P_A], state[P_L], params.pocv)
+    state[DISP] = 0.0
+    return state
+
+
 def plant_spec(payload_kg: float, timestep_s: float = DEFAULT_TIMESTEP_S) -> mujoco.MjSpec:
     """The Plant's model as an MjSpec: the loader with ``payload_kg``, ``timestep_s`` and the
     lift actuators turned into the hydraulic pair."""
@@ -82,13 +93,7 @@ class Plant:
         """Pose the boom at ``phi_rad`` with the circuit holding it (zero displacement)."""
         m = self.machine
         m.pose(phi_rad)
-        p = self.params
-        p_l = p.charge.relief_setting_pa
-        state = initial_state(p, holding_pressure_a(m.load_force_n(), p_l, p), p_l)
-        state[S_A] = check_valve_target_opening(state[P_A], state[P_B], state[P_L], p.pocv)
-        state[S_B] = check_valve_target_opening(state[P_B], state[P_A], state[P_L], p.pocv)
-        state[DISP] = 0.0
-        self.actuator.set_state(state)
+        self.actuator.set_state(holding_state(self.params, m.load_force_n()))
         self.data.time = 0.0
 
     def install(self) -> Plant:
