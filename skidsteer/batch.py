@@ -70,6 +70,7 @@ from skidsteer.machine import (
     compile_spec,
     payload_inertial,
     payload_spec,
+    rest_pose,
     set_payload,
     validate_payload_kg,
 )
@@ -230,14 +231,16 @@ class Fleet:
     def pose(self, phi_rad: float) -> None:
         """Machine.pose for every machine: boom at ``phi_rad``, bucket held, at rest."""
         m, d = self.model, self.data
-        d.qpos[:] = 0.0
-        d.qvel[:] = 0.0
-        d.qpos[self.boom_qpos] = phi_rad
-        d.ctrl[:] = 0.0
-        mujoco.mj_forward(m, d)
-        kp = self.tilt_kp
-        d.ctrl[self.tilt_act] = d.qpos[self.tilt_qpos] + d.qfrc_bias[self.tilt_dof] / kp
-        mujoco.mj_forward(m, d)
+        rest_pose(
+            m,
+            d,
+            phi_rad,
+            self.boom_qpos,
+            self.tilt_qpos,
+            self.tilt_dof,
+            self.tilt_act,
+            self.tilt_kp,
+        )
         # The sparse layout of actuator_moment exists once the transmission was computed.
         self.moment_adr = d.moment_rowadr[self.lift_ids[0]].copy()
         cols = d.moment_colind[self.moment_adr]

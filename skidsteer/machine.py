@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -114,6 +115,32 @@ class OperatingPoint:
         return asdict(self)
 
 
+def rest_pose(
+    m: mujoco.MjModel,
+    d: mujoco.MjData,
+    phi_rad: float,
+    boom_qpos: Any,
+    tilt_qpos: Any,
+    tilt_dof: Any,
+    tilt_actuator: Any,
+    tilt_kp: float,
+) -> None:
+    """Boom(s) at ``phi_rad`` at rest, the bucket held rigid and gravity-balanced; the
+    addresses are one machine's ints or a fleet's index arrays (the same arithmetic).
+
+    The tilt servo stands for the locked tilt cylinder: its reference is set so that it
+    carries the bucket's gravity at zero error, so the bucket sits exactly at its hinge angle
+    and moves rigidly with the boom (the premise of Eq. 4).
+    """
+    d.qpos[:] = 0.0
+    d.qvel[:] = 0.0
+    d.qpos[boom_qpos] = phi_rad
+    d.ctrl[:] = 0.0
+    mujoco.mj_forward(m, d)
+    d.ctrl[tilt_actuator] = d.qpos[tilt_qpos] + d.qfrc_bias[tilt_dof] / tilt_kp
+    mujoco.mj_forward(m, d)
+
+
 class Machine:
     """The loader's multibody model with named accessors for the boom and lift cylinders."""
 
@@ -143,23 +170,16 @@ class Machine:
     def pose(self, phi_rad: float) -> None:
         """Put the boom at rest at ``phi_rad``, the bucket held rigid and gravity-balanced."""
         m, d = self.model, self.data
-        d.qpos[:] = 0.0
-        d.qvel[:] = 0.0
-        d.qpos[self.boom_qpos_adr] = phi_rad
-        d.ctrl[:] = 0.0
-        mujoco.mj_forward(m, d)
-        self.hold_bucket()
-        mujoco.mj_forward(m, d)
-
-    def hold_bucket(self) -> None:
-        """Set the tilt servo's reference so that it carries the bucket's gravity at zero error.
-
-        The servo stands for the locked tilt cylinder: with this feed-forward the bucket sits
-        exactly at its hinge angle and moves rigidly with the boom (the premise of Eq. 4).
-        """
-        d = self.data
-        q = d.qpos[self.tilt_qpos_adr]
-        d.ctrl[self.tilt_actuator_id] = q + d.qfrc_bias[self.tilt_dof_adr] / self.tilt_kp
+        rest_pose(
+            m,
+            d,
+            phi_rad,
+            self.boom_qpos_adr,
+            self.tilt_qpos_adr,
+            self.tilt_dof_adr,
+            self.tilt_actuator_id,
+            self.tilt_kp,
+        )
 
     def lift_range_rad(self) -> tuple[float, float]:
         """Boom angles at which the cylinders are fully retracted and fully extended."""
