@@ -305,19 +305,21 @@ class HydraulicActuator:
         c = step_constants(self.params)  # cached per parameter object
         self._force_n = cylinder_force_kernel(s1, s2, v, c)
         self._force_per_cylinder_n = self._force_n / self._n_cyl
-        # The piston moves during the step; feed the circuit its mid-step position and
-        # velocity (extrapolated from the last step) so the coupling is second order.
+        # The piston moves during the step: MuJoCo's semi-implicit Euler moves it by
+        # dt v(t + dt), so the circuit gets that velocity (extrapolated from the last step)
+        # and the mid-step position; the chambers' volumes then follow the piston's own
+        # (the oil balance closes with the multibody's positions, not just the circuit's).
         t = d.time
         dt = self.dt_s
         last = self._last_time
         if last is not None and abs(t - last - dt) < 1e-12:
-            v_mid = v + 0.5 * (v - self._last_v)
+            v_step = v + (v - self._last_v)
         else:
-            v_mid = v
+            v_step = v
         self._last_time, self._last_v = t, v
-        x_mid = x + 0.5 * dt * v_mid
+        x_mid = x + 0.5 * dt * v_step
         n0, n1, n2, n3, n4, n5 = step_kernel(
-            s0, s1, s2, s3, s4, s5, float(self._disp_cmd_m3), x_mid, v_mid, dt, c
+            s0, s1, s2, s3, s4, s5, float(self._disp_cmd_m3), x_mid, v_step, dt, c
         )
         # MuJoCo's Euler update act + dt * act_dot then lands on the step (to rounding).
         ad = self._act_dot

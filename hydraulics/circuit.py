@@ -9,16 +9,23 @@ State (last axis of every state array, so that many machines can be stepped at o
   1   p_a_pa            cap-side pressure incl. line A [Pa gauge]
   2   p_b_pa            rod-side pressure incl. line B [Pa gauge]
   3   p_charge_pa       charge line / accumulator pressure p_L [Pa gauge]
-  4   pocv_a_open       poppet opening of the check valve L -> A [0..1]
-  5   pocv_b_open       poppet opening of the check valve L -> B [0..1]
+  4   pocv_a_piston     pilot piston of the check valve L -> A (piloted by B) [full lifts]
+  5   pocv_b_piston     pilot piston of the check valve L -> B (piloted by A) [full lifts]
 ====  ================  ===========================================================
 
 Inputs: V_d (displacement command), x (piston position from retracted), v (piston velocity).
 Nothing here knows MuJoCo; :mod:`hydraulics.actuator` couples it.
+
+Every node is an oil balance (:mod:`hydraulics.fluid`): flows are counted as oil, volume at
+atmospheric density (``q = r(p_upstream) Q``), each flow leaves one node and enters another
+with the same value, and the only flows across the circuit's boundary are the charge pump's
+delivery and the charge relief's discharge to tank. The pump moves n V of its inlet's
+mixture, so a cavitating inlet delivers only the oil it holds.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -26,25 +33,30 @@ from typing import NamedTuple
 import numpy as np
 
 from hydraulics.charge import (
-    ATMOSPHERE_PA,
+    BLADDER_ROUNDING,
     ChargeParams,
     charge_capacitance,
-    charge_supply_flow,
+    charge_line_oil_m3,
+    charge_pump_flow,
+    charge_relief_flow,
 )
 from hydraulics.cylinder import CylinderParams, chamber_volumes
-from hydraulics.fluid import FluidParams, effective_bulk_modulus
+from hydraulics.fluid import ATMOSPHERE_PA, FluidParams, density_ratio, density_ratio_slope
 from hydraulics.friction import FrictionParams, friction_force
 from hydraulics.parameters import Parameters, iter_parameters, param, replace_dotted
-from hydraulics.pump import PumpParams, delivered_flow, displacement_rate
+from hydraulics.pump import PumpParams, displacement_rate
 from hydraulics.valves import (
+    CONTACT_ROUNDING_PA,
+    LIFT_ROUNDING,
     CheckValveParams,
     ReliefValveParams,
     check_valve_flow,
-    check_valve_target_opening,
+    check_valve_static_opening,
+    pilot_piston_rate,
     relief_flow,
 )
 
-STATE_NAMES = ("disp_m3", "p_a_pa", "p_b_pa", "p_charge_pa", "pocv_a_open", "pocv_b_open")
+STATE_NAMES = ("disp_m3", "p_a_pa", "p_b_pa", "p_charge_pa", "pocv_a_piston", "pocv_b_piston")
 N_STATES = len(STATE_NAMES)
 DISP, P_A, P_B, P_L, S_A, S_B = range(N_STATES)
 
@@ -56,7 +68,8 @@ class HydraulicParams(Parameters):
     bulk_modulus_pa: float = param(
         1.2e9,
         "Pa",
-        "DESIGN section 5 (Table 1 set); effective, with hose compliance",
+        "DESIGN section 5 (Table 1 set): the liquid's, with hose compliance; entrained air "
+        "lowers it near atmosphere (hydraulics.fluid)",
         gt=1e7,
         le=3e9,
     )
@@ -72,7 +85,8 @@ class HydraulicParams(Parameters):
         super().__post_init__()
         # One bulk modulus for the whole circuit: the fluid group carries it for its functions.
         if self.fluid.bulk_modulus_pa != self.bulk_modulus_pa:
-            object.__setattr__(self, "fluid", _with_bulk(self.fluid, self.bulk_modulus_pa))
+            fluid = dataclasses.replace(self.fluid, bulk_modulus_pa=self.bulk_modulus_pa)
+            object.__setattr__(self, "fluid", fluid)
 
     def rows(self):
         return [
@@ -90,41 +104,65 @@ class HydraulicParams(Parameters):
         return replace_dotted(self, parts[1:], value, dotted_name)
 
 
-def _with_bulk(fluid: FluidParams, k: float) -> FluidParams:
-    import dataclasses
-
-    return dataclasses.replace(fluid, bulk_modulus_pa=k)
-
-
 class Flows(NamedTuple):
-    """Every flow of the circuit [m^3/s], for bookkeeping and energy accounting."""
+    """Every flow of the circuit, as oil [m^3/s at atmospheric density]."""
 
     pump_b_to_a: np.ndarray
-    internal_leak_a_to_b: np.ndarray
+    internal_leak_a_to_b: np.ndarray  # pump cross-port and piston seals
     pocv_l_to_a: np.ndarray
     pocv_l_to_b: np.ndarray
+    pilot_b_to_l: np.ndarray  # drawn from B by valve A's pilot piston, passed to L
+    pilot_a_to_l: np.ndarray  # drawn from A by valve B's pilot piston, passed to L
     relief_a_to_l: np.ndarray
     relief_b_to_l: np.ndarray
-    charge_supply: np.ndarray
+    charge_pump: np.ndarray  # from tank: across the boundary
+    charge_relief: np.ndarray  # to tank: across the boundary
+
+    @property
+    def charge_supply(self) -> np.ndarray:
+        """Net flow the charge circuit brings in from tank (pump less relief)."""
+        return self.charge_pump - self.charge_relief
 
     @property
     def charge_line_out(self) -> np.ndarray:
-        """Net flow the charge line gives to the lines A and B (POCVs less reliefs)."""
-        return self.pocv_l_to_a + self.pocv_l_to_b - self.relief_a_to_l - self.relief_b_to_l
+        """Net flow the charge line gives to the lines A and B."""
+        return (
+            self.pocv_l_to_a
+            + self.pocv_l_to_b
+            - self.relief_a_to_l
+            - self.relief_b_to_l
+            - self.pilot_a_to_l
+            - self.pilot_b_to_l
+        )
+
+
+def _upstream(dp: np.ndarray, r_from: np.ndarray, r_to: np.ndarray) -> np.ndarray:
+    return np.where(dp >= 0.0, r_from, r_to)
 
 
 def flows(state: np.ndarray, p: HydraulicParams) -> Flows:
     """All valve, pump and leakage flows at ``state`` (shape (..., N_STATES))."""
     s = np.asarray(state)
     disp, p_a, p_b, p_l = s[..., DISP], s[..., P_A], s[..., P_B], s[..., P_L]
+    fl, rho = p.fluid, p.fluid.density_kg_m3
+    r_a, r_b, r_l = density_ratio(p_a, fl), density_ratio(p_b, fl), density_ratio(p_l, fl)
+    dp = p_a - p_b
+    k_leak = p.pump.cross_port_leakage_m3_s_pa + p.cylinder.internal_leakage_m3_s_pa
+    q_la = check_valve_flow(s[..., S_A], p_l, p_a, p.pocv, rho)
+    q_lb = check_valve_flow(s[..., S_B], p_l, p_b, p.pocv, rho)
+    vx = p.pocv.pilot_swept_volume_m3
+    zero = np.zeros(np.shape(p_l))
     return Flows(
-        pump_b_to_a=delivered_flow(disp, p_a - p_b, p.pump),
-        internal_leak_a_to_b=p.cylinder.internal_leakage_m3_s_pa * (p_a - p_b),
-        pocv_l_to_a=check_valve_flow(s[..., S_A], p_l, p_a, p.pocv),
-        pocv_l_to_b=check_valve_flow(s[..., S_B], p_l, p_b, p.pocv),
-        relief_a_to_l=relief_flow(p_a, p_l, p.relief),
-        relief_b_to_l=relief_flow(p_b, p_l, p.relief),
-        charge_supply=charge_supply_flow(p_l, p.pump.speed_rev_s, p.charge),
+        pump_b_to_a=p.pump.speed_rev_s * disp * np.where(disp >= 0.0, r_b, r_a),
+        internal_leak_a_to_b=k_leak * dp * _upstream(dp, r_a, r_b),
+        pocv_l_to_a=q_la * _upstream(q_la, r_l, r_a),
+        pocv_l_to_b=q_lb * _upstream(q_lb, r_l, r_b),
+        pilot_b_to_l=vx * pilot_piston_rate(s[..., S_A], p_a, p_b, p_l, p.pocv, rho),
+        pilot_a_to_l=vx * pilot_piston_rate(s[..., S_B], p_b, p_a, p_l, p.pocv, rho),
+        relief_a_to_l=r_a * relief_flow(p_a, p_l, p.relief),
+        relief_b_to_l=r_b * relief_flow(p_b, p_l, p.relief),
+        charge_pump=zero + charge_pump_flow(p.pump.speed_rev_s, p.charge),
+        charge_relief=r_l * charge_relief_flow(p_l, p.charge),
     )
 
 
@@ -137,19 +175,20 @@ def derivatives(
 ) -> np.ndarray:
     """d(state)/dt of the circuit; every argument broadcasts over leading (batch) axes.
 
-    Pressure build-up is Eq. 5-6 with position-dependent volumes (Eq. 7-8 generalised) and the
-    valve flows added:
-        dp_A/dt = K(p_A)/V_A(x) [Q_pump - A_p v - k_Li dp + Q_LA - Q_rA]
-        dp_B/dt = K(p_B)/V_B(x) [-Q_pump + alpha A_p v + k_Li dp + Q_LB - Q_rB]
+    Pressure build-up is Eq. 5-6 as oil balances, with position-dependent volumes (Eq. 7-8
+    generalised), the mixture density r(p) and the valve flows added:
+        dp_A/dt = [q_pump - r_A A_p v - q_leak + q_LA - q_rA - q_pilot,A] / (V_A(x) r'(p_A))
+        dp_B/dt = [-q_pump + r_B alpha A_p v + q_leak + q_LB - q_rB - q_pilot,B] / (V_B r'(p_B))
+    which is Eq. 5-6 with K_eff = r / r' wherever r = 1. The pilot pistons follow
+    :func:`hydraulics.valves.pilot_piston_rate`.
     """
     s = np.asarray(state)
     q = flows(s, p)
     p_a, p_b, p_l = s[..., P_A], s[..., P_B], s[..., P_L]
+    fl = p.fluid
     a_p = p.cylinder.piston_area_m2
     alpha = p.cylinder.area_ratio
     vol_a, vol_b = chamber_volumes(x_m, p.cylinder)
-    k_a = effective_bulk_modulus(p_a, p.fluid)
-    k_b = effective_bulk_modulus(p_b, p.fluid)
 
     out = np.empty(
         np.broadcast_shapes(
@@ -160,28 +199,44 @@ def derivatives(
         )
     )
     out[..., DISP] = displacement_rate(s[..., DISP], disp_cmd_m3, p.pump)
-    out[..., P_A] = (
-        k_a
-        / vol_a
-        * (q.pump_b_to_a - a_p * v_mps - q.internal_leak_a_to_b + q.pocv_l_to_a - q.relief_a_to_l)
+    into_a = (
+        q.pump_b_to_a
+        - q.internal_leak_a_to_b
+        + q.pocv_l_to_a
+        - q.relief_a_to_l
+        - q.pilot_a_to_l
+        - density_ratio(p_a, fl) * a_p * v_mps
     )
-    out[..., P_B] = (
-        k_b
-        / vol_b
-        * (
-            -q.pump_b_to_a
-            + alpha * a_p * v_mps
-            + q.internal_leak_a_to_b
-            + q.pocv_l_to_b
-            - q.relief_b_to_l
-        )
+    into_b = (
+        -q.pump_b_to_a
+        + q.internal_leak_a_to_b
+        + q.pocv_l_to_b
+        - q.relief_b_to_l
+        - q.pilot_b_to_l
+        + density_ratio(p_b, fl) * alpha * a_p * v_mps
     )
-    c_l = charge_capacitance(p_l, p.charge, p.bulk_modulus_pa)
+    out[..., P_A] = into_a / (vol_a * density_ratio_slope(p_a, fl))
+    out[..., P_B] = into_b / (vol_b * density_ratio_slope(p_b, fl))
+    c_l = charge_capacitance(p_l, p.charge, fl)
     out[..., P_L] = (q.charge_supply - q.charge_line_out) / c_l
-    tau = p.pocv.poppet_tau_s
-    out[..., S_A] = (check_valve_target_opening(p_a, p_b, p_l, p.pocv) - s[..., S_A]) / tau
-    out[..., S_B] = (check_valve_target_opening(p_b, p_a, p_l, p.pocv) - s[..., S_B]) / tau
+    vx = p.pocv.pilot_swept_volume_m3
+    out[..., S_A] = q.pilot_b_to_l / vx
+    out[..., S_B] = q.pilot_a_to_l / vx
     return out
+
+
+def stored_oil_m3(state: np.ndarray, x_m: np.ndarray, p: HydraulicParams) -> np.ndarray:
+    """Oil held by the circuit [m^3 at atmospheric density]: chambers with their lines, the
+    charge line and its accumulator. The pilot chambers hold a fixed amount and are left out.
+    Its rate of change equals ``flows(...).charge_supply`` (the oil balance)."""
+    s = np.asarray(state)
+    vol_a, vol_b = chamber_volumes(x_m, p.cylinder)
+    fl = p.fluid
+    return (
+        vol_a * density_ratio(s[..., P_A], fl)
+        + vol_b * density_ratio(s[..., P_B], fl)
+        + charge_line_oil_m3(s[..., P_L], p.charge, fl)
+    )
 
 
 def cylinder_force(
@@ -219,11 +274,14 @@ def quadrant(disp_m3: np.ndarray, dp_pa: np.ndarray) -> np.ndarray:
 
 
 def initial_state(p: HydraulicParams, p_a_pa: float, p_b_pa: float | None = None) -> np.ndarray:
-    """A state at rest: zero displacement, charge at its relief setting, POCVs closed."""
+    """A state at rest: zero displacement, charge at its relief setting, the pilot pistons
+    where they settle at these pressures."""
     s = np.zeros(N_STATES)
     s[P_L] = p.charge.relief_setting_pa
     s[P_B] = p.charge.relief_setting_pa if p_b_pa is None else p_b_pa
     s[P_A] = p_a_pa
+    s[S_A] = float(check_valve_static_opening(s[P_A], s[P_B], s[P_L], p.pocv)[0])
+    s[S_B] = float(check_valve_static_opening(s[P_B], s[P_A], s[P_L], p.pocv)[0])
     return s
 
 
@@ -233,8 +291,15 @@ def holding_pressure_a(load_force_n: float, p_b_pa: float, p: HydraulicParams) -
     return (load_force_n + p.cylinder.area_ratio * a_p * p_b_pa) / a_p
 
 
-# Perturbation scale per state for the finite-difference Jacobian (reference step only).
-_FD_SCALE = np.array([1e-9, 1.0, 1.0, 1.0, 1e-6, 1e-6])
+# Finite-difference steps of the Jacobian, per state: absolute, in each state's unit.
+FD_STEP = (1e-12, 1.0, 1.0, 1.0, 1e-7, 1e-7)
+# The step may take an absolute pressure at most to this fraction of itself (a guard against
+# a linearised step overshooting vacuum; the mixture's density keeps real steps far from it).
+VACUUM_GUARD = 0.1
+# Newton steps that turn the oil a node holds back into its pressure (from the linearised
+# pressure: quadratic convergence, to rounding in operation after two; four for steps
+# far from it, such as an empty charge line filling).
+NEWTON_ITERATIONS = 4
 
 
 def linearly_implicit_step(
@@ -242,11 +307,12 @@ def linearly_implicit_step(
 ) -> np.ndarray:
     """One linearly-implicit (Rosenbrock-Euler) step x+ = x + (I - h J)^-1 h f(x).
 
-    Stable on the stiff valve modes (eigenvalues near -1e4 1/s) at dt = 1 ms; J is the analytic
-    Jacobian of :func:`derivatives` (see :func:`step_kernel`). x and v are held over the step.
-    A state of shape (N_STATES,) with scalar inputs takes the plain-float fast path; anything
-    with leading batch axes (inputs broadcast against them) goes through the same arithmetic on
-    arrays, so a machine stepped in a batch gives the same bits as stepped alone.
+    L-stable on the stiff valve modes; J is the forward-difference Jacobian of the kernel's
+    own right-hand side (:func:`step_kernel`), so a new term needs no hand derivation. x and v
+    are held over the step. A state of shape (N_STATES,) with scalar inputs takes the
+    plain-float fast path; anything with leading batch axes (inputs broadcast against them)
+    goes through the same arithmetic on arrays, so a machine stepped in a batch gives the same
+    bits as stepped alone.
     """
     s = np.asarray(state, dtype=float)
     c = step_constants(p)
@@ -264,33 +330,33 @@ def linearly_implicit_step(
 def linearly_implicit_step_fd(
     state: np.ndarray, disp_cmd_m3: float, x_m: float, v_mps: float, dt_s: float, p: HydraulicParams
 ) -> np.ndarray:
-    """The reference step: same scheme, J by one batched finite-difference call of
-    :func:`derivatives` and a dense solve (the original implementation, kept as the reference;
-    some 15x slower than the fast path)."""
+    """The reference step: the same scheme from :func:`derivatives` (numpy, the components'
+    own functions), J by forward differences with the same steps, and a dense solve."""
     s = np.asarray(state, dtype=float)
-    eps = _FD_SCALE
+    eps = np.array(FD_STEP)
     batch = np.repeat(s[None, :], N_STATES + 1, axis=0)
     batch[1:] += np.diag(eps)
     f_all = derivatives(batch, disp_cmd_m3, x_m, v_mps, p)
     f0 = f_all[0]
     jac = ((f_all[1:] - f0) / eps[:, None]).T
-    step = np.linalg.solve(np.eye(N_STATES) - dt_s * jac, dt_s * f0)
-    out = s + step
-    return clamp_state(out, p)
+    out = s + np.linalg.solve(np.eye(N_STATES) - dt_s * jac, dt_s * f0)
+    vmax = p.pump.displacement_max_m3
+    out[DISP] = np.clip(out[DISP], -vmax, vmax)
+    floor = VACUUM_GUARD * (s[P_A : P_L + 1] + ATMOSPHERE_PA) - ATMOSPHERE_PA
+    out[P_A : P_L + 1] = np.maximum(out[P_A : P_L + 1], floor)
+    return out
 
 
 # -- fast path ----------------------------------------------------------------------------------
 #
 # The step below is written once, as a factory over a handful of primitive operations, and built
-# twice: with plain-float operations (``math`` and conditional expressions: one machine inside a
-# MuJoCo callback, where numpy's per-call overhead on 6-element arrays was most of the step) and
-# with numpy operations over 1-D arrays (many machines at once). Both evaluate the same
-# expressions in the same order with IEEE double arithmetic, and the array form calls the same
-# ``math`` functions element by element for exp/expm1/log1p/tanh (numpy's SIMD versions may
-# differ from libm in the last bit), so the two give identical bits.
-
-_ATMOSPHERE_PA = ATMOSPHERE_PA
-_GAS_KNEE_PA = 0.2e5  # hydraulics.charge.charge_capacitance: gas switch-on width
+# three times: with plain-float operations (one machine inside a MuJoCo callback), with numpy
+# operations over 1-D arrays (many machines at once), and compiled by numba
+# (hydraulics.native). All evaluate the same expressions in the same order with IEEE double
+# arithmetic, and the array form calls the same ``math`` functions element by element for
+# exp/log1p/tanh (numpy's SIMD versions may differ from libm in the last bit), so they give
+# identical bits. The right-hand side ``rhs`` repeats :func:`derivatives` in those primitives
+# (tests hold the two equal over random states); the Jacobian is its forward difference.
 
 
 class StepConstants(tuple):
@@ -298,6 +364,54 @@ class StepConstants(tuple):
 
     __slots__ = ()
 
+
+# The constants, in kernel order: one name each (the kernel reads them by these indices).
+CONSTANT_NAMES = (
+    "vmax",
+    "rate_max",
+    "inv_tau_p",
+    "speed_rev_s",
+    "leakage_m3_s_pa",
+    "piston_area_m2",
+    "rod_side_area_m2",
+    "stroke_m",
+    "end_volume_m3",
+    "inv_bulk_pa",
+    "one_plus_air",
+    "air_atm_pa",
+    "valve_coefficient",
+    "laminar2_pa2",
+    "inv_span_pa",
+    "cracking_pa",
+    "span_pa",
+    "inv_pilot_ratio",
+    "clearance",
+    "stop_span_pa",
+    "pilot_orifice_coefficient",
+    "pilot_check_coefficient",
+    "inv_laminar_pa",
+    "inv_pilot_volume_m3",
+    "pilot_volume_m3",
+    "relief_setting_pa",
+    "relief_conductance_x_width",
+    "inv_relief_width",
+    "charge_relief_setting_pa",
+    "charge_relief_conductance_x_width",
+    "inv_charge_relief_width",
+    "charge_pump_m3_s",
+    "charge_line_volume_m3",
+    "accumulator_gas_m3",
+    "precharge_abs_pa",
+    "coulomb_n",
+    "breakaway_excess_n",
+    "stribeck_velocity_mps",
+    "coulomb_velocity_mps",
+    "viscous_n_s_m",
+    "friction_pressure_m2",
+    "area_ratio",
+)
+N_CONST = len(CONSTANT_NAMES)
+_C = {name: i for i, name in enumerate(CONSTANT_NAMES)}
 
 _CONSTANTS: dict[int, tuple[HydraulicParams, StepConstants]] = {}
 
@@ -318,235 +432,393 @@ def step_constants(p: HydraulicParams) -> StepConstants:
     )
     a_p = cyl.piston_area_m2
     alpha = cyl.area_ratio
-    p0_abs = ch.accumulator_precharge_pa + _ATMOSPHERE_PA
-    c = StepConstants(
-        (
-            pump.displacement_max_m3,  # 0 vmax
-            pump.swash_rate_max_per_s * pump.displacement_max_m3,  # 1 rate_max
-            1.0 / pump.tau_s,  # 2
-            pump.speed_rev_s,  # 3 n
-            pump.cross_port_leakage_m3_s_pa + cyl.internal_leakage_m3_s_pa,  # 4 both leakages
-            a_p,  # 5
-            alpha * a_p,  # 6
-            cyl.stroke_m,  # 7
-            cyl.line_volume_m3 + cyl.dead_volume_m3,  # 8 volume at the end of the stroke
-            cv.flow_coefficient_m3_s_sqrt_pa,  # 9
-            cv.laminar_pa * cv.laminar_pa,  # 10
-            -1.0 / rv.smoothing_pa,  # 11
-            rv.setting_pa,  # 12
-            rv.conductance_m3_s_pa * rv.smoothing_pa,  # 13
-            rv.conductance_m3_s_pa,  # 14
-            ch.relief_setting_pa,  # 15
-            1.0 / ch.relief_smoothing_pa,  # 16
-            ch.relief_conductance_m3_s_pa * ch.relief_smoothing_pa,  # 17
-            ch.relief_conductance_m3_s_pa,  # 18
-            pump.speed_rev_s * ch.pump_displacement_m3,  # 19 charge pump flow
-            ch.line_volume_m3 / p.bulk_modulus_pa,  # 20 charge line compliance
-            ch.accumulator_gas_volume_m3 * p0_abs,  # 21
-            p0_abs,  # 22
-            fl.bulk_modulus_pa,  # 23
-            fl.vapour_pressure_pa,  # 24
-            -1.0 / fl.cavitation_knee_pa,  # 25
-            fl.bulk_modulus_pa / fl.cavitation_knee_pa,  # 26
-            cv.pilot_ratio,  # 27
-            cv.pilot_ratio * (0.1 * cv.opening_span_pa),  # 28 pilot ratio x smoothing width
-            1.0 / (0.1 * cv.opening_span_pa),  # 29
-            cv.cracking_pa,  # 30
-            1.0 / cv.opening_span_pa,  # 31
-            cv.poppet_tau_s,  # 32
-            fr.coulomb_n,  # 33
-            fr.breakaway_n - fr.coulomb_n,  # 34
-            fr.stribeck_velocity_mps,  # 35
-            fr.coulomb_velocity_mps,  # 36
-            fr.viscous_n_s_m,  # 37
-            fr.pressure_coefficient_m2,  # 38
-            alpha,  # 39
-        )
-    )
+    g_orifice, g_check = cv.pilot_coefficients(fl.density_kg_m3)
+    values = {
+        "vmax": pump.displacement_max_m3,
+        "rate_max": pump.swash_rate_max_per_s * pump.displacement_max_m3,
+        "inv_tau_p": 1.0 / pump.tau_s,
+        "speed_rev_s": pump.speed_rev_s,
+        "leakage_m3_s_pa": pump.cross_port_leakage_m3_s_pa + cyl.internal_leakage_m3_s_pa,
+        "piston_area_m2": a_p,
+        "rod_side_area_m2": alpha * a_p,
+        "stroke_m": cyl.stroke_m,
+        "end_volume_m3": cyl.line_volume_m3 + cyl.dead_volume_m3,
+        "inv_bulk_pa": 1.0 / fl.bulk_modulus_pa,
+        "one_plus_air": 1.0 + fl.entrained_air_ratio,
+        "air_atm_pa": fl.entrained_air_ratio * ATMOSPHERE_PA,
+        "valve_coefficient": cv.flow_coefficient(fl.density_kg_m3),
+        "laminar2_pa2": cv.laminar_pa * cv.laminar_pa,
+        "inv_span_pa": 1.0 / cv.spring_span_pa,
+        "cracking_pa": cv.cracking_pa,
+        "span_pa": cv.spring_span_pa,
+        "inv_pilot_ratio": 1.0 / cv.pilot_ratio,
+        "clearance": cv.pilot_clearance_fraction,
+        "stop_span_pa": cv.stop_span_pa,
+        "pilot_orifice_coefficient": g_orifice,
+        "pilot_check_coefficient": g_check,
+        "inv_laminar_pa": 1.0 / cv.laminar_pa,
+        "inv_pilot_volume_m3": 1.0 / cv.pilot_swept_volume_m3,
+        "pilot_volume_m3": cv.pilot_swept_volume_m3,
+        "relief_setting_pa": rv.setting_pa,
+        "relief_conductance_x_width": rv.conductance_m3_s_pa * rv.smoothing_pa,
+        "inv_relief_width": 1.0 / rv.smoothing_pa,
+        "charge_relief_setting_pa": ch.relief_setting_pa,
+        "charge_relief_conductance_x_width": ch.relief_conductance_m3_s_pa * ch.relief_smoothing_pa,
+        "inv_charge_relief_width": 1.0 / ch.relief_smoothing_pa,
+        "charge_pump_m3_s": pump.speed_rev_s * ch.pump_displacement_m3,
+        "charge_line_volume_m3": ch.line_volume_m3,
+        "accumulator_gas_m3": ch.accumulator_gas_volume_m3,
+        "precharge_abs_pa": ch.accumulator_precharge_pa + ATMOSPHERE_PA,
+        "coulomb_n": fr.coulomb_n,
+        "breakaway_excess_n": fr.breakaway_n - fr.coulomb_n,
+        "stribeck_velocity_mps": fr.stribeck_velocity_mps,
+        "coulomb_velocity_mps": fr.coulomb_velocity_mps,
+        "viscous_n_s_m": fr.viscous_n_s_m,
+        "friction_pressure_m2": fr.pressure_coefficient_m2,
+        "area_ratio": alpha,
+    }
+    c = StepConstants(float(values[name]) for name in CONSTANT_NAMES)
     if len(_CONSTANTS) > 256:
         _CONSTANTS.clear()
     _CONSTANTS[id(p)] = (p, c)
     return c
 
 
+# Kernel indices into the constants (module constants: numba folds them in).
+(
+    _VMAX,
+    _RATE_MAX,
+    _INV_TAU,
+    _N,
+    _KLEAK,
+    _AP,
+    _AB,
+    _STROKE,
+    _BASE,
+    _INV_K,
+    _ONE_AIR,
+    _AIR_ATM,
+    _KV,
+    _LAM2,
+    _INV_SPAN,
+    _CRACK,
+    _SPAN,
+    _INV_PILOT,
+    _GAP,
+    _STOP,
+    _G_ORIFICE,
+    _G_CHECK,
+    _INV_LAM,
+    _INV_VX,
+    _VX,
+    _R_SET,
+    _R_CW,
+    _R_INV_W,
+    _C_SET,
+    _C_CW,
+    _C_INV_W,
+    _Q_CHARGE,
+    _V_LINE,
+    _V_GAS,
+    _P0_ABS,
+    _F_C,
+    _F_BRK,
+    _V_ST,
+    _V_C,
+    _C_V,
+    _F_P,
+    _ALPHA,
+) = range(N_CONST)
+assert _C["area_ratio"] == _ALPHA
+
+
 def _make_kernels(
-    exp, expm1, log1p, tanh, sqrt, clip, maximum, where, absolute, pair, jit=lambda f: f
+    exp, sqrt, tanh, softplus, logistic, clip, maximum, where, matrix, jit=lambda f: f
 ):
-    """Build (step, force) from primitive operations; see the comment above.
+    """Build (step, force, rhs) from primitive operations; see the comment above.
 
-    ``pair(fn, args_a, args_b, shared)`` returns ``(fn(*args_a, *shared), fn(*args_b,
-    *shared))``; the array form stacks the two argument sets and calls ``fn`` once (the valve
-    sides A and B are the same expressions), which halves the number of numpy calls there.
-    ``pair=None`` calls the two sides directly, and ``jit`` compiles the inner functions:
-    numba's form (no function passed as an argument, so the compiled code can be cached).
+    ``softplus(t)`` is log(1 + e^t), ``logistic(t)`` 1 / (1 + e^-t), ``matrix(n, m)`` an
+    n x m table indexed ``a[i][j]``; ``jit`` compiles the inner functions (numba's form).
     """
+    w = LIFT_ROUNDING
+    inv_w = 1.0 / LIFT_ROUNDING
+    wc = CONTACT_ROUNDING_PA
+    inv_wc = 1.0 / CONTACT_ROUNDING_PA
+    inv_wb = 1.0 / BLADDER_ROUNDING
+    p_atm = ATMOSPHERE_PA
+    e0, e1, e2, e3, e4, e5 = FD_STEP
 
     @jit
-    def softplus(t):
-        # log(1 + e^t) without overflow, and its derivative (the logistic function).
-        e = exp(-absolute(t))
-        r = 1.0 / (1.0 + e)
-        return maximum(t, 0.0) + log1p(e), where(t >= 0.0, r, e * r)
-
-    if pair is None:
-
-        @jit
-        def softplus2(a, b):
-            return softplus(a), softplus(b)
-
-    else:
-
-        def softplus2(a, b):
-            return pair(softplus, (a,), (b,), ())
+    def density(p, c):
+        """r(p) and dr/dp of the mixture (hydraulics.fluid)."""
+        inv_k = c[_INV_K]
+        e = exp(-p * inv_k)
+        p_abs = p + p_atm
+        gas = c[_AIR_ATM] / p_abs
+        vol = e + gas
+        r = c[_ONE_AIR] / vol
+        return r, r * (e * inv_k + gas / p_abs) / vol
 
     @jit
-    def side(p, q, s, hv, pl, hk4, c6, c):
-        """One line (p, its poppet s, h / its volume) against the other line q: POCV flow
-        (check_valve_flow), relief to L (relief_flow), bulk modulus, poppet target
-        (check_valve_target_opening) and the derivatives of each."""
-        cd, lam2, neg_inv_rw, r_set, r_cond_w, r_cond = c[9], c[10], c[11], c[12], c[13], c[14]
-        bulk, p_vap, neg_inv_knee, bulk_knee = c[23], c[24], c[25], c[26]
-        pilot, pilot_pw, inv_pilot_w, crack, inv_span = c[27], c[28], c[29], c[30], c[31]
+    def valve(p, q, y, pl, r_line, r_l, c):
+        """The POCV from L into the line at p, piloted by q, its piston at y
+        (hydraulics.valves): oil into the line, the piston's rate, the oil it moves to L."""
+        y_chk = (pl - p - c[_CRACK]) * c[_INV_SPAN]
+        seat = c[_STOP] * (w * softplus(y * inv_w))
+        spring = c[_SPAN] * (w * softplus((y - y_chk) * inv_w))
+        contact = seat - wc * softplus((seat - spring) * inv_wc)
+        by_piston = y - contact / c[_STOP]
+        lift = by_piston + w * softplus((y_chk - by_piston) * inv_w)
+        opening = w * (softplus(lift * inv_w) - softplus((lift - 1.0) * inv_w))
         d = pl - p
-        dd = d * d
-        u = dd + lam2
-        cs4 = cd / sqrt(sqrt(u))
-        o = cs4 * d
-        opening = clip(s, 0.0, 1.0)
-        # A poppet held at full opening (clamped) is saturated: no coupling through its
-        # opening, as in the forward-difference Jacobian this replaces. Coupling it makes
-        # the step fight the clamp: 57 instead of 17 bar against dt/8 in the 100 kg
-        # limit cycle of lower-fast.
-        ds = o * ((s >= 0.0) & (s < 1.0))
-        (sp_r, sg_r), (sp_p, sg_p) = softplus2((d + r_set) * neg_inv_rw, (q - pl) * inv_pilot_w)
-        em = expm1(maximum(p - p_vap, 0.0) * neg_inv_knee)
-        hk = bulk * maximum(-em, 1e-3) * hv
-        hdk = bulk_knee * (1.0 + em) * (-em > 1e-3) * hv
-        z = (d + pilot_pw * sp_p - crack) * inv_span
-        zc = clip(z, 0.0, 1.0)
-        g = (zc * zc * (3.0 - 2.0 * zc) - s) * hk4
-        dz = z * (1.0 - z) * c6 * ((z > 0.0) & (z < 1.0))
-        a_other = dz * (pilot * sg_p)
+        flow = opening * c[_KV] * d / sqrt(sqrt(d * d + c[_LAM2]))
+        stops = c[_STOP] * (w * softplus((y - 1.0) * inv_w) - w * softplus((-c[_GAP] - y) * inv_w))
+        dpx = q - (pl + (contact + stops) * c[_INV_PILOT])
+        g = c[_G_ORIFICE] + c[_G_CHECK] * logistic(-dpx * c[_INV_LAM])
+        rate = g * (dpx / sqrt(sqrt(dpx * dpx + c[_LAM2]))) * c[_INV_VX]
+        return flow * where(d >= 0.0, r_l, r_line), rate, c[_VX] * rate
+
+    @jit
+    def network(V, pa, pb, pl, ra, rb, rl, valve_a, valve_b, c):
+        """Net oil into A, B and L by the pump, leakage, valves and reliefs (the chambers' own
+        volume changes apart), and the pistons' rates: the network of :func:`flows`, given
+        the densities and the two valves' outputs."""
+        q_la, rate_a, pilot_b = valve_a
+        q_lb, rate_b, pilot_a = valve_b
+        dp = pa - pb
+        q_pump = c[_N] * V * where(V >= 0.0, rb, ra)
+        q_leak = c[_KLEAK] * dp * where(dp >= 0.0, ra, rb)
+        rel_a = ra * (c[_R_CW] * softplus((pa - pl - c[_R_SET]) * c[_R_INV_W]))
+        rel_b = rb * (c[_R_CW] * softplus((pb - pl - c[_R_SET]) * c[_R_INV_W]))
+        rel_c = rl * (c[_C_CW] * softplus((pl - c[_C_SET]) * c[_C_INV_W]))
+        out_l = q_la + q_lb - rel_a - rel_b - pilot_a - pilot_b
         return (
-            opening * o,
-            opening * (cs4 * (1.0 - 0.5 * dd / u)),
-            ds,
-            r_cond_w * sp_r,
-            r_cond * sg_r,
-            hk,
-            hdk,
-            g,
-            -dz,
-            a_other,
-            dz - a_other,
+            q_pump - q_leak + q_la - rel_a - pilot_a,
+            -q_pump + q_leak + q_lb - rel_b - pilot_b,
+            c[_Q_CHARGE] - rel_c - out_l,
+            rate_a,
+            rate_b,
         )
 
-    if pair is None:
+    @jit
+    def oil_flows(V, pa, pb, pl, ya, yb, c):
+        """:func:`network` at a state (the valves and densities evaluated here)."""
+        ra, _ = density(pa, c)
+        rb, _ = density(pb, c)
+        rl, _ = density(pl, c)
+        return network(
+            V,
+            pa,
+            pb,
+            pl,
+            ra,
+            rb,
+            rl,
+            valve(pa, pb, ya, pl, ra, rl, c),
+            valve(pb, pa, yb, pl, rb, rl, c),
+            c,
+        )
 
-        @jit
-        def side2(line_a, line_b, shared):
-            return side(*(line_a + shared)), side(*(line_b + shared))
+    @jit
+    def volumes(x, c):
+        xc = clip(x, 0.0, c[_STROKE])
+        return c[_BASE] + c[_AP] * xc, c[_BASE] + c[_AB] * (c[_STROKE] - xc)
 
-    else:
+    @jit
+    def charge_oil(pl, c):
+        """Oil held by line L with its accumulator, and its slope (charge_line_oil_m3)."""
+        rl, drl = density(pl, c)
+        p_abs = pl + p_atm
+        p0 = c[_P0_ABS]
+        u = (1.0 - p0 / p_abs) * inv_wb
+        held = c[_V_LINE] * rl + c[_V_GAS] * (BLADDER_ROUNDING * softplus(u))
+        return held, c[_V_LINE] * drl + c[_V_GAS] * logistic(u) * p0 / (p_abs * p_abs)
 
-        def side2(line_a, line_b, shared):
-            return pair(side, line_a, line_b, shared)
+    @jit
+    def rhs(V, pa, pb, pl, ya, yb, x, v, c):
+        """d(p_A, p_B, p_L, y_A, y_B)/dt: :func:`derivatives` without the displacement row."""
+        g_a, g_b, g_l, rate_a, rate_b = oil_flows(V, pa, pb, pl, ya, yb, c)
+        ra, dra = density(pa, c)
+        rb, drb = density(pb, c)
+        _, dml = charge_oil(pl, c)
+        vol_a, vol_b = volumes(x, c)
+        return (
+            (g_a - ra * c[_AP] * v) / (vol_a * dra),
+            (g_b + rb * c[_AB] * v) / (vol_b * drb),
+            g_l / dml,
+            rate_a,
+            rate_b,
+        )
 
-    def step(V, pa, pb, pl, sa, sb, cmd, x, v, h, c):
-        vmax, rate_max, inv_tau_p, n, kk = c[0], c[1], c[2], c[3], c[4]
-        a_p, alpha_ap, stroke, base = c[5], c[6], c[7], c[8]
-        c_set, inv_cw, c_cond_w, c_cond, q_charge = c[15], c[16], c[17], c[18], c[19]
-        c_line, v0p0, p0_abs = c[20], c[21], c[22]
-        p_vap, inv_span, tau_s = c[24], c[31], c[32]
-        m44 = 1.0 + h / tau_s
-        hk4 = h / (tau_s * m44)
-        c6 = 6.0 * h * inv_span / (tau_s * m44)
+    @jit
+    def chamber_pressure(held, vol, p, c):
+        """The pressure at which ``vol`` holds ``held`` oil (Newton from p), solved in the
+        specific volume exp(-p/K) + alpha_g p_atm / p_abs, which is convex and falling in p:
+        Newton's steps then approach the root from one side and never pass vacuum."""
+        inv_k, air = c[_INV_K], c[_AIR_ATM]
+        target = c[_ONE_AIR] * vol / held
+        for _ in range(NEWTON_ITERATIONS):
+            e = exp(-p * inv_k)
+            p_abs = p + p_atm
+            gas = air / p_abs
+            p = p + (e + gas - target) / (e * inv_k + gas / p_abs)
+        return p
 
+    @jit
+    def charge_relief(pl, c):
+        rl, _ = density(pl, c)
+        return rl * (c[_C_CW] * softplus((pl - c[_C_SET]) * c[_C_INV_W]))
+
+    @jit
+    def charge_pressure(held, relief_lin, h_slope, h, p, c):
+        """The pressure at which line L holds ``held`` oil, the charge relief's discharge over
+        the step taken at that pressure instead of linearised (so the step's boundary flow is
+        the flow at its end state, as an oil account reads it)."""
+        for _ in range(NEWTON_ITERATIONS):
+            m, dm = charge_oil(p, c)
+            p = p - (m - held + h * (charge_relief(p, c) - relief_lin)) / (dm + h_slope)
+        return p
+
+    def step(V, pa, pb, pl, ya, yb, cmd, x, v, h, c):
+        vmax, rate_max, inv_tau_p = c[_VMAX], c[_RATE_MAX], c[_INV_TAU]
         # Pump displacement (displacement_rate): d0 straight from its decoupled row.
         r = (clip(cmd, -vmax, vmax) - V) * inv_tau_p
         d0 = clip(r, -rate_max, rate_max) * where(
             (r > -rate_max) & (r < rate_max), h / (1.0 + h * inv_tau_p), h
         )
-        q_net = n * V - kk * (pa - pb)  # pump B -> A less cross-port and piston leakage
-        xc = clip(x, 0.0, stroke)
-        side_a, side_b = side2(
-            (pa, pb, sa, h / (base + a_p * xc)),
-            (pb, pa, sb, h / (base + alpha_ap * (stroke - xc))),
-            (pl, hk4, c6, c),
+        # The step is taken in the oil each node holds (Delta m), so that what the nodes gain
+        # is exactly what the flows bring: Delta m = h g(end of step), g linearised by its
+        # forward-difference Jacobian, the chambers' volume change and d0 as known increments.
+        # Each perturbed column re-evaluates only what depends on the perturbed state (the
+        # same values oil_flows would give, at a third of the cost).
+        ra, dra = density(pa, c)
+        rb, drb = density(pb, c)
+        rl, _ = density(pl, c)
+        ml, dml = charge_oil(pl, c)
+        val_a = valve(pa, pb, ya, pl, ra, rl, c)
+        val_b = valve(pb, pa, yb, pl, rb, rl, c)
+        g = network(V, pa, pb, pl, ra, rb, rl, val_a, val_b, c)
+        gv = network(V + e0, pa, pb, pl, ra, rb, rl, val_a, val_b, c)
+        pa_, pb_, pl_ = pa + e1, pb + e2, pl + e3
+        ra_, _ = density(pa_, c)
+        rb_, _ = density(pb_, c)
+        rl_, _ = density(pl_, c)
+        cols = (
+            network(V, pa, pb, pl, ra, rb, rl, valve(pa, pb, ya + e4, pl, ra, rl, c), val_b, c),
+            network(V, pa, pb, pl, ra, rb, rl, val_a, valve(pb, pa, yb + e5, pl, rb, rl, c), c),
+            network(
+                V,
+                pa_,
+                pb,
+                pl,
+                ra_,
+                rb,
+                rl,
+                valve(pa_, pb, ya, pl, ra_, rl, c),
+                valve(pb, pa_, yb, pl, rb, rl, c),
+                c,
+            ),
+            network(
+                V,
+                pa,
+                pb_,
+                pl,
+                ra,
+                rb_,
+                rl,
+                valve(pa, pb_, ya, pl, ra, rl, c),
+                valve(pb_, pa, yb, pl, rb_, rl, c),
+                c,
+            ),
+            network(
+                V,
+                pa,
+                pb,
+                pl_,
+                ra,
+                rb,
+                rl_,
+                valve(pa, pb, ya, pl_, ra, rl_, c),
+                valve(pb, pa, yb, pl_, rb, rl_, c),
+                c,
+            ),
         )
-        ql_a, g_a, ds_a, qr_a, rc_a, hk_a, hdk_a, g4, a41, a42, a43 = side_a
-        ql_b, g_b, ds_b, qr_b, rc_b, hk_b, hdk_b, g5, a52, a51, a53 = side_b
-        # Chambers A and B: h f and h J (rows 1 and 2).
-        q_a = q_net - a_p * v + ql_a - qr_a
-        gr_a = g_a + rc_a
-        hf1 = hk_a * q_a
-        hj11 = hdk_a * q_a - hk_a * (kk + gr_a)
-        hj14 = hk_a * ds_a
-        q_b = alpha_ap * v - q_net + ql_b - qr_b
-        gr_b = g_b + rc_b
-        hf2 = hk_b * q_b
-        hj22 = hdk_b * q_b - hk_b * (kk + gr_b)
-        hj25 = hk_b * ds_b
-        # Charge line (charge_supply_flow, charge_capacitance): row 3.
-        sp_c, sg_c = softplus((pl - c_set) * inv_cw)
-        q_l = (q_charge - c_cond_w * sp_c) - (ql_a + ql_b - qr_a - qr_b)
-        p_abs = maximum(pl + _ATMOSPHERE_PA, 0.2 * _ATMOSPHERE_PA)
-        gas_on = 1.0 / (1.0 + exp((p0_abs - p_abs) / _GAS_KNEE_PA))
-        gas = v0p0 / (p_abs * p_abs)
-        c_l = c_line + gas_on * gas
-        hic = h / c_l
-        dc_l = (gas_on * (1.0 - gas_on) / _GAS_KNEE_PA * gas - gas_on * (2.0 * gas / p_abs)) * (
-            pl + _ATMOSPHERE_PA > 0.2 * _ATMOSPHERE_PA
+        vol_a, vol_b = volumes(x, c)
+        va0, vb0 = volumes(x - 0.5 * h * v, c)
+        va1, vb1 = volumes(x + 0.5 * h * v, c)
+        da = 1.0 / (vol_a * dra)  # pressure per unit of oil
+        db = 1.0 / (vol_b * drb)
+        dl = 1.0 / dml
+        hpv_a = -h * ra * c[_AP] * v * da  # the pressure change the volume change alone makes
+        hpv_b = h * rb * c[_AB] * v * db
+        # Unknowns y_A, y_B, m_A, m_B, m_L (the stiff pistons eliminated first; no pivoting:
+        # I - hJ of an L-stable network).
+        steps = (e4, e5, e1, e2, e3)
+        scale = (1.0, 1.0, da, db, dl)
+        order = (3, 4, 0, 1, 2)  # row of oil_flows's output for each unknown
+        a = matrix(5, 6)
+        for i in range(5):
+            k = order[i]
+            gk = g[k]
+            known = ((gv[k] - gk) / e0) * d0
+            known = known + ((cols[2][k] - gk) / e1) * hpv_a + ((cols[3][k] - gk) / e2) * hpv_b
+            for j in range(5):
+                a[i][j] = -h * ((cols[j][k] - gk) / steps[j]) * scale[j]
+            a[i][i] = a[i][i] + 1.0
+            a[i][5] = h * (gk + known)
+        for i in range(5):
+            for r_ in range(i + 1, 5):
+                m = a[r_][i] / a[i][i]
+                for j in range(i + 1, 6):
+                    a[r_][j] = a[r_][j] - m * a[i][j]
+        for i in range(4, -1, -1):
+            acc = a[i][5]
+            for j in range(i + 1, 5):
+                acc = acc - a[i][j] * a[j][5]
+            a[i][5] = acc / a[i][i]
+        d_ya, d_yb, d_ma, d_mb, d_ml = a[0][5], a[1][5], a[2][5], a[3][5], a[4][5]
+        guard = VACUUM_GUARD
+        fa = guard * (pa + p_atm) - p_atm
+        fb = guard * (pb + p_atm) - p_atm
+        fl = guard * (pl + p_atm) - p_atm
+        pa1 = chamber_pressure(va0 * ra + d_ma, va1, maximum(pa + da * d_ma + hpv_a, fa), c)
+        pb1 = chamber_pressure(vb0 * rb + d_mb, vb1, maximum(pb + db * d_mb + hpv_b, fb), c)
+        relief_0 = charge_relief(pl, c)
+        relief_slope = (charge_relief(pl_, c) - relief_0) / e3
+        relief_lin = relief_0 + relief_slope * (dl * d_ml)
+        pl1 = charge_pressure(
+            ml + d_ml, relief_lin, h * relief_slope, h, maximum(pl + dl * d_ml, fl), c
         )
-        hf3 = hic * q_l
-        hj31 = hic * gr_a
-        hj32 = hic * gr_b
-        hj33 = hic * (-c_cond * sg_c - gr_a - gr_b) - hf3 * dc_l / c_l
-        hj34 = -(hic * ds_a)
-        hj35 = -(hic * ds_b)
-
-        # Solve (I - h J) d = h f: row 0 gave d0; rows 4, 5 (poppets) give d_sA, d_sB affine in
-        # the pressure steps (g + a d); the rest is 3 x 3 (Cramer's rule).
-        m11 = 1.0 - hj11 - hj14 * a41
-        m12 = -(hk_a * kk) - hj14 * a42
-        m13 = -(hk_a * gr_a) - hj14 * a43
-        r1 = hf1 + hk_a * n * d0 + hj14 * g4
-        m21 = -(hk_b * kk) - hj25 * a51
-        m22 = 1.0 - hj22 - hj25 * a52
-        m23 = -(hk_b * gr_b) - hj25 * a53
-        r2 = hf2 - hk_b * n * d0 + hj25 * g5
-        m31 = -hj31 - hj34 * a41 - hj35 * a51
-        m32 = -hj32 - hj34 * a42 - hj35 * a52
-        m33 = 1.0 - hj33 - hj34 * a43 - hj35 * a53
-        r3 = hf3 + hj34 * g4 + hj35 * g5
-        c11 = m22 * m33 - m23 * m32
-        c12 = m23 * m31 - m21 * m33
-        c13 = m21 * m32 - m22 * m31
-        det = m11 * c11 + m12 * c12 + m13 * c13
-        d1 = (r1 * c11 + r2 * (m13 * m32 - m12 * m33) + r3 * (m12 * m23 - m13 * m22)) / det
-        d2 = (r1 * c12 + r2 * (m11 * m33 - m13 * m31) + r3 * (m13 * m21 - m11 * m23)) / det
-        d3 = (r1 * c13 + r2 * (m12 * m31 - m11 * m32) + r3 * (m11 * m22 - m12 * m21)) / det
-        # clamp_state
         return (
             clip(V + d0, -vmax, vmax),
-            maximum(pa + d1, p_vap),
-            maximum(pb + d2, p_vap),
-            maximum(pl + d3, p_vap),
-            clip(sa + (g4 + a41 * d1 + a42 * d2 + a43 * d3), 0.0, 1.0),
-            clip(sb + (g5 + a51 * d1 + a52 * d2 + a53 * d3), 0.0, 1.0),
+            maximum(pa1, fa),
+            maximum(pb1, fb),
+            maximum(pl1, fl),
+            ya + d_ya,
+            yb + d_yb,
         )
 
     def force(pa, pb, v, c):
         """cylinder_force: A_p (p_A - alpha p_B) - F_f(v) (friction_force), same expressions."""
-        a_p = c[5]
-        f_c, f_brk, v_st, v_c, c_v, f_p, alpha = c[33:40]
-        coulomb = f_c + f_p * maximum(pa + pb, 0.0)
-        breakaway = coulomb + f_brk
-        q = v / v_st
+        coulomb = c[_F_C] + c[_F_P] * maximum(pa + pb, 0.0)
+        breakaway = coulomb + c[_F_BRK]
+        q = v / c[_V_ST]
         stribeck = coulomb + (breakaway - coulomb) * exp(-(q * q))
-        return a_p * (pa - alpha * pb) - (stribeck * tanh(v / v_c) + c_v * v)
+        return c[_AP] * (pa - c[_ALPHA] * pb) - (stribeck * tanh(v / c[_V_C]) + c[_C_V] * v)
 
-    return step, force
+    return step, force, rhs
+
+
+# -- primitives ---------------------------------------------------------------------------------
+
+
+def _scalar_softplus(t):
+    a = abs(t)
+    return (t if t > 0.0 else 0.0) + (math.log1p(math.exp(-a)) if a < 40.0 else 0.0)
+
+
+def _scalar_logistic(t):
+    return 0.5 + 0.5 * math.tanh(0.5 * t)
 
 
 def _scalar_clip(a, lo, hi):
@@ -561,8 +833,13 @@ def _scalar_maximum(a, b):
     return b if a < b else a
 
 
+def _scalar_matrix(n, m):
+    return [[0.0] * m for _ in range(n)]
+
+
 def _elementwise(fn):
     def apply(a: np.ndarray) -> np.ndarray:
+        a = np.asarray(a, dtype=float)
         return np.fromiter(map(fn, a.ravel().tolist()), float, a.size).reshape(a.shape)
 
     return apply
@@ -572,55 +849,40 @@ def _array_clip(a, lo, hi):
     return np.minimum(np.maximum(a, lo), hi)
 
 
-def _array_pair(fn, a, b, shared):
-    out = fn(*(np.array((x, y)) for x, y in zip(a, b)), *shared)
-    return tuple(o[0] for o in out), tuple(o[1] for o in out)
+def _array_matrix(n, m):
+    return [[0.0] * m for _ in range(n)]
 
 
-step_kernel, cylinder_force_kernel = _make_kernels(
+step_kernel, cylinder_force_kernel, rhs_kernel = _make_kernels(
     math.exp,
-    math.expm1,
-    math.log1p,
-    math.tanh,
     math.sqrt,
+    math.tanh,
+    _scalar_softplus,
+    _scalar_logistic,
     _scalar_clip,
     _scalar_maximum,
     _scalar_where,
-    abs,
-    None,
+    _scalar_matrix,
 )
 step_kernel.__doc__ = """One :func:`linearly_implicit_step` on plain floats.
 
-``step_kernel(V, p_A, p_B, p_L, s_A, s_B, V_d, x, v, dt, step_constants(p))`` returns the six
-next states as a tuple, clamped as :func:`clamp_state` does. The Jacobian is analytic; the
-linear solve uses its structure (the displacement row is decoupled, the poppet rows are
-eliminated into the pressures) and Cramer's rule on the remaining 3 x 3.
+``step_kernel(V, p_A, p_B, p_L, y_A, y_B, V_d, x, v, dt, step_constants(p))`` returns the six
+next states as a tuple. The Jacobian is the forward difference of ``rhs_kernel``; the linear
+solve uses its structure (the displacement row is decoupled) and eliminates the rest.
 """
 cylinder_force_kernel.__doc__ = """:func:`cylinder_force` on plain floats:
 ``cylinder_force_kernel(p_A, p_B, v, step_constants(p))``."""
 
-step_kernel_batch, cylinder_force_kernel_batch = _make_kernels(
+step_kernel_batch, cylinder_force_kernel_batch, rhs_kernel_batch = _make_kernels(
     _elementwise(math.exp),
-    _elementwise(math.expm1),
-    _elementwise(math.log1p),
-    _elementwise(math.tanh),
     np.sqrt,
+    _elementwise(math.tanh),
+    _elementwise(_scalar_softplus),
+    _elementwise(_scalar_logistic),
     _array_clip,
     np.maximum,
     np.where,
-    np.abs,
-    _array_pair,
+    _array_matrix,
 )
 step_kernel_batch.__doc__ = """:func:`step_kernel` over 1-D arrays of machines (same bits)."""
 cylinder_force_kernel_batch.__doc__ = """:func:`cylinder_force_kernel` over 1-D arrays."""
-
-
-def clamp_state(state: np.ndarray, p: HydraulicParams) -> np.ndarray:
-    """Keep pressures above the vapour floor and poppet openings in [0, 1]."""
-    out = np.array(state, dtype=float)
-    floor = p.fluid.vapour_pressure_pa
-    out[..., P_A : P_L + 1] = np.maximum(out[..., P_A : P_L + 1], floor)
-    out[..., S_A:] = np.clip(out[..., S_A:], 0.0, 1.0)
-    vmax = p.pump.displacement_max_m3
-    out[..., DISP] = np.clip(out[..., DISP], -vmax, vmax)
-    return out

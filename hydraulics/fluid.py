@@ -1,6 +1,25 @@
-"""Hydraulic oil: bulk modulus with a cavitation floor.
+"""Hydraulic oil as an isothermal liquid with entrained air (the Simscape Fluids model).
 
-Pressures in this package are gauge pressures (Pa above atmosphere), the paper's convention.
+Pressures in this package are gauge pressures (Pa above atmosphere), the paper's convention;
+the gas law below needs absolute pressure, p_abs = p + p_atm.
+
+The mixture is liquid (bulk modulus K_l) plus a small volume of undissolved air, alpha_g times
+the liquid volume at atmospheric pressure, compressed isothermally. Per unit of oil mass, its
+volume relative to the liquid's at atmosphere is
+
+    v(p) = exp(-p / K_l) + alpha_g p_atm / p_abs
+
+so the oil's density relative to atmosphere is r(p) = (1 + alpha_g) / v(p), and its effective
+bulk modulus is
+
+    K_eff(p) = r / (dr/dp) = v / (exp(-p / K_l) / K_l + alpha_g p_atm / p_abs^2)
+
+which is K_l well above atmosphere and falls to zero as p_abs falls to zero (Simscape's
+mixture bulk modulus with polytropic index 1). A chamber is an oil balance in this density:
+what flows in and out is counted as volume at atmospheric density (``q = r(p_upstream) Q``),
+what the chamber holds is its volume times r(p), and the pressure follows from
+d(V r)/dt = sum q. Nothing is clamped, so no oil is created or destroyed; a chamber emptied by
+a pump approaches vacuum smoothly because the gas expands and r(p) -> 0 there.
 """
 
 from __future__ import annotations
@@ -11,38 +30,48 @@ import numpy as np
 
 from hydraulics.parameters import Parameters, param
 
+ATMOSPHERE_PA = 1.013e5
+
 
 @dataclass(frozen=True)
 class FluidParams(Parameters):
     bulk_modulus_pa: float = param(
         1.2e9,
         "Pa",
-        "DESIGN section 5 (Table 1 set); effective, with hose compliance",
+        "DESIGN section 5 (Table 1 set): liquid with hose compliance, before entrained air",
         gt=1e7,
         le=3e9,
     )
     density_kg_m3: float = param(870.0, "kg/m^3", "ISO VG 46 mineral oil, typical", gt=500, lt=1500)
-    vapour_pressure_pa: float = param(
-        -0.95e5,
-        "Pa (gauge)",
-        "assumed, typical: 0.05 bar absolute, gas release floor",
-        ge=-1.013e5,
-        lt=0.0,
+    entrained_air_ratio: float = param(
+        0.005,
+        "-",
+        "Simscape Fluids isothermal liquid default: undissolved air 0.5 % of the liquid "
+        "volume at atmosphere (typical 0.1-1 %)",
+        ge=0.0,
+        le=0.2,
     )
-    cavitation_knee_pa: float = param(
-        1.0e5,
-        "Pa",
-        "assumed, typical: width over which entrained air softens the oil",
-        gt=0.0,
-        le=1e6,
-    )
+
+
+def density_ratio(p_pa: np.ndarray | float, fluid: FluidParams) -> np.ndarray:
+    """r(p) = rho(p) / rho(p_atm) of the oil-air mixture (p gauge, p_abs > 0)."""
+    p = np.asarray(p_pa, dtype=float)
+    a = fluid.entrained_air_ratio
+    gas = a * ATMOSPHERE_PA / (p + ATMOSPHERE_PA)
+    return (1.0 + a) / (np.exp(-p / fluid.bulk_modulus_pa) + gas)
+
+
+def density_ratio_slope(p_pa: np.ndarray | float, fluid: FluidParams) -> np.ndarray:
+    """dr/dp [1/Pa]: the chamber compliance per unit volume, C = V dr/dp."""
+    p = np.asarray(p_pa, dtype=float)
+    a = fluid.entrained_air_ratio
+    k = fluid.bulk_modulus_pa
+    p_abs = p + ATMOSPHERE_PA
+    e = np.exp(-p / k)
+    v = e + a * ATMOSPHERE_PA / p_abs
+    return (1.0 + a) * (e / k + a * ATMOSPHERE_PA / (p_abs * p_abs)) / (v * v)
 
 
 def effective_bulk_modulus(p_pa: np.ndarray | float, fluid: FluidParams) -> np.ndarray:
-    """K_eff(p): the full bulk modulus well above the floor, falling towards it near vapour.
-
-    The factor 1 - exp(-(p - p_v)/p_knee) makes the chamber compliance grow without bound at
-    the vapour pressure, so the pressure approaches the floor but does not cross it.
-    """
-    over = np.maximum(np.asarray(p_pa) - fluid.vapour_pressure_pa, 0.0)
-    return fluid.bulk_modulus_pa * np.maximum(-np.expm1(-over / fluid.cavitation_knee_pa), 1e-3)
+    """K_eff(p) = r / (dr/dp): K_l well above atmosphere, towards zero near vacuum."""
+    return density_ratio(p_pa, fluid) / density_ratio_slope(p_pa, fluid)

@@ -32,7 +32,13 @@ from numba import carray, cfunc, njit, types
 from numba.extending import intrinsic
 
 from hydraulics.actuator import MAX_PROBES
-from hydraulics.circuit import N_STATES, _make_kernels
+from hydraulics.circuit import (
+    N_CONST,
+    N_STATES,
+    _make_kernels,
+    _scalar_logistic,
+    _scalar_softplus,
+)
 
 MAX_DATAS = 64  # MjData with native actuators at once (each may hold many actuators)
 
@@ -62,7 +68,6 @@ F_DT = 5
 F_RETRACTED = 6
 F_N_CYL = 7  # cylinders sharing the force
 F_CONST = 8  # the StepConstants
-N_CONST = 40
 F_SIZE = F_CONST + N_CONST
 
 # The table: [d address, route address, route length] per MjData. A route holds, for each
@@ -186,22 +191,25 @@ def _maximum(a, b):
     return b if a < b else a
 
 
+_softplus = _jit(_scalar_softplus)
+_logistic = _jit(_scalar_logistic)
+
+
 @_jit
-def _absolute(a):
-    return abs(a)
+def _matrix(n, m):
+    return np.zeros((n, m))
 
 
-_step_py, _force_py = _make_kernels(
+_step_py, _force_py, _rhs_py = _make_kernels(
     math.exp,
-    math.expm1,
-    math.log1p,
-    math.tanh,
     math.sqrt,
+    math.tanh,
+    _softplus,
+    _logistic,
     _clip,
     _maximum,
     _where,
-    _absolute,
-    None,
+    _matrix,
     jit=_inline,
 )
 # Not cached themselves (their closures hold dispatchers, whose pickles differ per process);
@@ -245,14 +253,14 @@ def _advance(ia, fa, actuator_id):
     dt = f[F_DT]
     last = f[F_LAST_TIME]
     if not math.isnan(last) and abs(t - last - dt) < 1e-12:
-        v_mid = v + 0.5 * (v - f[F_LAST_V])
+        v_step = v + (v - f[F_LAST_V])
     else:
-        v_mid = v
+        v_step = v
     f[F_LAST_TIME] = t
     f[F_LAST_V] = v
-    x_mid = x + 0.5 * dt * v_mid
+    x_mid = x + 0.5 * dt * v_step
     n0, n1, n2, n3, n4, n5 = step_kernel_native(
-        s0, s1, s2, s3, s4, s5, f[F_CMD], x_mid, v_mid, dt, c
+        s0, s1, s2, s3, s4, s5, f[F_CMD], x_mid, v_step, dt, c
     )
     _store(act_dot, (n0 - s0) / dt)
     _store(act_dot + 8, (n1 - s1) / dt)

@@ -225,7 +225,7 @@ def hydraulic_capacitances(
             "('b' while p_A is the high side: lifting or lowering a load, quadrants I/IV)"
         )
     p_l = params.charge.relief_setting_pa if charge_pressure_pa is None else charge_pressure_pa
-    c_l = float(charge_capacitance(np.float64(p_l), params.charge, k_oil))
+    c_l = float(charge_capacitance(np.float64(p_l), params.charge, params.fluid))
     if low_side_on_charge == "a":
         return float(c_a + c_l), float(c_b)
     return float(c_a), float(c_b + c_l)

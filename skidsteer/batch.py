@@ -694,6 +694,7 @@ def _simulate_batch(
         )
         run.extra["controller"] = controllers[0].name
         run.extra["energy_j"] = energy
+        run.extra["circuit_state"] = logged[i, :, :N_STATES].copy()
         if plants[i]:
             run.extra["plant_overrides"] = dict(plant_keys[i])
         runs.append(run)

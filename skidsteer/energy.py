@@ -12,7 +12,17 @@ from typing import Any
 
 import numpy as np
 
-from hydraulics.circuit import DISP, P_A, P_B, P_L, Flows, HydraulicParams, flows, quadrant
+from hydraulics.circuit import (
+    DISP,
+    P_A,
+    P_B,
+    P_L,
+    Flows,
+    HydraulicParams,
+    flows,
+    quadrant,
+    stored_oil_m3,
+)
 from hydraulics.friction import friction_force
 
 
@@ -69,3 +79,28 @@ def energy_balance(
     out["loss_seal_friction_j"] = _integral(t_s, friction_n * v_mps)
     out["work_against_gravity_j"] = _integral(t_s, load_force_n * v_mps)
     return out
+
+
+def oil_balance(
+    t_s: np.ndarray, state: np.ndarray, x_m: np.ndarray, params: HydraulicParams
+) -> dict[str, float]:
+    """The circuit's oil account over a run [m^3 at atmospheric density]: the change in oil
+    held (chambers and lines, charge line and accumulator), what crossed the boundary (charge
+    pump in, charge relief out), their difference (``error_m3``: positive is oil created)
+    and the oil the pump moved (the integral of |n V|), the scale to judge it by.
+
+    The boundary flows are taken at the end of each step (the right-hand rule), as the
+    linearly-implicit step applies them; ``state`` (T, N_STATES), ``x_m`` (T,)."""
+    s = np.asarray(state)
+    held = stored_oil_m3(s, x_m, params)
+    q = flows(s, params)
+    dt = np.diff(t_s)
+    crossed = float(np.sum(q.charge_supply[1:] * dt))
+    moved = _integral(t_s, np.abs(params.pump.speed_rev_s * s[:, DISP]))
+    change = float(held[-1] - held[0])
+    return {
+        "held_change_m3": change,
+        "boundary_m3": crossed,
+        "error_m3": change - crossed,
+        "moved_m3": float(moved),
+    }

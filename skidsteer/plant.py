@@ -6,18 +6,7 @@ import mujoco
 import numpy as np
 
 from hydraulics.actuator import HydraulicActuator, hydraulic_actuator_spec
-from hydraulics.circuit import (
-    DISP,
-    P_A,
-    P_B,
-    P_L,
-    S_A,
-    S_B,
-    HydraulicParams,
-    holding_pressure_a,
-    initial_state,
-)
-from hydraulics.valves import check_valve_target_opening
+from hydraulics.circuit import HydraulicParams, holding_pressure_a, initial_state
 from skidsteer.machine import LIFT_TENDONS, Machine, compile_spec, payload_spec
 
 DEFAULT_TIMESTEP_S = 1e-3
@@ -27,11 +16,7 @@ def holding_state(params: HydraulicParams, load_force_n: float) -> np.ndarray:
     """The circuit at rest under ``load_force_n``: zero displacement, the charge line at its
     relief setting, the holding pressure in A and the check valves where they settle."""
     p_l = params.charge.relief_setting_pa
-    state = initial_state(params, holding_pressure_a(load_force_n, p_l, params), p_l)
-    state[S_A] = check_valve_target_opening(state[P_A], state[P_B], state[P_L], params.pocv)
-    state[S_B] = check_valve_target_opening(state[P_B], state[P_A], state[P_L], params.pocv)
-    state[DISP] = 0.0
-    return state
+    return initial_state(params, holding_pressure_a(load_force_n, p_l, params), p_l)
 
 
 def plant_spec(payload_kg: float, timestep_s: float = DEFAULT_TIMESTEP_S) -> mujoco.MjSpec:

@@ -477,6 +477,7 @@ def simulate(
     run = Run(sc, rp, seed, out, tf_t, TF_BODIES, tf_pos, tf_quat, wall, observer=ob)
     run.extra["controller"] = controller.name
     run.extra["energy_j"] = energy
+    run.extra["circuit_state"] = log[:, :N_STATES].copy()
     if plant_overrides:
         run.extra["plant_overrides"] = dict(sorted(plant_overrides.items()))
     return run

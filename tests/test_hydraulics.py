@@ -21,6 +21,7 @@ from hydraulics.circuit import (
     linearly_implicit_step,
     quadrant,
 )
+from hydraulics.fluid import ATMOSPHERE_PA, density_ratio
 from skidsteer.plant import Plant
 from skidsteer.scenarios import builtin
 from skidsteer.simulation import simulate
@@ -85,10 +86,12 @@ def _steady(payload, disp_fraction, params, phi0, ramp_steps=800, settle_steps=1
                     s[P_A] - s[P_B],
                     float(q.charge_line_out),
                     int(quadrant(s[DISP], s[P_A] - s[P_B])),
+                    s[P_A],
+                    s[P_B],
                 )
             )
-    v, disp, dp, charge, quad = (np.array(c) for c in zip(*rec))
-    return v.mean(), disp.mean(), dp.mean(), charge.mean(), quad
+    v, disp, dp, charge, quad, p_a, p_b = (np.array(c) for c in zip(*rec))
+    return v.mean(), disp.mean(), dp.mean(), charge.mean(), quad, p_a.mean(), p_b.mean()
 
 
 def _eq1_velocity(disp, dp, params, quad):
@@ -120,19 +123,23 @@ def test_steady_velocity_follows_eq1(case, payload, fraction, phi0, overrides):
     params = HydraulicParams()
     for k, v in overrides.items():
         params = params.with_override(k, v)
-    v, disp, dp, charge, quad = _steady(payload, fraction, params, phi0)
+    v, disp, dp, charge, quad, p_a, p_b = _steady(payload, fraction, params, phi0)
     expected_quadrant = {"I": 1, "IV": 4, "III": 3}[case.split()[0]]
     assert np.all(quad == expected_quadrant), case
     expected = _eq1_velocity(disp, dp, params, expected_quadrant)
     assert v == pytest.approx(expected, rel=0.03), case
-    # Flow bookkeeping: the charge line makes up (or takes) the area difference.
+    # Flow bookkeeping: the charge line makes up (or takes) the area difference, in oil: the
+    # chambers' volumes at their own pressures (0.5 % air at atmosphere is compressed away
+    # at 100 bar, so the cap side's oil is 1.3 % denser than at atmosphere).
     a_p, alpha = params.cylinder.piston_area_m2, params.cylinder.area_ratio
-    assert charge == pytest.approx((1.0 - alpha) * a_p * v, rel=0.02), case
+    r_a, r_b = density_ratio(p_a, params.fluid), density_ratio(p_b, params.fluid)
+    assert charge == pytest.approx(a_p * v * (r_a - alpha * r_b), rel=0.01), case
 
 
 _RANGES = {
     "hydraulics.bulk_modulus_pa": (0.6e9, 1.8e9),
-    "hydraulics.pocv.poppet_tau_s": (0.002, 0.05),
+    "hydraulics.pocv.pilot_orifice_diameter_m": (0.4e-3, 1.5e-3),
+    "hydraulics.pocv.pilot_check_diameter_m": (0.0, 5e-3),
     "hydraulics.pocv.pilot_ratio": (2.0, 6.0),
     "hydraulics.charge.relief_setting_pa": (15e5, 30e5),
     "hydraulics.pump.tau_s": (0.015, 0.06),
@@ -147,24 +154,24 @@ _RANGES = {
         st.floats(-0.9e5, 250e5),
         st.floats(-0.9e5, 250e5),
         st.floats(-0.5e5, 30e5),
-        st.floats(0, 1),
-        st.floats(0, 1),
+        st.floats(-0.1, 1.0),
+        st.floats(-0.1, 1.0),
     ),
     cmd=st.floats(-1.2, 1.2),
     x=st.floats(-0.05, 0.7),
     v=st.floats(-0.6, 0.6),
     fractions=st.lists(st.floats(0, 1), min_size=len(_RANGES), max_size=len(_RANGES)),
 )
-def test_no_pressure_below_floor_and_no_nan(state, cmd, x, v, fractions):
+def test_no_pressure_through_vacuum_and_no_nan(state, cmd, x, v, fractions):
+    """Nothing clamps the pressures: the mixture's density keeps them above vacuum."""
     params = HydraulicParams()
     for (name, (lo, hi)), f in zip(_RANGES.items(), fractions):
         params = params.with_override(name, lo + f * (hi - lo))
     s = np.array(state)
-    floor = params.fluid.vapour_pressure_pa
     for _ in range(200):
         s = linearly_implicit_step(s, cmd * params.pump.displacement_max_m3, x, v, 1e-3, params)
         assert np.all(np.isfinite(s))
-        assert np.all(s[[P_A, P_B, P_L]] >= floor)
+        assert np.all(s[[P_A, P_B, P_L]] + ATMOSPHERE_PA > 0.0)
 
 
 def test_derivatives_vectorise_over_machines():

@@ -171,7 +171,10 @@ def test_cached_callback_follows_an_edit_of_the_circuit(tmp_path):
     assert same == "True"
     circuit = tmp_path / "hydraulics" / "circuit.py"
     text = circuit.read_text()
-    edited = text.replace("q_net = n * V - kk * (pa - pb)", "q_net = 1.01 * n * V - kk * (pa - pb)")
+    edited = text.replace(
+        "q_pump = c[_N] * V * where(V >= 0.0, rb, ra)",
+        "q_pump = 1.01 * c[_N] * V * where(V >= 0.0, rb, ra)",
+    )
     assert edited != text
     circuit.write_text(edited)
     same_after, p_end_after = run()

@@ -1,11 +1,10 @@
 """Regression against small reference recordings (Hopsan-style validation models).
 
 tests/reference/runs.json holds three runs decimated to 100 Hz (dp, v, x) and the observer's
-prediction at 100 Hz, made with the code of commit 7b68e44; v and x regenerated when the log
-was aligned (v and x at the same instant as the pressures, not one step later). A change of
-physics, numerics or observer shows up here channel by channel; the tolerances are stated per
-channel. Regenerate deliberately (and say why in the commit) when the physics is meant to
-change.
+prediction at 100 Hz, made with the circuit of oil balances and force-balanced check valves.
+A change of physics, numerics or observer shows up here channel by channel; the tolerances
+are stated per channel. Regenerate deliberately (and say why in the commit) when the physics
+is meant to change.
 """
 
 import json

@@ -1,0 +1,192 @@
+"""The circuit a fluid-power engineer accepts: oil conserved, a charge supply that covers the
+make-up flow, check valves whose opening follows from their forces, a converged limit cycle."""
+
+import numpy as np
+import pytest
+
+from hydraulics.charge import sized_charge_displacement_m3
+from hydraulics.circuit import P_A, P_B, P_L, S_A, S_B, HydraulicParams, flows
+from hydraulics.fluid import ATMOSPHERE_PA, density_ratio, effective_bulk_modulus
+from hydraulics.valves import check_lift, check_valve_static_opening, open_fraction, poppet_lift
+from skidsteer.energy import oil_balance
+from skidsteer.scenarios import names
+from skidsteer.simulation import simulate
+
+PARAMS = HydraulicParams()
+CV = PARAMS.pocv
+P_L0 = PARAMS.charge.relief_setting_pa
+
+
+def _balance(run, params=PARAMS):
+    return oil_balance(run.boom["t_s"], run.extra["circuit_state"], run.boom["x_m"], params)
+
+
+# -- oil balance ------------------------------------------------------------------------------
+@pytest.mark.parametrize("payload", [0.0, 420.0, 840.0])
+@pytest.mark.parametrize("scenario", names())
+def test_oil_balance_closes_in_every_scenario(scenario, payload):
+    """Change in oil held (chambers, lines, charge line, accumulator) equals what crossed the
+    boundary (charge pump in, charge relief out) within 1e-4 of the oil the pump moved."""
+    ob = _balance(simulate(scenario, payload_kg=payload))
+    scale = max(ob["moved_m3"], 1e-4)  # hold moves none: judged against 0.1 L
+    assert abs(ob["error_m3"]) <= 1e-4 * scale, ob
+    assert abs(ob["boundary_m3"]) > 0.0  # the boundary flows are in the account
+
+
+def test_oil_balance_closes_while_cavitating():
+    """Half the charge pump cannot make up a full-speed raise: the rod side falls towards
+    vacuum, and the oil still balances (the pump delivers only what its inlet holds)."""
+    halved = PARAMS.charge.pump_displacement_m3 / 2
+    key = "hydraulics.charge.pump_displacement_m3"
+    run = simulate("raise-lower", payload_kg=0.0, overrides={key: halved})
+    params = PARAMS.with_override(key, halved)
+    low = np.minimum(run.boom["p_a_pa"], run.boom["p_b_pa"])
+    assert low.min() < -0.5e5  # below half an atmosphere absolute: cavitating
+    assert np.all(low + ATMOSPHERE_PA > 0.0)  # and never through vacuum
+    ob = _balance(run, params)
+    assert abs(ob["error_m3"]) <= 1e-4 * ob["moved_m3"], ob
+
+
+def test_a_pump_at_vacuum_delivers_only_what_its_inlet_holds():
+    """Oil delivered = r(p_inlet) n V: near vacuum the mixture is mostly expanded air."""
+    n_v = PARAMS.pump.speed_rev_s * PARAMS.pump.displacement_max_m3
+    # 0.5 % air at atmosphere is 39 % of the volume at 0.013 bar and 83 % at 50 Pa absolute
+    for p_b, at_most in [(P_L0, 1.01), (0.0, 1.0), (-1.0e5, 0.75), (-1.0125e5, 0.2)]:
+        s = np.array([PARAMS.pump.displacement_max_m3, 50e5, p_b, P_L0, -0.05, -0.05])
+        delivered = float(flows(s, PARAMS).pump_b_to_a)
+        assert delivered <= at_most * n_v
+        assert delivered == pytest.approx(float(density_ratio(p_b, PARAMS.fluid)) * n_v)
+
+
+def test_mixture_is_the_liquid_at_pressure_and_soft_near_vacuum():
+    """Simscape's isothermal liquid: K_eff = K_l well above atmosphere, -> 0 at vacuum."""
+    k = PARAMS.bulk_modulus_pa
+    assert effective_bulk_modulus(200e5, PARAMS.fluid) == pytest.approx(k, rel=0.01)
+    # at atmosphere the air (0.5 % of the volume) dominates: K ~ p_abs / alpha_g
+    k_atm = float(effective_bulk_modulus(0.0, PARAMS.fluid))
+    assert k_atm == pytest.approx(ATMOSPHERE_PA / PARAMS.fluid.entrained_air_ratio, rel=0.1)
+    assert effective_bulk_modulus(-1.0e5, PARAMS.fluid) < 0.02 * k_atm
+
+
+# -- charge supply ----------------------------------------------------------------------------
+def test_charge_pump_is_sized_for_the_make_up_flow():
+    """(1 - alpha) Q_max of a full-speed raise, with the 25 % margin of the sizing rule."""
+    cyl, pump = PARAMS.cylinder, PARAMS.pump
+    make_up = (1.0 - cyl.area_ratio) * pump.speed_rev_s * pump.displacement_max_m3
+    charge = pump.speed_rev_s * PARAMS.charge.pump_displacement_m3
+    assert charge >= 1.2 * make_up
+    assert PARAMS.charge.pump_displacement_m3 == pytest.approx(
+        sized_charge_displacement_m3(pump.displacement_max_m3, cyl.area_ratio), rel=0.01
+    )
+
+
+@pytest.mark.parametrize("payload", [0.0, 210.0, 420.0, 630.0, 840.0])
+def test_no_scenario_takes_the_low_side_below_15_bar(payload):
+    for scenario in names():
+        b = simulate(scenario, payload_kg=payload).boom
+        low = np.minimum(b["p_a_pa"], b["p_b_pa"])
+        assert low.min() >= 15e5, (scenario, low.min() / 1e5)
+
+
+# -- the check valve as a valve ---------------------------------------------------------------
+def _open(p_line, p_pilot, p_charge=P_L0):
+    return float(check_valve_static_opening(p_line, p_pilot, p_charge, CV)[1])
+
+
+def test_check_function_opens_at_its_cracking_pressure():
+    crack = CV.cracking_pa
+    for factor, is_open in [(0.95, False), (1.05, True), (0.5, False), (2.0, True)]:
+        opening = _open(P_L0 - factor * crack, P_L0)  # pilot at charge pressure: no pilot force
+        assert (opening > 0.01) == is_open, (factor, opening)
+    assert _open(P_L0 - 0.95 * crack, P_L0) < 0.005
+    # fully open once the seat pressure has compressed the spring
+    assert _open(P_L0 - crack - 1.1 * CV.spring_span_pa, P_L0) > 0.99
+
+
+@pytest.mark.parametrize("line_above_charge_pa", [20e5, 50e5, 150e5])
+def test_pilot_opens_at_the_pilot_ratio(line_above_charge_pa):
+    """Against a line above charge pressure, the pilot lifts the poppet once
+    k (p_pilot - p_L) exceeds (p_line - p_L) + p_cr."""
+    p_line = P_L0 + line_above_charge_pa
+    threshold = (line_above_charge_pa + CV.cracking_pa) / CV.pilot_ratio
+    assert _open(p_line, P_L0 + 0.95 * threshold) < 0.01
+    assert _open(p_line, P_L0 + 1.05 * threshold) > 0.01
+
+
+def _episodes(opening, threshold=0.01):
+    """(start, end) index pairs where ``opening`` exceeds ``threshold``."""
+    on = np.concatenate([[False], opening > threshold, [False]])
+    edges = np.flatnonzero(np.diff(on.astype(int)))
+    return list(zip(edges[::2], edges[1::2]))
+
+
+@pytest.fixture(scope="module")
+def empty_fast_lowering():
+    return simulate("lower-fast", payload_kg=0.0)
+
+
+def test_valves_pass_reverse_flow_only_while_closing(empty_fast_lowering):
+    """Flow through a valve whose own balance says closed is its closing transient only: per
+    opening, under a quarter of what it passed while its balance said open (typically 7-10 %:
+    the poppet closes in a few ms, but at the switch both lines sit near p_L, so the closing
+    force is small while the pump's full flow still passes)."""
+    run = empty_fast_lowering
+    s = run.extra["circuit_state"]
+    t = run.boom["t_s"]
+    q = flows(s, PARAMS)
+    dt = np.diff(t, append=t[-1] + (t[1] - t[0]))
+    checked = 0
+    for piston, line, pilot, flow in [
+        (S_A, P_A, P_B, q.pocv_l_to_a),
+        (S_B, P_B, P_A, q.pocv_l_to_b),
+    ]:
+        _, static = check_valve_static_opening(s[:, line], s[:, pilot], s[:, P_L], CV)
+        actual = open_fraction(poppet_lift(s[:, piston], check_lift(s[:, line], s[:, P_L], CV), CV))
+        for a, b in _episodes(actual):
+            vol = np.abs(flow[a:b]) * dt[a:b]
+            closed = static[a:b] < 0.01
+            forward, reverse = vol[~closed].sum(), vol[closed].sum()
+            if forward > 1e-6:  # openings that passed more than 1 mL
+                checked += 1
+                assert reverse <= 0.25 * forward, (t[a], reverse, forward)
+    assert checked >= 10  # the cycle opens each valve many times
+
+
+def test_both_valves_are_open_only_around_the_switches(empty_fast_lowering):
+    """Cross-piloted valves are both open only while one closes as the other opens, around
+    each III<->IV switch (the lag model had both open for 0.8 s of this run)."""
+    run = empty_fast_lowering
+    s = run.extra["circuit_state"]
+
+    def opening(piston, line):
+        return open_fraction(poppet_lift(s[:, piston], check_lift(s[:, line], s[:, P_L], CV), CV))
+
+    both = (opening(S_A, P_A) > 0.1) & (opening(S_B, P_B) > 0.1)
+    switches = run.quadrant_switches()
+    assert both.sum() * 1e-3 < 0.2
+    assert both.sum() < 8 * switches  # a few ms per switch
+
+
+# -- the limit cycle --------------------------------------------------------------------------
+def _cycle(run):
+    b = run.boom
+    q, t = b["quadrant"], b["t_s"]
+    idx = np.flatnonzero((q[1:] != q[:-1]) & (q[1:] >= 3) & (q[:-1] >= 3)) + 1
+    w = slice(idx[0], idx[-1] + 1)
+    return {
+        "switches": len(idx),
+        "frequency_hz": (len(idx) / 2) / (t[idx[-1]] - t[idx[0]]),
+        "dp_min_pa": b["dp_pa"][w].min(),
+        "dp_max_pa": b["dp_pa"][w].max(),
+    }
+
+
+def test_limit_cycle_is_converged_at_the_default_timestep(empty_fast_lowering):
+    """Switch count, cycle frequency and dp range at the default dt match dt / 4 within 5 %."""
+    dt = empty_fast_lowering.params.simulation.timestep_s
+    coarse = _cycle(empty_fast_lowering)
+    fine = _cycle(
+        simulate("lower-fast", payload_kg=0.0, overrides={"simulation.timestep_s": dt / 4})
+    )
+    for key in coarse:
+        assert coarse[key] == pytest.approx(fine[key], rel=0.05), (key, coarse, fine)
