@@ -296,23 +296,27 @@ FD_STEP = (1e-12, 1.0, 1.0, 1.0, 1e-7, 1e-7)
 # The step may take an absolute pressure at most to this fraction of itself (a guard against
 # a linearised step overshooting vacuum; the mixture's density keeps real steps far from it).
 VACUUM_GUARD = 0.1
-# Newton steps that turn the oil a node holds back into its pressure (from the linearised
-# pressure: quadratic convergence, to rounding in operation after two; four for steps
-# far from it, such as an empty charge line filling).
-NEWTON_ITERATIONS = 4
+# Newton steps that turn the oil a node holds back into its pressure, from the linearised
+# pressure: quadratic convergence, below the tolerance after two or three in operation; the
+# cap is for steps far from it (a charge line drained across its accumulator's precharge).
+NEWTON_ITERATIONS = 12
+NEWTON_TOLERANCE_PA = 1e-3  # a step this small ends them (the next is below rounding)
 
 
 def linearly_implicit_step(
     state: np.ndarray, disp_cmd_m3: float, x_m: float, v_mps: float, dt_s: float, p: HydraulicParams
 ) -> np.ndarray:
-    """One linearly-implicit (Rosenbrock-Euler) step x+ = x + (I - h J)^-1 h f(x).
+    """One linearly-implicit (Rosenbrock-Euler) step of :func:`derivatives`, taken in the oil
+    each node holds: Delta m = h (I - h J)^-1 g, with g the oil flows, J their
+    forward-difference Jacobian, and the chambers' volume change (their volumes at
+    x -+ h v / 2: x, v are the piston's mid-step position and its velocity over the step) and
+    the displacement's own step as known increments; the pressures are then recovered from
+    the oil held by Newton steps (see :func:`step_kernel`). L-stable on the stiff valve
+    modes; a new term needs no hand derivation.
 
-    L-stable on the stiff valve modes; J is the forward-difference Jacobian of the kernel's
-    own right-hand side (:func:`step_kernel`), so a new term needs no hand derivation. x and v
-    are held over the step. A state of shape (N_STATES,) with scalar inputs takes the
-    plain-float fast path; anything with leading batch axes (inputs broadcast against them)
-    goes through the same arithmetic on arrays, so a machine stepped in a batch gives the same
-    bits as stepped alone.
+    A state of shape (N_STATES,) with scalar inputs takes the plain-float fast path; anything
+    with leading batch axes (inputs broadcast against them) goes through the same arithmetic on
+    arrays, so a machine stepped in a batch gives the same bits as stepped alone.
     """
     s = np.asarray(state, dtype=float)
     c = step_constants(p)
@@ -330,8 +334,10 @@ def linearly_implicit_step(
 def linearly_implicit_step_fd(
     state: np.ndarray, disp_cmd_m3: float, x_m: float, v_mps: float, dt_s: float, p: HydraulicParams
 ) -> np.ndarray:
-    """The reference step: the same scheme from :func:`derivatives` (numpy, the components'
-    own functions), J by forward differences with the same steps, and a dense solve."""
+    """The textbook reference: a linearly-implicit step in the pressures themselves,
+    x+ = x + (I - h J)^-1 h f(x), from :func:`derivatives` (numpy, the components' own
+    functions), J by forward differences, a dense solve. The same ODE as the fast step, by a
+    different first-order scheme (it does not conserve oil exactly)."""
     s = np.asarray(state, dtype=float)
     eps = np.array(FD_STEP)
     batch = np.repeat(s[None, :], N_STATES + 1, axis=0)
@@ -533,12 +539,25 @@ assert _C["area_ratio"] == _ALPHA
 
 
 def _make_kernels(
-    exp, sqrt, tanh, softplus, logistic, clip, maximum, where, matrix, jit=lambda f: f
+    exp,
+    sqrt,
+    tanh,
+    softplus,
+    logistic,
+    clip,
+    maximum,
+    where,
+    absolute,
+    every,
+    matrix,
+    jit=lambda f: f,
 ):
     """Build (step, force, rhs) from primitive operations; see the comment above.
 
-    ``softplus(t)`` is log(1 + e^t), ``logistic(t)`` 1 / (1 + e^-t), ``matrix(n, m)`` an
-    n x m table indexed ``a[i][j]``; ``jit`` compiles the inner functions (numba's form).
+    ``softplus(t)`` is log(1 + e^t), ``logistic(t)`` 1 / (1 + e^-t), ``every(b)`` whether
+    all of ``b`` hold (an early exit: masked so that many machines give each one's bits),
+    ``matrix(n, m)`` an n x m table indexed ``a[i][j]``; ``jit`` compiles the inner functions
+    (numba's form).
     """
     w = LIFT_ROUNDING
     inv_w = 1.0 / LIFT_ROUNDING
@@ -574,8 +593,11 @@ def _make_kernels(
         flow = opening * c[_KV] * d / sqrt(sqrt(d * d + c[_LAM2]))
         stops = c[_STOP] * (w * softplus((y - 1.0) * inv_w) - w * softplus((-c[_GAP] - y) * inv_w))
         dpx = q - (pl + (contact + stops) * c[_INV_PILOT])
-        g = c[_G_ORIFICE] + c[_G_CHECK] * logistic(-dpx * c[_INV_LAM])
-        rate = g * (dpx / sqrt(sqrt(dpx * dpx + c[_LAM2]))) * c[_INV_VX]
+        drain = -maximum(-dpx, 0.0)  # the free-flow check passes draining flow only
+        rate = (
+            c[_G_ORIFICE] * (dpx / sqrt(sqrt(dpx * dpx + c[_LAM2])))
+            + c[_G_CHECK] * (drain / sqrt(sqrt(drain * drain + c[_LAM2])))
+        ) * c[_INV_VX]
         return flow * where(d >= 0.0, r_l, r_line), rate, c[_VX] * rate
 
     @jit
@@ -651,17 +673,23 @@ def _make_kernels(
         )
 
     @jit
-    def chamber_pressure(held, vol, p, c):
+    def chamber_pressure(held, vol, p, floor, c):
         """The pressure at which ``vol`` holds ``held`` oil (Newton from p), solved in the
         specific volume exp(-p/K) + alpha_g p_atm / p_abs, which is convex and falling in p:
-        Newton's steps then approach the root from one side and never pass vacuum."""
+        from a start below the root Newton's steps rise to it monotonically; from above, the
+        first may overshoot, and the vacuum guard's floor holds it."""
         inv_k, air = c[_INV_K], c[_AIR_ATM]
         target = c[_ONE_AIR] * vol / held
+        done = p != p  # False (an array of them for many machines)
         for _ in range(NEWTON_ITERATIONS):
             e = exp(-p * inv_k)
             p_abs = p + p_atm
             gas = air / p_abs
-            p = p + (e + gas - target) / (e * inv_k + gas / p_abs)
+            d = (e + gas - target) / (e * inv_k + gas / p_abs)
+            p = where(done, p, maximum(p + d, floor))
+            done = done | (absolute(d) <= NEWTON_TOLERANCE_PA)
+            if every(done):
+                break
         return p
 
     @jit
@@ -670,13 +698,18 @@ def _make_kernels(
         return rl * (c[_C_CW] * softplus((pl - c[_C_SET]) * c[_C_INV_W]))
 
     @jit
-    def charge_pressure(held, relief_lin, h_slope, h, p, c):
+    def charge_pressure(held, relief_lin, h_slope, h, p, floor, c):
         """The pressure at which line L holds ``held`` oil, the charge relief's discharge over
         the step taken at that pressure instead of linearised (so the step's boundary flow is
         the flow at its end state, as an oil account reads it)."""
+        done = p != p
         for _ in range(NEWTON_ITERATIONS):
             m, dm = charge_oil(p, c)
-            p = p - (m - held + h * (charge_relief(p, c) - relief_lin)) / (dm + h_slope)
+            d = (m - held + h * (charge_relief(p, c) - relief_lin)) / (dm + h_slope)
+            p = where(done, p, maximum(p - d, floor))
+            done = done | (absolute(d) <= NEWTON_TOLERANCE_PA)
+            if every(done):
+                break
         return p
 
     def step(V, pa, pb, pl, ya, yb, cmd, x, v, h, c):
@@ -749,10 +782,11 @@ def _make_kernels(
         da = 1.0 / (vol_a * dra)  # pressure per unit of oil
         db = 1.0 / (vol_b * drb)
         dl = 1.0 / dml
-        hpv_a = -h * ra * c[_AP] * v * da  # the pressure change the volume change alone makes
-        hpv_b = h * rb * c[_AB] * v * db
-        # Unknowns y_A, y_B, m_A, m_B, m_L (the stiff pistons eliminated first; no pivoting:
-        # I - hJ of an L-stable network).
+        hpv_a = -(va1 - va0) * ra * da  # the pressure change the volume change alone makes
+        hpv_b = -(vb1 - vb0) * rb * db
+        # Unknowns y_A, y_B, m_A, m_B, m_L, the stiff pistons eliminated first, without
+        # pivoting: every branch's flow rises with its pressure difference (the pilot's check
+        # law is written so), which keeps the diagonal of I - hJ positive.
         steps = (e4, e5, e1, e2, e3)
         scale = (1.0, 1.0, da, db, dl)
         order = (3, 4, 0, 1, 2)  # row of oil_flows's output for each unknown
@@ -781,13 +815,13 @@ def _make_kernels(
         fa = guard * (pa + p_atm) - p_atm
         fb = guard * (pb + p_atm) - p_atm
         fl = guard * (pl + p_atm) - p_atm
-        pa1 = chamber_pressure(va0 * ra + d_ma, va1, maximum(pa + da * d_ma + hpv_a, fa), c)
-        pb1 = chamber_pressure(vb0 * rb + d_mb, vb1, maximum(pb + db * d_mb + hpv_b, fb), c)
+        pa1 = chamber_pressure(va0 * ra + d_ma, va1, maximum(pa + da * d_ma + hpv_a, fa), fa, c)
+        pb1 = chamber_pressure(vb0 * rb + d_mb, vb1, maximum(pb + db * d_mb + hpv_b, fb), fb, c)
         relief_0 = charge_relief(pl, c)
         relief_slope = (charge_relief(pl_, c) - relief_0) / e3
         relief_lin = relief_0 + relief_slope * (dl * d_ml)
         pl1 = charge_pressure(
-            ml + d_ml, relief_lin, h * relief_slope, h, maximum(pl + dl * d_ml, fl), c
+            ml + d_ml, relief_lin, h * relief_slope, h, maximum(pl + dl * d_ml, fl), fl, c
         )
         return (
             clip(V + d0, -vmax, vmax),
@@ -862,13 +896,16 @@ step_kernel, cylinder_force_kernel, rhs_kernel = _make_kernels(
     _scalar_clip,
     _scalar_maximum,
     _scalar_where,
+    abs,
+    bool,
     _scalar_matrix,
 )
 step_kernel.__doc__ = """One :func:`linearly_implicit_step` on plain floats.
 
 ``step_kernel(V, p_A, p_B, p_L, y_A, y_B, V_d, x, v, dt, step_constants(p))`` returns the six
-next states as a tuple. The Jacobian is the forward difference of ``rhs_kernel``; the linear
-solve uses its structure (the displacement row is decoupled) and eliminates the rest.
+next states as a tuple. The Jacobian is the forward difference of the oil flows (the network
+that ``rhs_kernel`` divides by the nodes' compliances); the displacement row is decoupled and
+the remaining 5 x 5 is eliminated pistons first, without pivoting.
 """
 cylinder_force_kernel.__doc__ = """:func:`cylinder_force` on plain floats:
 ``cylinder_force_kernel(p_A, p_B, v, step_constants(p))``."""
@@ -882,6 +919,8 @@ step_kernel_batch, cylinder_force_kernel_batch, rhs_kernel_batch = _make_kernels
     _array_clip,
     np.maximum,
     np.where,
+    np.abs,
+    np.all,
     _array_matrix,
 )
 step_kernel_batch.__doc__ = """:func:`step_kernel` over 1-D arrays of machines (same bits)."""

@@ -18,8 +18,10 @@ which is K_l well above atmosphere and falls to zero as p_abs falls to zero (Sim
 mixture bulk modulus with polytropic index 1). A chamber is an oil balance in this density:
 what flows in and out is counted as volume at atmospheric density (``q = r(p_upstream) Q``),
 what the chamber holds is its volume times r(p), and the pressure follows from
-d(V r)/dt = sum q. Nothing is clamped, so no oil is created or destroyed; a chamber emptied by
-a pump approaches vacuum smoothly because the gas expands and r(p) -> 0 there.
+d(V r)/dt = sum q. No pressure is clamped, so no oil is created or destroyed; a chamber emptied
+by a pump approaches vacuum smoothly because the gas expands and r(p) -> 0 there. (The step
+keeps one guard against a linearised step overshooting vacuum, ``circuit.VACUUM_GUARD``; no
+scenario reaches it.)
 """
 
 from __future__ import annotations

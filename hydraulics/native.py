@@ -200,6 +200,16 @@ def _matrix(n, m):
     return np.zeros((n, m))
 
 
+@_jit
+def _absolute(a):
+    return abs(a)
+
+
+@_jit
+def _every(b):
+    return b
+
+
 _step_py, _force_py, _rhs_py = _make_kernels(
     math.exp,
     math.sqrt,
@@ -209,6 +219,8 @@ _step_py, _force_py, _rhs_py = _make_kernels(
     _clip,
     _maximum,
     _where,
+    _absolute,
+    _every,
     _matrix,
     jit=_inline,
 )

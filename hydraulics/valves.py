@@ -20,12 +20,14 @@ too, so its chamber pressure balances the poppet's push F_c and its end stops:
 
 and it moves as fast as oil reaches its chamber (swept volume V_x = k A_s h_max per full lift):
 
-    dy_p/dt = Q_pilot(p_pilot - p_x) / V_x,   Q_pilot = (G_orifice + G_check [draining]) f(dp)
+    dy_p/dt = Q_pilot(p_pilot - p_x) / V_x,   Q_pilot = G_orifice f(dp) + G_check f(min(dp, 0))
 
-with f the orifice law (sqrt, laminar near zero). That is a first-order force balance: in
-contact its time constant is V_x k / (p_span dQ/dp) of the damping orifice going out (tens of
-ms at 10 bar), of orifice and check together coming back (a few ms), and the steady lift is
-the quasi-static POCV of Hopsan and Simscape, y* = y_chk + k (p_pilot - p_L) / p_span. The oil
+with f the orifice law (sqrt, laminar near zero). That is a first-order force balance whose
+speed comes from the orifices and the spring: filling the chamber through the 0.8 mm damping
+orifice takes some 40 ms for a full stroke at 10 bar, so the pilot opens the valve slowly;
+draining through the free-flow check beside it closes the valve in a few ms (in the limit
+cycle of lower-fast: 5 ms median, 13 ms at most). The steady lift is the
+quasi-static POCV of Hopsan and Simscape, y* = y_chk + k (p_pilot - p_L) / p_span. The oil
 the piston draws from the pilot line is passed to line L by its back side, so the piston moves
 oil from one line to L and stores none.
 
@@ -101,10 +103,10 @@ class CheckValveParams(Parameters):
         le=0.02,
     )
     stop_span_pa: float = param(
-        2000e5,
+        20000e5,
         "Pa",
         "assumed: stiffness of the piston's end stops and of its pin on the poppet, as seat "
-        "pressure per full lift of compression",
+        "pressure per full lift of compression (100 bar moves a stop 13 um)",
         gt=0.0,
     )
     laminar_pa: float = param(
@@ -211,13 +213,15 @@ def pilot_piston_rate(
     density_kg_m3: float,
 ) -> np.ndarray:
     """dy_p/dt [1/s]: the pilot chamber filled through the damping orifice, drained through
-    orifice and check together."""
+    orifice and check together. The check passes only draining flow, f(min(dp, 0)): the
+    flow rises with dp everywhere (a smooth blend of the two conductances would not, and
+    its falling stretch is an unstable mode)."""
     y_chk = check_lift(p_line_pa, p_charge_pa, cv)
     dp = np.asarray(p_pilot_pa) - pilot_chamber_pressure(piston, y_chk, p_charge_pa, cv)
     g_orifice, g_check = cv.pilot_coefficients(density_kg_m3)
-    draining = 0.5 * (1.0 - np.tanh(0.5 * dp / cv.laminar_pa))
-    g = g_orifice + g_check * draining
-    return g * orifice_law(dp, cv.laminar_pa) / cv.pilot_swept_volume_m3
+    lam = cv.laminar_pa
+    flow = g_orifice * orifice_law(dp, lam) + g_check * orifice_law(np.minimum(dp, 0.0), lam)
+    return flow / cv.pilot_swept_volume_m3
 
 
 def check_valve_flow(

@@ -69,9 +69,9 @@ def test_kernel_right_hand_side_is_derivatives(state, cmd, x, v):
 @given(
     state=st.tuples(
         st.floats(-28e-6, 28e-6),
-        st.floats(5e5, 250e5),
-        st.floats(5e5, 250e5),
-        st.floats(18e5, 30e5),
+        st.floats(-0.9e5, 250e5),
+        st.floats(-0.9e5, 250e5),
+        st.floats(15e5, 30e5),
         st.floats(-0.2, 1.2),
         st.floats(-0.2, 1.2),
     ),
@@ -81,11 +81,10 @@ def test_kernel_right_hand_side_is_derivatives(state, cmd, x, v):
 )
 def test_step_conserves_oil(state, cmd, x, v):
     """What the nodes gain in one step is what crossed the boundary at the step's end state
-    (charge pump in, charge relief out): the step is taken in oil. From any state with the
-    charge line charged above its accumulator's precharge (18-30 bar) and the lines above 5
-    bar. Where one step equalises a charged line with a line at atmosphere, p_L crosses the
-    bladder's corner within the step and its Newton steps stop short (7e-11 m^3, 1e-4 of
-    that step's oil, from 18 bar onto 0 bar)."""
+    (charge pump in, charge relief out): the step is taken in oil. From any line pressures,
+    any pistons and any motion, with the charge line charged (15-30 bar); with it near empty
+    (2 bar) and the lines emptying into it, the Newton steps stop at about 1e-6 of the step's
+    oil."""
     p = HydraulicParams()
     s = np.array(state)
     h = 1e-3
@@ -208,10 +207,9 @@ def test_batch_equals_the_single_runs(scenario, payloads, overrides, seed, contr
         assert b.mjcf_xml() == s.mjcf_xml()
 
 
-def test_end_stops_stay_within_5_percent():
+def test_end_stops_stay_within_1e_9():
     """While machines sit on an end stop the fleet's constraint solve may round differently
-    (the documented caveat, which warns): the empty and the rated machine stay within 1e-5
-    of each signal's range (measured: 3e-6 of p_A)."""
+    (the documented caveat, which warns): the empty and the rated machine stay within 1e-9."""
     sc = Scenario(
         "stops",
         "lift into the top stop, lower into the bottom stop",
@@ -230,7 +228,7 @@ def test_end_stops_stay_within_5_percent():
         assert np.any(x >= s.params.hydraulics.cylinder.stroke_m) and np.any(x <= 0.0)
         for key, ref in s.boom.items():
             scale = max(float(np.max(np.abs(ref))), 1e-300)
-            assert float(np.max(np.abs(b.boom[key] - ref))) <= 5e-2 * scale, key
+            assert float(np.max(np.abs(b.boom[key] - ref))) <= 1e-9 * scale, key
 
 
 def test_chunks_on_an_executor_give_the_same_runs():

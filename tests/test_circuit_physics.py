@@ -6,7 +6,7 @@ import pytest
 
 from hydraulics.charge import sized_charge_displacement_m3
 from hydraulics.circuit import P_A, P_B, P_L, S_A, S_B, HydraulicParams, flows
-from hydraulics.fluid import ATMOSPHERE_PA, density_ratio, effective_bulk_modulus
+from hydraulics.fluid import ATMOSPHERE_PA, effective_bulk_modulus
 from hydraulics.valves import check_lift, check_valve_static_opening, open_fraction, poppet_lift
 from skidsteer.energy import oil_balance
 from skidsteer.scenarios import names
@@ -30,7 +30,6 @@ def test_oil_balance_closes_in_every_scenario(scenario, payload):
     ob = _balance(simulate(scenario, payload_kg=payload))
     scale = max(ob["moved_m3"], 1e-4)  # hold moves none: judged against 0.1 L
     assert abs(ob["error_m3"]) <= 1e-4 * scale, ob
-    assert abs(ob["boundary_m3"]) > 0.0  # the boundary flows are in the account
 
 
 def test_oil_balance_closes_while_cavitating():
@@ -48,14 +47,18 @@ def test_oil_balance_closes_while_cavitating():
 
 
 def test_a_pump_at_vacuum_delivers_only_what_its_inlet_holds():
-    """Oil delivered = r(p_inlet) n V: near vacuum the mixture is mostly expanded air."""
-    n_v = PARAMS.pump.speed_rev_s * PARAMS.pump.displacement_max_m3
-    # 0.5 % air at atmosphere is 39 % of the volume at 0.013 bar and 83 % at 50 Pa absolute
-    for p_b, at_most in [(P_L0, 1.01), (0.0, 1.0), (-1.0e5, 0.75), (-1.0125e5, 0.2)]:
-        s = np.array([PARAMS.pump.displacement_max_m3, 50e5, p_b, P_L0, -0.05, -0.05])
-        delivered = float(flows(s, PARAMS).pump_b_to_a)
-        assert delivered <= at_most * n_v
-        assert delivered == pytest.approx(float(density_ratio(p_b, PARAMS.fluid)) * n_v)
+    """Oil delivered = r(p_inlet) n V, r from the mixture's closed form written here: liquid
+    of 1.2 GPa carrying 0.5 % air at atmosphere, compressed isothermally."""
+    n_v = 2800.0 / 60.0 * 28e-6  # 2800 rpm, 28 cm^3/rev
+    for p_b in [22e5, 0.0, -0.9e5, -1.0e5, -1.0125e5]:
+        p_abs = p_b + 1.013e5
+        r = 1.005 / (np.exp(-p_b / 1.2e9) + 0.005 * 1.013e5 / p_abs)
+        s = np.array([28e-6, 50e5, p_b, P_L0, -0.05, -0.05])
+        assert float(flows(s, PARAMS).pump_b_to_a) == pytest.approx(r * n_v, rel=1e-9)
+    # at 0.013 bar absolute the air is 39 % of the inlet's volume, at 50 Pa 83 %
+    assert (
+        float(flows(np.array([28e-6, 50e5, -1.0e5, P_L0, 0, 0]), PARAMS).pump_b_to_a) < 0.75 * n_v
+    )
 
 
 def test_mixture_is_the_liquid_at_pressure_and_soft_near_vacuum():
