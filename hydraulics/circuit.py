@@ -676,17 +676,22 @@ def _make_kernels(
     def chamber_pressure(held, vol, p, floor, c):
         """The pressure at which ``vol`` holds ``held`` oil (Newton from p), solved in the
         specific volume exp(-p/K) + alpha_g p_atm / p_abs, which is convex and falling in p:
-        from a start below the root Newton's steps rise to it monotonically; from above, the
-        first may overshoot, and the vacuum guard's floor holds it."""
+        from below the root Newton's steps rise to it monotonically; a step from above that
+        would pass the lowest pressure known to lie below the root goes halfway to it."""
         inv_k, air = c[_INV_K], c[_AIR_ATM]
         target = c[_ONE_AIR] * vol / held
+        lo = floor
         done = p != p  # False (an array of them for many machines)
         for _ in range(NEWTON_ITERATIONS):
             e = exp(-p * inv_k)
             p_abs = p + p_atm
             gas = air / p_abs
-            d = (e + gas - target) / (e * inv_k + gas / p_abs)
-            p = where(done, p, maximum(p + d, floor))
+            residual = e + gas - target  # > 0: p lies below the root
+            lo = where(residual > 0.0, maximum(lo, p), lo)
+            new = p + residual / (e * inv_k + gas / p_abs)
+            new = where(new <= lo, 0.5 * (p + lo), new)
+            d = new - p
+            p = where(done, p, new)
             done = done | (absolute(d) <= NEWTON_TOLERANCE_PA)
             if every(done):
                 break
@@ -701,12 +706,19 @@ def _make_kernels(
     def charge_pressure(held, relief_lin, h_slope, h, p, floor, c):
         """The pressure at which line L holds ``held`` oil, the charge relief's discharge over
         the step taken at that pressure instead of linearised (so the step's boundary flow is
-        the flow at its end state, as an oil account reads it)."""
+        the flow at its end state, as an oil account reads it). The residual rises with p; a
+        Newton step that would pass the lowest pressure known to lie below the root goes
+        halfway to it (the air's compliance near atmosphere makes plain Newton overshoot)."""
+        lo = floor
         done = p != p
         for _ in range(NEWTON_ITERATIONS):
             m, dm = charge_oil(p, c)
-            d = (m - held + h * (charge_relief(p, c) - relief_lin)) / (dm + h_slope)
-            p = where(done, p, maximum(p - d, floor))
+            residual = m - held + h * (charge_relief(p, c) - relief_lin)  # < 0: p too low
+            lo = where(residual < 0.0, maximum(lo, p), lo)
+            new = p - residual / (dm + h_slope)
+            new = where(new <= lo, 0.5 * (p + lo), new)
+            d = new - p
+            p = where(done, p, new)
             done = done | (absolute(d) <= NEWTON_TOLERANCE_PA)
             if every(done):
                 break

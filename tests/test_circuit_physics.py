@@ -14,7 +14,8 @@ from skidsteer.simulation import simulate
 
 PARAMS = HydraulicParams()
 CV = PARAMS.pocv
-P_L0 = PARAMS.charge.relief_setting_pa
+P_L0 = 22e5  # charge relief setting (DESIGN section 4)
+CRACK, SPAN, PILOT_RATIO = 1e5, 2e5, 3.5  # the valve's data: cracking, spring span, pilot ratio
 
 
 def _balance(run, params=PARAMS):
@@ -67,20 +68,19 @@ def test_mixture_is_the_liquid_at_pressure_and_soft_near_vacuum():
     assert effective_bulk_modulus(200e5, PARAMS.fluid) == pytest.approx(k, rel=0.01)
     # at atmosphere the air (0.5 % of the volume) dominates: K ~ p_abs / alpha_g
     k_atm = float(effective_bulk_modulus(0.0, PARAMS.fluid))
-    assert k_atm == pytest.approx(ATMOSPHERE_PA / PARAMS.fluid.entrained_air_ratio, rel=0.1)
+    assert k_atm == pytest.approx(1.013e5 / 0.005, rel=0.1)
     assert effective_bulk_modulus(-1.0e5, PARAMS.fluid) < 0.02 * k_atm
 
 
 # -- charge supply ----------------------------------------------------------------------------
 def test_charge_pump_is_sized_for_the_make_up_flow():
-    """(1 - alpha) Q_max of a full-speed raise, with the 25 % margin of the sizing rule."""
-    cyl, pump = PARAMS.cylinder, PARAMS.pump
-    make_up = (1.0 - cyl.area_ratio) * pump.speed_rev_s * pump.displacement_max_m3
-    charge = pump.speed_rev_s * PARAMS.charge.pump_displacement_m3
+    """(1 - alpha) Q_max of a full-speed raise, with the 25 % margin of the sizing rule:
+    alpha = 1 - (38.1 / 63.5)^2, 28 cm^3/rev at 2800 rpm."""
+    alpha = 1.0 - (38.1 / 63.5) ** 2
+    make_up = (1.0 - alpha) * 28e-6 * 2800 / 60  # 28.2 L/min
+    charge = PARAMS.charge.pump_displacement_m3 * 2800 / 60
     assert charge >= 1.2 * make_up
-    assert PARAMS.charge.pump_displacement_m3 == pytest.approx(
-        sized_charge_displacement_m3(pump.displacement_max_m3, cyl.area_ratio), rel=0.01
-    )
+    assert sized_charge_displacement_m3(28e-6, alpha) == pytest.approx(0.36 * 28e-6 * 1.25)
 
 
 @pytest.mark.parametrize("payload", [0.0, 210.0, 420.0, 630.0, 840.0])
@@ -97,13 +97,13 @@ def _open(p_line, p_pilot, p_charge=P_L0):
 
 
 def test_check_function_opens_at_its_cracking_pressure():
-    crack = CV.cracking_pa
+    crack = CRACK
     for factor, is_open in [(0.95, False), (1.05, True), (0.5, False), (2.0, True)]:
         opening = _open(P_L0 - factor * crack, P_L0)  # pilot at charge pressure: no pilot force
         assert (opening > 0.01) == is_open, (factor, opening)
     assert _open(P_L0 - 0.95 * crack, P_L0) < 0.005
     # fully open once the seat pressure has compressed the spring
-    assert _open(P_L0 - crack - 1.1 * CV.spring_span_pa, P_L0) > 0.99
+    assert _open(P_L0 - crack - 1.1 * SPAN, P_L0) > 0.99
 
 
 @pytest.mark.parametrize("line_above_charge_pa", [20e5, 50e5, 150e5])
@@ -111,7 +111,7 @@ def test_pilot_opens_at_the_pilot_ratio(line_above_charge_pa):
     """Against a line above charge pressure, the pilot lifts the poppet once
     k (p_pilot - p_L) exceeds (p_line - p_L) + p_cr."""
     p_line = P_L0 + line_above_charge_pa
-    threshold = (line_above_charge_pa + CV.cracking_pa) / CV.pilot_ratio
+    threshold = (line_above_charge_pa + CRACK) / PILOT_RATIO
     assert _open(p_line, P_L0 + 0.95 * threshold) < 0.01
     assert _open(p_line, P_L0 + 1.05 * threshold) > 0.01
 

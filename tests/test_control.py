@@ -75,7 +75,10 @@ def test_robust_to_bulk_modulus_and_friction(overrides, payload):
 
 def test_energy_balance_closes():
     """Shaft energy in = valve, leakage and friction losses + work against gravity (+ the
-    small change of stored oil and kinetic energy)."""
+    small change of stored oil and kinetic energy). Measured: 0.6 % open, 100 J of 17.4 kJ.
+    Losses are oil flow times pressure drop, which is not the flow work of a compressible
+    mixture (its entrained air), and the pilot pistons' work on the poppets has no oil
+    displacement of its own, so the balance closes to that, not to the integrator."""
     run = simulate("raise-lower", payload_kg=400.0)
     e = run.summary()["energy_j"]
     supplied = e["pump_shaft_net_j"] + e["charge_pump_shaft_j"]
@@ -87,7 +90,7 @@ def test_energy_balance_closes():
         + e["loss_seal_friction_j"]
         + e["work_against_gravity_j"]
     )
-    assert supplied == pytest.approx(spent, rel=0.02)
+    assert supplied == pytest.approx(spent, rel=0.01)
     assert e["recovered_motoring_j"] > 0.0 and e["pump_shaft_quadrant_I_j"] > 0.0
 
 

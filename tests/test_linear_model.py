@@ -80,6 +80,7 @@ def test_nominal_poles_match_table1(nominal: LinearModel) -> None:
     assert set(rows) == {"integrator", "pump dynamics", "pressure resonance"}
     pump, res, slow = rows["pump dynamics"], rows["pressure resonance"], rows["integrator"]
     assert pump.frequency_hz == pytest.approx(5.3, rel=0.05)
+    assert pump.frequency_hz == pytest.approx(1 / (2 * math.pi * 0.030), rel=1e-6)  # tau_p 30 ms
     assert pump.damping == pytest.approx(1.0)
     assert res.frequency_hz == pytest.approx(6.5, rel=0.05)
     assert res.damping == pytest.approx(0.05, abs=0.01)
@@ -127,14 +128,22 @@ def test_resonance_scales_with_mass_like_an_oil_spring(nominal_point: Linearisat
     )
 
 
+def _friction_slope(v: float) -> float:
+    """dF_f/dv of the data's seal: Coulomb 1.5 kN, breakaway 2.5 kN at Stribeck 0.02 m/s,
+    tanh over 5 mm/s, viscous 8 kN s/m (the derivative written out)."""
+    e = math.exp(-((v / 0.02) ** 2))
+    t = math.tanh(v / 0.005)
+    return 1000 * e * (-2 * v / 0.02**2) * t + (1500 + 1000 * e) * (1 - t * t) / 0.005 + 8000
+
+
 def test_friction_slope_choice() -> None:
-    fr = PARAMS.friction
-    assert friction_slope_n_s_m(PARAMS, 0.0) == fr.viscous_n_s_m
-    # Far beyond the Stribeck velocity only the viscous slope remains ...
-    assert friction_slope_n_s_m(PARAMS, 0.1) == pytest.approx(fr.viscous_n_s_m, rel=1e-3)
-    # ... inside the Stribeck region the friction falls with speed: lower slope.
-    assert friction_slope_n_s_m(PARAMS, 0.02) < fr.viscous_n_s_m
-    assert friction_slope_n_s_m(PARAMS, -0.1) == pytest.approx(fr.viscous_n_s_m, rel=1e-3)
+    # At rest the viscous coefficient alone (the tanh's slope is a smoothing artefact) ...
+    assert friction_slope_n_s_m(PARAMS, 0.0) == 8000.0
+    # ... elsewhere the curve's own slope: viscous beyond the Stribeck velocity, falling
+    # (negative) inside it.
+    for v in (0.1, -0.1, 0.02, 0.01):
+        assert friction_slope_n_s_m(PARAMS, v) == pytest.approx(_friction_slope(v), rel=1e-3)
+    assert _friction_slope(0.02) < 0.0
 
 
 def test_bad_operating_point_is_refused() -> None:

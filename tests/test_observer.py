@@ -125,10 +125,14 @@ def test_light_payload_sweep_targets(scenario):
     it follows; those are reported apart and may be missed."""
     from skidsteer.batch import sweep
 
+    # raise-lower lowers from its raise at part speed: 100 kg and more stay in quadrant IV
+    quiet = {("raise-lower", 100.0), ("raise-lower", 150.0)}
     for r in sweep(scenario, [0.0, 50.0, 100.0, 150.0]):
         o = r["score"]["observer"]
-        if not o["crossings"]:
+        if (scenario, r["payload_kg"]) in quiet:
+            assert not o["crossings"] and o["false_alarms"] == 0, r["payload_kg"]
             continue
+        assert o["crossings"], r["payload_kg"]
         label = f"{scenario} {r['payload_kg']:g} kg"
         assert o["missed"] - o["missed_grazes"] <= 1, label
         assert o["missed_grazes"] <= 1, label

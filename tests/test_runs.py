@@ -21,13 +21,17 @@ def lower_fast_runs():
     return {p: simulate("lower-fast", payload_kg=p) for p in PAYLOADS_KG}
 
 
+# Whether the 0.5 s ramp makes the pump hunt: light loads cycle, 200 kg and more stay in IV.
+CYCLES = {0.0: True, 100.0: True, 300.0: False, 600.0: False, 840.0: False}
+
+
 @pytest.mark.parametrize("payload", PAYLOADS_KG)
 def test_oscillation_at_the_light_end_only(lower_fast_runs, payload):
     run = lower_fast_runs[payload]
     switches = run.quadrant_switches()
-    if payload <= 100.0:
+    if CYCLES[payload]:
         assert switches >= 3, f"{payload} kg: only {switches} III<->IV switches"
-    elif payload >= 400.0:
+    else:
         assert switches == 0, f"{payload} kg: {switches} III<->IV switches"
         assert run.boom["dp_pa"].min() > 0.0  # stays in quadrant IV throughout
 
@@ -211,6 +215,19 @@ def test_unwritable_out_directory(tmp_path):
     finally:
         ro.chmod(0o700)
     assert not list(ro.iterdir())
+
+
+def test_out_directory_that_is_a_file(tmp_path):
+    """An unusable output directory that root cannot bypass: a regular file in its place."""
+    plain = tmp_path / "plain"
+    plain.write_text("not a directory")
+    res = _cli("run", "hold", "--out", str(plain / "x.mcap"))
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in res.stderr
+    assert "plain" in lines[0]
+    assert plain.read_text() == "not a directory"
+    assert not list(tmp_path.rglob("*.mcap*"))
 
 
 def test_default_output_path(tmp_path):

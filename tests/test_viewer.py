@@ -182,8 +182,8 @@ def test_rrd_values_equal_the_recording(converted, entities, payload):
     n_alarms = sum(
         len(alarm_edges(obs[f])) for f in ("alarm", "alarm_constant", "alarm_extrapolated")
     )
-    if n_alarms:
-        assert len(ents.temporal["/events/alarm"]["sim_time_ns"]) == n_alarms
+    logged = ents.temporal.get("/events/alarm", {}).get("sim_time_ns", [])
+    assert len(logged) == n_alarms  # none logged where none rose
     switches = quadrant_switches(boom["quadrant"])
     events = ents.temporal["/events/quadrant"]
     np.testing.assert_array_equal(events["sim_time_ns"], _ns(boom["t_s"][switches]))

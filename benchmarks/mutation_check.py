@@ -1,0 +1,217 @@
+"""Would the tests notice a wrong coefficient? One-line mutations of the physics, each run
+against the unit and property tests in a temporary copy of the project.
+
+    python benchmarks/mutation_check.py [--only NAME ...] [--with-reference-runs]
+
+Each mutation replaces one exact piece of one line (it must occur exactly once) in a copy of
+``hydraulics/``, ``observer/``, ``skidsteer/``, ``models/`` and ``tests/``, then runs the
+listed test files there (``pytest -x``, the copy first on ``PYTHONPATH``). A mutation is
+*caught* when a test fails, *escaped* when all pass. The reference runs
+(``tests/test_reference_runs.py``) are left out unless asked for: the point is that a unit or
+property test catches each one, not only the system-level regression. Runs on demand (a few
+minutes: numba compiles the circuit afresh in each copy), never inside pytest.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+COPIED = ("hydraulics", "observer", "skidsteer", "models", "tests")
+
+CIRCUIT_TESTS = ("tests/test_independent_values.py", "tests/test_circuit_physics.py")
+OBSERVER_TESTS = ("tests/test_independent_values.py", "tests/test_observer.py")
+
+
+@dataclass(frozen=True)
+class Mutation:
+    name: str
+    path: str
+    old: str
+    new: str
+    tests: tuple[str, ...]
+
+
+MUTATIONS = (
+    Mutation(
+        "alpha x 1.2 (Eq. 2)",
+        "hydraulics/cylinder.py",
+        "return 1.0 - (self.rod_m / self.bore_m) ** 2",
+        "return 1.2 * (1.0 - (self.rod_m / self.bore_m) ** 2)",
+        CIRCUIT_TESTS,
+    ),
+    Mutation(
+        "pilot ratio 3.5 -> 4.2",
+        "hydraulics/valves.py",
+        '3.5, "-", "DESIGN section 4: pilot ratio',
+        '4.2, "-", "DESIGN section 4: pilot ratio',
+        CIRCUIT_TESTS,
+    ),
+    Mutation(
+        "cracking pressure counted twice",
+        "hydraulics/valves.py",
+        "- p_line_pa - cv.cracking_pa) / cv.spring_span_pa",
+        "- p_line_pa - 2.0 * cv.cracking_pa) / cv.spring_span_pa",
+        CIRCUIT_TESTS,
+    ),
+    Mutation(
+        "cylinder force without alpha (Eq. 3, compiled kernel)",
+        "hydraulics/circuit.py",
+        "return c[_AP] * (pa - c[_ALPHA] * pb) - (",
+        "return c[_AP] * (pa - pb) - (",
+        CIRCUIT_TESTS,
+    ),
+    Mutation(
+        "pump delivers 0.9 n V (Eq. 9, compiled kernel)",
+        "hydraulics/circuit.py",
+        "q_pump = c[_N] * V * where(V >= 0.0, rb, ra)",
+        "q_pump = 0.9 * c[_N] * V * where(V >= 0.0, rb, ra)",
+        CIRCUIT_TESTS + ("tests/test_batch.py",),
+    ),
+    Mutation(
+        "pump draws from its outlet (upstream density swapped, flows())",
+        "hydraulics/circuit.py",
+        "disp * np.where(disp >= 0.0, r_b, r_a)",
+        "disp * np.where(disp >= 0.0, r_a, r_b)",
+        CIRCUIT_TESTS,
+    ),
+    Mutation(
+        "entrained air x 2 (compiled kernel)",
+        "hydraulics/circuit.py",
+        "gas = c[_AIR_ATM] / p_abs\n        vol = e + gas",
+        "gas = 2.0 * c[_AIR_ATM] / p_abs\n        vol = e + gas",
+        ("tests/test_batch.py",),
+    ),
+    Mutation(
+        "entrained air x 2 (fluid.py)",
+        "hydraulics/fluid.py",
+        "gas = a * ATMOSPHERE_PA / (p + ATMOSPHERE_PA)",
+        "gas = 2.0 * a * ATMOSPHERE_PA / (p + ATMOSPHERE_PA)",
+        CIRCUIT_TESTS,
+    ),
+    Mutation(
+        "charge pump back to 8 cm^3/rev",
+        "hydraulics/charge.py",
+        "        12.6e-6,\n",
+        "        8e-6,\n",
+        CIRCUIT_TESTS,
+    ),
+    Mutation(
+        "seal friction: viscous term with the wrong sign",
+        "hydraulics/friction.py",
+        "np.tanh(v / fr.coulomb_velocity_mps) + fr.viscous_n_s_m * v",
+        "np.tanh(v / fr.coulomb_velocity_mps) - fr.viscous_n_s_m * v",
+        CIRCUIT_TESTS,
+    ),
+    Mutation(
+        "energy: check-valve loss x 1.2",
+        "skidsteer/energy.py",
+        "t_s, q.pocv_l_to_a * (p_l - p_a) + q.pocv_l_to_b * (p_l - p_b)",
+        "t_s, 1.2 * (q.pocv_l_to_a * (p_l - p_a) + q.pocv_l_to_b * (p_l - p_b))",
+        ("tests/test_independent_values.py",),
+    ),
+    Mutation(
+        "Eq. 13 erratum undone: F[2, 0] = n",
+        "observer/linear_model.py",
+        "[n / c_a, -a_p / c_a, -k_li / c_a, k_li / c_a],",
+        "[n, -a_p / c_a, -k_li / c_a, k_li / c_a],",
+        ("tests/test_linear_model.py",),
+    ),
+    Mutation(
+        "observer gain L x 1.2 (Eq. 19)",
+        "observer/predictive.py",
+        "L = s_x @ l_s @ np.linalg.inv(s_y)",
+        "L = 1.2 * (s_x @ l_s @ np.linalg.inv(s_y))",
+        OBSERVER_TESTS,
+    ),
+    Mutation(
+        "Eq. 20 predictor one power short",
+        "observer/predictive.py",
+        "blocks = [powers[n - 1]]",
+        "blocks = [powers[n - 2]]",
+        OBSERVER_TESTS,
+    ),
+    Mutation(
+        "Eq. 22 load weighting without alpha",
+        "observer/predictive.py",
+        "-hydraulics.cylinder.area_ratio * a_p,",
+        "-a_p,",
+        OBSERVER_TESTS,
+    ),
+    Mutation(
+        "Eq. 23 half-sample correction with the wrong sign",
+        "observer/predictive.py",
+        "ki * (T * integral - 0.5 * T * f_err)",
+        "ki * (T * integral + 0.5 * T * f_err)",
+        OBSERVER_TESTS,
+    ),
+)
+
+
+def _copy(dest: Path) -> None:
+    for name in COPIED:
+        shutil.copytree(ROOT / name, dest / name, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(ROOT / "pyproject.toml", dest / "pyproject.toml")
+
+
+def run_one(m: Mutation, with_reference: bool) -> tuple[str, list[str], float]:
+    """('caught' | 'escaped', the failing tests, seconds)."""
+    with tempfile.TemporaryDirectory(prefix="mutation-") as tmp:
+        dest = Path(tmp)
+        _copy(dest)
+        target = dest / m.path
+        text = target.read_text()
+        count = text.count(m.old)
+        if count != 1:
+            raise SystemExit(f"mutation {m.name!r}: {m.old!r} occurs {count} times in {m.path}")
+        target.write_text(text.replace(m.old, m.new))
+        tests = list(m.tests) + (["tests/test_reference_runs.py"] if with_reference else [])
+        env = dict(os.environ, PYTHONPATH=str(dest), PYTHONDONTWRITEBYTECODE="1")
+        t0 = time.perf_counter()
+        out = subprocess.run(
+            [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
+            cwd=dest,
+            env=env,
+            capture_output=True,
+            text=True,
+        )
+        seconds = time.perf_counter() - t0
+    failed = re.findall(r"^FAILED (\S+)", out.stdout, flags=re.M)
+    if out.returncode not in (0, 1):
+        raise SystemExit(f"mutation {m.name!r}: pytest exited {out.returncode}\n{out.stdout}")
+    return ("caught" if out.returncode == 1 else "escaped"), failed, seconds
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", nargs="*", help="run the mutations whose name contains these")
+    ap.add_argument("--with-reference-runs", action="store_true")
+    args = ap.parse_args()
+    todo = [
+        m for m in MUTATIONS if not args.only or any(s.lower() in m.name.lower() for s in args.only)
+    ]
+    rows = []
+    for i, m in enumerate(todo, 1):
+        print(f"[{i}/{len(todo)}] {m.name} ...", end="", flush=True)
+        verdict, failed, seconds = run_one(m, args.with_reference_runs)
+        print(f" {verdict} ({seconds:.0f} s)")
+        rows.append((m.name, verdict, failed))
+    print("\n| mutation | verdict | caught by |\n| --- | --- | --- |")
+    for name, verdict, failed in rows:
+        print(f"| {name} | {verdict} | {', '.join(failed) or '-'} |")
+    escaped = sum(v == "escaped" for _, v, _ in rows)
+    print(f"\n{len(rows) - escaped} of {len(rows)} caught")
+    sys.exit(1 if escaped else 0)
+
+
+if __name__ == "__main__":
+    main()

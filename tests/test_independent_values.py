@@ -1,0 +1,203 @@
+"""Physics against expectations computed here from primary data (diameters, speeds, gains,
+orifice laws, MuJoCo's own inverse dynamics), never from a derived attribute of the code under
+test: a wrong coefficient in the code cannot also be in the expectation."""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from hydraulics.circuit import P_A, P_B, HydraulicParams
+from hydraulics.friction import friction_force
+from observer.predictive import ObserverParams, design, make_observer_kernels, observer_gains
+from skidsteer.energy import energy_balance
+from skidsteer.plant import Plant
+
+# The machine's data sheet (DESIGN section 5): 2 x 63.5/38.1 mm cylinders, 2800 rpm.
+BORE_M, ROD_M, CYLINDERS = 0.0635, 0.0381, 2
+A_P = CYLINDERS * math.pi / 4 * BORE_M**2
+ALPHA = 1.0 - (ROD_M / BORE_M) ** 2
+N_REV_S = 2800.0 / 60.0
+V_MAX = 28e-6
+# The oil: 1.2 GPa liquid, 0.5 % air at atmosphere (Simscape's isothermal liquid, n = 1).
+K_L, AIR, P_ATM, RHO = 1.2e9, 0.005, 1.013e5, 870.0
+
+
+def density_ratio(p):
+    return (1 + AIR) / (math.exp(-p / K_L) + AIR * P_ATM / (p + P_ATM))
+
+
+def test_area_ratio_and_piston_area_from_the_diameters():
+    cyl = HydraulicParams().cylinder
+    assert cyl.piston_area_m2 == pytest.approx(6.334e-3, rel=1e-3)
+    assert cyl.area_ratio == pytest.approx(0.64, rel=1e-9)  # (1 - (1.5 in / 2.5 in)^2)
+    assert cyl.piston_area_m2 == pytest.approx(A_P, rel=1e-12)
+    assert cyl.area_ratio == pytest.approx(ALPHA, rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    "quadrant, payload, fraction, phi0, overrides",
+    [
+        ("I", 500.0, 0.5, -0.3, {}),
+        ("IV", 500.0, -0.5, 0.7, {}),
+        ("III", 0.0, -0.5, 0.7, {"hydraulics.friction.viscous_n_s_m": 150000.0}),
+    ],
+)
+def test_eq1_velocity_from_the_data_sheet(quadrant, payload, fraction, phi0, overrides):
+    """Eq. 1 with n, V and the diameters: v = n V / A_p in I and IV, n V / (alpha A_p) in III
+    (volumetric, at each chamber's own density; leakage 4.4e-12 m^3/(s Pa) lumped)."""
+    params = HydraulicParams()
+    for k, v in overrides.items():
+        params = params.with_override(k, v)
+    disp = fraction * V_MAX
+    with Plant(payload, params, phi0_rad=phi0) as plant:
+        for k in range(800):
+            plant.step(disp * (k + 1) / 800)
+        for _ in range(1200):
+            plant.step(disp)
+        rows = []
+        for _ in range(400):
+            plant.step(disp)
+            s = np.array(plant.state)
+            rows.append((plant.machine.cylinder_velocity_mps(), s[0], s[P_A] - s[P_B]))
+    v, V, dp = (np.mean(c) for c in zip(*rows))
+    q = N_REV_S * V - 4.4e-12 * dp  # pump delivery less the lumped leakage
+    expected = q / A_P if quadrant in ("I", "IV") else q / (ALPHA * A_P)
+    assert v == pytest.approx(expected, rel=0.03), quadrant
+
+
+@pytest.mark.parametrize("payload", [0.0, 840.0])
+def test_holding_pressure_against_mujocos_inverse_dynamics(payload):
+    """Sealed, at rest: A_p (p_A - alpha p_B) equals the cylinder force MuJoCo's inverse
+    dynamics needs to hold the boom (the boom joint's torque over the cylinder's moment arm,
+    the arm by a central difference of the tendon length)."""
+    params = HydraulicParams()
+    for name in ("pump.cross_port_leakage_m3_s_pa", "cylinder.internal_leakage_m3_s_pa"):
+        params = params.with_override(f"hydraulics.{name}", 0.0)
+    with Plant(payload, params, phi0_rad=0.3) as plant:
+        for _ in range(1000):
+            plant.step(0.0)
+        s = np.array(plant.state)
+        m, d = plant.model, plant.data
+        machine = plant.machine
+        phi = machine.boom_angle_rad()
+        held = mujoco.MjData(m)
+        held.qpos[:] = d.qpos
+        held.qvel[:] = 0.0
+        held.qacc[:] = 0.0
+        mujoco.mj_inverse(m, held)
+        torque = held.qfrc_inverse[machine.boom_dof_adr]
+        h = 1e-5
+        arm = (machine.cylinder_length_at(phi + h) - machine.cylinder_length_at(phi - h)) / (2 * h)
+        force = torque / arm
+    assert A_P * (s[P_A] - ALPHA * s[P_B]) == pytest.approx(force, rel=0.02)
+
+
+def test_check_valve_flow_and_its_energy_on_a_hand_built_history():
+    """One second of the L -> A check valve wide open (p_L 5 bar above p_A): its flow is the
+    orifice law of the data (10 mm seat, lift d/4, C_d 0.65, laminar below 0.2 bar) and the
+    energy balance's check-valve loss is that oil times the pressure drop."""
+    params = HydraulicParams()
+    t = np.linspace(0.0, 1.0, 1001)
+    state = np.zeros((t.size, 6))
+    state[:, 1] = 17e5  # p_A
+    state[:, 2] = 22e5  # p_B
+    state[:, 3] = 22e5  # p_L
+    state[:, 4:] = -0.1  # pilot pistons retracted
+    zero = np.zeros(t.size)
+    e = energy_balance(t, state, zero, zero, params)
+    dp = 5e5
+    k = 0.65 * math.pi * 0.010**2 * 0.25 * math.sqrt(2 / RHO)
+    q = k * dp / (dp * dp + 0.2e5**2) ** 0.25 * density_ratio(22e5)
+    assert e["loss_check_valves_j"] == pytest.approx(q * dp * 1.0, rel=1e-3)
+    assert abs(e["loss_relief_valves_j"]) < 1e-9  # the reliefs stay shut
+
+
+def test_pi_load_estimator_response_to_a_known_force_error():
+    """Eq. 21-23 with the model's own prediction zeroed: a constant pressure error gives
+    F~ = A_p e_A - alpha A_p e_B every sample, and F^(k+1) = Kp F~ + KI T (sum F~ - F~ / 2)."""
+    obs = ObserverParams()
+    kp, ki, T = 0.5, 10.0, 0.005  # DESIGN section 6, and the paper's 5 ms sample
+    assert (obs.load_kp, obs.load_ki_per_s, obs.sample_time_s) == (kp, ki, T)
+    step, _ = make_observer_kernels(math.tanh)
+    k = [0.0] * 64  # no model: C x_hat = 0, so the error is the measurement itself
+    gains = (A_P, -ALPHA * A_P, kp, ki, T, 0.0, 1e-3, False)
+    e_a, e_b = 3e5, 1e5
+    f_err = A_P * e_a - ALPHA * A_P * e_b
+    integral = 0.0
+    for j in range(1, 6):
+        *_, integral, f_hat = step(0.0, 0.0, 0.0, 0.0, integral, 0.0, e_a, e_b, 0.0, k, gains)
+        assert integral == pytest.approx(j * f_err, rel=1e-12)
+        assert f_hat == pytest.approx(kp * f_err + ki * T * (j * f_err - f_err / 2), rel=1e-12)
+
+
+def test_observer_gains_are_eq22_of_the_data_sheet():
+    """C_d = (0, A_p, -alpha A_p) (Eq. 22) and the PI gains, from the diameters and DESIGN."""
+    gains = observer_gains(HydraulicParams(), ObserverParams())
+    assert gains[0] == pytest.approx(A_P, rel=1e-12)
+    assert gains[1] == pytest.approx(-ALPHA * A_P, rel=1e-12)
+    assert gains[2:5] == (0.5, 10.0, 0.005)
+
+
+@pytest.mark.parametrize("v", [-0.3, -0.02, 0.0, 0.004, 0.05, 0.25])
+def test_seal_friction_at_chosen_velocities(v):
+    """Coulomb 1.5 kN, breakaway 2.5 kN at Stribeck 0.02 m/s, tanh over 5 mm/s, 8 kN s/m."""
+    expected = (1500 + 1000 * math.exp(-((v / 0.02) ** 2))) * math.tanh(v / 0.005) + 8000 * v
+    fr = HydraulicParams().friction
+    assert float(friction_force(v, 50e5, 22e5, fr)) == pytest.approx(expected, abs=1e-9)
+
+
+def test_eq20_prediction_is_repeated_application_of_a_and_b():
+    """x(k+n) = A^(n-1) x^(k+1) + sum A^(n-i-1) B u(k+i), load held: the precomputed predictor
+    against stepping Eq. 17 n - 1 times by hand."""
+    obs = ObserverParams()
+    d = design(HydraulicParams(), obs, 14.8e3)
+    n = obs.horizon_n
+    rng = np.random.default_rng(3)
+    x_next = rng.normal(size=4) * np.array([1e-5, 0.1, 1e6, 1e6])
+    u = rng.normal(size=n - 1) * 1e-5  # V_d(k+1) .. V_d(k+n-1)
+    load = 2e4
+    x = x_next.copy()
+    for i in range(n - 1):
+        x = d.A @ x + d.B @ np.array([u[i], load])
+    predicted = d.predictor @ np.concatenate([x_next, u, [load]])
+    np.testing.assert_allclose(predicted, x, rtol=1e-9, atol=1e-12)
+
+
+def test_every_energy_term_on_a_hand_built_history():
+    """Two seconds, four phases of 0.5 s, each term by hand: shaft n V dp per quadrant, the
+    lumped leakage 4.4e-12 dp^2, the charge pump 12.6 cm^3/rev at p_L and its relief's
+    discharge (6.7e-9 m^3/(s Pa) above 22 bar, rounded over 0.3 bar), seal friction F v and
+    the work against gravity F_L v."""
+    params = HydraulicParams()
+    t = np.linspace(0.0, 2.0, 2001)
+    phase = np.minimum((t / 0.5).astype(int), 3)
+    V = np.array([14e-6, 14e-6, -14e-6, -14e-6])[phase]  # I, II, III, IV by the dp signs
+    dp = np.array([80e5, -20e5, -30e5, 40e5])[phase]
+    state = np.zeros((t.size, 6))
+    state[:, 0] = V
+    state[:, 2] = 23e5  # p_B
+    state[:, 1] = state[:, 2] + dp  # p_A
+    state[:, 3] = 23e5  # p_L, 1 bar above the charge relief's setting
+    state[:, 4:] = -0.1
+    v = np.array([0.1, 0.1, -0.2, -0.2])[phase]
+    load = np.full(t.size, 15e3)
+    e = energy_balance(t, state, v, load, params)
+    n = N_REV_S
+    by_phase = [n * 14e-6 * 80e5, -n * 14e-6 * 20e5, n * 14e-6 * 30e5, -n * 14e-6 * 40e5]
+    for name, power in zip(("I", "II", "III", "IV"), by_phase, strict=True):
+        assert e[f"pump_shaft_quadrant_{name}_j"] == pytest.approx(0.5 * power, rel=2e-3), name
+    assert e["recovered_motoring_j"] == pytest.approx(-0.5 * (by_phase[1] + by_phase[3]), 2e-3)
+    leak = 4.4e-12 * np.array([80e5, -20e5, -30e5, 40e5]) ** 2
+    assert e["loss_leakage_j"] == pytest.approx(0.5 * leak.sum(), rel=2e-3)
+    assert e["charge_pump_shaft_j"] == pytest.approx(2.0 * n * 12.6e-6 * 23e5, rel=1e-9)
+    over = 0.3e5 * math.log1p(math.exp(1e5 / 0.3e5))  # the rounded 1 bar of override
+    relief = 6.7e-9 * over * density_ratio(23e5)
+    assert e["loss_charge_relief_j"] == pytest.approx(2.0 * relief * 23e5, rel=1e-3)
+    f = [
+        (1500 + 1000 * math.exp(-((s / 0.02) ** 2))) * math.tanh(s / 0.005) + 8000 * s
+        for s in (0.1, -0.2)
+    ]
+    assert e["loss_seal_friction_j"] == pytest.approx(f[0] * 0.1 * 1.0 + f[1] * -0.2 * 1.0, 2e-3)
+    assert e["work_against_gravity_j"] == pytest.approx(15e3 * (0.1 - 0.2) * 1.0, rel=2e-3)
