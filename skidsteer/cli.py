@@ -115,7 +115,7 @@ def cmd_info(args: argparse.Namespace) -> int:
         "operating_points": points,
     }
     if args.json:
-        print(json.dumps(info, indent=2))
+        print(_json_text(info, indent=2))
         return 0
     print(f"Radial-lift skid-steer, payload {machine.payload_kg:g} kg")
     print(
@@ -144,7 +144,7 @@ def cmd_params(args: argparse.Namespace) -> int:
     rows = RunParams().rows()
     if args.json:
         print(
-            json.dumps(
+            _json_text(
                 [
                     {
                         "name": r.name,
@@ -181,7 +181,7 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
             }
         )
     if args.json:
-        print(json.dumps(items, indent=2))
+        print(_json_text(items, indent=2))
         return 0
     for it in items:
         ramp = f", ramp {it['ramp_s']:g} s" if it["ramp_s"] is not None else ""
@@ -262,7 +262,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             raise UsageError(f"--view: {exc}") from None
     summary = {"path": str(out), **run.summary()}
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(_json_text(summary, indent=2))
     else:
         print(
             f"{out}: {summary['duration_s']:g} s in {summary['wall_s']:.2f} s wall "
@@ -330,7 +330,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
             nominal, UncertaintySet.from_pairs(points).models(params, nominal), str(out)
         )
     if args.json:
-        print(json.dumps(report, indent=2))
+        print(_json_text(report, indent=2))
         return 0
     print(
         f"Linear model at payload {payload:g} kg, phi {phi:.3f} rad: "
@@ -379,7 +379,7 @@ def cmd_score(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     if args.json:
-        print(json.dumps(result, indent=2))
+        print(_json_text(result, indent=2))
         return 0
     print(
         f"{path}: {result['true_crossings']} true crossings (hysteresis "
@@ -442,7 +442,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     write_csv(rows, out.with_suffix(".csv"))
     plot_sweep(rows, out.with_suffix(".png"), f"{args.scenario}: lead time and error")
     if args.json:
-        print(json.dumps(rows, indent=2))
+        print(_json_text(rows, indent=2))
         return 0
     print(
         f"{'payload':>8} {'cross':>5} | {'observer: first/med/min ms, miss, FA, RMS bar':<44} | "
@@ -551,7 +551,7 @@ def cmd_tradeoff(args: argparse.Namespace) -> int:
     write_csv(rows, out.with_suffix(".csv"))
     plot_tradeoff(rows, out.with_suffix(".png"))
     if args.json:
-        print(json.dumps(rows, indent=2))
+        print(_json_text(rows, indent=2))
         return 0
     print(
         f"{'horizon':>8} {'margin':>7} {'first min':>10} {'median':>7} {'min':>6} {'missed':>7} "
@@ -623,7 +623,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         plot_control_comparison(nominal_runs, args.plot)
         print(f"wrote {args.plot}", file=sys.stderr)
     if args.json:
-        print(json.dumps(rows, indent=2))
+        print(_json_text(rows, indent=2))
         return 0
     print(
         f"{'case':<15} {'kg':>5} {'controller':<11} {'switches':>8} {'v p2p m/s':>9} "
@@ -817,6 +817,26 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _json_ready(value: Any) -> Any:
+    """Plain JSON types: numpy scalars and arrays unwrapped, a non-finite number as null (JSON
+    has no NaN; it stands where a figure is undefined, such as a swing with no samples)."""
+    if isinstance(value, dict):
+        return {str(k): _json_ready(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_ready(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _json_ready(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _json_text(value: Any, **kw: Any) -> str:
+    return json.dumps(_json_ready(value), allow_nan=False, **kw)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
@@ -827,6 +847,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except BrokenPipeError:
         return 0
+    except KeyboardInterrupt:  # the writers remove their .partial files on the way out
+        print("skidsteer: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

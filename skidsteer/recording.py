@@ -63,6 +63,7 @@ from typing import Any, Literal
 
 import mcap.writer as _mcap_writer
 import numpy as np
+import zstandard
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from google.protobuf.message import DecodeError
@@ -85,6 +86,7 @@ from mcap.records import (
     Statistics,
     SummaryOffset,
 )
+from mcap.stream_reader import CRCValidationError
 from mcap.writer import CompressionType
 from mcap_protobuf.decoder import DecoderFactory
 from mcap_protobuf.schema import build_file_descriptor_set
@@ -859,11 +861,22 @@ def _columns_from_messages(msg_type: type[Any], messages: list[Any]) -> dict[str
 
 
 def read_recording(path: str | os.PathLike[str]) -> Recording:
-    """Read a recording written by :func:`write_recording` with mcap's own reader; a file that
-    is not a complete MCAP recording raises ValueError naming it."""
+    """Read a recording written by :func:`write_recording` with mcap's own reader, every chunk's
+    CRC checked; a file that is not a complete, intact MCAP recording raises ValueError naming
+    it (a damaged chunk is refused, not decoded into numbers)."""
     try:
         return _read_recording(path)
-    except (McapError, struct.error, EOFError, DecodeError, UnicodeDecodeError) as exc:
+    except CRCValidationError as exc:
+        raise ValueError(f"{path}: damaged recording (a chunk fails its CRC: {exc})") from None
+    except (
+        McapError,
+        struct.error,
+        EOFError,
+        DecodeError,
+        UnicodeDecodeError,
+        OverflowError,
+        zstandard.ZstdError,
+    ) as exc:
         raise ValueError(
             f"{path}: not a readable MCAP recording ({type(exc).__name__}: {exc})"
         ) from None
@@ -872,7 +885,7 @@ def read_recording(path: str | os.PathLike[str]) -> Recording:
 def _read_recording(path: str | os.PathLike[str]) -> Recording:
     decoders = DecoderFactory()
     with open(path, "rb") as fh:
-        reader = make_reader(fh, decoder_factories=[decoders])
+        reader = make_reader(fh, validate_crcs=True, decoder_factories=[decoders])
         summary = reader.get_summary()
         if summary is None:
             raise ValueError(f"{path}: MCAP file has no summary section (not finished?)")
@@ -881,8 +894,13 @@ def _read_recording(path: str | os.PathLike[str]) -> Recording:
             raise ValueError(f"{path}: no {BOOM_TOPIC} channel; channels: {sorted(topics)}")
 
         def decoder_for(topic: str) -> tuple[type[Any], Any]:
-            schema = summary.schemas[topics[topic].schema_id]
-            decode = decoders.decoder_for(topics[topic].message_encoding, schema)
+            schema = summary.schemas.get(topics[topic].schema_id)
+            if schema is None:
+                raise ValueError(f"{path}: {topic} names a schema the file does not hold")
+            try:
+                decode = decoders.decoder_for(topics[topic].message_encoding, schema)
+            except (TypeError, KeyError) as exc:  # protobuf cannot build the schema
+                raise ValueError(f"{path}: the schema of {topic} is unreadable ({exc})") from None
             if decode is None:
                 raise ValueError(f"{path}: cannot decode {topic} ({schema.name})")
             return type(decode(b"")), decode

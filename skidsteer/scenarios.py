@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import math
+import re
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -218,6 +219,9 @@ _TOML_KEYS = {
 }
 
 
+_NAME = re.compile(r"[A-Za-z0-9_-]{1,64}")
+
+
 def load_toml(path: str | Path) -> Scenario:
     """Read a scenario file; any problem raises ValueError naming the file and the key."""
     path = Path(path)
@@ -239,9 +243,16 @@ def load_toml(path: str | Path) -> Scenario:
     overrides = raw.get("overrides", {})
     if not isinstance(overrides, dict):
         raise ValueError(f"scenario file {str(path)!r}: [overrides] must be a table")
+    name = str(raw.get("name", path.stem))
+    if not _NAME.fullmatch(name):
+        # the name becomes the default recording's file name: no paths, no dots
+        raise ValueError(
+            f"scenario file {str(path)!r}: name={name!r}; a name is letters, digits, '-' and "
+            "'_' only (1-64 characters)"
+        )
     try:
         return Scenario(
-            name=str(raw.get("name", path.stem)),
+            name=name,
             description=str(raw.get("description", "")),
             joystick=JoystickProfile.from_points(raw["joystick"]),
             duration_s=float(raw["duration_s"]),

@@ -675,3 +675,33 @@ def test_rerun_cli_checks_multi_chunk_recording(tmp_path: Path) -> None:
     status = {r[3]: (r[0], r[4:]) for r in rows if len(r) >= 5 and r[1].isdigit()}
     for topic in ("/boom/state", "/observer/state", "/tf"):
         assert status.get(topic) == ("ok", ["—"]), check.stdout
+
+
+def _same(a: Any, b: Any) -> bool:
+    return all(np.array_equal(a.boom[k], b.boom[k], equal_nan=True) for k in a.boom) and all(
+        np.array_equal(a.observer[k], b.observer[k], equal_nan=True) for k in a.observer
+    )
+
+
+def test_bit_flips_are_refused_or_harmless(tmp_path):
+    """A flipped bit anywhere in a recording either leaves what is read identical to the intact
+    file (a byte nothing reads, such as padding or the magic's echo) or is refused with a
+    ValueError naming the file: never silently different data, never another exception."""
+    path = write(tmp_path / "intact.mcap")
+    intact = read_recording(path)
+    raw = bytearray(path.read_bytes())
+    rng = np.random.default_rng(11)
+    damaged = tmp_path / "damaged.mcap"
+    refused = 0
+    for offset in rng.integers(0, len(raw), 150):
+        flipped = bytearray(raw)
+        flipped[offset] ^= 1 << int(rng.integers(0, 8))
+        damaged.write_bytes(bytes(flipped))
+        try:
+            got = read_recording(damaged)
+        except ValueError as exc:
+            assert str(damaged) in str(exc)
+            refused += 1
+            continue
+        assert _same(got, intact), f"bit flip at {offset} changed the data silently"
+    assert refused > 100  # most bytes are chunk data, which the CRCs guard

@@ -2,6 +2,7 @@
 
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -292,3 +293,47 @@ def test_cli_export_csv_equals_the_run(tmp_path):
     obs = np.genfromtxt(tmp_path / "h.observer.csv", delimiter=",", names=True)
     assert len(obs) == len(run.observer["t_s"])
     assert not list(tmp_path.glob("*.partial"))
+
+
+@pytest.mark.parametrize("name", ["../../evil", "/tmp/abs_evil", "a.b", "", "x" * 65, "sp ace"])
+def test_scenario_names_are_names(tmp_path, name):
+    """A scenario file's name becomes the recording's file name: letters, digits, - and _."""
+    toml = tmp_path / "s.toml"
+    toml.write_text(f'name = "{name}"\nduration_s = 0.1\njoystick = [[0.0, 0.0]]\n')
+    res = _cli("run", str(toml), cwd=tmp_path)
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "letters, digits" in lines[0] and "Traceback" not in res.stderr
+    assert not list(tmp_path.parent.rglob("*evil*"))
+    assert not list(tmp_path.rglob("*.mcap*"))
+
+
+def test_json_output_is_valid_json_where_a_figure_is_undefined():
+    """lower-slow never reaches the steady window: its swing is undefined, written as null."""
+    import json
+
+    res = _cli("compare", "lower-slow", "--payload-kg", "0", "--json")
+    assert res.returncode == 0, res.stderr
+    assert "NaN" not in res.stdout
+    rows = json.loads(res.stdout)  # the strict parser refuses NaN
+    assert rows[0]["p2p_mps"] is None
+
+
+def test_ctrl_c_ends_with_130_and_one_line(tmp_path):
+    import signal
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "skidsteer.cli", "sweep", "lower-fast", "--payload-kg"]
+        + [",".join(str(k) for k in range(0, 840, 5))]
+        + ["--out", str(tmp_path / "s")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(4.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert err.strip().splitlines()[-1] == "skidsteer: interrupted"  # after the progress lines
+    assert not list(tmp_path.iterdir())
