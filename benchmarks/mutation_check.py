@@ -5,8 +5,9 @@ against the unit and property tests in a temporary copy of the project.
 
 Each mutation replaces one exact piece of one line (it must occur exactly once) in a copy of
 ``hydraulics/``, ``observer/``, ``skidsteer/``, ``models/`` and ``tests/``, then runs the
-listed test files there (``pytest -x``, the copy first on ``PYTHONPATH``). A mutation is
-*caught* when a test fails, *escaped* when all pass. The reference runs
+listed test files there (``pytest -x``, the copy first on ``PYTHONPATH``), after a control
+run of the unmutated copy. A mutation is *caught* when an assertion fails, *broken* when the
+code only raises (an error, not physics, stopped it), *escaped* when all pass. The reference runs
 (``tests/test_reference_runs.py``) are left out unless asked for: the point is that a unit or
 property test catches each one, not only the system-level regression. Runs on demand (a few
 minutes: numba compiles the circuit afresh in each copy), never inside pytest.
@@ -16,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -24,11 +24,18 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from xml.etree import ElementTree
 
 ROOT = Path(__file__).resolve().parent.parent
 COPIED = ("hydraulics", "observer", "skidsteer", "models", "tests")
 
-CIRCUIT_TESTS = ("tests/test_independent_values.py", "tests/test_circuit_physics.py")
+CIRCUIT_TESTS = (
+    "tests/test_independent_values.py",
+    "tests/test_circuit_physics.py",
+    # the compiled kernel repeats the components' equations: these hold the two equal
+    "tests/test_batch.py::test_kernel_right_hand_side_is_derivatives",
+    "tests/test_batch.py::test_force_kernel_is_cylinder_force",
+)
 OBSERVER_TESTS = ("tests/test_independent_values.py", "tests/test_observer.py")
 
 
@@ -61,6 +68,48 @@ MUTATIONS = (
         "hydraulics/valves.py",
         "- p_line_pa - cv.cracking_pa) / cv.spring_span_pa",
         "- p_line_pa - 2.0 * cv.cracking_pa) / cv.spring_span_pa",
+        CIRCUIT_TESTS,
+    ),
+    Mutation(
+        "cracking pressure counted twice (compiled kernel)",
+        "hydraulics/circuit.py",
+        "y_chk = (pl - p - c[_CRACK]) * c[_INV_SPAN]",
+        "y_chk = (pl - p - 2.0 * c[_CRACK]) * c[_INV_SPAN]",
+        CIRCUIT_TESTS,
+    ),
+    Mutation(
+        "pilot ratio x 1.2 (compiled kernel)",
+        "hydraulics/circuit.py",
+        "dpx = q - (pl + (contact + stops) * c[_INV_PILOT])",
+        "dpx = q - (pl + (contact + stops) * 1.2 * c[_INV_PILOT])",
+        CIRCUIT_TESTS,
+    ),
+    Mutation(
+        "seal friction smoothed over the Stribeck velocity (compiled kernel)",
+        "hydraulics/circuit.py",
+        "stribeck * tanh(v / c[_V_C]) + c[_C_V] * v",
+        "stribeck * tanh(v / c[_V_ST]) + c[_C_V] * v",
+        CIRCUIT_TESTS,
+    ),
+    Mutation(
+        "relief conductance x 2",
+        "hydraulics/valves.py",
+        "return rv.conductance_m3_s_pa * smooth_positive(over, rv.smoothing_pa)",
+        "return 2.0 * rv.conductance_m3_s_pa * smooth_positive(over, rv.smoothing_pa)",
+        CIRCUIT_TESTS,
+    ),
+    Mutation(
+        "pilot damping orifice 0.8 -> 1.2 mm",
+        "hydraulics/valves.py",
+        "        0.8e-3,\n",
+        "        1.2e-3,\n",
+        CIRCUIT_TESTS,
+    ),
+    Mutation(
+        "accumulator precharge 14 -> 8 bar",
+        "hydraulics/charge.py",
+        '        14e5, "Pa (gauge)"',
+        '        8e5, "Pa (gauge)"',
         CIRCUIT_TESTS,
     ),
     Mutation(
@@ -163,32 +212,54 @@ def _copy(dest: Path) -> None:
     shutil.copy(ROOT / "pyproject.toml", dest / "pyproject.toml")
 
 
-def run_one(m: Mutation, with_reference: bool) -> tuple[str, list[str], float]:
-    """('caught' | 'escaped', the failing tests, seconds)."""
+def _failures(report: Path) -> list[tuple[str, str]]:
+    """(test id, first line of its failure message) of every failed or erroring test."""
+    out = []
+    for case in ElementTree.parse(report).getroot().iter("testcase"):
+        for bad in list(case.findall("failure")) + list(case.findall("error")):
+            name = f"{case.get('classname', '')}::{case.get('name', '')}"
+            out.append(
+                (name, (bad.get("message") or "").splitlines()[0] if bad.get("message") else "")
+            )
+    return out
+
+
+def run_one(m: Mutation | None, with_reference: bool) -> tuple[str, list[str], float]:
+    """('caught' | 'escaped' | 'broken', the tests that caught it, seconds). Caught means an
+    assertion failed; a mutation that only makes code raise (NameError, import, typing) is
+    'broken', not caught. ``m`` None runs the unmutated copy (the control)."""
     with tempfile.TemporaryDirectory(prefix="mutation-") as tmp:
         dest = Path(tmp)
         _copy(dest)
-        target = dest / m.path
-        text = target.read_text()
-        count = text.count(m.old)
-        if count != 1:
-            raise SystemExit(f"mutation {m.name!r}: {m.old!r} occurs {count} times in {m.path}")
-        target.write_text(text.replace(m.old, m.new))
-        tests = list(m.tests) + (["tests/test_reference_runs.py"] if with_reference else [])
+        tests = list(CIRCUIT_TESTS + OBSERVER_TESTS)
+        if m is not None:
+            target = dest / m.path
+            text = target.read_text()
+            count = text.count(m.old)
+            if count != 1:
+                raise SystemExit(f"mutation {m.name!r}: {m.old!r} occurs {count} times in {m.path}")
+            target.write_text(text.replace(m.old, m.new))
+            tests = list(m.tests)
+        tests += ["tests/test_reference_runs.py"] if with_reference else []
+        report = dest / "report.xml"
         env = dict(os.environ, PYTHONPATH=str(dest), PYTHONDONTWRITEBYTECODE="1")
         t0 = time.perf_counter()
         out = subprocess.run(
-            [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
+            [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider"]
+            + [f"--junitxml={report}", *tests],
             cwd=dest,
             env=env,
             capture_output=True,
             text=True,
         )
         seconds = time.perf_counter() - t0
-    failed = re.findall(r"^FAILED (\S+)", out.stdout, flags=re.M)
-    if out.returncode not in (0, 1):
-        raise SystemExit(f"mutation {m.name!r}: pytest exited {out.returncode}\n{out.stdout}")
-    return ("caught" if out.returncode == 1 else "escaped"), failed, seconds
+        if out.returncode not in (0, 1):
+            raise SystemExit(f"pytest exited {out.returncode}\n{out.stdout[-2000:]}")
+        failures = _failures(report)
+    if not failures:
+        return "escaped", [], seconds
+    asserted = [n for n, msg in failures if msg.startswith(("assert", "AssertionError"))]
+    return ("caught" if asserted else "broken"), [n for n, _ in failures], seconds
 
 
 def main() -> None:
@@ -199,6 +270,10 @@ def main() -> None:
     todo = [
         m for m in MUTATIONS if not args.only or any(s.lower() in m.name.lower() for s in args.only)
     ]
+    verdict, failed, seconds = run_one(None, args.with_reference_runs)
+    if verdict != "escaped":
+        raise SystemExit(f"the unmutated copy fails its tests ({failed}): nothing to measure")
+    print(f"control: the unmutated copy passes ({seconds:.0f} s)")
     rows = []
     for i, m in enumerate(todo, 1):
         print(f"[{i}/{len(todo)}] {m.name} ...", end="", flush=True)
@@ -208,9 +283,9 @@ def main() -> None:
     print("\n| mutation | verdict | caught by |\n| --- | --- | --- |")
     for name, verdict, failed in rows:
         print(f"| {name} | {verdict} | {', '.join(failed) or '-'} |")
-    escaped = sum(v == "escaped" for _, v, _ in rows)
-    print(f"\n{len(rows) - escaped} of {len(rows)} caught")
-    sys.exit(1 if escaped else 0)
+    caught = sum(v == "caught" for _, v, _ in rows)
+    print(f"\n{caught} of {len(rows)} caught by an assertion")
+    sys.exit(0 if caught == len(rows) else 1)
 
 
 if __name__ == "__main__":

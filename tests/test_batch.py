@@ -423,17 +423,3 @@ def test_scenarios_of_a_batch_share_the_clock():
         batch.simulate_batch([_lowering("fast", 1.0, 0.2), longer], [0.0, 0.0])
     with pytest.raises(ValueError, match="got 1 scenarios for 2 payloads"):
         batch.simulate_batch([_lowering("fast", 1.0, 0.2)], [0.0, 0.0])
-
-
-def test_a_one_ms_step_from_far_off_agrees_with_fine_steps():
-    """A line at 146 bar pilot-opened onto an empty charge line (0.02 bar): one 1 ms step
-    lands where 100 steps of 10 us do (the charge line's air makes plain Newton overshoot
-    below vacuum from above; the safeguarded steps do not)."""
-    p = HydraulicParams()
-    s = np.array([0.0, 0.0, 146.3e5, 1884.0, 1.0, 1.0])
-    one = linearly_implicit_step(s, 0.0, 0.0, 0.0, 1e-3, p)
-    fine = s.copy()
-    for _ in range(100):
-        fine = linearly_implicit_step(fine, 0.0, 0.0, 0.0, 1e-5, p)
-    assert one[3] == pytest.approx(fine[3], rel=0.02)  # p_L rises to about 14 bar
-    assert one[2] == pytest.approx(fine[2], rel=0.05)

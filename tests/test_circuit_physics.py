@@ -1,6 +1,8 @@
 """The circuit a fluid-power engineer accepts: oil conserved, a charge supply that covers the
 make-up flow, check valves whose opening follows from their forces, a converged limit cycle."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -64,9 +66,13 @@ def test_a_pump_at_vacuum_delivers_only_what_its_inlet_holds():
 
 def test_mixture_is_the_liquid_at_pressure_and_soft_near_vacuum():
     """Simscape's isothermal liquid: K_eff = K_l well above atmosphere, -> 0 at vacuum."""
-    k = PARAMS.bulk_modulus_pa
-    assert effective_bulk_modulus(200e5, PARAMS.fluid) == pytest.approx(k, rel=0.01)
-    # at atmosphere the air (0.5 % of the volume) dominates: K ~ p_abs / alpha_g
+    for p in (200e5, 22e5, 0.0, -0.9e5):  # the closed form, 1.2 GPa liquid, 0.5 % air
+        p_abs = p + 1.013e5
+        e, gas = math.exp(-p / 1.2e9), 0.005 * 1.013e5 / p_abs
+        k_eff = (e + gas) / (e / 1.2e9 + gas / p_abs)
+        assert float(effective_bulk_modulus(p, PARAMS.fluid)) == pytest.approx(k_eff, rel=1e-9)
+    assert effective_bulk_modulus(200e5, PARAMS.fluid) == pytest.approx(1.2e9, rel=0.01)
+    # at atmosphere the air dominates: K ~ p_abs / alpha_g
     k_atm = float(effective_bulk_modulus(0.0, PARAMS.fluid))
     assert k_atm == pytest.approx(1.013e5 / 0.005, rel=0.1)
     assert effective_bulk_modulus(-1.0e5, PARAMS.fluid) < 0.02 * k_atm

@@ -45,8 +45,9 @@ def test_area_ratio_and_piston_area_from_the_diameters():
     ],
 )
 def test_eq1_velocity_from_the_data_sheet(quadrant, payload, fraction, phi0, overrides):
-    """Eq. 1 with n, V and the diameters: v = n V / A_p in I and IV, n V / (alpha A_p) in III
-    (volumetric, at each chamber's own density; leakage 4.4e-12 m^3/(s Pa) lumped)."""
+    """Eq. 1 with n, V and the diameters: v = Q_A / A_p in I and IV, Q_B / (alpha A_p) in III,
+    Q the pump's n V of its inlet's mixture as volume in the chamber it fills (r_in / r_out,
+    the closed-form density), less the lumped leakage 4.4e-12 m^3/(s Pa)."""
     params = HydraulicParams()
     for k, v in overrides.items():
         params = params.with_override(k, v)
@@ -60,11 +61,18 @@ def test_eq1_velocity_from_the_data_sheet(quadrant, payload, fraction, phi0, ove
         for _ in range(400):
             plant.step(disp)
             s = np.array(plant.state)
-            rows.append((plant.machine.cylinder_velocity_mps(), s[0], s[P_A] - s[P_B]))
-    v, V, dp = (np.mean(c) for c in zip(*rows))
-    q = N_REV_S * V - 4.4e-12 * dp  # pump delivery less the lumped leakage
-    expected = q / A_P if quadrant in ("I", "IV") else q / (ALPHA * A_P)
-    assert v == pytest.approx(expected, rel=0.03), quadrant
+            rows.append((plant.machine.cylinder_velocity_mps(), s[P_A], s[P_B]))
+    v, p_a, p_b = (np.mean(c) for c in zip(*rows))
+    dp = p_a - p_b
+    assert {"I": dp > 0, "IV": dp > 0, "III": dp < 0}[quadrant]  # the quadrant reached
+    r_a, r_b = density_ratio(p_a), density_ratio(p_b)
+    if quadrant == "I":  # B -> A: the cap side fills, v = Q_A / A_p
+        expected = (N_REV_S * disp * r_b / r_a - 4.4e-12 * dp) / A_P
+    elif quadrant == "IV":  # A -> B, the cap side empties into the pump: v = Q_A / A_p
+        expected = (N_REV_S * disp - 4.4e-12 * dp) / A_P
+    else:  # III: the pump fills the rod side from A: v = Q_B / (alpha A_p)
+        expected = (N_REV_S * disp * r_a / r_b - 4.4e-12 * dp) / (ALPHA * A_P)
+    assert v == pytest.approx(expected, rel=0.005), quadrant
 
 
 @pytest.mark.parametrize("payload", [0.0, 840.0])
@@ -91,7 +99,7 @@ def test_holding_pressure_against_mujocos_inverse_dynamics(payload):
         h = 1e-5
         arm = (machine.cylinder_length_at(phi + h) - machine.cylinder_length_at(phi - h)) / (2 * h)
         force = torque / arm
-    assert A_P * (s[P_A] - ALPHA * s[P_B]) == pytest.approx(force, rel=0.02)
+    assert A_P * (s[P_A] - ALPHA * s[P_B]) == pytest.approx(force, rel=0.005)  # measured 0.1 %
 
 
 def test_check_valve_flow_and_its_energy_on_a_hand_built_history():
@@ -168,16 +176,16 @@ def test_eq20_prediction_is_repeated_application_of_a_and_b():
 def test_every_energy_term_on_a_hand_built_history():
     """Two seconds, four phases of 0.5 s, each term by hand: shaft n V dp per quadrant, the
     lumped leakage 4.4e-12 dp^2, the charge pump 12.6 cm^3/rev at p_L and its relief's
-    discharge (6.7e-9 m^3/(s Pa) above 22 bar, rounded over 0.3 bar), seal friction F v and
-    the work against gravity F_L v."""
+    discharge (6.7e-9 m^3/(s Pa) above 22 bar, rounded over 0.3 bar), the A relief in phase I,
+    seal friction F v and the work against gravity F_L v (the check valves: the test above)."""
     params = HydraulicParams()
     t = np.linspace(0.0, 2.0, 2001)
     phase = np.minimum((t / 0.5).astype(int), 3)
     V = np.array([14e-6, 14e-6, -14e-6, -14e-6])[phase]  # I, II, III, IV by the dp signs
-    dp = np.array([80e5, -20e5, -30e5, 40e5])[phase]
+    dp = np.array([217e5, -20e5, -30e5, 40e5])[phase]  # in I p_A opens its relief (240 bar)
     state = np.zeros((t.size, 6))
     state[:, 0] = V
-    state[:, 2] = 23e5  # p_B
+    state[:, 2] = np.array([23e5, 43e5, 53e5, 23e5])[phase]  # p_B
     state[:, 1] = state[:, 2] + dp  # p_A
     state[:, 3] = 23e5  # p_L, 1 bar above the charge relief's setting
     state[:, 4:] = -0.1
@@ -185,11 +193,11 @@ def test_every_energy_term_on_a_hand_built_history():
     load = np.full(t.size, 15e3)
     e = energy_balance(t, state, v, load, params)
     n = N_REV_S
-    by_phase = [n * 14e-6 * 80e5, -n * 14e-6 * 20e5, n * 14e-6 * 30e5, -n * 14e-6 * 40e5]
+    by_phase = [n * 14e-6 * 217e5, -n * 14e-6 * 20e5, n * 14e-6 * 30e5, -n * 14e-6 * 40e5]
     for name, power in zip(("I", "II", "III", "IV"), by_phase, strict=True):
         assert e[f"pump_shaft_quadrant_{name}_j"] == pytest.approx(0.5 * power, rel=2e-3), name
     assert e["recovered_motoring_j"] == pytest.approx(-0.5 * (by_phase[1] + by_phase[3]), 2e-3)
-    leak = 4.4e-12 * np.array([80e5, -20e5, -30e5, 40e5]) ** 2
+    leak = 4.4e-12 * np.array([217e5, -20e5, -30e5, 40e5]) ** 2
     assert e["loss_leakage_j"] == pytest.approx(0.5 * leak.sum(), rel=2e-3)
     assert e["charge_pump_shaft_j"] == pytest.approx(2.0 * n * 12.6e-6 * 23e5, rel=1e-9)
     over = 0.3e5 * math.log1p(math.exp(1e5 / 0.3e5))  # the rounded 1 bar of override
@@ -201,3 +209,34 @@ def test_every_energy_term_on_a_hand_built_history():
     ]
     assert e["loss_seal_friction_j"] == pytest.approx(f[0] * 0.1 * 1.0 + f[1] * -0.2 * 1.0, 2e-3)
     assert e["work_against_gravity_j"] == pytest.approx(15e3 * (0.1 - 0.2) * 1.0, rel=2e-3)
+    # the A relief (210 bar, 80 L/min at 10 bar override, rounded over 1 bar) in phase I
+    relief_a = 1.3e-9 * 1e5 * math.log1p(math.exp((240e5 - 23e5 - 210e5) / 1e5))
+    expected = 0.5 * relief_a * density_ratio(240e5) * (240e5 - 23e5)
+    assert e["loss_relief_valves_j"] == pytest.approx(expected, rel=2e-3)
+
+
+def test_pilot_piston_travels_at_its_damping_orifices_flow():
+    """A free pilot piston (short of the poppet, off its stops) fills through the 0.8 mm
+    damping orifice (C_d 0.65): dy/dt = C_d pi/4 d^2 sqrt(2 dp / rho) / V_x, with V_x the
+    piston's swept volume, 3.5 x the 10 mm seat times the 2.5 mm lift; draining, the 2.5 mm
+    free-flow check joins it."""
+    from hydraulics.valves import pilot_piston_rate
+
+    cv = HydraulicParams().pocv
+    v_x = 3.5 * math.pi / 4 * 0.010**2 * 0.0025
+    for dp, d2 in ((10e5, 0.8e-3**2), (-10e5, 0.8e-3**2 + 2.5e-3**2)):
+        q = 0.65 * math.pi / 4 * d2 * math.sqrt(2 / RHO) * math.copysign(1, dp)
+        q *= abs(dp) / (dp * dp + 0.2e5**2) ** 0.25
+        rate = float(pilot_piston_rate(-0.05, 60e5, 22e5 + dp, 22e5, cv, RHO))
+        assert rate == pytest.approx(q / v_x, rel=1e-6), dp
+
+
+def test_accumulator_holds_its_gas_law_volume():
+    """Above precharge the 0.5 L bladder (14 bar gauge) holds V_0 (1 - p_0 / p) of oil."""
+    from hydraulics.charge import accumulator_oil_m3
+
+    charge = HydraulicParams().charge
+    for p in (18e5, 22e5, 30e5):
+        expected = 0.5e-3 * (1 - (14e5 + P_ATM) / (p + P_ATM))
+        assert float(accumulator_oil_m3(p, charge)) == pytest.approx(expected, rel=1e-3)
+    assert float(accumulator_oil_m3(10e5, charge)) < 1e-8  # below precharge: empty

@@ -22,7 +22,8 @@ def lower_fast_runs():
     return {p: simulate("lower-fast", payload_kg=p) for p in PAYLOADS_KG}
 
 
-# Whether the 0.5 s ramp makes the pump hunt: light loads cycle, 200 kg and more stay in IV.
+# Whether the 0.5 s ramp makes the pump hunt: light loads cycle; 300 kg and more (and 200 kg,
+# docs/pump-mode-oscillation.md) stay in IV.
 CYCLES = {0.0: True, 100.0: True, 300.0: False, 600.0: False, 840.0: False}
 
 
