@@ -51,6 +51,18 @@ def _finite(text: str) -> float:
     return value
 
 
+def _points(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--points {text!r} is not a whole number; 9 to 100"
+        ) from None
+    if not 9 <= value <= 100:
+        raise argparse.ArgumentTypeError(f"--points {value}: allowed 9 to 100")
+    return value
+
+
 def _seed(text: str) -> int:
     try:
         value = int(text)
@@ -193,16 +205,27 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_out(path: Path) -> None:
-    parent = path.parent if str(path.parent) else Path(".")
-    if path.suffix != ".mcap":
-        raise UsageError(f"--out {str(path)!r} must end in .mcap")
-    if not parent.is_dir():
-        raise UsageError(f"--out {str(path)!r}: directory {str(parent)!r} does not exist")
+def _check_output(
+    path: Path, flag: str, suffix: str | None = None, written: Sequence[Path] = ()
+) -> Path:
+    """The checks every output gets before any work starts: its suffix; a parent that is an
+    existing, writable directory (a file in its place is named as one); a target, and each
+    file a stem expands to (``written``), that is not a directory."""
     import os
 
+    if suffix is not None and path.suffix.lower() != suffix:
+        raise UsageError(f"{flag} {str(path)!r} must end in {suffix}")
+    parent = path.parent if str(path.parent) else Path(".")
+    if parent.exists() and not parent.is_dir():
+        raise UsageError(f"{flag} {str(path)!r}: {str(parent)!r} is a file, not a directory")
+    if not parent.is_dir():
+        raise UsageError(f"{flag} {str(path)!r}: directory {str(parent)!r} does not exist")
     if not os.access(parent, os.W_OK):
-        raise UsageError(f"--out {str(path)!r}: directory {str(parent)!r} is not writable")
+        raise UsageError(f"{flag} {str(path)!r}: directory {str(parent)!r} is not writable")
+    for target in (path, *written) if suffix is not None else written:
+        if target.is_dir():
+            raise UsageError(f"{flag}: {str(target)!r} is a directory, not a file")
+    return path
 
 
 def _scenario(name_or_path: str, ramp_s: float | None = None):
@@ -238,7 +261,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         out.parent.mkdir(parents=True, exist_ok=True)
     else:
         out = Path(args.out)
-    _check_out(out)
+    _check_output(out, "--out", ".mcap")
     try:
         run = simulate(
             sc,
@@ -279,11 +302,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     path = Path(args.path)
     if not path.is_file():
         raise UsageError(f"recording {str(path)!r} does not exist")
-    out = Path(args.out) if args.out else path.with_suffix(".png")
-    if out.suffix != ".png":
-        raise UsageError(f"--out {str(out)!r} must end in .png")
-    if not out.parent.is_dir():
-        raise UsageError(f"--out {str(out)!r}: directory {str(out.parent)!r} does not exist")
+    out = _check_output(Path(args.out) if args.out else path.with_suffix(".png"), "--out", ".png")
     try:
         plot_recording(path, out)
     except ValueError as exc:
@@ -322,9 +341,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         ]
     report = analysis_report(params, point, points)
     if args.plot:
-        out = Path(args.plot)
-        if out.suffix != ".png" or not (out.parent if str(out.parent) else Path(".")).is_dir():
-            raise UsageError(f"--plot {args.plot!r} must be a .png in an existing directory")
+        out = _check_output(Path(args.plot), "--plot", ".png")
         nominal = LinearModel.from_point(params, point)
         plot_frequency_response(
             nominal, UncertaintySet.from_pairs(points).models(params, nominal), str(out)
@@ -426,8 +443,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("recordings") / f"sweep_{Path(args.scenario).stem}"
     if not args.out:
         out.parent.mkdir(parents=True, exist_ok=True)  # the default place, as `run` makes it
-    if not (out.parent if str(out.parent) else Path(".")).is_dir():
-        raise UsageError(f"--out {str(out)!r}: directory {str(out.parent)!r} does not exist")
+    _check_output(out, "--out", written=[out.with_suffix(".csv"), out.with_suffix(".png")])
     print(f"sweep {args.scenario}: {len(args.payload_kg)} payloads", file=sys.stderr)
     results = sweep(
         args.scenario,
@@ -472,10 +488,7 @@ def cmd_view(args: argparse.Namespace) -> int:
         raise UsageError(f"recording {str(path)!r} does not exist")
     if args.save is not None:
         out = Path(args.save)
-        if out.suffix != ".rrd":
-            raise UsageError(f"--save {args.save!r} must end in .rrd")
-        if not (out.parent if str(out.parent) else Path(".")).is_dir():
-            raise UsageError(f"--save {args.save!r}: directory {str(out.parent)!r} does not exist")
+        _check_output(out, "--save", ".rrd")
     try:
         saved = recording_to_rerun(path, rrd_path=args.save, spawn=args.save is None)
     except (NoDisplayError, ValueError) as exc:
@@ -492,8 +505,11 @@ def cmd_export(args: argparse.Namespace) -> int:
     if not path.is_file():
         raise UsageError(f"recording {str(path)!r} does not exist")
     stem = Path(args.out) if args.out else path.with_suffix("")
-    if not (stem.parent if str(stem.parent) else Path(".")).is_dir():
-        raise UsageError(f"--out {str(stem)!r}: directory {str(stem.parent)!r} does not exist")
+    _check_output(
+        stem,
+        "--out",
+        written=[stem.with_name(f"{stem.name}.{n}.csv") for n in ("boom", "observer")],
+    )
     try:
         rec = read_recording(path)
     except ValueError as exc:
@@ -542,8 +558,7 @@ def cmd_tradeoff(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if args.out == DEFAULT_TRADEOFF_OUT:
         out.parent.mkdir(parents=True, exist_ok=True)  # the default place, as `run` makes it
-    if not (out.parent if str(out.parent) else Path(".")).is_dir():
-        raise UsageError(f"--out {str(out)!r}: directory {str(out.parent)!r} does not exist")
+    _check_output(out, "--out", written=[out.with_suffix(".csv"), out.with_suffix(".png")])
     print("simulating the reference runs", file=sys.stderr)
     rows = tradeoff_table(
         [m * 1e5 for m in args.margins_bar], horizons, overrides, progress=print_progress
@@ -575,11 +590,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     sc = _scenario(args.scenario, ramp)
     if args.plot is not None:
-        plot = Path(args.plot)
-        if plot.suffix.lower() != ".png":
-            raise UsageError(f"--plot {args.plot!r}: the figure is written as .png")
-        if not plot.parent.is_dir():
-            raise UsageError(f"--plot {args.plot!r}: directory {str(plot.parent)!r} does not exist")
+        _check_output(Path(args.plot), "--plot", ".png")
     cases: list[tuple[str, dict[str, float]]] = [("nominal", {})]
     if args.robustness:
         from skidsteer.evaluation import robustness_cases
@@ -690,9 +701,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--payload-kg", type=_payload, default=0.0)
     s.add_argument(
         "--points",
-        type=int,
+        type=_points,
         default=9,
-        choices=range(9, 101),
         metavar="N",
         help="operating points over the lift range (9-100)",
     )
@@ -850,6 +860,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:  # the writers remove their .partial files on the way out
         print("skidsteer: interrupted", file=sys.stderr)
         return 130
+    except OSError as exc:  # a full disk, a file system that refuses: one line, exit 2
+        where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+        print(f"skidsteer: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -250,15 +250,27 @@ def load_toml(path: str | Path) -> Scenario:
             f"scenario file {str(path)!r}: name={name!r}; a name is letters, digits, '-' and "
             "'_' only (1-64 characters)"
         )
+
+    def number(key: str, value: object) -> float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ValueError(f"scenario file {str(path)!r}: {key}={value!r} is not a number")
+        return float(value)
+
+    numbers = {
+        key: number(key, raw[key])
+        for key in ("duration_s", "payload_kg", "start_fraction")
+        if key in raw
+    }
+    values = {f"overrides.{k}": number(f"overrides.{k}", v) for k, v in overrides.items()}
     try:
         return Scenario(
             name=name,
             description=str(raw.get("description", "")),
             joystick=JoystickProfile.from_points(raw["joystick"]),
-            duration_s=float(raw["duration_s"]),
-            payload_kg=float(raw.get("payload_kg", 0.0)),
-            start_fraction=float(raw.get("start_fraction", 0.05)),
-            overrides={str(k): float(v) for k, v in overrides.items()},
+            duration_s=numbers["duration_s"],
+            payload_kg=numbers.get("payload_kg", 0.0),
+            start_fraction=numbers.get("start_fraction", 0.05),
+            overrides={k.removeprefix("overrides."): v for k, v in values.items()},
             controller=str(raw.get("controller", "baseline")),
         )
     except (TypeError, ValueError) as exc:

@@ -145,7 +145,7 @@ def test_compare_plot(tmp_path, capsys):
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(tmp_path.glob("*.partial*"))
     assert main(["compare", "--plot", str(tmp_path / "x.svg")]) == 2
-    assert "is written as .png" in capsys.readouterr().err
+    assert "must end in .png" in capsys.readouterr().err
 
 
 def test_plant_set_cli(tmp_path, capsys):

@@ -338,3 +338,66 @@ def test_ctrl_c_ends_with_130_and_one_line(tmp_path):
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
     assert err.strip().splitlines()[-1] == "skidsteer: interrupted"  # after the progress lines
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize(
+    "args, target",
+    [
+        (["run", "hold", "--out", "{d}/x.mcap"], "x.mcap"),
+        (["sweep", "hold", "--payload-kg", "0", "--out", "{d}/s"], "s.csv"),
+        (["tradeoff", "--margins-bar", "0", "--horizons", "6", "--out", "{d}/t"], "t.csv"),
+        (["analyze", "--plot", "{d}/f.png"], "f.png"),
+    ],
+)
+def test_output_targets_that_are_directories(tmp_path, args, target):
+    """Checked before any work: one line, exit 2, nothing written, the directory untouched."""
+    (tmp_path / target).mkdir()
+    res = _cli(*[a.format(d=tmp_path) for a in args])
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert "is a directory" in lines[-1] and "Traceback" not in res.stderr
+    assert not list(tmp_path.rglob("*.partial*"))
+    assert (tmp_path / target).is_dir() and not list((tmp_path / target).iterdir())
+
+
+def test_unwritable_directory_as_any_user(tmp_path, monkeypatch, capsys):
+    """The not-writable branch, reached even as root (os.access answers as a user would)."""
+    import os
+
+    from skidsteer import cli
+
+    monkeypatch.setattr(os, "access", lambda path, mode: False)
+    assert cli.main(["run", "hold", "--out", str(tmp_path / "x.mcap")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not writable" in err[0]
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize(
+    "line, needle",
+    [
+        ('payload_kg = "heavy"', "payload_kg='heavy' is not a number"),
+        ("duration_s = true", "duration_s=True is not a number"),
+        ('[overrides]\n"hydraulics.pump.tau_s" = "fast"', "overrides.hydraulics.pump.tau_s='fast'"),
+    ],
+)
+def test_toml_type_errors_name_the_key(tmp_path, line, needle):
+    toml = tmp_path / "s.toml"
+    base = "duration_s = 1.0\njoystick = [[0.0, 0.0]]\n" if "duration_s" not in line else ""
+    base += "joystick = [[0.0, 0.0]]\n" if "duration_s" in line else ""
+    toml.write_text(base + line + "\n")
+    res = _cli("run", str(toml), cwd=tmp_path)
+    assert res.returncode == 2
+    assert needle in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
+
+
+def test_info_points_out_of_range_says_the_range():
+    res = _cli("info", "--points", "5")
+    assert res.returncode == 2
+    assert "allowed 9 to 100" in res.stderr and len(res.stderr) < 300
+
+
+def test_package_has_a_version():
+    import skidsteer
+
+    assert skidsteer.__version__.count(".") >= 2
