@@ -147,6 +147,9 @@ BOOM_FIELDS: tuple[str, ...] = tuple(name for name, _ in _BOOM_SPEC)
 OBSERVER_FIELDS: tuple[str, ...] = tuple(name for name, _ in _OBSERVER_SPEC)
 
 BOOM_TOPIC = "/boom/state"
+# What every reader of a recording needs of /boom/state (older and newer field sets may add
+# or lack others).
+REQUIRED_BOOM_FIELDS = ("t_s", "p_a_pa", "p_b_pa", "dp_pa", "v_mps", "disp_m3", "quadrant")
 OBSERVER_TOPIC = "/observer/state"
 TF_TOPIC = "/tf"
 TF_PARENT_FRAME = "world"
@@ -845,6 +848,13 @@ def write_recording(
 # Reading
 
 
+def _repeated(field: Any) -> bool:
+    # protobuf 6 has is_repeated; earlier releases only the label
+    if hasattr(field, "is_repeated"):
+        return bool(field.is_repeated)
+    return field.label == field.LABEL_REPEATED
+
+
 def _columns_from_messages(msg_type: type[Any], messages: list[Any]) -> dict[str, np.ndarray]:
     """One array per field of the file's own schema (so older/newer field sets still read)."""
     cpp = descriptor_pb2.FieldDescriptorProto
@@ -930,6 +940,15 @@ def _read_recording(path: str | os.PathLike[str]) -> Recording:
             attachments[att.name] = bytes(att.data)
             media_types[att.name] = att.media_type
 
+    descriptor = decoded[BOOM_TOPIC][0].DESCRIPTOR
+    scalar = {f.name for f in descriptor.fields if not f.is_repeated and f.message_type is None}
+    missing = [f for f in REQUIRED_BOOM_FIELDS if f not in scalar]
+    if missing:
+        schema = descriptor.full_name
+        raise ValueError(
+            f"{path}: {BOOM_TOPIC} has schema {schema} without the fields {missing} "
+            "(a recording of another tool?)"
+        )
     boom = _columns_from_messages(*decoded[BOOM_TOPIC])
     observer = (
         _columns_from_messages(*decoded[OBSERVER_TOPIC]) if OBSERVER_TOPIC in decoded else None

@@ -705,3 +705,15 @@ def test_bit_flips_are_refused_or_harmless(tmp_path):
             continue
         assert _same(got, intact), f"bit flip at {offset} changed the data silently"
     assert refused > 100  # most bytes are chunk data, which the CRCs guard
+
+
+def test_a_foreign_schema_on_the_boom_channel_is_refused(tmp_path):
+    """Another tool's /boom/state (here a foxglove FrameTransforms) is named, not decoded."""
+    from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+    from mcap_protobuf.writer import Writer
+
+    path = tmp_path / "foreign.mcap"
+    with open(path, "wb") as fh, Writer(fh) as writer:
+        writer.write_message("/boom/state", FrameTransforms(), log_time=0, publish_time=0)
+    with pytest.raises(ValueError, match=r"foreign\.mcap.*/boom/state has schema .*without"):
+        read_recording(path)
