@@ -249,6 +249,30 @@ def _plant_overrides(items: Sequence[str] | None) -> dict[str, float]:
     return plant_overrides
 
 
+MAX_RUN_STEPS = 10_000_000  # some 2 minutes of stepping and 1.7 GB of recording
+MAX_RECORDING_BYTES = 2e9
+RECORDING_BYTES_PER_STEP = 170.0  # measured: lower-fast, 3 s at 1 ms, 499 kB
+
+
+def _check_run_size(sc, overrides: dict[str, float], allow_large: bool) -> None:
+    """Refuse, before it starts, a run that would take hours or fill a disk (a mistyped
+    timestep), naming its size and the flag that runs it anyway."""
+    from skidsteer.simulation import run_params
+
+    try:
+        rp, _ = run_params(sc, overrides)
+    except (ValueError, KeyError) as exc:
+        raise UsageError(str(exc.args[0] if isinstance(exc, KeyError) else exc)) from None
+    steps = sc.duration_s / rp.simulation.timestep_s
+    size = steps * RECORDING_BYTES_PER_STEP
+    if not allow_large and (steps > MAX_RUN_STEPS or size > MAX_RECORDING_BYTES):
+        raise UsageError(
+            f"{sc.name}: {sc.duration_s:g} s at timestep {rp.simulation.timestep_s:g} s is "
+            f"{steps:.3g} steps and about {size / 1e9:.2g} GB of recording (limits "
+            f"{MAX_RUN_STEPS:.0e} steps, {MAX_RECORDING_BYTES / 1e9:g} GB); --allow-large runs it"
+        )
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from skidsteer.simulation import simulate
 
@@ -262,6 +286,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         out = Path(args.out)
     _check_output(out, "--out", ".mcap")
+    _check_run_size(sc, overrides, args.allow_large)
     try:
         run = simulate(
             sc,
@@ -729,6 +754,11 @@ def build_parser() -> argparse.ArgumentParser:
     _plant_set_arg(s)
     s.add_argument("--seed", type=_seed, default=0)
     s.add_argument("--out", default=None, help="recording path (.mcap)")
+    s.add_argument(
+        "--allow-large",
+        action="store_true",
+        help=f"run beyond {MAX_RUN_STEPS:.0e} steps or {MAX_RECORDING_BYTES / 1e9:g} GB recorded",
+    )
     _controller_arg(s)
     s.add_argument(
         "--view",

@@ -401,3 +401,13 @@ def test_package_has_a_version():
     import skidsteer
 
     assert skidsteer.__version__.count(".") >= 2
+
+
+def test_a_run_too_large_is_refused_before_it_starts(tmp_path):
+    """A mistyped timestep (1 ns: 2e9 steps, some 340 GB) is refused with its size and the
+    flag, in a second, nothing written."""
+    res = _cli("run", "hold", "--set", "simulation.timestep_s=1e-9", cwd=tmp_path)
+    assert res.returncode == 2
+    line = res.stderr.strip()
+    assert "2e+09 steps" in line and "--allow-large" in line and "\n" not in line
+    assert not list(tmp_path.rglob("*.mcap*"))
