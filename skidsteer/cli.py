@@ -21,7 +21,45 @@ class UsageError(Exception):
     """A bad argument: reported in one line, exit status 2."""
 
 
+# Help for the options several commands share, where a command gives none of its own.
+_SHARED_HELP = {
+    "--payload-kg": "payload in the bucket [kg], 0 to 1680 (default: the scenario's)",
+    "--seed": "seed of the sensor noise (same seed, same bytes)",
+    "--json": "print the result as JSON",
+    "--out": "output path",
+    "--set": "override a parameter NAME=VALUE (see `skidsteer params`); repeatable",
+}
+
+
+class _DefaultsFormatter(argparse.HelpFormatter):
+    """Appends "(default: X)" where an option has a default worth saying (not None or False)
+    and its help does not name it already."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if (
+            action.option_strings
+            and "default" not in text
+            and not any(default is v for v in (None, False, argparse.SUPPRESS))
+        ):
+            shown = ",".join(f"{v:g}" for v in default) if isinstance(default, list) else default
+            text += f" (default: {shown})"
+        return text
+
+
 class _Parser(argparse.ArgumentParser):
+    """Errors as UsageError (one line, exit 2); every option's help shows its default."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", _DefaultsFormatter)
+        super().__init__(*args, **kwargs)
+
+    def add_argument(self, *names: Any, **kwargs: Any) -> argparse.Action:
+        if "help" not in kwargs:
+            kwargs["help"] = next((_SHARED_HELP[n] for n in names if n in _SHARED_HELP), None)
+        return super().add_argument(*names, **kwargs)
+
     def error(self, message: str) -> NoReturn:
         raise UsageError(message)
 
@@ -788,7 +826,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_compare)
 
     s = sub.add_parser("tradeoff", help="observer lead and false alarms vs alarm margin, horizon")
-    s.add_argument("--margins-bar", type=_number_list, default=_number_list("0,1,2,3,4,6"))
+    s.add_argument(
+        "--margins-bar",
+        type=_number_list,
+        default=_number_list("0,1,2,3,4,6"),
+        help="alarm margins to try [bar], a comma list",
+    )
     s.add_argument(
         "--horizons",
         type=_number_list,
@@ -822,7 +865,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("analyze", help="the linear model: Table 1 poles, Fig. 5 band, Eq. 24-25")
     s.add_argument("--payload-kg", type=_payload, default=None)
-    s.add_argument("--phi-rad", type=_finite, default=None)
+    s.add_argument(
+        "--phi-rad", type=_finite, default=None, help="boom angle of the operating point [rad]"
+    )
     s.add_argument("--set", action="append", metavar="NAME=VALUE")
     s.add_argument("--plot", default=None, help="write a Fig. 5-style PNG")
     s.add_argument("--json", action="store_true")

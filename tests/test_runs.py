@@ -411,3 +411,15 @@ def test_a_run_too_large_is_refused_before_it_starts(tmp_path):
     line = res.stderr.strip()
     assert "2e+09 steps" in line and "--allow-large" in line and "\n" not in line
     assert not list(tmp_path.rglob("*.mcap*"))
+
+
+def test_every_option_says_what_it_is():
+    import argparse
+
+    from skidsteer.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    for name, parser in sub.choices.items():
+        for action in parser._actions:
+            if action.option_strings and action.option_strings != ["-h", "--help"]:
+                assert action.help, (name, action.option_strings)
