@@ -592,13 +592,10 @@ def _write_columns_csv(columns: dict[str, np.ndarray], out: Path) -> None:
     """One column per signal (names carry their SI unit), written to a temporary name first."""
     names = list(columns)
     table = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
-    tmp = out.with_name(out.name + ".partial")
-    try:
+    from skidsteer.atomic import atomic_target
+
+    with atomic_target(out) as tmp:
         np.savetxt(tmp, table, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
-        tmp.replace(out)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 def _number_list(text: str) -> list[float]:

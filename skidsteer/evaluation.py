@@ -14,6 +14,7 @@ import numpy as np
 from hydraulics.circuit import HydraulicParams
 from observer import scoring
 from observer.predictive import ObserverParams, replay
+from skidsteer.atomic import atomic_target
 from skidsteer.params import RunParams
 from skidsteer.recording import read_recording
 
@@ -132,12 +133,10 @@ def sweep_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
-    tmp = path.with_name(path.name + ".partial")
-    with tmp.open("w", newline="") as fh:
+    with atomic_target(path) as tmp, tmp.open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    tmp.replace(path)
 
 
 def plot_sweep(rows: list[dict[str, Any]], path: Path, title: str) -> None:
@@ -171,10 +170,9 @@ def plot_sweep(rows: list[dict[str, Any]], path: Path, title: str) -> None:
         a.grid(True, lw=0.3)
     fig.suptitle(title)
     fig.tight_layout()
-    tmp = path.with_name(path.stem + ".partial.png")
-    fig.savefig(tmp, dpi=90)
+    with atomic_target(path) as tmp:
+        fig.savefig(tmp, dpi=90)
     plt.close(fig)
-    tmp.replace(path)
 
 
 def print_progress(done: int, total: int) -> None:
@@ -359,10 +357,9 @@ def plot_tradeoff(rows: list[dict[str, Any]], path: Path) -> None:
         fontsize=8,
     )
     fig.tight_layout()
-    tmp = path.with_name(path.stem + ".partial.png")
-    fig.savefig(tmp, dpi=90)
+    with atomic_target(path) as tmp:
+        fig.savefig(tmp, dpi=90)
     plt.close(fig)
-    tmp.replace(path)
 
 
 def control_metrics(run: Any) -> dict[str, float]:

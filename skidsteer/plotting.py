@@ -6,6 +6,8 @@ from pathlib import Path
 
 import matplotlib
 
+from skidsteer.atomic import atomic_target
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
@@ -110,8 +112,7 @@ def plot_control_comparison(runs: dict[float, dict[str, object]], out: str | Pat
     ax[2, 0].set_ylabel("quadrant")
     fig.tight_layout()
     out = Path(out)
-    tmp = out.with_name(out.stem + ".partial.png")
-    fig.savefig(tmp, dpi=80)
+    with atomic_target(out) as tmp:
+        fig.savefig(tmp, dpi=80)
     plt.close(fig)
-    tmp.replace(out)
     return out

@@ -717,3 +717,19 @@ def test_a_foreign_schema_on_the_boom_channel_is_refused(tmp_path):
         writer.write_message("/boom/state", FrameTransforms(), log_time=0, publish_time=0)
     with pytest.raises(ValueError, match=r"foreign\.mcap.*/boom/state has schema .*without"):
         read_recording(path)
+
+
+def test_atomic_target_keeps_the_old_file_on_failure(tmp_path):
+    from skidsteer.atomic import atomic_target
+
+    target = tmp_path / "table.csv"
+    target.write_text("old")
+    with pytest.raises(KeyboardInterrupt):
+        with atomic_target(target) as tmp:
+            tmp.write_text("half")
+            raise KeyboardInterrupt
+    assert target.read_text() == "old" and sorted(tmp_path.iterdir()) == [target]
+    with atomic_target(target) as tmp:
+        assert tmp.suffix == ".csv"  # writers that pick the format by the suffix still can
+        tmp.write_text("new")
+    assert target.read_text() == "new" and sorted(tmp_path.iterdir()) == [target]
