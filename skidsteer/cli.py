@@ -89,28 +89,26 @@ def _finite(text: str) -> float:
     return value
 
 
-def _points(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"--points {text!r} is not a whole number; 9 to 100"
-        ) from None
-    if not 9 <= value <= 100:
-        raise argparse.ArgumentTypeError(f"--points {value}: allowed 9 to 100")
-    return value
+def _whole(flag: str, lo: int, hi: int | None = None) -> Any:
+    """An argparse type: a whole number from ``lo`` (to ``hi``), the error naming the range."""
+    allowed = f"{lo} to {hi}" if hi is not None else f"{lo} or more"
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{flag} {text!r} is not a whole number; allowed: {allowed}"
+            ) from None
+        if value < lo or (hi is not None and value > hi):
+            raise argparse.ArgumentTypeError(f"{flag} {value}: allowed {allowed}")
+        return value
+
+    return parse
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"--seed {text!r} is not an integer; allowed: 0 or more"
-        ) from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"--seed {value} is negative; allowed: 0 or more")
-    return value
+_points = _whole("--points", 9, 100)
+_seed = _whole("--seed", 0)
 
 
 def parse_overrides(
