@@ -623,11 +623,8 @@ def _make_kernels(
         )
 
     @jit
-    def oil_flows(V, pa, pb, pl, ya, yb, c):
-        """:func:`network` at a state (the valves and densities evaluated here)."""
-        ra, _ = density(pa, c)
-        rb, _ = density(pb, c)
-        rl, _ = density(pl, c)
+    def network_at(V, pa, pb, pl, ya, yb, ra, rb, rl, c):
+        """:func:`network` with both valves evaluated, given the densities."""
         return network(
             V,
             pa,
@@ -640,6 +637,14 @@ def _make_kernels(
             valve(pb, pa, yb, pl, rb, rl, c),
             c,
         )
+
+    @jit
+    def oil_flows(V, pa, pb, pl, ya, yb, c):
+        """:func:`network` at a state (the valves and densities evaluated here)."""
+        ra, _ = density(pa, c)
+        rb, _ = density(pb, c)
+        rl, _ = density(pl, c)
+        return network_at(V, pa, pb, pl, ya, yb, ra, rb, rl, c)
 
     @jit
     def volumes(x, c):
@@ -751,42 +756,9 @@ def _make_kernels(
         cols = (
             network(V, pa, pb, pl, ra, rb, rl, valve(pa, pb, ya + e4, pl, ra, rl, c), val_b, c),
             network(V, pa, pb, pl, ra, rb, rl, val_a, valve(pb, pa, yb + e5, pl, rb, rl, c), c),
-            network(
-                V,
-                pa_,
-                pb,
-                pl,
-                ra_,
-                rb,
-                rl,
-                valve(pa_, pb, ya, pl, ra_, rl, c),
-                valve(pb, pa_, yb, pl, rb, rl, c),
-                c,
-            ),
-            network(
-                V,
-                pa,
-                pb_,
-                pl,
-                ra,
-                rb_,
-                rl,
-                valve(pa, pb_, ya, pl, ra, rl, c),
-                valve(pb_, pa, yb, pl, rb_, rl, c),
-                c,
-            ),
-            network(
-                V,
-                pa,
-                pb,
-                pl_,
-                ra,
-                rb,
-                rl_,
-                valve(pa, pb, ya, pl_, ra, rl_, c),
-                valve(pb, pa, yb, pl_, rb, rl_, c),
-                c,
-            ),
+            network_at(V, pa_, pb, pl, ya, yb, ra_, rb, rl, c),
+            network_at(V, pa, pb_, pl, ya, yb, ra, rb_, rl, c),
+            network_at(V, pa, pb, pl_, ya, yb, ra, rb, rl_, c),
         )
         vol_a, vol_b = volumes(x, c)
         va0, vb0 = volumes(x - 0.5 * h * v, c)

@@ -199,3 +199,13 @@ def test_limit_cycle_is_converged_at_the_default_timestep(empty_fast_lowering):
     )
     for key in coarse:
         assert coarse[key] == pytest.approx(fine[key], rel=0.05), (key, coarse, fine)
+
+
+def test_pilot_piston_rests_on_its_stops():
+    """Its stroke: retracted 0.1 lift short of the poppet (pilot below p_L), and at full lift
+    a stiff stop (100 bar moves it 13 um, 0.005 lift; 350 bar of pilot force here, within the
+    stops' 0.01-lift rounding)."""
+    y_back, _ = check_valve_static_opening(P_L0 + 50e5, P_L0 - 10e5, P_L0, CV)
+    assert -0.1 - 0.02 < float(y_back) < -0.1 + 0.02  # the stop rounded over 0.01 lift
+    y_full, opening = check_valve_static_opening(P_L0, P_L0 + 100e5, P_L0, CV)
+    assert 1.0 < float(y_full) < 1.0 + 0.03 and float(opening) > 0.99
