@@ -274,7 +274,9 @@ def sweep_figures(n_payloads: int, workers: int):
 def fleet_bare_s(payloads: list[float], steps: int) -> float:
     """The floor under any batch: MuJoCo alone stepping the 64-machine fleet model (each boom
     held by a constant generalised force, no callbacks, no Python between the steps)."""
-    fleet = batch.Fleet(payloads, 1e-3)
+    from skidsteer.fleet import Fleet
+
+    fleet = Fleet(payloads, 1e-3)
     m, d = fleet.model, fleet.data
     lo, hi = fleet.lift_range_rad
     fleet.pose(0.5 * (lo + hi))

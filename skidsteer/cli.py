@@ -580,15 +580,17 @@ def cmd_export(args: argparse.Namespace) -> int:
         if not columns:
             continue
         out = stem.with_name(f"{stem.name}.{name}.csv")
-        _write_columns_csv(columns, out)
+        _write_columns_csv(columns, out, name)
         written.append(str(out))
     print("\n".join(written))
     return 0
 
 
-def _write_columns_csv(columns: dict[str, np.ndarray], out: Path) -> None:
+def _write_columns_csv(columns: dict[str, np.ndarray], out: Path, channel: str) -> None:
     """One column per signal (names carry their SI unit), written to a temporary name first."""
-    names = list(columns)
+    from skidsteer.signals import csv_columns
+
+    names = csv_columns(columns, channel)  # type: ignore[arg-type]
     table = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
     from skidsteer.atomic import atomic_target
 

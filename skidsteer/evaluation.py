@@ -14,15 +14,12 @@ import numpy as np
 from hydraulics.circuit import HydraulicParams
 from observer import scoring
 from observer.predictive import ObserverParams, replay
+from skidsteer import signals
 from skidsteer.atomic import atomic_target
 from skidsteer.params import RunParams
 from skidsteer.recording import read_recording
 
-PREDICTORS = {
-    "observer": ("dp_pred_pa", "alarm"),
-    "constant_input": ("dp_pred_constant_pa", "alarm_constant"),
-    "extrapolated_input": ("dp_pred_extrapolated_pa", "alarm_extrapolated"),
-}
+PREDICTORS = signals.predictors()  # name -> (prediction, alarm) columns
 
 
 def score_arrays(

@@ -59,7 +59,7 @@ from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import mcap.writer as _mcap_writer
 import numpy as np
@@ -91,6 +91,9 @@ from mcap.writer import CompressionType
 from mcap_protobuf.decoder import DecoderFactory
 from mcap_protobuf.schema import build_file_descriptor_set
 
+from skidsteer import signals
+from skidsteer.signals import FieldKind
+
 __all__ = [
     "ATTACHMENT_MEDIA_TYPES",
     "BOOM_FIELDS",
@@ -108,43 +111,15 @@ __all__ = [
     "write_recording",
 ]
 
-FieldKind = Literal["double", "int32", "bool"]
-
-# Field order is the protobuf field-number order (1, 2, ...): append new fields at the end so
-# old recordings stay readable.
-_BOOM_SPEC: tuple[tuple[str, FieldKind], ...] = (
-    ("t_s", "double"),
-    ("phi_rad", "double"),
-    ("x_m", "double"),
-    ("v_mps", "double"),
-    ("p_a_pa", "double"),
-    ("p_b_pa", "double"),
-    ("dp_pa", "double"),
-    ("p_charge_pa", "double"),
-    ("disp_m3", "double"),
-    ("disp_cmd_m3", "double"),
-    ("operator_cmd", "double"),
-    ("quadrant", "int32"),
-    ("load_force_n", "double"),
-    ("m_eq_kg", "double"),
-    ("friction_n", "double"),
-    ("cylinder_force_n", "double"),
-    ("charge_flow_m3_s", "double"),
+# The fields of each message, from the one signal table (its order is the field-number order).
+_BOOM_SPEC: tuple[tuple[str, FieldKind], ...] = tuple(
+    (sig.name, sig.kind) for sig in signals.channel("boom")
 )
-_OBSERVER_SPEC: tuple[tuple[str, FieldKind], ...] = (
-    ("t_s", "double"),
-    ("dp_hat_pa", "double"),
-    ("dp_pred_pa", "double"),
-    ("horizon_s", "double"),
-    ("load_force_hat_n", "double"),
-    ("alarm", "bool"),
-    ("dp_pred_constant_pa", "double"),
-    ("dp_pred_extrapolated_pa", "double"),
-    ("alarm_constant", "bool"),
-    ("alarm_extrapolated", "bool"),
+_OBSERVER_SPEC: tuple[tuple[str, FieldKind], ...] = tuple(
+    (sig.name, sig.kind) for sig in signals.channel("observer")
 )
-BOOM_FIELDS: tuple[str, ...] = tuple(name for name, _ in _BOOM_SPEC)
-OBSERVER_FIELDS: tuple[str, ...] = tuple(name for name, _ in _OBSERVER_SPEC)
+BOOM_FIELDS: tuple[str, ...] = signals.names("boom")
+OBSERVER_FIELDS: tuple[str, ...] = signals.names("observer")
 
 BOOM_TOPIC = "/boom/state"
 # What every reader of a recording needs of /boom/state (older and newer field sets may add
@@ -196,12 +171,16 @@ Payloads = np.ndarray | list[bytes]
 TfArrays = tuple[np.ndarray, list[str], np.ndarray, np.ndarray]
 
 
-def _build_file() -> descriptor_pb2.FileDescriptorProto:
+def file_descriptor(
+    table: Sequence[signals.Signal] = signals.SIGNALS,
+) -> descriptor_pb2.FileDescriptorProto:
+    """The protobuf file of the recording's two messages, one field per signal of ``table``."""
     fdp = descriptor_pb2.FileDescriptorProto(
         name=PROTO_FILE_NAME, package="skidsteer", syntax="proto3"
     )
-    for msg_name, spec in (("BoomState", _BOOM_SPEC), ("ObserverState", _OBSERVER_SPEC)):
+    for msg_name, chan in (("BoomState", "boom"), ("ObserverState", "observer")):
         msg = fdp.message_type.add(name=msg_name)
+        spec = [(sig.name, sig.kind) for sig in signals.channel(chan, table)]
         for number, (name, kind) in enumerate(spec, start=1):
             msg.field.add(
                 name=name,
@@ -213,7 +192,7 @@ def _build_file() -> descriptor_pb2.FileDescriptorProto:
     return fdp
 
 
-_FILE_PROTO = _build_file()
+_FILE_PROTO = file_descriptor()
 # A private pool, so that re-importing this module never clashes with the default pool.
 _POOL = descriptor_pool.DescriptorPool()
 _POOL.Add(_FILE_PROTO)

@@ -1,7 +1,18 @@
-"""The simulation loop: operator -> delay -> control -> pump -> MuJoCo, with sensors and logging.
+"""The run loop, one for one machine or many: operator -> delay -> control -> pump -> MuJoCo,
+with sensors, the observer and logging.
 
-One plant step per ``simulation.timestep_s`` (1 ms); the digital controller (and the observer,
-when there is one) every ``control.period_s`` (5 ms), holding V_d in between (zero-order hold).
+One plant step per ``simulation.timestep_s`` (1 ms); the digital controller (and the observer)
+every ``control.period_s`` (5 ms), holding V_d in between (zero-order hold). The machines are a
+:class:`~skidsteer.fleet.Fleet` (one MjModel, one circuit per machine, served by the compiled
+actuator callback), so one ``mj_step(nstep=...)`` advances every machine between two events
+(a control sample, a /tf sample, the transport delay handing on a command). :func:`simulate`
+is the fleet of one; :func:`skidsteer.batch.simulate_batch` runs many, and each of its runs is
+the one :func:`simulate` returns, bit for bit (see :class:`BatchEndStopWarning` for the one
+exception).
+
+The control sample is vectorised over machines: sensors and controllers are one object per
+machine where they hold state or noise, the observers one
+:class:`~observer.batched.BatchedObserver` (the streaming observer's kernels compiled).
 """
 
 from __future__ import annotations
@@ -10,6 +21,7 @@ import dataclasses
 import math
 import numbers
 import time
+import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
@@ -17,6 +29,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from hydraulics.actuator import HydraulicActuator
 from hydraulics.circuit import (
     DISP,
     N_STATES,
@@ -31,11 +44,9 @@ from hydraulics.circuit import (
     quadrant,
 )
 from hydraulics.friction import friction_force
-from observer.predictive import (
-    KinematicSchedule,
-    PredictiveObserver,
-    alarm,
-)
+from observer.batched import BatchedObserver
+from observer.predictive import KinematicSchedule, PredictiveObserver
+from skidsteer import signals
 from skidsteer.control import (
     BaselineVelocityController,
     DelayLine,
@@ -43,46 +54,17 @@ from skidsteer.control import (
     samples,
 )
 from skidsteer.energy import energy_balance
-from skidsteer.machine import BOOM_JOINT, PAYLOAD_MAX_KG, Machine
+from skidsteer.fleet import Fleet
+from skidsteer.machine import PAYLOAD_MAX_KG, Machine
 from skidsteer.params import RunParams
-from skidsteer.plant import Plant
+from skidsteer.plant import holding_state
 from skidsteer.scenarios import Scenario, resolve, with_payload
 from skidsteer.sensors import Sensors
+from skidsteer.signals import TF_BODIES
 
-BOOM_SIGNALS = (
-    "t_s",
-    "phi_rad",
-    "x_m",
-    "v_mps",
-    "p_a_pa",
-    "p_b_pa",
-    "dp_pa",
-    "p_charge_pa",
-    "disp_m3",
-    "disp_cmd_m3",
-    "operator_cmd",
-    "quadrant",
-    "load_force_n",
-    "m_eq_kg",
-    "friction_n",
-    "cylinder_force_n",
-    "charge_flow_m3_s",
-)
-TF_BODIES = ("boom", "bucket", "payload")
-OBSERVER_SIGNALS = (
-    "t_s",
-    "dp_hat_pa",
-    "dp_pred_pa",
-    "horizon_s",
-    "load_force_hat_n",
-    "alarm",
-    "dp_pred_constant_pa",
-    "dp_pred_extrapolated_pa",
-    "alarm_constant",
-    "alarm_extrapolated",
-)
-# What the loop collects per control sample (the horizon is a constant), in that order.
-OBSERVER_COLUMNS = tuple(k for k in OBSERVER_SIGNALS if k != "horizon_s")
+BOOM_SIGNALS = signals.names("boom")
+OBSERVER_SIGNALS = signals.names("observer")
+_OBSERVER_BOOLS = tuple(s.name for s in signals.channel("observer") if s.kind == "bool")
 
 
 @dataclass
@@ -184,16 +166,6 @@ def kinematic_schedule() -> KinematicSchedule:
     return _SCHEDULE
 
 
-def gravity_torque_nm(mach: Machine, subtree_com: np.ndarray) -> np.ndarray:
-    """Machine.gravity_torque_nm for logged centres of mass of the boom subtree (T, 3), all at
-    once: the subtree's weight at its centre of mass (the frame is welded: axis and anchor are
-    fixed). Equal to the per-body sum to rounding (5e-16 relative)."""
-    m, d = mach.model, mach.data
-    joint = m.joint(BOOM_JOINT).id
-    weight = m.body_subtreemass[mach.boom_body_id] * m.opt.gravity
-    return -(np.cross(subtree_com - d.xanchor[joint], weight) @ d.xaxis[joint])
-
-
 def boom_signals(
     t_s: np.ndarray,
     states: np.ndarray,
@@ -209,10 +181,9 @@ def boom_signals(
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """The ``/boom/state`` columns (in ``BOOM_SIGNALS`` order) and the energy balance of a
     run, from its logged circuit states (T, N_STATES) and motion (T,): the derived signals
-    are the same pure functions as the step, vectorised over the run. The batch passes many
-    machines at once, (M, T, N_STATES) and (M, T) (``t_s`` and ``operator_cmd`` stay (T,)):
-    the same element-wise arithmetic, so the same bits per machine. Shared by simulate() and
-    the batch, so both derive them alike."""
+    are the same pure functions as the step, vectorised over the run. Many machines come at
+    once, (M, T, N_STATES) and (M, T) (``t_s`` and ``operator_cmd`` stay (T,)): the same
+    element-wise arithmetic, so the same bits per machine."""
     states = np.ascontiguousarray(states)
     out: dict[str, np.ndarray] = dict.fromkeys(BOOM_SIGNALS)  # the canonical column order
     out["t_s"] = t_s
@@ -302,6 +273,311 @@ def next_event(k: int, n_steps: int, ctl_every: int, tf_every: int, n_transport:
     )
 
 
+class BatchEndStopWarning(UserWarning):
+    """Some machine of a batch reached an end stop: its run may differ from ``simulate()``.
+
+    While machines sit on an end stop (an active tendon or joint limit) MuJoCo's constraint
+    solve of the fleet can round differently from the single runs', and the stiff stop
+    amplifies that: exact for the empty and rated machines of tests/test_batch.py, but a
+    1200 kg machine pressed into both stops next to 300 and 1680 kg ones differs by up to 5 %
+    of its dp range (and 2e-4 at 1680 kg). The built-in scenarios never reach the stops.
+    """
+
+
+def simulate_machines(
+    scenarios: list[Scenario],
+    payloads: list[float],
+    overrides: dict[str, float] | None,
+    seeds: list[int],
+    params: RunParams | None,
+    plants: list[dict[str, float]],
+) -> list[Run]:
+    """The run loop: one run per machine, machine i carrying ``payloads[i]``, ``seeds[i]``
+    (its sensor noise) and ``plants[i]`` (its ``hydraulics.*`` overrides) and following
+    ``scenarios[i]``'s joystick. The scenarios share duration, start, controller and overrides
+    (one clock, one observer design); see :func:`skidsteer.batch.simulate_batch` for the
+    argument checks of the public entry."""
+    # -- the set-up, once ----------------------------------------------------------------------
+    sc0 = scenarios[0]
+    scs = [with_payload(sc, p) for sc, p in zip(scenarios, payloads)]
+    for s in seeds:
+        if isinstance(s, bool) or not isinstance(s, numbers.Integral) or s < 0:
+            raise ValueError(f"seed={s!r} must be a non-negative integer")
+    seeds = [int(s) for s in seeds]
+    rp, ctl_every = run_params(sc0, overrides, params)
+    hp = rp.hydraulics  # what the observers and the controllers are designed with
+    # The machines' hydraulics, one parameter object per distinct set of overrides.
+    plant_keys = [tuple(sorted(po.items())) for po in plants]
+    by_key = {key: plant_params(rp, dict(key)) for key in dict.fromkeys(plant_keys)}
+    plant_hps = [by_key[key] for key in plant_keys]
+    dt = rp.simulation.timestep_s
+    N = len(payloads)
+    sensors = [Sensors(rp.sensors, np.random.default_rng(s)) for s in seeds]
+    predictive = sc0.controller == "predictive"
+
+    def make_controller():
+        if predictive:
+            return PredictiveVelocityController(hp, rp.control, rp.predictive)
+        return BaselineVelocityController(hp, rp.control)
+
+    sp = rp.sensors
+    noisy_measure = bool(
+        sp.pressure_noise_pa
+        or sp.displacement_noise_m3
+        or sp.position_noise_m
+        or sp.pressure_quantum_pa
+    )
+    n_steps = int(math.floor(sc0.duration_s / dt + 0.5))
+    t_steps = np.arange(n_steps) * dt
+    joysticks = [sc.joystick(t_steps) for sc in scenarios]
+    shared_joystick = all(np.array_equal(j, joysticks[0]) for j in joysticks[1:])
+    joystick = joysticks[0] if shared_joystick else np.stack(joysticks)  # (T,) or (N, T)
+    # One controller and one reference line for all unless they hold per-machine state.
+    # (different commands alone need none: the baseline plans arrays of commands)
+    per_machine = predictive or bool(sp.command_noise)
+    controllers = [make_controller() for _ in range(N if per_machine else 1)]
+    n_ref = samples(rp.control.reference_delay_s, rp.control.period_s)
+    references = [DelayLine(n_ref) for _ in controllers]
+
+    op = rp.observer
+    template = PredictiveObserver(hp, op, kinematic_schedule() if op.scheduled >= 0.5 else None)
+    obs = BatchedObserver(template, N)
+    n_h = template.n
+
+    n_obs = (n_steps + ctl_every - 1) // ctl_every
+    ob = {k: np.zeros((n_obs, N)) for k in OBSERVER_SIGNALS}
+    tf_every = max(1, samples(1.0 / rp.simulation.tf_rate_hz, dt))
+    n_tf = (n_steps + tf_every - 1) // tf_every
+    tf_t = np.zeros(n_tf)
+    tf_pos = np.zeros((n_tf, N, len(TF_BODIES), 3))
+    tf_quat = np.zeros((n_tf, N, len(TF_BODIES), 4))
+
+    # -- the machines, at rest at phi0 with the circuit holding the load ------------------------
+    fleet = Fleet(payloads, dt)
+    m, d = fleet.model, fleet.data
+    for plant_hp in by_key.values():
+        if abs(fleet.stroke_m - plant_hp.cylinder.stroke_m) > 1e-3:
+            raise ValueError(
+                f"hydraulics.cylinder.stroke_m={plant_hp.cylinder.stroke_m!r} does not match "
+                f"the model's tendon range {fleet.stroke_m:.4f} m (models/skidsteer.xml)"
+            )
+    lo, hi = fleet.lift_range_rad
+    end_margin_rad = 0.02  # start clear of the end stops
+    phi0 = lo + end_margin_rad + sc0.start_fraction * (hi - lo - 2 * end_margin_rad)
+    native = rp.simulation.native >= 0.5
+    retracted = fleet.retracted_length_m
+    if native:
+        from hydraulics import native as nat
+
+        int_slots = np.zeros((N, nat.I_SIZE), dtype=np.int64)
+        float_slots = np.zeros((N, nat.F_SIZE))
+    actuators: list[HydraulicActuator] = []
+    probes: list[list[tuple[np.ndarray, int]]] = []
+    fleet.pose(phi0)
+    loads = fleet.load_force_n()
+    j_d = np.array([fleet.j_d_kg_m2(i) for i in range(N)])
+    com = d.subtree_com.reshape(-1)
+    for i in range(N):
+        plant_hp = plant_hps[i]
+        act = HydraulicActuator(
+            m,
+            d,
+            plant_hp,
+            fleet.lift_names[i],
+            retracted,
+            native=native,
+            slots=(int_slots[i], float_slots[i]) if native else None,
+        )
+        act.set_state(holding_state(plant_hp, float(loads[i])))
+        actuators.append(act)
+        lift = int(fleet.lift_ids[0][i])
+        c3 = 3 * int(fleet.boom_body[i])
+        # What the actuator logs each step (its probes), for this machine's rows.
+        probes.append(
+            [
+                (d.qpos, int(fleet.boom_qpos[i])),
+                (d.actuator_length, lift),
+                (d.actuator_velocity, lift),
+                (d.actuator_moment, int(fleet.moment_adr[i])),
+                (com, c3),
+                (com, c3 + 1),
+                (com, c3 + 2),
+            ]
+        )
+    d.time = 0.0
+    o_cmd = np.zeros((N, n_steps))  # V_d per machine and step (held between control samples)
+    margin, arm = op.alarm_margin_pa, op.alarm_arm_pa
+    n_transport = samples(rp.control.transport_delay_s, dt)  # D/A delay in plant steps
+    disp_cmd: Any = np.zeros(N)
+    u_prev: Any = 0.0
+
+    act_index, lift0 = fleet.act_index, fleet.lift_ids[0]
+    installed: list[HydraulicActuator] = []
+    wall0 = time.perf_counter()
+    try:
+        for act in actuators:
+            installed.append(act.install())
+        mujoco.mj_forward(m, d)  # the callbacks' first evaluation, as Plant.install
+        # (N, T, columns): machines lead, as boom_signals takes them; each logs its block.
+        logged = np.empty((N, n_steps, N_STATES + len(probes[0])))
+        for act, pr, block in zip(actuators, probes, logged):
+            act.start_log(n_steps, pr, out=block)
+        k = 0
+        at_stop = False  # a limit constraint active at some event
+        while k < n_steps:
+            if k % ctl_every == 0:
+                t = k * dt
+                S = d.act[act_index]  # (N_STATES, N): row j is state j of every machine
+                x_meas = d.actuator_length[lift0] - retracted
+                if noisy_measure:
+                    ys = [
+                        sensors[i].measure(
+                            float(S[DISP][i]), float(S[P_A][i]), float(S[P_B][i]), xm
+                        )
+                        for i, xm in enumerate(x_meas.tolist())
+                    ]
+                    y0, y1, y2, y_x = (np.array(col) for col in zip(*ys))
+                else:
+                    y0, y1, y2, y_x = S[DISP], S[P_A], S[P_B], x_meas
+                u_raw: Any = float(joystick[k]) if shared_joystick else joystick[:, k]
+                if per_machine:
+                    planned_l, future_l = [], []
+                    for i, (ctl, ref) in enumerate(zip(controllers, references)):
+                        u_i = u_raw if shared_joystick else float(u_raw[i])
+                        u_delayed = ref.push(sensors[i].joystick(u_i))
+                        planned_i, queued = ctl.plan_m3(
+                            u_delayed, ref.contents(), float(obs.load[i]), float(y2[i])
+                        )
+                        planned_l.append(planned_i)
+                        future_l.append(
+                            (queued + [queued[-1] if queued else planned_i] * n_h)[: n_h - 1]
+                        )
+                    planned: Any = np.array(planned_l)
+                    future = [np.array(col) for col in zip(*future_l)] if n_h > 1 else []
+                else:
+                    ctl, ref = controllers[0], references[0]
+                    u_delayed = ref.push(sensors[0].joystick(u_raw))
+                    planned, queued = ctl.plan_m3(u_delayed, ref.contents())
+                    future = (queued + [queued[-1] if queued else planned] * n_h)[: n_h - 1]
+                i_ob = k // ctl_every
+                pred = obs.update(y0, y1, y2, planned, future, y_x)
+                ob["dp_pred_pa"][i_ob] = pred
+                dp_meas = y1 - y2
+                disp_cmd = planned
+                if predictive:
+                    disp_cmd = np.array(
+                        [
+                            ctl.govern_m3(planned_l[i], dpm, pr)
+                            for i, (ctl, dpm, pr) in enumerate(
+                                zip(controllers, dp_meas.tolist(), ob["dp_pred_pa"][i_ob])
+                            )
+                        ]
+                    )
+                    changed = disp_cmd != planned
+                    if changed.any():
+                        obs.shift_input(changed, disp_cmd - planned)
+                const, extra, alarms = obs.baselines(disp_cmd, u_prev, dp_meas, pred, margin, arm)
+                u_prev = disp_cmd
+                ob["dp_pred_constant_pa"][i_ob] = const
+                ob["dp_pred_extrapolated_pa"][i_ob] = extra
+                ob["t_s"][i_ob] = t
+                ob["dp_hat_pa"][i_ob] = obs.dp_hat
+                ob["load_force_hat_n"][i_ob] = obs.load
+                ob["alarm"][i_ob] = alarms[0]
+                ob["alarm_constant"][i_ob] = alarms[1]
+                ob["alarm_extrapolated"][i_ob] = alarms[2]
+            if k % tf_every == 0:
+                i_tf = k // tf_every
+                tf_t[i_tf] = k * dt
+                # The poses MuJoCo holds between steps are from the last step's start: bring
+                # them to t_k (changes nothing the next step uses: it recomputes them).
+                mujoco.mj_kinematics(m, d)
+                tf_pos[i_tf] = d.xpos[fleet.tf_body]
+                tf_quat[i_tf] = d.xquat[fleet.tf_body]
+            nxt = next_event(k, n_steps, ctl_every, tf_every, n_transport)
+            o_cmd[:, k:nxt] = np.reshape(disp_cmd, (-1, 1))
+            applied = o_cmd[:, k - n_transport] if k >= n_transport else 0.0
+            if native:
+                float_slots[:, nat.F_CMD] = applied
+            else:
+                for act, u in zip(actuators, np.broadcast_to(applied, (N,)).tolist()):
+                    act.disp_cmd_m3 = u
+            mujoco.mj_step(m, d, nstep=nxt - k)
+            at_stop = at_stop or d.nefc > 0
+            k = nxt
+        rows = [act.stop_log() for act in actuators]
+    finally:
+        for act in installed:
+            act.uninstall()
+    wall = time.perf_counter() - wall0
+    if any(r != n_steps for r in rows):
+        raise RuntimeError(f"the actuators logged {min(rows)} of {n_steps} steps")
+    if at_stop and N > 1:
+        warnings.warn(
+            f"{sc0.name}: a machine of this batch reached an end stop; there the fleet's "
+            "constraint solve can differ from simulate() (see BatchEndStopWarning)",
+            BatchEndStopWarning,
+            stacklevel=3,
+        )
+
+    # -- per run: the derived signals, for all machines at once -------------------------------
+    # (one call per distinct plant: the derived signals take the parameters as scalars)
+    pose = logged[:, :, N_STATES + 1 :]
+    arms = pose[:, :, 2]
+    torque = fleet.gravity_torque_nm(pose[:, :, 3:6])
+    outs: list[dict[str, np.ndarray]] = [{} for _ in range(N)]
+    energy_of: list[dict[str, float]] = [{} for _ in range(N)]
+    for key, plant_hp in by_key.items():
+        # all machines alike (the usual sweep): a view, not a gathered copy of the log
+        rows_of: Any = (
+            slice(None)
+            if len(by_key) == 1
+            else np.array([i for i in range(N) if plant_keys[i] == key])
+        )
+        columns, energies = boom_signals(
+            np.arange(n_steps) * dt,
+            logged[rows_of, :, :N_STATES],
+            phi_rad=logged[rows_of, :, N_STATES],
+            x_m=pose[rows_of, :, 0] - retracted,
+            v_mps=pose[rows_of, :, 1],
+            disp_cmd_m3=o_cmd[rows_of],
+            operator_cmd=joystick if shared_joystick else joystick[rows_of],
+            load_force_n=torque[rows_of] / arms[rows_of],
+            m_eq_kg=j_d[rows_of, None] / (arms[rows_of] * arms[rows_of]),
+            params=plant_hp,
+        )
+        for r, i in enumerate(range(N) if len(by_key) == 1 else rows_of.tolist()):
+            # Machine i's row of each (M, T) column (a view: contiguous), the shared copied.
+            outs[i] = {k: v[r] if v.ndim == 2 else v.copy() for k, v in columns.items()}
+            energy_of[i] = {k: float(v[r]) for k, v in energies.items()}
+    runs = []
+    for i in range(N):
+        out, energy = outs[i], energy_of[i]
+        o = {key: ob[key][:, i].copy() for key in OBSERVER_SIGNALS}
+        o["horizon_s"][:] = op.horizon_s
+        for key in _OBSERVER_BOOLS:
+            o[key] = o[key].astype(bool)
+        run = Run(
+            scs[i],
+            rp,
+            seeds[i],
+            out,
+            tf_t.copy(),
+            TF_BODIES,
+            np.ascontiguousarray(tf_pos[:, i]),
+            np.ascontiguousarray(tf_quat[:, i]),
+            wall / N,
+            observer=o,
+        )
+        run.extra["controller"] = controllers[0].name
+        run.extra["energy_j"] = energy
+        run.extra["circuit_state"] = logged[i, :, :N_STATES].copy()
+        if plants[i]:
+            run.extra["plant_overrides"] = dict(plant_keys[i])
+        runs.append(run)
+    return runs
+
+
 def simulate(
     scenario: Scenario | str,
     payload_kg: float | None = None,
@@ -324,160 +600,5 @@ def simulate(
         sc = with_payload(sc, payload_kg)
     if controller is not None:
         sc = dataclasses.replace(sc, controller=controller)
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-        raise ValueError(f"seed={seed!r} must be a non-negative integer")
-    seed = int(seed)
-    rp, ctl_every = run_params(sc, overrides, params)
-    plant_overrides = dict(plant_overrides or {})
-    hp = rp.hydraulics  # what the observer and the controller are designed with
-    plant_hp = plant_params(rp, plant_overrides)
-    dt = rp.simulation.timestep_s
-    rng = np.random.default_rng(seed)
-    sensors = Sensors(rp.sensors, rng)
-    if sc.controller == "predictive":
-        controller = PredictiveVelocityController(hp, rp.control, rp.predictive)
-    else:
-        controller = BaselineVelocityController(hp, rp.control)
-    n_ref = samples(rp.control.reference_delay_s, rp.control.period_s)
-    reference = DelayLine(n_ref)
-    n_transport = samples(rp.control.transport_delay_s, dt)  # D/A delay in plant steps
-
-    op = rp.observer
-    obs = PredictiveObserver(hp, op, kinematic_schedule() if op.scheduled >= 0.5 else None)
-    n_h = obs.n
-
-    n_steps = int(math.floor(sc.duration_s / dt + 0.5))
-    n_obs = (n_steps + ctl_every - 1) // ctl_every
-    ob = {k: np.zeros(n_obs) for k in OBSERVER_SIGNALS}
-    u_prev = 0.0
-    tf_every = max(1, samples(1.0 / rp.simulation.tf_rate_hz, dt))
-    o_cmd = np.zeros(n_steps)  # V_d per step (held between control samples)
-    n_tf = (n_steps + tf_every - 1) // tf_every
-    tf_t = np.zeros(n_tf)
-    tf_pos = np.zeros((n_tf, len(TF_BODIES), 3))
-    tf_quat = np.zeros((n_tf, len(TF_BODIES), 4))
-
-    native = rp.simulation.native >= 0.5
-    plant = Plant(sc.payload_kg, plant_hp, timestep_s=dt, native=native)
-    lo, hi = plant.lift_range_rad
-    end_margin_rad = 0.02  # start clear of the end stops
-    phi0 = lo + end_margin_rad + sc.start_fraction * (hi - lo - 2 * end_margin_rad)
-    plant.rest(phi0)
-    mach = plant.machine
-    m, d = plant.model, plant.data
-    body_ids = [m.body(b).id for b in TF_BODIES]
-    act_id = mach.lift_actuator_ids[0]
-    moment_adr = int(d.moment_rowadr[act_id])
-    j_d = mach.j_d_kg_m2()
-    # The moment row of the lift actuator has one entry, the boom DOF (bucket held rigid).
-    assert int(d.moment_colind[moment_adr]) == mach.boom_dof_adr
-    disp_cmd = 0.0
-    # The actuator callback logs every step (state and the probes below) into one buffer, so
-    # MuJoCo runs the steps between two events (control sample, /tf sample, the transport
-    # delay handing on a new command) in one mj_step(nstep=...) call. The joystick is sampled
-    # in one np.interp (the same values as one call per step).
-    joystick = sc.joystick(np.arange(n_steps) * dt)
-    state_view = plant.state
-    length = d.actuator_length
-    com = mach.boom_body_id * 3
-    probes = [
-        (d.qpos, mach.boom_qpos_adr),
-        (d.actuator_length, act_id),
-        (d.actuator_velocity, act_id),
-        (d.actuator_moment, moment_adr),
-        (d.subtree_com.reshape(-1), com),
-        (d.subtree_com.reshape(-1), com + 1),
-        (d.subtree_com.reshape(-1), com + 2),
-    ]
-    predictive = controller.name == "predictive"
-    margin, arm = op.alarm_margin_pa, op.alarm_arm_pa
-    samples_out: list[tuple[float, ...]] = []  # one row of OBSERVER_COLUMNS per control sample
-    wall0 = time.perf_counter()
-    with plant:
-        log = plant.actuator.start_log(n_steps, probes)
-        k = 0
-        while k < n_steps:
-            if k % ctl_every == 0:
-                s0, s1, s2 = state_view[:3].tolist()
-                y_v, y_pa, y_pb, y_x = sensors.measure(
-                    s0, s1, s2, float(length[act_id] - mach.retracted_length_m)
-                )
-                u_delayed = reference.push(sensors.joystick(float(joystick[k])))
-                # The delayed reference makes the next inputs known (paper: delay the present).
-                planned, queued = controller.plan_m3(
-                    u_delayed, reference.contents(), obs.load_hat_n, y_pb
-                )
-                future = (queued + [queued[-1] if queued else planned] * n_h)[: n_h - 1]
-                dp_pred = obs.update_floats(y_v, y_pa, y_pb, planned, future, y_x)
-                dp_meas = y_pa - y_pb
-                disp_cmd = planned
-                if predictive:
-                    disp_cmd = controller.govern_m3(planned, dp_meas, dp_pred)
-                if disp_cmd != planned:
-                    # Eq. 19 is linear in u: move x_hat(k+1) to the input actually applied.
-                    obs.x_hat = obs.x_hat + obs.design.B[:, 0] * (disp_cmd - planned)
-                pred_const = obs.predict_floats([disp_cmd] * (n_h - 1))
-                step_u = disp_cmd - u_prev
-                pred_extra = obs.predict_floats([disp_cmd + step_u * j for j in range(1, n_h)])
-                u_prev = disp_cmd
-                samples_out.append(
-                    (
-                        k * dt,
-                        obs.dp_hat_pa,
-                        dp_pred,
-                        obs.load_hat_n,
-                        alarm(dp_meas, dp_pred, margin, arm),
-                        pred_const,
-                        pred_extra,
-                        alarm(dp_meas, pred_const, margin, arm),
-                        alarm(dp_meas, pred_extra, margin, arm),
-                    )
-                )
-            if k % tf_every == 0:
-                # The poses MuJoCo holds between steps are from the last step's start: bring
-                # them to t_k (changes nothing the next step uses: it recomputes them).
-                mujoco.mj_kinematics(m, d)
-                i = k // tf_every
-                tf_t[i] = k * dt
-                tf_pos[i] = d.xpos[body_ids]
-                tf_quat[i] = d.xquat[body_ids]
-            nxt = next_event(k, n_steps, ctl_every, tf_every, n_transport)
-            o_cmd[k:nxt] = disp_cmd
-            # The transport delay hands on the command of n steps ago (0 before that).
-            plant.actuator.disp_cmd_m3 = o_cmd[k - n_transport] if k >= n_transport else 0.0
-            mujoco.mj_step(m, d, nstep=nxt - k)
-            k = nxt
-        rows = plant.actuator.stop_log()
-    wall = time.perf_counter() - wall0
-
-    if rows != n_steps:
-        raise RuntimeError(f"the actuator logged {rows} of {n_steps} steps")
-    # Row k: what MuJoCo computed during step k from the state entering it, the same instant
-    # as the circuit state of row k.
-    pose = log[:, N_STATES + 1 :]
-    arms = pose[:, 2]
-    out, energy = boom_signals(
-        np.arange(n_steps) * dt,
-        log[:, :N_STATES],
-        phi_rad=log[:, N_STATES].copy(),
-        x_m=pose[:, 0] - mach.retracted_length_m,
-        v_mps=pose[:, 1].copy(),
-        disp_cmd_m3=o_cmd,
-        operator_cmd=joystick,
-        load_force_n=gravity_torque_nm(mach, pose[:, 3:6]) / arms,
-        m_eq_kg=j_d / (arms * arms),
-        params=plant_hp,
-    )
-    columns = np.array(samples_out, dtype=float).reshape(-1, len(OBSERVER_COLUMNS))
-    for j, key in enumerate(OBSERVER_COLUMNS):
-        ob[key] = columns[:, j].copy()
-    ob["horizon_s"][:] = op.horizon_s
-    for key in ("alarm", "alarm_constant", "alarm_extrapolated"):
-        ob[key] = ob[key].astype(bool)
-    run = Run(sc, rp, seed, out, tf_t, TF_BODIES, tf_pos, tf_quat, wall, observer=ob)
-    run.extra["controller"] = controller.name
-    run.extra["energy_j"] = energy
-    run.extra["circuit_state"] = log[:, :N_STATES].copy()
-    if plant_overrides:
-        run.extra["plant_overrides"] = dict(sorted(plant_overrides.items()))
-    return run
+    plants = [dict(plant_overrides or {})]
+    return simulate_machines([sc], [sc.payload_kg], overrides, [seed], params, plants)[0]

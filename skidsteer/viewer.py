@@ -64,6 +64,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from skidsteer import signals
 from skidsteer.recording import Recording, read_recording
 
 __all__ = [
@@ -98,7 +99,7 @@ _BARREL_FRACTION = 0.9
 _EYE_POSITION = (3.3, -4.6, 2.6)
 _EYE_TARGET = (0.5, 0.0, 1.2)
 
-Source = Literal["boom", "observer"]
+Source = signals.Channel
 
 
 class NoDisplayError(RuntimeError):
@@ -338,93 +339,48 @@ class _Plot:
     step: bool = False  # step interpolation (discrete signals)
 
 
-_BAR = 1e-5
-_KN = 1e-3
-_CM3 = 1e6
-_WHITE = (235, 235, 235)
-_BLUE = (31, 119, 180)
-_ORANGE = (255, 127, 14)
-_GREEN = (44, 160, 44)
-_RED = (214, 39, 40)
-_PURPLE = (148, 103, 189)
-_GREY = (150, 150, 150)
-_BROWN = (140, 86, 75)
-_PINK = (227, 119, 194)
-_CYAN = (23, 190, 207)
+_BAR = signals.BAR
+COLORS: dict[str, tuple[int, int, int]] = {
+    "white": (235, 235, 235),
+    "blue": (31, 119, 180),
+    "orange": (255, 127, 14),
+    "green": (44, 160, 44),
+    "red": (214, 39, 40),
+    "purple": (148, 103, 189),
+    "grey": (150, 150, 150),
+    "brown": (140, 86, 75),
+    "pink": (227, 119, 194),
+    "cyan": (23, 190, 207),
+}
 
-PLOTS: tuple[_Plot, ...] = (
-    _Plot(
-        "plots/pressure",
-        "boom",
-        (
-            _Series("p_a_pa", "p_A truth [bar]", _BAR, _BLUE),
-            _Series("p_b_pa", "p_B truth [bar]", _BAR, _ORANGE),
-            _Series("p_charge_pa", "p_charge truth [bar]", _BAR, _GREY),
-        ),
-    ),
-    _Plot("plots/dp/truth", "boom", (_Series("dp_pa", "dp truth [bar]", _BAR, _WHITE),)),
-    _Plot(
-        "plots/dp/observer",
-        "observer",
-        (
-            _Series("dp_hat_pa", "dp est. [bar]", _BAR, _GREEN),
-            _Series("dp_pred_pa", "dp pred. @t [bar]", _BAR, _RED),
-        ),
-    ),
-    _Plot(
-        "plots/dp/predicted_at_target",
-        "observer",
-        (_Series("dp_pred_pa", "dp pred. @t+h [bar]", _BAR, _PURPLE),),
-        shift_by_horizon=True,
-    ),
-    _Plot(
-        "plots/dp/baselines",
-        "observer",
-        (
-            _Series("dp_pred_constant_pa", "dp pred. const. input @t [bar]", _BAR, _BROWN),
-            _Series("dp_pred_extrapolated_pa", "dp pred. extrap. input @t [bar]", _BAR, _PINK),
-        ),
-    ),
-    _Plot(
-        "plots/displacement",
-        "boom",
-        (
-            _Series("disp_m3", "V [cm^3/rev]", _CM3, _BLUE),
-            _Series("disp_cmd_m3", "V_d command [cm^3/rev]", _CM3, _ORANGE),
-        ),
-    ),
-    _Plot("plots/velocity", "boom", (_Series("v_mps", "v [m/s]", 1.0, _GREEN),)),
-    _Plot("plots/command", "boom", (_Series("operator_cmd", "operator command [-]", 1.0, _CYAN),)),
-    _Plot("plots/phi", "boom", (_Series("phi_rad", "phi [deg]", 180.0 / np.pi, _ORANGE),)),
-    _Plot("plots/extension", "boom", (_Series("x_m", "x extension [m]", 1.0, _BLUE),)),
-    _Plot("plots/quadrant", "boom", (_Series("quadrant", "quadrant", 1.0, _WHITE),), step=True),
-    _Plot(
-        "plots/load_force/truth",
-        "boom",
-        (
-            _Series("load_force_n", "F_L truth [kN]", _KN, _WHITE),
-            _Series("cylinder_force_n", "cylinder force [kN]", _KN, _BLUE),
-        ),
-    ),
-    _Plot(
-        "plots/load_force/estimate",
-        "observer",
-        (_Series("load_force_hat_n", "F_L estimate [kN]", _KN, _RED),),
-    ),
-    _Plot("plots/m_eq", "boom", (_Series("m_eq_kg", "m_eq [kg]", 1.0, _PURPLE),)),
-    _Plot("plots/friction", "boom", (_Series("friction_n", "seal friction [N]", 1.0, _BROWN),)),
-    _Plot(
-        "plots/charge_flow",
-        "boom",
-        (_Series("charge_flow_m3_s", "charge flow [l/min]", 6e4, _CYAN),),
-    ),
-)
 
-#: Rising edges of these observer flags become alarm events (field -> label).
-ALARMS: dict[str, str] = {
-    "alarm": "predictive observer",
-    "alarm_constant": "baseline: constant future input",
-    "alarm_extrapolated": "baseline: extrapolated input",
+def plots_from(table: Sequence[signals.Signal] = signals.SIGNALS) -> tuple[_Plot, ...]:
+    """The plot entities of the signal table, in its order: each entity's series are the
+    signals that name it (labels "name [display unit]"); integer signals step."""
+    series: dict[str, list[_Series]] = {}
+    meta: dict[str, tuple[str, bool, bool]] = {}
+    for sig in table:
+        for p in sig.plots:
+            label = f"{p.label} [{sig.display_unit}]" if sig.display_unit else p.label
+            series.setdefault(p.entity, []).append(
+                _Series(sig.name, label, sig.display_scale, COLORS[p.color])
+            )
+            source, shift, step = meta.get(p.entity, (sig.channel, False, False))
+            if source != sig.channel:
+                raise ValueError(f"plot {p.entity!r} mixes channels {source!r}, {sig.channel!r}")
+            meta[p.entity] = (source, shift or p.at_target, step or sig.kind == "int32")
+    return tuple(
+        _Plot(entity, meta[entity][0], tuple(ss), meta[entity][1], meta[entity][2])  # type: ignore[arg-type]
+        for entity, ss in series.items()
+    )
+
+
+PLOTS: tuple[_Plot, ...] = plots_from()
+
+#: Rising edges of these observer flags become alarm events (field -> (label, prediction)).
+ALARMS: dict[str, tuple[str, str]] = {
+    alarm: (predictor.replace("_", " "), prediction)
+    for predictor, (prediction, alarm) in signals.predictors().items()
 }
 _QUADRANT_NAMES = {1: "I", 2: "II", 3: "III", 4: "IV"}
 
@@ -488,11 +444,11 @@ def _log_events(stream: rr.RecordingStream, recording: Recording, timestep_s: fl
     if obs is not None:
         t_parts: list[np.ndarray] = []
         texts: list[str] = []
-        for field, label in ALARMS.items():
-            if field not in obs:
+        for field, (label, prediction) in ALARMS.items():
+            if field not in obs or prediction not in obs:
                 continue
             idx = alarm_edges(obs[field])
-            pred = obs["dp_pred_pa" if field == "alarm" else f"dp_pred_{field[6:]}_pa"]
+            pred = obs[prediction]
             horizon = obs["horizon_s"]
             t_parts.append(obs["t_s"][idx])
             texts += [
@@ -519,7 +475,7 @@ def _log_events(stream: rr.RecordingStream, recording: Recording, timestep_s: fl
                     "plots/dp/alarm",
                     rr.SeriesPoints(
                         names="alarm (predicted crossing)",
-                        colors=[_RED],
+                        colors=[COLORS["red"]],
                         markers="Cross",
                         marker_sizes=6.0,
                     ),

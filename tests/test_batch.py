@@ -29,6 +29,7 @@ from hydraulics.circuit import (
 )
 from skidsteer import batch
 from skidsteer.evaluation import _run_and_score
+from skidsteer.fleet import Fleet, compile_fleet
 from skidsteer.operator import JoystickProfile
 from skidsteer.plant import Plant
 from skidsteer.scenarios import Scenario
@@ -256,7 +257,7 @@ def test_fleet_machines_are_the_single_models():
     """Each machine's rows of the combined model are its own Plant model's (masses, inertias,
     kinematics, joints, tendons, the hydraulic actuators and their activations)."""
     payloads = [0.0, 333.0, 1680.0]
-    fleet = batch.Fleet(payloads, 1e-3)
+    fleet = Fleet(payloads, 1e-3)
     m = fleet.model
     for i, p in enumerate(payloads):
         s = Plant(p, timestep_s=1e-3).model
@@ -287,8 +288,8 @@ def test_fleet_machines_are_the_single_models():
 def test_fleet_from_the_template_is_the_compiled_fleet(payloads):
     """A Fleet is a copy of a cached empty fleet with the payloads set and mj_setConst: every
     array and statistic of its model equals compiling that fleet from specs."""
-    got = batch.Fleet(payloads, 1e-3).model
-    ref = batch.compile_fleet(payloads, 1e-3)
+    got = Fleet(payloads, 1e-3).model
+    ref = compile_fleet(payloads, 1e-3)
     compared = 0
     for name in dir(ref):
         value = getattr(ref, name, None)
