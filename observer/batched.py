@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from observer.predictive import PredictiveObserver, alarm, make_observer_kernels
+from observer.predictive import PredictiveObserver, make_observer_kernels
 
 
 def _source_hash() -> str:
@@ -41,9 +41,6 @@ def _cached(fn: Any) -> Any:
 
 
 _step, _predict = make_observer_kernels(math.tanh, jit=njit(cache=False))
-
-
-_alarm = njit(cache=False)(alarm)
 
 
 def _make_loops(source_hash: str) -> tuple[Any, Any]:
@@ -71,10 +68,9 @@ def _make_loops(source_hash: str) -> tuple[Any, Any]:
             f = future[0] if shared_f else future[i]
             out[i] = _predict(n0, n1, n2, n3, f, load[i] + coul, kk)
 
-    def baselines_many(x, load, k, g, u_now, u_prev, dp, pred, margin, arm, const, extra, alarms):
-        """The rejected futures for every machine: u_now held (``const``) and the last two
-        inputs extrapolated (``extra``), as the single run builds them; and the alarms (3, N)
-        of ``pred``, ``const`` and ``extra`` against the measured ``dp``."""
+    def baselines_many(x, load, k, g, u_now, u_prev, held_out, ramped_out):
+        """The rejected futures for every machine, as the single run builds them: u_now held
+        (``held_out``) and the last two inputs extrapolated (``ramped_out``)."""
         if len(source_hash) == 0:
             return
         n_future = k.shape[1] - 53
@@ -92,11 +88,8 @@ def _make_loops(source_hash: str) -> tuple[Any, Any]:
             x1 = x[1, i]
             coul = g[5] * math.tanh(x1 / g[6]) if g[7] else 0.0
             total = load[i] + coul
-            const[i] = _predict(x[0, i], x1, x[2, i], x[3, i], held, total, k[i])
-            extra[i] = _predict(x[0, i], x1, x[2, i], x[3, i], ramp, total, k[i])
-            alarms[0, i] = _alarm(dp[i], pred[i], margin, arm)
-            alarms[1, i] = _alarm(dp[i], const[i], margin, arm)
-            alarms[2, i] = _alarm(dp[i], extra[i], margin, arm)
+            held_out[i] = _predict(x[0, i], x1, x[2, i], x[3, i], held, total, k[i])
+            ramped_out[i] = _predict(x[0, i], x1, x[2, i], x[3, i], ramp, total, k[i])
 
     return _cached(update_many), _cached(baselines_many)
 
@@ -189,13 +182,11 @@ class BatchedObserver:
         )
         return out
 
-    def baselines(self, u_now, u_prev, dp_meas, pred, margin_pa: float, arm_pa: float):
-        """The paper's rejected futures (u_now held; u_now, u_prev extrapolated) predicted
-        from the present estimates, and the alarms of ``pred`` and of both (rows 0-2) by
-        :func:`~observer.predictive.alarm`: (const (N,), extra (N,), alarms (3, N) bool)."""
+    def baselines(self, u_now, u_prev) -> tuple[np.ndarray, np.ndarray]:
+        """The paper's rejected futures predicted from the present estimates: (u_now held,
+        u_now and u_prev extrapolated), each (N,)."""
         n = self.n_machines
-        const, extra = np.empty(n), np.empty(n)
-        alarms = np.empty((3, n), dtype=np.bool_)
+        held, ramped = np.empty(n), np.empty(n)
         _baselines_many(
             self.x,
             self.load,
@@ -203,15 +194,10 @@ class BatchedObserver:
             self.gains,
             self._rows(u_now, 1),
             self._rows(u_prev, 1),
-            np.asarray(dp_meas, dtype=float),
-            np.asarray(pred, dtype=float),
-            float(margin_pa),
-            float(arm_pa),
-            const,
-            extra,
-            alarms,
+            held,
+            ramped,
         )
-        return const, extra, alarms
+        return held, ramped
 
     def shift_input(self, changed: np.ndarray, delta: np.ndarray) -> None:
         """x_hat += B[:, 0] * delta where ``changed`` (the governor's correction)."""

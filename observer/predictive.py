@@ -82,6 +82,30 @@ class ObserverParams(Parameters):
         ge=0.0,
         le=50e5,
     )
+    alarm_release_pa: float = param(
+        2.0e5,
+        "Pa",
+        "assumed, typical: hysteresis of the alarm's level (about one prediction-noise sigma "
+        "of realistic sensors, observer.alarms.prediction_sigma_pa: 2.1-2.5 bar)",
+        ge=0.0,
+        le=50e5,
+    )
+    alarm_hold_s: float = param(
+        0.05,
+        "s",
+        "chosen (docs/observer.md): least duration of an alarm episode, the horizon (an "
+        "operator display or a controller needs a stable flag; it ends at the crossing)",
+        ge=0.0,
+        le=1.0,
+    )
+    alarm_noise_z: float = param(
+        2.0,
+        "sigma",
+        "chosen (docs/observer.md): the prediction must come this many of its noise sigmas "
+        "past the margin before the alarm starts (0 = the plain alarm)",
+        ge=0.0,
+        le=10.0,
+    )
     m_eq_kg: float = param(
         TABLE1_M_EQ_KG, "kg", "fixed model: Table 1's nominal m_eq (DESIGN section 5)", gt=0.0
     )
@@ -550,13 +574,17 @@ def replay(
     u: np.ndarray,
     x_m: np.ndarray | None = None,
     schedule: KinematicSchedule | None = None,
+    sigma_pa: tuple[float, float] = (0.0, 0.0),
 ) -> dict[str, np.ndarray]:
     """Batch form over a whole recording sampled at T: y (N, 3), u (N,) applied V_d.
 
     The future inputs are read from ``u`` itself (as the delayed reference makes them known).
-    Returns t_s, dp_hat_pa, dp_pred_pa, load_force_hat_n, alarm, with the prediction for
+    Returns t_s, dp_hat_pa, dp_pred_pa, load_force_hat_n, alarm (the debounced alarm of
+    :mod:`observer.alarms`, its prediction noise ``sigma_pa``), with the prediction for
     t_s + horizon at row k.
     """
+    from observer.alarms import observer_alarm
+
     obs = PredictiveObserver(hydraulics, params, schedule)
     n = obs.n
     N = len(t_s)
@@ -564,9 +592,8 @@ def replay(
     u_pad = u_list + [u_list[-1] if N else 0.0] * n
     rows = np.asarray(y, dtype=float).reshape(N, 3).tolist()
     xs = [None] * N if x_m is None else np.asarray(x_m, dtype=float).tolist()
-    margin, arm = params.alarm_margin_pa, params.alarm_arm_pa
     update = obs.update_floats
-    pred, dp_hat, load, alarms = [], [], [], []
+    pred, dp_hat, load = [], [], []
     # The streaming step itself, on floats: the same numbers as update() sample by sample.
     for k in range(N):
         y0, y1, y2 = rows[k]
@@ -574,11 +601,12 @@ def replay(
         pred.append(p)
         dp_hat.append(obs.dp_hat_pa)
         load.append(obs.load_hat_n)
-        alarms.append(alarm(y1 - y2, p, margin, arm))
+    y_arr = np.asarray(y, dtype=float).reshape(N, 3)
+    pred_arr = np.array(pred, dtype=float)
     return {
         "t_s": np.asarray(t_s, dtype=float),
         "dp_hat_pa": np.array(dp_hat, dtype=float),
-        "dp_pred_pa": np.array(pred, dtype=float),
+        "dp_pred_pa": pred_arr,
         "load_force_hat_n": np.array(load, dtype=float),
-        "alarm": np.array(alarms, dtype=bool),
+        "alarm": observer_alarm(params, y_arr[:, 1] - y_arr[:, 2], pred_arr, sigma_pa),
     }

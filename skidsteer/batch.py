@@ -183,7 +183,11 @@ def run_and_score(
         threads=threads,
     )
     return [
-        {"payload_kg": float(p), "summary": r.summary(), "score": score_arrays(r.boom, r.observer)}
+        {
+            "payload_kg": float(p),
+            "summary": r.summary(),
+            "score": score_arrays(r.boom, r.observer, params=r.params),
+        }
         for p, r in zip(payloads_kg, runs)
     ]
 

@@ -313,6 +313,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from skidsteer.simulation import simulate
 
     overrides, ramp = parse_overrides(args.set or [])
+    overrides = _with_sensors(args, overrides)
     plant_overrides = _plant_overrides(args.plant_set)
     sc = _scenario(args.scenario, ramp)
     payload = args.payload_kg if args.payload_kg is not None else sc.payload_kg
@@ -464,8 +465,10 @@ def cmd_score(args: argparse.Namespace) -> int:
         f"{result['hysteresis_pa'] / 1e5:g} bar), horizon {result['horizon_s'] * 1e3:.0f} ms"
     )
     print(f"  observer           {_format_score(result['observer'])}")
-    for name, s in result["baselines"].items():
+    for name, s in result["practitioner"].items():
         print(f"  {name:<18} {_format_score(s)}")
+    for name, s in result["rms_baselines"].items():
+        print(f"  {name:<18} RMS {s['rms_error_pa'] / 1e5:.1f} bar (the observer, other future)")
     return 0
 
 
@@ -497,6 +500,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from skidsteer.evaluation import plot_sweep, print_progress, sweep_rows, write_csv
 
     overrides, ramp = parse_overrides(args.set or [])
+    overrides = _with_sensors(args, overrides)
     if ramp is not None:
         raise UsageError("sweep takes no scenario.ramp_s; write a TOML scenario instead")
     plant_overrides = _plant_overrides(args.plant_set)
@@ -521,21 +525,20 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.json:
         print(_json_text(rows, indent=2))
         return 0
+    names = ("observer", "dp_threshold", "dp_slope", "paper_observer")
     print(
-        f"{'payload':>8} {'cross':>5} | {'observer: first/med/min ms, miss, FA, RMS bar':<44} | "
-        f"{'constant input':<30} | extrapolated input"
+        f"{'payload':>8} {'cross':>5} | "
+        + " | ".join(f"{n + ': first/med/min ms, miss, FA':<34}" for n in names)
     )
     for r in rows:
-        cells = []
-        for name in ("observer", "constant_input", "extrapolated_input"):
-            cells.append(
-                f"{r[name + '_first_lead_ms'] or '-'}/{r[name + '_median_lead_ms'] or '-'}"
-                f"/{r[name + '_min_lead_ms'] or '-'}, {r[name + '_missed']}, "
-                f"{r[name + '_false_alarms']}, {r[name + '_rms_error_bar']}"
-            )
+        cells = [
+            f"{r[n + '_first_lead_ms'] or '-'}/{r[n + '_median_lead_ms'] or '-'}"
+            f"/{r[n + '_min_lead_ms'] or '-'}, {r[n + '_missed']}, {r[n + '_false_alarms']}"
+            for n in names
+        ]
         print(
-            f"{r['payload_kg']:8.0f} {r['true_crossings']:5d} | {cells[0]:<44} | "
-            f"{cells[1]:<30} | {cells[2]}"
+            f"{r['payload_kg']:8.0f} {r['true_crossings']:5d} | "
+            + " | ".join(f"{c:<34}" for c in cells)
         )
     print(f"wrote {out.with_suffix('.csv')} and {out.with_suffix('.png')}")
     return 0
@@ -743,6 +746,24 @@ def _controller_arg(s: argparse.ArgumentParser) -> None:
     )
 
 
+def _sensors_arg(s: argparse.ArgumentParser) -> None:
+    s.add_argument(
+        "--sensors",
+        choices=("ideal", "realistic"),
+        default=None,
+        help="sensor preset: ideal, or realistic noise and quantisation (see `skidsteer "
+        "params`, sensors.*); --set sensors.* wins (default: the scenario's, else ideal)",
+    )
+
+
+def _with_sensors(args: argparse.Namespace, overrides: dict[str, float]) -> dict[str, float]:
+    """The --sensors preset under the --set overrides."""
+    from skidsteer.sensors import sensor_overrides
+
+    preset = getattr(args, "sensors", None)
+    return {**sensor_overrides(preset), **overrides} if preset else overrides
+
+
 def _plant_set_arg(s: argparse.ArgumentParser) -> None:
     s.add_argument(
         "--plant-set",
@@ -801,6 +822,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="send the finished run to a Rerun viewer (needs a display)",
     )
     s.add_argument("--json", action="store_true", help="print a JSON summary")
+    _sensors_arg(s)
     s.set_defaults(func=cmd_run)
 
     s = sub.add_parser("plot", help="Fig. 3-style plot of a recording (PNG)")
@@ -895,6 +917,7 @@ def build_parser() -> argparse.ArgumentParser:
     _plant_set_arg(s)
     s.add_argument("--out", default=None, help="path stem for the CSV and PNG")
     s.add_argument("--json", action="store_true")
+    _sensors_arg(s)
     s.set_defaults(func=cmd_sweep)
     return p
 

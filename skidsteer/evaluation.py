@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
@@ -12,24 +13,91 @@ from typing import Any
 import numpy as np
 
 from hydraulics.circuit import HydraulicParams
-from observer import scoring
+from observer import alarms, scoring
 from observer.predictive import ObserverParams, replay
 from skidsteer import signals
 from skidsteer.atomic import atomic_target
 from skidsteer.params import RunParams
 from skidsteer.recording import read_recording
 
-PREDICTORS = signals.predictors()  # name -> (prediction, alarm) columns
+PREDICTORS = signals.predictors()  # recorded predictions with their alarm: the observer's
+#: The alarms a practitioner would write, scored beside the observer's (observer.alarms).
+PRACTITIONER = ("dp_threshold", "dp_slope", "paper_observer")
+#: The observer's prediction with other futures: RMS errors only (they share its alarm).
+RMS_BASELINES = {
+    "held_input": "dp_pred_held_input_pa",
+    "ramped_input": "dp_pred_ramped_input_pa",
+}
+
+
+def _measured(boom: dict[str, np.ndarray], obs: dict[str, np.ndarray], key: str) -> np.ndarray:
+    """A measured column of the observer channel; for recordings made before it was recorded,
+    the truth at the control samples (ideal sensors)."""
+    if f"{key}_meas_pa" in obs:
+        return np.asarray(obs[f"{key}_meas_pa"], dtype=float)
+    idx = np.searchsorted(boom["t_s"], obs["t_s"])
+    return np.asarray(boom[f"{key}_pa"], dtype=float)[idx]
+
+
+def practitioner_alarms(
+    boom: dict[str, np.ndarray], obs: dict[str, np.ndarray], params: RunParams
+) -> dict[str, tuple[np.ndarray, np.ndarray, float]]:
+    """Each practitioner alarm's (prediction, alarm, horizon) on the measured signals."""
+    op, pp = params.observer, params.practitioner
+    T = op.sample_time_s
+    dp = _measured(boom, obs, "dp")
+    debounce = {
+        "arm_pa": op.alarm_arm_pa,
+        "release_pa": op.alarm_release_pa,
+        "hold_s": op.alarm_hold_s,
+        "sample_time_s": T,
+    }
+    out: dict[str, tuple[np.ndarray, np.ndarray, float]] = {}
+    out["dp_threshold"] = (dp, alarms.threshold_alarm(dp, pp.threshold_pa, **debounce), 0.0)
+    slope = alarms.slope_prediction(dp, pp.slope_horizon_s, pp.slope_filter_s, T)
+    out["dp_slope"] = (
+        slope,
+        alarms.debounced_alarm(dp, slope, margin_pa=pp.slope_margin_pa, **debounce),
+        pp.slope_horizon_s,
+    )
+    # The paper's form: its horizon, margin 0, the plain alarm (no hold, no hysteresis).
+    paper = dataclasses.replace(
+        op,
+        horizon_steps=pp.paper_horizon_steps,
+        alarm_margin_pa=0.0,
+        alarm_release_pa=0.0,
+        alarm_hold_s=0.0,
+        alarm_noise_z=0.0,
+    )
+    y = np.column_stack(
+        [
+            obs["disp_meas_m3"] if "disp_meas_m3" in obs else _truth_at(boom, obs, "disp_m3"),
+            _measured(boom, obs, "p_a"),
+            _measured(boom, obs, "p_b"),
+        ]
+    )
+    u = obs["disp_applied_m3"] if "disp_applied_m3" in obs else _truth_at(boom, obs, "disp_cmd_m3")
+    o = replay(params.hydraulics, paper, obs["t_s"], y, u)
+    out["paper_observer"] = (o["dp_pred_pa"], o["alarm"], paper.horizon_s)
+    return out
+
+
+def _truth_at(boom: dict[str, np.ndarray], obs: dict[str, np.ndarray], key: str) -> np.ndarray:
+    return np.asarray(boom[key], dtype=float)[np.searchsorted(boom["t_s"], obs["t_s"])]
 
 
 def score_arrays(
     boom: dict[str, np.ndarray],
     obs: dict[str, np.ndarray],
     *,
+    params: RunParams | None = None,
     hysteresis_pa: float = scoring.DEFAULT_HYSTERESIS_PA,
     window_s: float = scoring.DEFAULT_WINDOW_S,
 ) -> dict[str, Any]:
-    """Observer and both baselines against the truth dp (one set of true crossings)."""
+    """The observer's alarm and the practitioner's alarms against the truth dp (one set of
+    true crossings; leads as :mod:`observer.alarms` defines them), and the RMS errors of the
+    observer's prediction with other futures. ``params``: the run's (default: defaults)."""
+    params = params or RunParams()
     horizon = float(obs["horizon_s"][0])
     crossings = scoring.true_crossings(boom["t_s"], boom["dp_pa"], hysteresis_pa)
     out: dict[str, Any] = {
@@ -38,29 +106,61 @@ def score_arrays(
         "window_s": window_s,
         "true_crossings": len(crossings),
     }
-    results = {}
-    for name, (pred, al) in PREDICTORS.items():
-        results[name] = scoring.score(
+
+    def one(pred: np.ndarray, alarm: np.ndarray, h: float) -> dict[str, Any]:
+        return scoring.score(
             boom["t_s"],
             boom["dp_pa"],
             obs["t_s"],
-            obs[pred],
-            obs[al],
-            horizon,
+            pred,
+            alarm,
+            h,
             hysteresis_pa=hysteresis_pa,
             window_s=window_s,
             crossings=crossings,
+            graze_s=horizon,
         )
-    out["observer"] = results.pop("observer")
-    out["baselines"] = results
+
+    out["observer"] = one(obs["dp_pred_pa"], obs["alarm"], horizon)
+    out["practitioner"] = {
+        name: one(pred, alarm, h)
+        for name, (pred, alarm, h) in practitioner_alarms(boom, obs, params).items()
+    }
+    rms = {}
+    for name, key in RMS_BASELINES.items():
+        if key in obs:
+            r, m = scoring.prediction_errors(
+                boom["t_s"], boom["dp_pa"], obs["t_s"], obs[key], horizon
+            )
+            rms[name] = {"rms_error_pa": r, "max_error_pa": m}
+    out["rms_baselines"] = rms
     return out
 
 
+def run_params_of(metadata: dict[str, Any]) -> RunParams:
+    """The parameters a recording was made with (its metadata), as far as this version knows
+    them; defaults for the rest."""
+    known = RunParams().as_flat_dict()
+    values = metadata.get("parameters") or {}
+    ov = {
+        k: float(v)
+        for k, v in values.items()
+        if k in known and isinstance(v, int | float) and not isinstance(v, bool)
+    }
+    try:
+        return RunParams().with_overrides(ov)
+    except (KeyError, ValueError):
+        return RunParams()
+
+
 def score_recording(path: str | Path, **kw: float) -> dict[str, Any]:
+    from skidsteer.record import decode_metadata
+
     rec = read_recording(path)
     if rec.observer is None:
         raise ValueError(f"recording {str(path)!r} has no /observer/state channel to score")
-    return score_arrays(rec.boom, rec.observer, **kw)
+    params = run_params_of(decode_metadata(rec.metadata))
+    return score_arrays(rec.boom, rec.observer, params=params, **kw)
 
 
 def _run_and_score(args: tuple[str, float, dict[str, float], int]) -> dict[str, Any]:
@@ -68,7 +168,7 @@ def _run_and_score(args: tuple[str, float, dict[str, float], int]) -> dict[str, 
 
     scenario, payload, overrides, seed = args
     run = simulate(scenario, payload_kg=payload, overrides=overrides, seed=seed)
-    s = score_arrays(run.boom, run.observer)
+    s = score_arrays(run.boom, run.observer, params=run.params)
     return {"payload_kg": payload, "summary": run.summary(), "score": s}
 
 
@@ -107,8 +207,9 @@ def sweep_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
             "grazes": r["score"]["observer"]["grazes"],
             "quadrant_switches": r["summary"]["quadrant_switches"],
         }
-        for name in PREDICTORS:
-            s = r["score"]["observer"] if name == "observer" else r["score"]["baselines"][name]
+        score = r["score"]
+        for name in ("observer", *PRACTITIONER):
+            s = score["observer"] if name == "observer" else score["practitioner"][name]
             first = s["first_lead_s"]
             row[f"{name}_first_lead_ms"] = round(1e3 * min(first), 1) if first else None
             row[f"{name}_median_lead_ms"] = (
@@ -125,6 +226,8 @@ def sweep_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
             row[f"{name}_false_alarms"] = s["false_alarms"]
             row[f"{name}_rms_error_bar"] = round(s["rms_error_pa"] / 1e5, 2)
             row[f"{name}_max_error_bar"] = round(s["max_error_pa"] / 1e5, 2)
+        for name, s in score.get("rms_baselines", {}).items():
+            row[f"{name}_rms_error_bar"] = round(s["rms_error_pa"] / 1e5, 2)
         rows.append(row)
     return rows
 
@@ -144,7 +247,7 @@ def plot_sweep(rows: list[dict[str, Any]], path: Path, title: str) -> None:
 
     p = [r["payload_kg"] for r in rows]
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-    styles = {"observer": "o-", "constant_input": "s--", "extrapolated_input": "^:"}
+    styles = {"observer": "o-", "dp_threshold": "s--", "dp_slope": "^:", "paper_observer": "d-."}
     for name, st in styles.items():
         first = [
             r[f"{name}_first_lead_ms"] if r[f"{name}_first_lead_ms"] is not None else np.nan

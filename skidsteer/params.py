@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 from hydraulics.circuit import HydraulicParams
 from hydraulics.parameters import ParameterRow, Parameters, iter_parameters, param, replace_dotted
+from observer.alarms import PractitionerParams
 from observer.predictive import ObserverParams
 from skidsteer.control import ControlParams, PredictiveControlParams
 from skidsteer.sensors import SensorParams
@@ -40,11 +41,12 @@ class RunParams(Parameters):
     sensors: SensorParams = field(default_factory=SensorParams)
     observer: ObserverParams = field(default_factory=ObserverParams)
     predictive: PredictiveControlParams = field(default_factory=PredictiveControlParams)
+    practitioner: PractitionerParams = field(default_factory=PractitionerParams)
     simulation: SimulationParams = field(default_factory=SimulationParams)
 
     def rows(self) -> list[ParameterRow]:
         rows = self.hydraulics.rows()
-        for group in ("control", "predictive", "sensors", "observer", "simulation"):
+        for group in ("control", "predictive", "sensors", "observer", "practitioner", "simulation"):
             rows += list(iter_parameters(getattr(self, group), group))
         return rows
 

@@ -11,6 +11,7 @@ Built-in scenarios are registered by name (dm_control-style decorator); users wr
     start_fraction = 0.95            # boom start: 0 fully lowered .. 1 fully raised
     joystick = [[0.0, 0.0], [0.3, 0.0], [0.6, -1.0], [2.0, -1.0], [2.3, 0.0]]
     controller = "baseline"          # optional
+    sensors = "realistic"            # optional: a sensor preset (ideal, realistic)
     [overrides]                      # optional, dotted names from `skidsteer params`
     "hydraulics.pump.tau_s" = 0.025
 """
@@ -216,6 +217,7 @@ _TOML_KEYS = {
     "joystick",
     "overrides",
     "controller",
+    "sensors",
 }
 
 
@@ -262,6 +264,15 @@ def load_toml(path: str | Path) -> Scenario:
         if key in raw
     }
     values = {f"overrides.{k}": number(f"overrides.{k}", v) for k, v in overrides.items()}
+    if "sensors" in raw:
+        from skidsteer.sensors import sensor_overrides
+
+        try:
+            preset = sensor_overrides(raw["sensors"])
+        except ValueError as exc:
+            raise ValueError(f"scenario file {str(path)!r}: {exc}") from None
+        # the preset first: a file's own [overrides] of sensors.* win
+        values = {**{f"overrides.{k}": v for k, v in preset.items()}, **values}
     try:
         return Scenario(
             name=name,

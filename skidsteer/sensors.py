@@ -38,6 +38,34 @@ class SensorParams(Parameters):
     )
 
 
+#: Named sensor sets (``--sensors``, ``sensors = "..."`` in scenario files): overrides of the
+#: ``sensors.*`` parameters. "realistic" is the set named in each parameter's source above.
+SENSOR_PRESETS: dict[str, dict[str, float]] = {
+    "ideal": {
+        "sensors.pressure_noise_pa": 0.0,
+        "sensors.displacement_noise_m3": 0.0,
+        "sensors.position_noise_m": 0.0,
+        "sensors.pressure_quantum_pa": 0.0,
+    },
+    "realistic": {
+        "sensors.pressure_noise_pa": 0.5e5,
+        "sensors.displacement_noise_m3": 0.2e-6,
+        "sensors.position_noise_m": 0.5e-3,
+        "sensors.pressure_quantum_pa": 0.1e5,
+    },
+}
+
+
+def sensor_overrides(preset: str) -> dict[str, float]:
+    """The ``sensors.*`` overrides of a named preset; ValueError naming the allowed ones."""
+    try:
+        return dict(SENSOR_PRESETS[preset])
+    except (KeyError, TypeError):
+        raise ValueError(
+            f"sensors={preset!r}: allowed presets are {', '.join(SENSOR_PRESETS)}"
+        ) from None
+
+
 class Sensors:
     """Measures y = (V, p_A, p_B) and x with the configured noise; one generator per run."""
 

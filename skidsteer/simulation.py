@@ -44,6 +44,7 @@ from hydraulics.circuit import (
     quadrant,
 )
 from hydraulics.friction import friction_force
+from observer.alarms import measurement_noise_std, observer_alarm, observer_prediction_sigma_pa
 from observer.batched import BatchedObserver
 from observer.predictive import KinematicSchedule, PredictiveObserver
 from skidsteer import signals
@@ -406,7 +407,6 @@ def simulate_machines(
         )
     d.time = 0.0
     o_cmd = np.zeros((N, n_steps))  # V_d per machine and step (held between control samples)
-    margin, arm = op.alarm_margin_pa, op.alarm_arm_pa
     n_transport = samples(rp.control.transport_delay_s, dt)  # D/A delay in plant steps
     disp_cmd: Any = np.zeros(N)
     u_prev: Any = 0.0
@@ -476,16 +476,19 @@ def simulate_machines(
                     changed = disp_cmd != planned
                     if changed.any():
                         obs.shift_input(changed, disp_cmd - planned)
-                const, extra, alarms = obs.baselines(disp_cmd, u_prev, dp_meas, pred, margin, arm)
+                held, ramped = obs.baselines(disp_cmd, u_prev)
                 u_prev = disp_cmd
-                ob["dp_pred_constant_pa"][i_ob] = const
-                ob["dp_pred_extrapolated_pa"][i_ob] = extra
+                ob["dp_pred_held_input_pa"][i_ob] = held
+                ob["dp_pred_ramped_input_pa"][i_ob] = ramped
                 ob["t_s"][i_ob] = t
                 ob["dp_hat_pa"][i_ob] = obs.dp_hat
                 ob["load_force_hat_n"][i_ob] = obs.load
-                ob["alarm"][i_ob] = alarms[0]
-                ob["alarm_constant"][i_ob] = alarms[1]
-                ob["alarm_extrapolated"][i_ob] = alarms[2]
+                ob["disp_meas_m3"][i_ob] = y0
+                ob["p_a_meas_pa"][i_ob] = y1
+                ob["p_b_meas_pa"][i_ob] = y2
+                ob["dp_meas_pa"][i_ob] = dp_meas
+                ob["x_meas_m"][i_ob] = y_x
+                ob["disp_applied_m3"][i_ob] = disp_cmd
             if k % tf_every == 0:
                 i_tf = k // tf_every
                 tf_t[i_tf] = k * dt
@@ -550,11 +553,21 @@ def simulate_machines(
             # Machine i's row of each (M, T) column (a view: contiguous), the shared copied.
             outs[i] = {k: v[r] if v.ndim == 2 else v.copy() for k, v in columns.items()}
             energy_of[i] = {k: float(v[r]) for k, v in energies.items()}
+    # The alarm is a causal filter of the measured dp and the prediction: run over the
+    # recorded samples, the same flags as sample by sample.
+    sigma = observer_prediction_sigma_pa(
+        template,
+        measurement_noise_std(
+            sp.pressure_noise_pa, sp.displacement_noise_m3, sp.pressure_quantum_pa
+        ),
+    )
     runs = []
     for i in range(N):
         out, energy = outs[i], energy_of[i]
         o = {key: ob[key][:, i].copy() for key in OBSERVER_SIGNALS}
         o["horizon_s"][:] = op.horizon_s
+        o["dp_pred_sigma_pa"] = np.where(o["dp_meas_pa"] >= 0.0, sigma[0], sigma[1])
+        o["alarm"] = observer_alarm(op, o["dp_meas_pa"], o["dp_pred_pa"], sigma)
         for key in _OBSERVER_BOOLS:
             o[key] = o[key].astype(bool)
         run = Run(

@@ -154,12 +154,12 @@ def test_no_false_alarm_when_nothing_crosses(scenario, payload):
 
 
 @pytest.mark.parametrize("payload", LIGHT_KG)
-def test_observer_beats_constant_input_on_first_lead_and_error(runs, payload):
+def test_observer_beats_its_held_input_on_error(runs, payload):
+    """The known future inputs are what make the prediction: holding the present one over the
+    horizon predicts worse."""
     s = score_arrays(runs["lower-fast", payload].boom, runs["lower-fast", payload].observer)
-    obs, const = s["observer"], s["baselines"]["constant_input"]
-    assert obs["first_lead_s"]
-    assert not const["first_lead_s"] or min(obs["first_lead_s"]) > min(const["first_lead_s"])
-    assert obs["rms_error_pa"] < const["rms_error_pa"]
+    assert s["observer"]["first_lead_s"]
+    assert s["observer"]["rms_error_pa"] < s["rms_baselines"]["held_input"]["rms_error_pa"]
 
 
 def test_command_noise_hurts_extrapolation_more_than_the_observer():
@@ -167,8 +167,9 @@ def test_command_noise_hurts_extrapolation_more_than_the_observer():
     reference gives the observer the noisy future exactly."""
     run = simulate("lower-fast", overrides={"sensors.command_noise": 0.03}, seed=3)
     s = score_arrays(run.boom, run.observer)
-    assert s["observer"]["rms_error_pa"] < s["baselines"]["extrapolated_input"]["rms_error_pa"]
-    assert s["observer"]["rms_error_pa"] < s["baselines"]["constant_input"]["rms_error_pa"]
+    rms = s["rms_baselines"]
+    assert s["observer"]["rms_error_pa"] < rms["ramped_input"]["rms_error_pa"]
+    assert s["observer"]["rms_error_pa"] < rms["held_input"]["rms_error_pa"]
 
 
 def test_replay_function_shapes():

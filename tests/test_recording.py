@@ -18,6 +18,7 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from skidsteer import recording as rec
+from skidsteer import signals
 from skidsteer.recording import (
     BOOM_FIELDS,
     OBSERVER_FIELDS,
@@ -27,7 +28,7 @@ from skidsteer.recording import (
 )
 
 BODIES = ["frame", "boom", "bucket", "payload"]
-BOOL_FIELDS = ("alarm", "alarm_constant", "alarm_extrapolated")
+BOOL_FIELDS = tuple(s.name for s in signals.channel("observer") if s.kind == "bool")
 MJCF = b'<mujoco model="skidsteer"><worldbody/></mujoco>\n'
 
 
@@ -229,8 +230,8 @@ def test_length_mismatch_is_named_and_leaves_no_file(tmp_path: Path) -> None:
 
 def test_observer_field_errors_are_named(tmp_path: Path) -> None:
     boom, obs, _ = make_run(0.1)
-    del obs["alarm_extrapolated"]
-    with pytest.raises(ValueError, match=r"observer: missing field\(s\) \['alarm_extrapolated'\]"):
+    del obs["dp_meas_pa"]
+    with pytest.raises(ValueError, match=r"observer: missing field\(s\) \['dp_meas_pa'\]"):
         write_recording(tmp_path / "run.mcap", boom=boom, observer=obs)
     _, obs, _ = make_run(0.1)
     obs["alarm"] = np.full(len(obs["t_s"]), 2)

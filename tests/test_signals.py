@@ -46,7 +46,8 @@ def test_the_modules_take_their_lists_from_the_table():
     assert simulation.BOOM_SIGNALS == recording.BOOM_FIELDS == signals.names("boom")
     assert simulation.OBSERVER_SIGNALS == recording.OBSERVER_FIELDS == signals.names("observer")
     assert evaluation.PREDICTORS == signals.predictors()
-    assert set(evaluation.PREDICTORS) == {"observer", "constant_input", "extrapolated_input"}
+    assert set(evaluation.PREDICTORS) == {"observer"}
+    assert set(evaluation.RMS_BASELINES.values()) <= set(signals.names("observer"))
     assert {s.field for p in viewer.PLOTS for s in p.series} == {s.name for s in SIGNALS if s.plots}
     kinds = {f.name: f.type for f in recording.BoomState.DESCRIPTOR.fields}
     assert kinds["quadrant"] == recording.descriptor_pb2.FieldDescriptorProto.TYPE_INT32

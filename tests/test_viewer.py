@@ -24,6 +24,7 @@ from skidsteer.record import save_run
 from skidsteer.recording import read_recording
 from skidsteer.simulation import simulate
 from skidsteer.viewer import (
+    ALARMS,
     NoDisplayError,
     alarm_edges,
     geom_visuals,
@@ -178,10 +179,9 @@ def test_rrd_values_equal_the_recording(converted, entities, payload):
     np.testing.assert_allclose(translation, pos[:, j], atol=1e-6)
     np.testing.assert_allclose(quaternion, quat[:, j][:, [1, 2, 3, 0]], atol=1e-6)
 
-    # Events: one row per alarm rising edge (three alarm flags), one per quadrant switch.
-    n_alarms = sum(
-        len(alarm_edges(obs[f])) for f in ("alarm", "alarm_constant", "alarm_extrapolated")
-    )
+    # Events: one row per alarm rising edge (every recorded alarm flag), one per switch.
+    n_alarms = sum(len(alarm_edges(obs[f])) for f in ALARMS)
+    assert "alarm" in ALARMS
     logged = ents.temporal.get("/events/alarm", {}).get("sim_time_ns", [])
     assert len(logged) == n_alarms  # none logged where none rose
     switches = quadrant_switches(boom["quadrant"])
