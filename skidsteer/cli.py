@@ -751,6 +751,116 @@ def _plant_set_arg(s: argparse.ArgumentParser) -> None:
     )
 
 
+def cmd_map(args: argparse.Namespace) -> int:
+    from skidsteer import design_map as dm
+    from skidsteer.evaluation import print_progress
+
+    overrides, ramp = parse_overrides(args.set or [])
+    sc = _scenario(args.scenario, ramp)
+    try:
+        spec = dm.MapSpec(
+            sc,
+            tuple(args.payload_kg),
+            tuple(dm.parse_grid(args.speed, "--speed")),
+            tuple(dm.parse_vary(v) for v in args.vary or []),
+            CTL if args.controller == "both" else (args.controller,),
+            overrides,
+            args.seed,
+        )
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    out = Path(args.out) if args.out else Path("recordings") / f"map_{Path(args.scenario).stem}"
+    if not args.out:
+        out.parent.mkdir(parents=True, exist_ok=True)  # the default place, as `run` makes it
+    try:
+        paths = dm.map_paths(out)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    _check_output(out, "--out", written=paths)
+    print(f"map {sc.name}: {len(spec.cells())} cells, table {paths[0]}", file=sys.stderr)
+    try:
+        with dm.open_executor(args.executor, args.workers) as executor:
+            result = dm.run_map(spec, paths[0], executor, print_progress)
+    except (ValueError, KeyError) as exc:  # a foreign or damaged table, an unknown executor
+        raise UsageError(str(exc.args[0] if isinstance(exc, KeyError) else exc)) from None
+    bounds = dm.write_map(result, out)
+    if args.json:
+        print(_json_text({"skipped": result.skipped, "boundary": bounds}, indent=2))
+        return 0
+    if result.skipped:
+        print(f"{result.skipped} cells from the table, {result.ran} run", file=sys.stderr)
+    for panel in spec.panels():
+        for ctl in spec.controllers:
+            rows = [b for b in bounds if b["panel"] == panel.label and b["controller"] == ctl]
+            top = max(spec.payloads_kg)
+            stops = ", ".join(
+                f"{b['speed']:g}: "
+                + (
+                    "-"
+                    if not b["oscillating_cells"]
+                    else f"{b['boundary_kg']:g} kg"
+                    if math.isfinite(b["boundary_kg"])
+                    else f"> {top:g} kg"
+                )
+                for b in rows
+            )
+            n = sum(b["oscillating_cells"] for b in rows)
+            print(
+                f"{panel.label:<36} {ctl:<10} {n:4d}/{len(spec.payloads_kg) * len(rows)} "
+                f"oscillate; stops at (speed: payload) {stops}"
+            )
+    print(f"wrote {paths[0]}, {paths[1]} and {paths[2]}")
+    return 0
+
+
+def _add_map_parser(sub: Any) -> None:
+    s = sub.add_parser("map", help="where pump mode oscillation happens: payload x speed x design")
+    s.add_argument("scenario", nargs="?", default="lower-fast")
+    s.add_argument(
+        "--payload-kg",
+        type=_payload_range,
+        default=_payload_range("0:840:20"),
+        help="START:STOP:STEP or a comma list (default 0:840:20)",
+    )
+    s.add_argument(
+        "--speed",
+        default="0.2:1:0.1",
+        help="fractions of the scenario's joystick command, 0.01 to 1: START:STOP:STEP or a "
+        "comma list",
+    )
+    s.add_argument(
+        "--vary",
+        action="append",
+        metavar="NAME=V1,V2,...",
+        help="one panel per value of a design parameter (see `skidsteer params`), one "
+        "parameter at a time; the controller's model follows the machine; repeatable",
+    )
+    s.add_argument("--set", action="append", metavar="NAME=VALUE")
+    s.add_argument("--seed", type=_seed, default=0)
+    s.add_argument("--controller", choices=(*CTL, "both"), default="both", help="controller")
+    s.add_argument(
+        "--executor",
+        default="threads",
+        help="threads (here), processes, dask (a local cluster) or tcp://HOST:PORT (a Dask "
+        "scheduler)",
+    )
+    s.add_argument(
+        "--workers",
+        type=_whole("--workers", 1, 256),
+        default=None,
+        help="processes or Dask workers (default: one per CPU)",
+    )
+    s.add_argument(
+        "--out",
+        default=None,
+        metavar="STEM",
+        help="STEM.csv (the cells; an existing one is resumed), STEM.boundary.csv, STEM.png "
+        "(default: recordings/map_SCENARIO)",
+    )
+    s.add_argument("--json", action="store_true", help="print the boundary as JSON")
+    s.set_defaults(func=cmd_map)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="skidsteer", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -894,6 +1004,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default=None, help="path stem for the CSV and PNG")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_sweep)
+    _add_map_parser(sub)
     return p
 
 
