@@ -777,9 +777,9 @@ def cmd_map(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     _check_output(out, "--out", written=paths)
-    print(f"map {sc.name}: {len(spec.cells())} cells, table {paths[0]}", file=sys.stderr)
     try:
         with dm.open_executor(args.executor, args.workers) as executor:
+            print(f"map {sc.name}: {len(spec.cells())} cells, table {paths[0]}", file=sys.stderr)
             result = dm.run_map(spec, paths[0], executor, print_progress)
     except (ValueError, KeyError) as exc:  # a foreign or damaged table, an unknown executor
         raise UsageError(str(exc.args[0] if isinstance(exc, KeyError) else exc)) from None
