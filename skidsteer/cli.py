@@ -815,7 +815,7 @@ def cmd_map(args: argparse.Namespace) -> int:
 
 def _add_map_parser(sub: Any) -> None:
     s = sub.add_parser("map", help="where pump mode oscillation happens: payload x speed x design")
-    s.add_argument("scenario", nargs="?", default="lower-fast")
+    s.add_argument("scenario", nargs="?", default="lower-fast", help="built-in name or FILE.toml")
     s.add_argument(
         "--payload-kg",
         type=_payload_range,
