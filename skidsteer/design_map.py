@@ -411,8 +411,8 @@ def run_map(
             "--set or --seed differ); choose another --out or delete it"
         )
     have = {(_key(r)): r for r in old}
-    if cut or not table.exists():
-        _write_table(old, table)  # drop a cut line before appending after it
+    if cut or not table.exists() or table.stat().st_size == 0:
+        _write_table(old, table)  # a header to append to; a cut line dropped first
     cells = spec.cells()
     total = len(cells)
     todo: dict[tuple, list[float]] = {}

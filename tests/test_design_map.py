@@ -207,6 +207,14 @@ def test_an_executor_gives_the_same_table(uninterrupted, tmp_path):
     assert table.read_bytes() == dm.map_paths(whole)[0].read_bytes()
 
 
+def test_an_empty_table_file_is_an_empty_map(uninterrupted, tmp_path):
+    whole, _ = uninterrupted
+    table = tmp_path / "map.csv"
+    table.touch()
+    dm.run_map(SMALL, table)
+    assert table.read_bytes() == dm.map_paths(whole)[0].read_bytes()
+
+
 def test_a_table_of_other_inputs_is_refused(uninterrupted):
     whole, _ = uninterrupted
     other = dm.MapSpec(SMALL.scenario, SMALL.payloads_kg, SMALL.speeds, overrides={COULOMB: 1000.0})
