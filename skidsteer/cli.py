@@ -611,35 +611,44 @@ def _number_list(text: str) -> list[float]:
     return values
 
 
+def _cell(value: float | None) -> str:
+    return "-" if value is None else f"{value:g}"
+
+
 def cmd_tradeoff(args: argparse.Namespace) -> int:
-    from skidsteer.evaluation import plot_tradeoff, print_progress, tradeoff_table, write_csv
+    from skidsteer.evaluation import print_progress, write_csv
+    from skidsteer.roc import plot_roc, roc_table
+    from skidsteer.sensors import sensor_overrides
 
     overrides, _ = parse_overrides(args.set or [])
-    horizons = [int(h) for h in args.horizons]
-    if any(h != v or not 1 <= h <= 40 for h, v in zip(horizons, args.horizons)):
-        raise UsageError(f"--horizons {args.horizons}: whole numbers of samples, 1 to 40")
+    for preset in args.sensors:
+        try:
+            sensor_overrides(preset)
+        except ValueError as exc:
+            raise UsageError(f"--sensors: {exc}") from None
+    seeds = [int(v) for v in args.seeds]
+    if any(v != w for v, w in zip(seeds, args.seeds)):
+        raise UsageError(f"--seeds {args.seeds}: whole numbers")
     out = Path(args.out)
     if args.out == DEFAULT_TRADEOFF_OUT:
         out.parent.mkdir(parents=True, exist_ok=True)  # the default place, as `run` makes it
     _check_output(out, "--out", written=[out.with_suffix(".csv"), out.with_suffix(".png")])
-    print("simulating the reference runs", file=sys.stderr)
-    rows = tradeoff_table(
-        [m * 1e5 for m in args.margins_bar], horizons, overrides, progress=print_progress
-    )
+    print("simulating the reference runs per sensor preset and seed", file=sys.stderr)
+    rows = roc_table(args.sensors, seeds, overrides, progress=print_progress)
     write_csv(rows, out.with_suffix(".csv"))
-    plot_tradeoff(rows, out.with_suffix(".png"))
+    plot_roc(rows, out.with_suffix(".png"))
     if args.json:
         print(_json_text(rows, indent=2))
         return 0
     print(
-        f"{'horizon':>8} {'margin':>7} {'first min':>10} {'median':>7} {'min':>6} {'missed':>7} "
-        f"{'FA cross':>9} {'FA quiet':>9}"
+        f"{'sensors':<10} {'alarm':<15} {'setting':>8} {'FA/min':>7} {'median':>7} "
+        f"{'min':>6} {'first min':>9} {'missed':>6}"
     )
     for r in rows:
         print(
-            f"{r['horizon_ms']:6d}ms {r['margin_bar']:5.1f}bar {r['first_lead_min_ms'] or '-':>10} "
-            f"{r['lead_median_ms'] or '-':>7} {r['lead_min_ms'] or '-':>6} {r['missed']:>7} "
-            f"{r['false_alarms_crossing_runs']:>9} {r['false_alarms_quiet_runs']:>9}"
+            f"{r['sensors']:<10} {r['alarm']:<15} {r['setting_bar']:6.1f}bar "
+            f"{r['false_alarms_per_min']:7.2f} {_cell(r['lead_median_ms']):>7} "
+            f"{_cell(r['lead_min_ms']):>6} {_cell(r['first_lead_min_ms']):>9} {r['missed']:>6}"
         )
     print(f"wrote {out.with_suffix('.csv')} and {out.with_suffix('.png')}")
     return 0
@@ -954,18 +963,22 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_compare)
 
-    s = sub.add_parser("tradeoff", help="observer lead and false alarms vs alarm margin, horizon")
-    s.add_argument(
-        "--margins-bar",
-        type=_number_list,
-        default=_number_list("0,1,2,3,4,6"),
-        help="alarm margins to try [bar], a comma list",
+    s = sub.add_parser(
+        "tradeoff",
+        help="ROC: lead against false-alarm rate of the observer's alarm and a practitioner's "
+        "alarms, per sensor preset",
     )
     s.add_argument(
-        "--horizons",
+        "--sensors",
+        type=lambda t: [v for v in t.split(",") if v],
+        default=["ideal", "realistic"],
+        help="sensor presets, a comma list of ideal, realistic",
+    )
+    s.add_argument(
+        "--seeds",
         type=_number_list,
-        default=_number_list("6,8,10,12"),
-        help="prediction horizons in samples of T (comma list)",
+        default=_number_list("1,2,3"),
+        help="noise seeds of the realistic preset (comma list; ideal runs one)",
     )
     s.add_argument("--set", action="append", metavar="NAME=VALUE")
     s.add_argument("--out", default=DEFAULT_TRADEOFF_OUT, help="path stem for CSV and PNG")

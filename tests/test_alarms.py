@@ -169,3 +169,20 @@ def test_observer_beats_every_practitioner_alarm(realistic_scores):
         assert obs_lead > median_lead(name) or obs_false < quiet_false(name), name
     assert obs_lead > median_lead("paper_observer") + 0.008
     assert obs_false < quiet_false("dp_slope")
+
+
+def test_roc_observer_leads_every_practitioner_alarm_at_equal_false_alarm_rate():
+    """Read off the ROC: wherever a practitioner alarm sits (false alarms per minute, median
+    lead), the observer has a setting with no more false alarms and a longer median lead."""
+    from skidsteer.roc import roc_table
+
+    rows = roc_table(("realistic",), seeds=(1,))
+    obs = [r for r in rows if r["alarm"] == "observer"]
+    assert len(obs) >= 8
+    lowest = min(r["false_alarms_per_min"] for r in obs)
+    for r in rows:
+        if r["alarm"] == "observer" or r["lead_median_ms"] is None:
+            continue
+        rate = max(r["false_alarms_per_min"], lowest)
+        best = max(o["lead_median_ms"] for o in obs if o["false_alarms_per_min"] <= rate + 1e-9)
+        assert best > r["lead_median_ms"], (r["alarm"], r["setting_bar"])

@@ -345,7 +345,7 @@ def test_ctrl_c_ends_with_130_and_one_line(tmp_path):
     [
         (["run", "hold", "--out", "{d}/x.mcap"], "x.mcap"),
         (["sweep", "hold", "--payload-kg", "0", "--out", "{d}/s"], "s.csv"),
-        (["tradeoff", "--margins-bar", "0", "--horizons", "6", "--out", "{d}/t"], "t.csv"),
+        (["tradeoff", "--sensors", "ideal", "--out", "{d}/t"], "t.csv"),
         (["analyze", "--plot", "{d}/f.png"], "f.png"),
     ],
 )
