@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
+import struct
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -258,10 +260,93 @@ def _check_output(
         raise UsageError(f"{flag} {str(path)!r}: directory {str(parent)!r} does not exist")
     if not os.access(parent, os.W_OK):
         raise UsageError(f"{flag} {str(path)!r}: directory {str(parent)!r} is not writable")
+    _probe_directory(parent, path, flag)
     for target in (path, *written) if suffix is not None else written:
         if target.is_dir():
             raise UsageError(f"{flag}: {str(target)!r} is a directory, not a file")
     return path
+
+
+_MCAP_MAGIC = b"\x89MCAP0\r\n"
+_FOOTER = struct.Struct("<BQQQI")  # opcode, length 20, summary start, offsets start, CRC
+
+
+def _check_recording(path: Path) -> None:
+    """Refuse a recording whose bytes fail a checksum that MCAP provides but mcap's reader does
+    not check: the footer's over the summary section (schemas, channels, indexes: a flipped
+    bit there renames fields or loses a channel silently), the data section's where one was
+    written, and each attachment's. A file with no footer, or one written without a summary
+    CRC, is left to the reader, which names what is wrong with it."""
+    import zlib
+
+    damaged = f"{path}: damaged recording"
+    size = path.stat().st_size
+    if size < 2 * len(_MCAP_MAGIC) + _FOOTER.size:  # mcap's reader would seek before byte 0
+        raise UsageError(f"{path}: not a readable MCAP recording ({size} bytes, too short)")
+    with open(path, "rb") as fh:
+        fh.seek(size - _FOOTER.size - len(_MCAP_MAGIC))
+        tail = fh.read()
+        if tail[_FOOTER.size :] != _MCAP_MAGIC or tail[0] != 0x02:
+            return
+        _, length, start, offsets_start, crc = _FOOTER.unpack(tail[: _FOOTER.size])
+        footer_at = size - len(tail)
+        if length != 20 or crc == 0:
+            return
+        if not len(_MCAP_MAGIC) <= start <= offsets_start <= footer_at:
+            raise UsageError(f"{damaged} (the footer points outside the file)")
+        fh.seek(start)
+        summary = fh.read(footer_at - start)
+        if zlib.crc32(tail[: _FOOTER.size - 4], zlib.crc32(summary)) != crc:
+            raise UsageError(f"{damaged} (the summary section fails its CRC)")
+        data_end = start - 13  # DataEnd closes the data section: opcode, length 4, CRC
+        fh.seek(max(data_end, 0))
+        record = fh.read(13)
+        if data_end < len(_MCAP_MAGIC) or record[:9] != b"\x0f" + struct.pack("<Q", 4):
+            raise UsageError(f"{damaged} (no data-end record before the summary)")
+        stored = struct.unpack_from("<I", record, 9)[0]
+        if stored:  # 0: written without a data-section CRC (mcap's default)
+            fh.seek(0)
+            crc, left = 0, data_end
+            while left:
+                block = fh.read(min(left, 1 << 20))
+                crc, left = zlib.crc32(block, crc), left - len(block) if block else 0
+            if crc != stored:
+                raise UsageError(f"{damaged} (the data section fails its CRC)")
+        pos = 0
+        while pos + 9 <= len(summary):  # the summary is intact: its offsets can be trusted
+            opcode, n = struct.unpack_from("<BQ", summary, pos)
+            body = summary[pos + 9 : pos + 9 + n]
+            pos += 9 + n
+            if opcode not in (0x0A, 0x0D) or len(body) < 16:  # attachment, metadata index
+                continue
+            offset, rec_len = struct.unpack_from("<QQ", body)
+            if not 9 <= rec_len or offset + rec_len > start:
+                raise UsageError(f"{damaged} (an index points outside the data section)")
+            fh.seek(offset)
+            record = fh.read(rec_len)
+            want = 0x09 if opcode == 0x0A else 0x0C
+            if record[0] != want or struct.unpack_from("<Q", record, 1)[0] != rec_len - 9:
+                raise UsageError(f"{damaged} (a record's length differs from its index)")
+            stored = struct.unpack_from("<I", record, rec_len - 4)[0] if want == 0x09 else 0
+            if stored and zlib.crc32(record[9:-4]) != stored:
+                raise UsageError(f"{damaged} (an attachment fails its CRC)")
+
+
+def _probe_directory(parent: Path, path: Path, flag: str) -> None:
+    """Create and remove an empty file in ``parent``: os.access answers from the permission
+    bits, which root passes, so an immutable directory, a read-only overlay or a file system
+    out of inodes would otherwise show only when the finished result is written."""
+    import os
+    import tempfile
+
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=parent)
+    except OSError as exc:
+        raise UsageError(
+            f"{flag} {str(path)!r}: cannot create a file in {str(parent)!r} ({exc.strerror or exc})"
+        ) from None
+    os.close(fd)
+    os.unlink(probe)
 
 
 def _scenario(name_or_path: str, ramp_s: float | None = None):
@@ -316,13 +401,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     plant_overrides = _plant_overrides(args.plant_set)
     sc = _scenario(args.scenario, ramp)
     payload = args.payload_kg if args.payload_kg is not None else sc.payload_kg
+    _check_run_size(sc, overrides, args.allow_large)  # first: a refused run makes no directory
     if args.out is None:
         out = Path("recordings") / f"{sc.name}_{payload:g}kg.mcap"
         out.parent.mkdir(parents=True, exist_ok=True)
     else:
         out = Path(args.out)
     _check_output(out, "--out", ".mcap")
-    _check_run_size(sc, overrides, args.allow_large)
     try:
         run = simulate(
             sc,
@@ -358,14 +443,17 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
+    from skidsteer.atomic import atomic_target
     from skidsteer.plotting import plot_recording
 
     path = Path(args.path)
     if not path.is_file():
         raise UsageError(f"recording {str(path)!r} does not exist")
     out = _check_output(Path(args.out) if args.out else path.with_suffix(".png"), "--out", ".png")
+    _check_recording(path)
     try:
-        plot_recording(path, out)
+        with atomic_target(out) as tmp:  # plot_recording writes in place
+            plot_recording(path, tmp)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     print(out)
@@ -400,13 +488,16 @@ def cmd_analyze(args: argparse.Namespace) -> int:
             LinearisationPoint.from_kinematics(mc.operating_point(f), payload_kg=m)
             for f in np.linspace(lo, hi, 5)
         ]
+    out = _check_output(Path(args.plot), "--plot", ".png") if args.plot else None
     report = analysis_report(params, point, points)
-    if args.plot:
-        out = _check_output(Path(args.plot), "--plot", ".png")
+    if out is not None:
+        from skidsteer.atomic import atomic_target
+
         nominal = LinearModel.from_point(params, point)
-        plot_frequency_response(
-            nominal, UncertaintySet.from_pairs(points).models(params, nominal), str(out)
-        )
+        with atomic_target(out) as tmp:  # plot_frequency_response writes in place
+            plot_frequency_response(
+                nominal, UncertaintySet.from_pairs(points).models(params, nominal), str(tmp)
+            )
     if args.json:
         print(_json_text(report, indent=2))
         return 0
@@ -452,6 +543,7 @@ def cmd_score(args: argparse.Namespace) -> int:
         raise UsageError(f"recording {str(path)!r} does not exist")
     if not 0.0 <= args.hysteresis_bar <= 50.0:
         raise UsageError(f"--hysteresis-bar {args.hysteresis_bar!r} outside [0, 50]")
+    _check_recording(path)
     try:
         result = score_recording(path, hysteresis_pa=args.hysteresis_bar * 1e5)
     except ValueError as exc:
@@ -469,16 +561,24 @@ def cmd_score(args: argparse.Namespace) -> int:
     return 0
 
 
+MAX_PAYLOADS = 1000  # a sweep of 1000 payloads is some 10 minutes on two cores
+
+
 def _payload_range(text: str) -> list[float]:
-    """``M``, ``START:STOP:STEP`` (inclusive) or ``M1,M2,...``."""
+    """``M``, ``START:STOP:STEP`` (inclusive) or ``M1,M2,...``, at most MAX_PAYLOADS."""
     try:
         if "," in text:
             values = [float(p) for p in text.split(",") if p.strip()]
         elif ":" in text:
             start, stop, step = (float(p) for p in text.split(":"))
-            if not step > 0 or stop < start:
+            if not (math.isfinite(start) and math.isfinite(stop) and step > 0 and stop >= start):
                 raise argparse.ArgumentTypeError(
-                    f"--payload-kg {text!r}: need STEP > 0 and STOP >= START"
+                    f"--payload-kg {text!r}: need finite START <= STOP and STEP > 0"
+                )
+            count = (stop - start) / step + 1  # counted before a tiny step builds the list
+            if count > MAX_PAYLOADS:
+                raise argparse.ArgumentTypeError(
+                    f"--payload-kg {text!r} is {count:.3g} payloads; at most {MAX_PAYLOADS}"
                 )
             values = list(np.arange(start, stop + 1e-9, step))
         else:
@@ -489,6 +589,10 @@ def _payload_range(text: str) -> list[float]:
         ) from None
     if not values:
         raise argparse.ArgumentTypeError(f"--payload-kg {text!r}: no payload given")
+    if len(values) > MAX_PAYLOADS:
+        raise argparse.ArgumentTypeError(
+            f"--payload-kg: {len(values)} payloads; at most {MAX_PAYLOADS}"
+        )
     return [_payload(str(v)) for v in values]
 
 
@@ -550,6 +654,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     if args.save is not None:
         out = Path(args.save)
         _check_output(out, "--save", ".rrd")
+    _check_recording(path)
     try:
         saved = recording_to_rerun(path, rrd_path=args.save, spawn=args.save is None)
     except (NoDisplayError, ValueError) as exc:
@@ -571,29 +676,35 @@ def cmd_export(args: argparse.Namespace) -> int:
         "--out",
         written=[stem.with_name(f"{stem.name}.{n}.csv") for n in ("boom", "observer")],
     )
+    _check_recording(path)
     try:
         rec = read_recording(path)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    from contextlib import ExitStack
+
+    from skidsteer.atomic import atomic_target
+
     written = []
-    for name, columns in (("boom", rec.boom), ("observer", rec.observer)):
-        if not columns:
-            continue
-        out = stem.with_name(f"{stem.name}.{name}.csv")
-        _write_columns_csv(columns, out)
-        written.append(str(out))
+    # Both files to temporary names first, renamed only when both are complete: a full disk
+    # at the second leaves neither (and the old pair intact), not a new boom beside an old
+    # observer file.
+    with ExitStack() as stack:
+        for name, columns in (("boom", rec.boom), ("observer", rec.observer)):
+            if not columns:
+                continue
+            out = stem.with_name(f"{stem.name}.{name}.csv")
+            _write_columns_csv(columns, stack.enter_context(atomic_target(out)))
+            written.append(str(out))
     print("\n".join(written))
     return 0
 
 
 def _write_columns_csv(columns: dict[str, np.ndarray], out: Path) -> None:
-    """One column per signal (names carry their SI unit), written to a temporary name first."""
+    """One column per signal (names carry their SI unit)."""
     names = list(columns)
     table = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
-    from skidsteer.atomic import atomic_target
-
-    with atomic_target(out) as tmp:
-        np.savetxt(tmp, table, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
+    np.savetxt(out, table, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
 
 
 def _number_list(text: str) -> list[float]:
@@ -730,6 +841,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 CTL = ("baseline", "predictive")
 DEFAULT_TRADEOFF_OUT = "recordings/tradeoff"
+# observer.linear_model's NOMINAL_PAYLOAD_KG and NOMINAL_PHI_RAD, written out so that building
+# the parser imports no model (a test keeps the two equal).
+ANALYZE_PAYLOAD_KG = 300.0
+ANALYZE_PHI_RAD = 0.24
 
 
 def _controller_arg(s: argparse.ArgumentParser) -> None:
@@ -756,7 +871,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     s = sub.add_parser("info", help="machine data and operating points over the lift range")
-    s.add_argument("--payload-kg", type=_payload, default=0.0)
+    s.add_argument(
+        "--payload-kg",
+        type=_payload,
+        default=0.0,
+        help="payload in the bucket [kg], 0 to 1680 (default: 0, the empty bucket)",
+    )
     s.add_argument(
         "--points",
         type=_points,
@@ -859,9 +979,20 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_view)
 
     s = sub.add_parser("analyze", help="the linear model: Table 1 poles, Fig. 5 band, Eq. 24-25")
-    s.add_argument("--payload-kg", type=_payload, default=None)
     s.add_argument(
-        "--phi-rad", type=_finite, default=None, help="boom angle of the operating point [rad]"
+        "--payload-kg",
+        type=_payload,
+        default=None,
+        help=f"payload in the bucket [kg], 0 to 1680 (default: {ANALYZE_PAYLOAD_KG:g}, the "
+        "nominal design point, where the model reproduces the paper's Table 1; `info` shows "
+        "the empty bucket)",
+    )
+    s.add_argument(
+        "--phi-rad",
+        type=_finite,
+        default=None,
+        help=f"boom angle of the operating point [rad] (default: {ANALYZE_PHI_RAD:g}, "
+        "mid-range, the nominal design point)",
     )
     s.add_argument("--set", action="append", metavar="NAME=VALUE")
     s.add_argument("--plot", default=None, help="write a Fig. 5-style PNG")
@@ -917,13 +1048,22 @@ def _json_text(value: Any, **kw: Any) -> str:
     return json.dumps(_json_ready(value), allow_nan=False, **kw)
 
 
+_LINE_BREAKS = re.compile("[\n\r\v\f\x1c-\x1e\x85\u2028\u2029]")
+
+
+def _one_line(text: str) -> str:
+    """``text`` with its line breaks escaped: an argument holding a newline (argparse quotes
+    some values raw) must not split the one-line error."""
+    return _LINE_BREAKS.sub(lambda m: repr(m.group())[1:-1], text)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
         return int(args.func(args) or 0)
     except UsageError as exc:
-        print(f"skidsteer: error: {exc}", file=sys.stderr)
+        print(_one_line(f"skidsteer: error: {exc}"), file=sys.stderr)
         return 2
     except BrokenPipeError:
         return 0
@@ -932,7 +1072,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except OSError as exc:  # a full disk, a file system that refuses: one line, exit 2
         where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
-        print(f"skidsteer: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        print(_one_line(f"skidsteer: error: {exc.strerror or exc}{where}"), file=sys.stderr)
         return 2
 
 
