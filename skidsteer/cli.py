@@ -73,7 +73,7 @@ def _payload(text: str) -> float:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"--payload-kg {text!r} is not a number; allowed: 0 to 1680 kg"
+            f"{text!r} is not a number; allowed: 0 to 1680 kg"
         ) from None
     try:
         return validate_payload_kg(value)
@@ -91,8 +91,9 @@ def _finite(text: str) -> float:
     return value
 
 
-def _whole(flag: str, lo: int, hi: int | None = None) -> Any:
-    """An argparse type: a whole number from ``lo`` (to ``hi``), the error naming the range."""
+def _whole(lo: int, hi: int | None = None) -> Any:
+    """An argparse type: a whole number from ``lo`` (to ``hi``), the error naming the range
+    (argparse puts the option's name in front)."""
     allowed = f"{lo} to {hi}" if hi is not None else f"{lo} or more"
 
     def parse(text: str) -> int:
@@ -100,17 +101,17 @@ def _whole(flag: str, lo: int, hi: int | None = None) -> Any:
             value = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(
-                f"{flag} {text!r} is not a whole number; allowed: {allowed}"
+                f"{text!r} is not a whole number; allowed: {allowed}"
             ) from None
         if value < lo or (hi is not None and value > hi):
-            raise argparse.ArgumentTypeError(f"{flag} {value}: allowed {allowed}")
+            raise argparse.ArgumentTypeError(f"{value}: allowed {allowed}")
         return value
 
     return parse
 
 
-_points = _whole("--points", 9, 100)
-_seed = _whole("--seed", 0)
+_points = _whole(9, 100)
+_seed = _whole(0)
 
 
 def parse_overrides(
@@ -573,26 +574,24 @@ def _payload_range(text: str) -> list[float]:
             start, stop, step = (float(p) for p in text.split(":"))
             if not (math.isfinite(start) and math.isfinite(stop) and step > 0 and stop >= start):
                 raise argparse.ArgumentTypeError(
-                    f"--payload-kg {text!r}: need finite START <= STOP and STEP > 0"
+                    f"{text!r}: need finite START <= STOP and STEP > 0"
                 )
             count = (stop - start) / step + 1  # counted before a tiny step builds the list
             if count > MAX_PAYLOADS:
                 raise argparse.ArgumentTypeError(
-                    f"--payload-kg {text!r} is {count:.3g} payloads; at most {MAX_PAYLOADS}"
+                    f"{text!r} is {count:.3g} payloads; at most {MAX_PAYLOADS}"
                 )
             values = list(np.arange(start, stop + 1e-9, step))
         else:
             values = [float(text)]
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"--payload-kg {text!r}: expected M, START:STOP:STEP or a comma list"
+            f"{text!r}: expected M, START:STOP:STEP or a comma list"
         ) from None
     if not values:
-        raise argparse.ArgumentTypeError(f"--payload-kg {text!r}: no payload given")
+        raise argparse.ArgumentTypeError(f"{text!r}: no payload given")
     if len(values) > MAX_PAYLOADS:
-        raise argparse.ArgumentTypeError(
-            f"--payload-kg: {len(values)} payloads; at most {MAX_PAYLOADS}"
-        )
+        raise argparse.ArgumentTypeError(f"{len(values)} payloads; at most {MAX_PAYLOADS}")
     return [_payload(str(v)) for v in values]
 
 
