@@ -7,12 +7,13 @@ allowed; no traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import re
 import struct
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -333,6 +334,18 @@ def _check_recording(path: Path) -> None:
                 raise UsageError(f"{damaged} (an attachment fails its CRC)")
 
 
+@contextlib.contextmanager
+def _naming(path: Path) -> Iterator[None]:
+    """An OSError while writing ``path`` names it: a full disk's write error carries no file
+    name, and "No space left on device" alone does not say which output failed."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.filename is None and not isinstance(exc, BrokenPipeError):
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+        raise
+
+
 def _probe_directory(parent: Path, path: Path, flag: str) -> None:
     """Create and remove an empty file in ``parent``: os.access answers from the permission
     bits, which root passes, so an immutable directory, a read-only overlay or a file system
@@ -422,7 +435,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise UsageError(str(exc.args[0] if isinstance(exc, KeyError) else exc)) from None
     from skidsteer.record import save_run
 
-    save_run(run, out)
+    with _naming(out):
+        save_run(run, out)
     if args.view:
         from skidsteer.viewer import NoDisplayError, view_recording
 
@@ -453,7 +467,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     out = _check_output(Path(args.out) if args.out else path.with_suffix(".png"), "--out", ".png")
     _check_recording(path)
     try:
-        with atomic_target(out) as tmp:  # plot_recording writes in place
+        with _naming(out), atomic_target(out) as tmp:  # plot_recording writes in place
             plot_recording(path, tmp)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
@@ -495,7 +509,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         from skidsteer.atomic import atomic_target
 
         nominal = LinearModel.from_point(params, point)
-        with atomic_target(out) as tmp:  # plot_frequency_response writes in place
+        with _naming(out), atomic_target(out) as tmp:  # it writes in place
             plot_frequency_response(
                 nominal, UncertaintySet.from_pairs(points).models(params, nominal), str(tmp)
             )
@@ -619,8 +633,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         plant_overrides=plant_overrides,
     )
     rows = sweep_rows(results)
-    write_csv(rows, out.with_suffix(".csv"))
-    plot_sweep(rows, out.with_suffix(".png"), f"{args.scenario}: lead time and error")
+    with _naming(out.with_suffix(".csv")):
+        write_csv(rows, out.with_suffix(".csv"))
+    with _naming(out.with_suffix(".png")):
+        plot_sweep(rows, out.with_suffix(".png"), f"{args.scenario}: lead time and error")
     if args.json:
         print(_json_text(rows, indent=2))
         return 0
@@ -688,7 +704,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     # Both files to temporary names first, renamed only when both are complete: a full disk
     # at the second leaves neither (and the old pair intact), not a new boom beside an old
     # observer file.
-    with ExitStack() as stack:
+    with _naming(stem.parent / f"{stem.name}.*.csv"), ExitStack() as stack:
         for name, columns in (("boom", rec.boom), ("observer", rec.observer)):
             if not columns:
                 continue
@@ -731,8 +747,10 @@ def cmd_tradeoff(args: argparse.Namespace) -> int:
     rows = tradeoff_table(
         [m * 1e5 for m in args.margins_bar], horizons, overrides, progress=print_progress
     )
-    write_csv(rows, out.with_suffix(".csv"))
-    plot_tradeoff(rows, out.with_suffix(".png"))
+    with _naming(out.with_suffix(".csv")):
+        write_csv(rows, out.with_suffix(".csv"))
+    with _naming(out.with_suffix(".png")):
+        plot_tradeoff(rows, out.with_suffix(".png"))
     if args.json:
         print(_json_text(rows, indent=2))
         return 0
@@ -799,7 +817,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 p: {c: simulate(sc, payload_kg=p, overrides=overrides, controller=c) for c in CTL}
                 for p in args.payload_kg
             }
-        plot_control_comparison(nominal_runs, args.plot)
+        with _naming(Path(args.plot)):
+            plot_control_comparison(nominal_runs, args.plot)
         print(f"wrote {args.plot}", file=sys.stderr)
     if args.json:
         print(_json_text(rows, indent=2))

@@ -531,8 +531,8 @@ def test_a_full_disk_leaves_the_old_files_and_no_partial(
     small_fs: Any, tiny_recording: bytes, tmp_path: Path
 ) -> None:
     """A 64 kB file system, nearly full: the run (340 kB), the export and the plot each fail
-    with exit 2 and one line saying there is no space; the older files at their targets are
-    intact, and no .partial is left."""
+    with exit 2 and one line saying there is no space, and where; the older files at their
+    targets are intact, and no .partial is left."""
     full = small_fs("full", "size=64k")
     old = {n: f"old {n}".encode() for n in ("x.mcap", "x.boom.csv", "x.observer.csv", "p.png")}
     for n, data in old.items():
@@ -549,7 +549,7 @@ def test_a_full_disk_leaves_the_old_files_and_no_partial(
         assert res.returncode == 2, (args, res.stderr)
         lines = res.stderr.strip().splitlines()
         assert len(lines) == 1 and "Traceback" not in res.stderr, res.stderr
-        assert "No space left on device" in lines[0], lines
+        assert "No space left on device" in lines[0] and str(full / "") in lines[0], lines
         assert {p.name: p.read_bytes() for p in full.iterdir() if p.name != "filler"} == old
 
 
