@@ -7,10 +7,12 @@ allowed; no traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
+import re
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -71,7 +73,7 @@ def _payload(text: str) -> float:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"--payload-kg {text!r} is not a number; allowed: 0 to 1680 kg"
+            f"{text!r} is not a number; allowed: 0 to 1680 kg"
         ) from None
     try:
         return validate_payload_kg(value)
@@ -89,8 +91,9 @@ def _finite(text: str) -> float:
     return value
 
 
-def _whole(flag: str, lo: int, hi: int | None = None) -> Any:
-    """An argparse type: a whole number from ``lo`` (to ``hi``), the error naming the range."""
+def _whole(lo: int, hi: int | None = None) -> Any:
+    """An argparse type: a whole number from ``lo`` (to ``hi``), the error naming the range
+    (argparse puts the option's name in front)."""
     allowed = f"{lo} to {hi}" if hi is not None else f"{lo} or more"
 
     def parse(text: str) -> int:
@@ -98,17 +101,17 @@ def _whole(flag: str, lo: int, hi: int | None = None) -> Any:
             value = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(
-                f"{flag} {text!r} is not a whole number; allowed: {allowed}"
+                f"{text!r} is not a whole number; allowed: {allowed}"
             ) from None
         if value < lo or (hi is not None and value > hi):
-            raise argparse.ArgumentTypeError(f"{flag} {value}: allowed {allowed}")
+            raise argparse.ArgumentTypeError(f"{value}: allowed {allowed}")
         return value
 
     return parse
 
 
-_points = _whole("--points", 9, 100)
-_seed = _whole("--seed", 0)
+_points = _whole(9, 100)
+_seed = _whole(0)
 
 
 def parse_overrides(
@@ -258,10 +261,50 @@ def _check_output(
         raise UsageError(f"{flag} {str(path)!r}: directory {str(parent)!r} does not exist")
     if not os.access(parent, os.W_OK):
         raise UsageError(f"{flag} {str(path)!r}: directory {str(parent)!r} is not writable")
+    _probe_directory(parent, path, flag)
     for target in (path, *written) if suffix is not None else written:
         if target.is_dir():
             raise UsageError(f"{flag}: {str(target)!r} is a directory, not a file")
     return path
+
+
+def _check_recording(path: Path) -> None:
+    """Refuse a damaged recording before any work (recording.verify_checksums), one line."""
+    from skidsteer.recording import verify_checksums
+
+    try:
+        verify_checksums(path)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+@contextlib.contextmanager
+def _naming(path: Path) -> Iterator[None]:
+    """An OSError while writing ``path`` names it: a full disk's write error carries no file
+    name, and "No space left on device" alone does not say which output failed."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.filename is None and not isinstance(exc, BrokenPipeError):
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+        raise
+
+
+def _probe_directory(parent: Path, path: Path, flag: str) -> None:
+    """Create and remove an empty file in ``parent``: os.access answers from the permission
+    bits, which root passes, so an immutable directory, a read-only overlay or a file system
+    out of inodes would otherwise show only when the finished result is written."""
+    import os
+    import tempfile
+
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=parent)
+    except OSError as exc:
+        raise UsageError(
+            f"{flag} {str(path)!r}: cannot create a file in {str(parent)!r} ({exc.strerror or exc})"
+        ) from None
+    os.close(fd)
+    os.unlink(probe)
 
 
 def _scenario(name_or_path: str, ramp_s: float | None = None):
@@ -317,13 +360,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     plant_overrides = _plant_overrides(args.plant_set)
     sc = _scenario(args.scenario, ramp)
     payload = args.payload_kg if args.payload_kg is not None else sc.payload_kg
+    _check_run_size(sc, overrides, args.allow_large)  # first: a refused run makes no directory
     if args.out is None:
         out = Path("recordings") / f"{sc.name}_{payload:g}kg.mcap"
         out.parent.mkdir(parents=True, exist_ok=True)
     else:
         out = Path(args.out)
     _check_output(out, "--out", ".mcap")
-    _check_run_size(sc, overrides, args.allow_large)
     try:
         run = simulate(
             sc,
@@ -337,7 +380,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise UsageError(str(exc.args[0] if isinstance(exc, KeyError) else exc)) from None
     from skidsteer.record import save_run
 
-    save_run(run, out)
+    with _naming(out):
+        save_run(run, out)
     if args.view:
         from skidsteer.viewer import NoDisplayError, view_recording
 
@@ -359,14 +403,17 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
+    from skidsteer.atomic import atomic_target
     from skidsteer.plotting import plot_recording
 
     path = Path(args.path)
     if not path.is_file():
         raise UsageError(f"recording {str(path)!r} does not exist")
     out = _check_output(Path(args.out) if args.out else path.with_suffix(".png"), "--out", ".png")
+    _check_recording(path)
     try:
-        plot_recording(path, out)
+        with _naming(out), atomic_target(out) as tmp:  # plot_recording writes in place
+            plot_recording(path, tmp)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     print(out)
@@ -401,13 +448,16 @@ def cmd_analyze(args: argparse.Namespace) -> int:
             LinearisationPoint.from_kinematics(mc.operating_point(f), payload_kg=m)
             for f in np.linspace(lo, hi, 5)
         ]
+    out = _check_output(Path(args.plot), "--plot", ".png") if args.plot else None
     report = analysis_report(params, point, points)
-    if args.plot:
-        out = _check_output(Path(args.plot), "--plot", ".png")
+    if out is not None:
+        from skidsteer.atomic import atomic_target
+
         nominal = LinearModel.from_point(params, point)
-        plot_frequency_response(
-            nominal, UncertaintySet.from_pairs(points).models(params, nominal), str(out)
-        )
+        with _naming(out), atomic_target(out) as tmp:  # it writes in place
+            plot_frequency_response(
+                nominal, UncertaintySet.from_pairs(points).models(params, nominal), str(tmp)
+            )
     if args.json:
         print(_json_text(report, indent=2))
         return 0
@@ -453,6 +503,7 @@ def cmd_score(args: argparse.Namespace) -> int:
         raise UsageError(f"recording {str(path)!r} does not exist")
     if not 0.0 <= args.hysteresis_bar <= 50.0:
         raise UsageError(f"--hysteresis-bar {args.hysteresis_bar!r} outside [0, 50]")
+    _check_recording(path)
     try:
         result = score_recording(path, hysteresis_pa=args.hysteresis_bar * 1e5)
     except ValueError as exc:
@@ -472,26 +523,36 @@ def cmd_score(args: argparse.Namespace) -> int:
     return 0
 
 
+MAX_PAYLOADS = 1000  # a sweep of 1000 payloads is some 10 minutes on two cores
+
+
 def _payload_range(text: str) -> list[float]:
-    """``M``, ``START:STOP:STEP`` (inclusive) or ``M1,M2,...``."""
+    """``M``, ``START:STOP:STEP`` (inclusive) or ``M1,M2,...``, at most MAX_PAYLOADS."""
     try:
         if "," in text:
             values = [float(p) for p in text.split(",") if p.strip()]
         elif ":" in text:
             start, stop, step = (float(p) for p in text.split(":"))
-            if not step > 0 or stop < start:
+            if not (math.isfinite(start) and math.isfinite(stop) and step > 0 and stop >= start):
                 raise argparse.ArgumentTypeError(
-                    f"--payload-kg {text!r}: need STEP > 0 and STOP >= START"
+                    f"{text!r}: need finite START <= STOP and STEP > 0"
+                )
+            count = (stop - start) / step + 1  # counted before a tiny step builds the list
+            if count > MAX_PAYLOADS:
+                raise argparse.ArgumentTypeError(
+                    f"{text!r} is {count:.3g} payloads; at most {MAX_PAYLOADS}"
                 )
             values = list(np.arange(start, stop + 1e-9, step))
         else:
             values = [float(text)]
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"--payload-kg {text!r}: expected M, START:STOP:STEP or a comma list"
+            f"{text!r}: expected M, START:STOP:STEP or a comma list"
         ) from None
     if not values:
-        raise argparse.ArgumentTypeError(f"--payload-kg {text!r}: no payload given")
+        raise argparse.ArgumentTypeError(f"{text!r}: no payload given")
+    if len(values) > MAX_PAYLOADS:
+        raise argparse.ArgumentTypeError(f"{len(values)} payloads; at most {MAX_PAYLOADS}")
     return [_payload(str(v)) for v in values]
 
 
@@ -520,8 +581,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         plant_overrides=plant_overrides,
     )
     rows = sweep_rows(results)
-    write_csv(rows, out.with_suffix(".csv"))
-    plot_sweep(rows, out.with_suffix(".png"), f"{args.scenario}: lead time and error")
+    with _naming(out.with_suffix(".csv")):
+        write_csv(rows, out.with_suffix(".csv"))
+    with _naming(out.with_suffix(".png")):
+        plot_sweep(rows, out.with_suffix(".png"), f"{args.scenario}: lead time and error")
     if args.json:
         print(_json_text(rows, indent=2))
         return 0
@@ -553,6 +616,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     if args.save is not None:
         out = Path(args.save)
         _check_output(out, "--save", ".rrd")
+    _check_recording(path)
     try:
         saved = recording_to_rerun(path, rrd_path=args.save, spawn=args.save is None)
     except (NoDisplayError, ValueError) as exc:
@@ -574,31 +638,37 @@ def cmd_export(args: argparse.Namespace) -> int:
         "--out",
         written=[stem.with_name(f"{stem.name}.{n}.csv") for n in ("boom", "observer")],
     )
+    _check_recording(path)
     try:
         rec = read_recording(path)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    from contextlib import ExitStack
+
+    from skidsteer.atomic import atomic_target
+
     written = []
-    for name, columns in (("boom", rec.boom), ("observer", rec.observer)):
-        if not columns:
-            continue
-        out = stem.with_name(f"{stem.name}.{name}.csv")
-        _write_columns_csv(columns, out, name)
-        written.append(str(out))
+    # Both files to temporary names first, renamed only when both are complete: a full disk
+    # at the second leaves neither (and the old pair intact), not a new boom beside an old
+    # observer file.
+    with _naming(stem.parent / f"{stem.name}.*.csv"), ExitStack() as stack:
+        for name, columns in (("boom", rec.boom), ("observer", rec.observer)):
+            if not columns:
+                continue
+            out = stem.with_name(f"{stem.name}.{name}.csv")
+            _write_columns_csv(columns, stack.enter_context(atomic_target(out)), name)
+            written.append(str(out))
     print("\n".join(written))
     return 0
 
 
 def _write_columns_csv(columns: dict[str, np.ndarray], out: Path, channel: str) -> None:
-    """One column per signal (names carry their SI unit), written to a temporary name first."""
+    """One column per signal (names carry their SI unit), in the signal table's order."""
     from skidsteer.signals import csv_columns
 
     names = csv_columns(columns, channel)  # type: ignore[arg-type]
     table = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
-    from skidsteer.atomic import atomic_target
-
-    with atomic_target(out) as tmp:
-        np.savetxt(tmp, table, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
+    np.savetxt(out, table, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
 
 
 def _number_list(text: str) -> list[float]:
@@ -635,8 +705,10 @@ def cmd_tradeoff(args: argparse.Namespace) -> int:
     _check_output(out, "--out", written=[out.with_suffix(".csv"), out.with_suffix(".png")])
     print("simulating the reference runs per sensor preset and seed", file=sys.stderr)
     rows = roc_table(args.sensors, seeds, overrides, progress=print_progress)
-    write_csv(rows, out.with_suffix(".csv"))
-    plot_roc(rows, out.with_suffix(".png"))
+    with _naming(out.with_suffix(".csv")):
+        write_csv(rows, out.with_suffix(".csv"))
+    with _naming(out.with_suffix(".png")):
+        plot_roc(rows, out.with_suffix(".png"))
     if args.json:
         print(_json_text(rows, indent=2))
         return 0
@@ -703,7 +775,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 p: {c: simulate(sc, payload_kg=p, overrides=overrides, controller=c) for c in CTL}
                 for p in args.payload_kg
             }
-        plot_control_comparison(nominal_runs, args.plot)
+        with _naming(Path(args.plot)):
+            plot_control_comparison(nominal_runs, args.plot)
         print(f"wrote {args.plot}", file=sys.stderr)
     if args.json:
         print(_json_text(rows, indent=2))
@@ -744,6 +817,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 CTL = ("baseline", "predictive")
 DEFAULT_TRADEOFF_OUT = "recordings/tradeoff"
+# observer.linear_model's NOMINAL_PAYLOAD_KG and NOMINAL_PHI_RAD, written out so that building
+# the parser imports no model (a test keeps the two equal).
+ANALYZE_PAYLOAD_KG = 300.0
+ANALYZE_PHI_RAD = 0.24
 
 
 def _controller_arg(s: argparse.ArgumentParser) -> None:
@@ -878,7 +955,7 @@ def _add_map_parser(sub: Any) -> None:
     )
     s.add_argument(
         "--workers",
-        type=_whole("--workers", 1, 256),
+        type=_whole(1, 256),
         default=None,
         help="processes or Dask workers (default: one per CPU)",
     )
@@ -898,7 +975,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     s = sub.add_parser("info", help="machine data and operating points over the lift range")
-    s.add_argument("--payload-kg", type=_payload, default=0.0)
+    s.add_argument(
+        "--payload-kg",
+        type=_payload,
+        default=0.0,
+        help="payload in the bucket [kg], 0 to 1680 (default: 0, the empty bucket)",
+    )
     s.add_argument(
         "--points",
         type=_points,
@@ -1006,9 +1088,20 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_view)
 
     s = sub.add_parser("analyze", help="the linear model: Table 1 poles, Fig. 5 band, Eq. 24-25")
-    s.add_argument("--payload-kg", type=_payload, default=None)
     s.add_argument(
-        "--phi-rad", type=_finite, default=None, help="boom angle of the operating point [rad]"
+        "--payload-kg",
+        type=_payload,
+        default=None,
+        help=f"payload in the bucket [kg], 0 to 1680 (default: {ANALYZE_PAYLOAD_KG:g}, the "
+        "nominal design point, where the model reproduces the paper's Table 1; `info` shows "
+        "the empty bucket)",
+    )
+    s.add_argument(
+        "--phi-rad",
+        type=_finite,
+        default=None,
+        help=f"boom angle of the operating point [rad] (default: {ANALYZE_PHI_RAD:g}, "
+        "mid-range, the nominal design point)",
     )
     s.add_argument("--set", action="append", metavar="NAME=VALUE")
     s.add_argument("--plot", default=None, help="write a Fig. 5-style PNG")
@@ -1066,13 +1159,22 @@ def _json_text(value: Any, **kw: Any) -> str:
     return json.dumps(_json_ready(value), allow_nan=False, **kw)
 
 
+_LINE_BREAKS = re.compile("[\n\r\v\f\x1c-\x1e\x85\u2028\u2029]")
+
+
+def _one_line(text: str) -> str:
+    """``text`` with its line breaks escaped: an argument holding a newline (argparse quotes
+    some values raw) must not split the one-line error."""
+    return _LINE_BREAKS.sub(lambda m: repr(m.group())[1:-1], text)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
         return int(args.func(args) or 0)
     except UsageError as exc:
-        print(f"skidsteer: error: {exc}", file=sys.stderr)
+        print(_one_line(f"skidsteer: error: {exc}"), file=sys.stderr)
         return 2
     except BrokenPipeError:
         return 0
@@ -1081,7 +1183,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except OSError as exc:  # a full disk, a file system that refuses: one line, exit 2
         where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
-        print(f"skidsteer: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        print(_one_line(f"skidsteer: error: {exc.strerror or exc}{where}"), file=sys.stderr)
         return 2
 
 

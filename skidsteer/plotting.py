@@ -70,7 +70,8 @@ def plot_recording(path: str | Path, out: str | Path, title: str | None = None) 
     fig.suptitle(title or f"{name}, payload {payload} kg")
     fig.tight_layout()
     out = Path(out)
-    fig.savefig(out, dpi=90)
+    with atomic_target(out) as tmp:
+        fig.savefig(tmp, dpi=90, format="png")
     plt.close(fig)
     return out
 

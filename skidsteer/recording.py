@@ -542,10 +542,11 @@ def _write_mcap(
     chunk_size: int,
 ) -> None:
     """Write the file in exactly the layout (and bytes) of ``mcap.writer.Writer`` with its
-    defaults, messages added one by one in ``order``: header, metadata, attachments, chunks
-    (the first also holds the schema and channel records) each followed by its MessageIndex
-    records, DataEnd (no data CRC), then the summary (schemas, channels, statistics, chunk /
-    attachment / metadata indexes, summary offsets), footer with summary CRC.
+    defaults and ``enable_data_crcs=True``, messages added one by one in ``order``: header,
+    metadata, attachments, chunks (the first also holds the schema and channel records) each
+    followed by its MessageIndex records, DataEnd with the data section's CRC, then the
+    summary (schemas, channels, statistics, chunk / attachment / metadata indexes, summary
+    offsets), footer with summary CRC.
 
     Only the Message records are framed here, in bulk from numpy (the library's per-message
     path costs ~6 us a message); the few other records use the library's record classes. A
@@ -553,12 +554,14 @@ def _write_mcap(
     as the Writer does.
     """
     pos = 0
+    data_crc = 0  # over the data section, magic included, up to DataEnd
 
     def emit(data: bytes) -> int:
-        nonlocal pos
+        nonlocal pos, data_crc
         start = pos
         fh.write(data)
         pos += len(data)
+        data_crc = zlib.crc32(data, data_crc)
         return start
 
     emit(_MAGIC)
@@ -687,7 +690,7 @@ def _write_mcap(
             )
         )
 
-    emit(_records(DataEnd(data_section_crc=0)))
+    emit(_records(DataEnd(data_section_crc=data_crc)))
 
     statistics = Statistics(
         message_count=n,
@@ -849,10 +852,75 @@ def _columns_from_messages(msg_type: type[Any], messages: list[Any]) -> dict[str
     return out
 
 
+_FOOTER = struct.Struct("<BQQQI")  # opcode, length 20, summary start, offsets start, CRC
+
+
+def verify_checksums(path: str | os.PathLike[str]) -> None:
+    """Raise ValueError naming ``path`` if its bytes fail a checksum that MCAP provides but
+    mcap's reader does not check: the footer's over the summary section (schemas, channels,
+    indexes: a flipped bit there renames fields or loses a channel silently), the data
+    section's (which guards the metadata record), and each attachment's. A file with no
+    footer, or one written without a summary CRC, is left to the reader, which names what is
+    wrong with it."""
+    damaged = f"{path}: damaged recording"
+    size = os.stat(path).st_size
+    if size < 2 * len(_MAGIC) + _FOOTER.size:  # mcap's reader would seek before byte 0
+        raise ValueError(f"{path}: not a readable MCAP recording ({size} bytes, too short)")
+    with open(path, "rb") as fh:
+        fh.seek(size - _FOOTER.size - len(_MAGIC))
+        tail = fh.read()
+        if tail[_FOOTER.size :] != _MAGIC or tail[0] != 0x02:
+            return
+        _, length, start, offsets_start, crc = _FOOTER.unpack(tail[: _FOOTER.size])
+        footer_at = size - len(tail)
+        if length != 20 or crc == 0:
+            return
+        if not len(_MAGIC) <= start <= offsets_start <= footer_at:
+            raise ValueError(f"{damaged} (the footer points outside the file)")
+        fh.seek(start)
+        summary = fh.read(footer_at - start)
+        if zlib.crc32(tail[: _FOOTER.size - 4], zlib.crc32(summary)) != crc:
+            raise ValueError(f"{damaged} (the summary section fails its CRC)")
+        data_end = start - 13  # DataEnd closes the data section: opcode, length 4, CRC
+        fh.seek(max(data_end, 0))
+        record = fh.read(13)
+        if data_end < len(_MAGIC) or record[:9] != b"\x0f" + struct.pack("<Q", 4):
+            raise ValueError(f"{damaged} (no data-end record before the summary)")
+        stored = struct.unpack_from("<I", record, 9)[0]
+        if stored:  # 0: written without a data-section CRC (mcap's default)
+            fh.seek(0)
+            crc, left = 0, data_end
+            while left:
+                block = fh.read(min(left, 1 << 20))
+                crc, left = zlib.crc32(block, crc), left - len(block) if block else 0
+            if crc != stored:
+                raise ValueError(f"{damaged} (the data section fails its CRC)")
+        pos = 0
+        while pos + 9 <= len(summary):  # the summary is intact: its offsets can be trusted
+            opcode, n = struct.unpack_from("<BQ", summary, pos)
+            body = summary[pos + 9 : pos + 9 + n]
+            pos += 9 + n
+            if opcode not in (0x0A, 0x0D) or len(body) < 16:  # attachment, metadata index
+                continue
+            offset, rec_len = struct.unpack_from("<QQ", body)
+            if not 9 <= rec_len or offset + rec_len > start:
+                raise ValueError(f"{damaged} (an index points outside the data section)")
+            fh.seek(offset)
+            record = fh.read(rec_len)
+            want = 0x09 if opcode == 0x0A else 0x0C
+            if record[0] != want or struct.unpack_from("<Q", record, 1)[0] != rec_len - 9:
+                raise ValueError(f"{damaged} (a record's length differs from its index)")
+            stored = struct.unpack_from("<I", record, rec_len - 4)[0] if want == 0x09 else 0
+            if stored and zlib.crc32(record[9:-4]) != stored:
+                raise ValueError(f"{damaged} (an attachment fails its CRC)")
+
+
 def read_recording(path: str | os.PathLike[str]) -> Recording:
-    """Read a recording written by :func:`write_recording` with mcap's own reader, every chunk's
-    CRC checked; a file that is not a complete, intact MCAP recording raises ValueError naming
-    it (a damaged chunk is refused, not decoded into numbers)."""
+    """Read a recording written by :func:`write_recording` with mcap's own reader, every CRC
+    checked (:func:`verify_checksums`, then each chunk's); a file that is not a complete,
+    intact MCAP recording raises ValueError naming it (a damaged file is refused, not decoded
+    into numbers)."""
+    verify_checksums(path)
     try:
         return _read_recording(path)
     except CRCValidationError as exc:

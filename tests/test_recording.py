@@ -430,7 +430,9 @@ def _library_writer_bytes(path: Path, chunk_size: int, **overrides: Any) -> byte
     with open(path, "wb") as fh, pytest.MonkeyPatch.context() as mp:
         if zstd is not None:  # the level write_recording chooses, in mcap's own Writer
             mp.setattr(zstd, "compress", rec._zstd_compress)
-        writer = Writer(fh, chunk_size=chunk_size, compression=rec._COMPRESSION)
+        writer = Writer(
+            fh, chunk_size=chunk_size, compression=rec._COMPRESSION, enable_data_crcs=True
+        )
         writer.start(profile="", library=rec.LIBRARY)
         schema_ids: dict[str, int] = {}
         channel_ids = []
