@@ -7,14 +7,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hydraulics.parameters import Parameters, param
+from hydraulics.parameters import Parameters, param, whole
 
 
 @dataclass(frozen=True)
 class CylinderParams(Parameters):
     bore_m: float = param(0.0635, "m", "DESIGN section 5: 2.5 in bore", gt=0.0, le=0.5)
     rod_m: float = param(0.0381, "m", "DESIGN section 5: 1.5 in rod", gt=0.0, le=0.5)
-    count: float = param(2.0, "-", "two lift cylinders in parallel", ge=1.0, le=4.0)
+    count: int = whole(2, "-", "two lift cylinders in parallel", ge=1, le=4)
     stroke_m: float = param(
         0.63, "m", "DESIGN section 5 (H); equals the MJCF tendon range", gt=0.0, le=3.0
     )

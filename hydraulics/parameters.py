@@ -13,6 +13,8 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+Kind = str  # "float", "int" (a whole number) or "bool" (a switch)
+
 
 def param(
     default: float,
@@ -24,8 +26,9 @@ def param(
     lt: float | None = None,
     le: float | None = None,
     doc: str = "",
+    kind: Kind = "float",
 ) -> Any:
-    """A dataclass field carrying unit, source and allowed range."""
+    """A dataclass field carrying unit, source, allowed range and kind."""
     return dataclasses.field(
         default=default,
         metadata={
@@ -36,8 +39,42 @@ def param(
             "lt": lt,
             "le": le,
             "doc": doc,
+            "kind": kind,
         },
     )
+
+
+def flag(default: bool, source: str, *, doc: str = "") -> Any:
+    """A switch: a bool field, set from the command line as 0 or 1."""
+    return param(default, "0/1", source, ge=0.0, le=1.0, doc=doc, kind="bool")
+
+
+def whole(
+    default: int, unit: str, source: str, *, ge: float | None = None, le: float | None = None
+) -> Any:
+    """A whole-number field (a count, a number of samples)."""
+    return param(default, unit, source, ge=ge, le=le, kind="int")
+
+
+def coerce(meta: Mapping[str, Any], value: float | bool, name: str) -> float | int | bool:
+    """``value`` as the field's kind: a switch takes 0 or 1 (or a bool), a whole number a
+    float without a fraction; anything else raises ValueError naming ``name``."""
+    kind = meta.get("kind", "float")
+    if kind == "bool":
+        if isinstance(value, bool):
+            return value
+        if value in (0, 1):
+            return bool(value)
+        raise ValueError(f"{name}={value!r}: a switch, allowed 0 or 1")
+    if isinstance(value, bool):
+        raise ValueError(f"{name}={value!r} is not a number; allowed {allowed_range(meta)}")
+    if kind == "int":
+        if not (isinstance(value, int) or (math.isfinite(value) and float(value).is_integer())):
+            raise ValueError(
+                f"{name}={value!r} is not a whole number; allowed {allowed_range(meta)}"
+            )
+        return int(value)
+    return float(value)
 
 
 def allowed_range(meta: Mapping[str, Any]) -> str:
@@ -67,8 +104,17 @@ class Parameters:
             if "unit" not in meta:
                 continue
             name = f"{type(self).__name__}.{f.name}"
+            kind = meta.get("kind", "float")
+            if kind == "bool":
+                if not isinstance(value, bool):
+                    raise ValueError(f"{name}={value!r} is not a switch; allowed True or False")
+                continue
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise ValueError(f"{name}={value!r} is not a number; allowed {allowed_range(meta)}")
+            if kind == "int" and not isinstance(value, int):
+                raise ValueError(
+                    f"{name}={value!r} is not a whole number; allowed {allowed_range(meta)}"
+                )
             ok = math.isfinite(value)
             ok = ok and (meta["gt"] is None or value > meta["gt"])
             ok = ok and (meta["ge"] is None or value >= meta["ge"])
@@ -121,4 +167,4 @@ def replace_dotted(params: Parameters, path: list[str], value: float, full_name:
         )
     if len(path) != 1:
         raise KeyError(f"unknown parameter {full_name!r}")
-    return dataclasses.replace(params, **{head: float(value)})
+    return dataclasses.replace(params, **{head: coerce(names[head].metadata, value, full_name)})

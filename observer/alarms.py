@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from hydraulics.parameters import Parameters, param
+from hydraulics.parameters import Parameters, param, whole
 from observer.predictive import observer_predict, observer_step
 
 
@@ -78,8 +78,8 @@ class PractitionerParams(Parameters):
         ge=0.0,
         le=1.0,
     )
-    paper_horizon_steps: float = param(
-        6.0, "samples", "paper: n = 6 (30 ms), alarm margin 0", ge=1.0, le=100.0
+    paper_horizon_steps: int = whole(
+        6, "samples", "paper: n = 6 (30 ms), alarm margin 0", ge=1, le=100
     )
 
 

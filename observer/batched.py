@@ -19,7 +19,12 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from observer.predictive import PredictiveObserver, make_observer_kernels
+from observer.predictive import (
+    COEF_B,
+    COEF_FIXED,
+    PredictiveObserver,
+    make_observer_kernels,
+)
 
 
 def _source_hash() -> str:
@@ -73,7 +78,7 @@ def _make_loops(source_hash: str) -> tuple[Any, Any]:
         (``held_out``) and the last two inputs extrapolated (``ramped_out``)."""
         if len(source_hash) == 0:
             return
-        n_future = k.shape[1] - 53
+        n_future = k.shape[1] - COEF_FIXED
         held = np.empty(n_future)
         ramp = np.empty(n_future)
         shared_u = u_now.shape[0] == 1
@@ -201,7 +206,8 @@ class BatchedObserver:
 
     def shift_input(self, changed: np.ndarray, delta: np.ndarray) -> None:
         """x_hat += B[:, 0] * delta where ``changed`` (the governor's correction)."""
-        for j, col in enumerate((40, 42, 44, 46)):
+        for j in range(4):  # column 0 of B (4 x 2, row-major): the input V_d
+            col = COEF_B + 2 * j
             self.x[j] = np.where(changed, self.x[j] + self.k[:, col] * delta, self.x[j])
 
     @property

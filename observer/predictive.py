@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hydraulics.circuit import HydraulicParams
-from hydraulics.parameters import Parameters, param
+from hydraulics.parameters import Parameters, flag, param, whole
 from observer.linear_model import TABLE1_M_EQ_KG, LinearModel
 
 
@@ -50,14 +50,14 @@ class ObserverDesignError(ValueError):
 @dataclass(frozen=True)
 class ObserverParams(Parameters):
     sample_time_s: float = param(0.005, "s", "paper: T = 5 ms", gt=0.0, le=0.1)
-    horizon_steps: float = param(
-        10.0,
+    horizon_steps: int = whole(
+        10,
         "samples",
         "chosen (docs/observer.md): n = 10, 50 ms; the paper's n = 6 (30 ms) gives leads near "
         "25 ms on this truth; inputs beyond control.reference_delay_s are held at the last "
         "known one",
-        ge=1.0,
-        le=100.0,
+        ge=1,
+        le=100,
     )
     pole_low_hz: float = param(
         36.0, "Hz", "paper: observer poles around 40 Hz (DESIGN 6: 36-44)", gt=0.0
@@ -112,38 +112,23 @@ class ObserverParams(Parameters):
     viscous_n_s_m: float = param(
         0.0, "N s/m", "c_v of the model; 0 = the circuit's viscous seal friction", ge=0.0
     )
-    charge_side: float = param(
-        1.0,
-        "0/1",
+    charge_side: bool = flag(
+        True,
         "1 = the low-pressure side includes the charge accumulator (its POCV is "
         "open in Fig. 1): B while dp >= 0, A while dp < 0; 0 = the paper's closed lines",
-        ge=0.0,
-        le=1.0,
     )
-    coulomb_friction: float = param(
-        1.0,
-        "0/1",
+    coulomb_friction: bool = flag(
+        True,
         "1 = the model carries the seal's Coulomb force at the estimated velocity "
         "(beyond the paper's viscous-only Eq. 3)",
-        ge=0.0,
-        le=1.0,
     )
-    scheduled: float = param(
-        0.0,
-        "0/1",
-        "1 = schedule m_eq on measured position and estimated payload (paper's remedy)",
-        ge=0.0,
-        le=1.0,
+    scheduled: bool = flag(
+        False, "1 = schedule m_eq on measured position and estimated payload (paper's remedy)"
     )
 
     @property
     def horizon_n(self) -> int:
-        n = int(round(self.horizon_steps))
-        if abs(n - self.horizon_steps) > 1e-9:
-            raise ObserverDesignError(
-                f"observer.horizon_steps={self.horizon_steps!r} must be a whole number"
-            )
-        return n
+        return self.horizon_steps
 
     @property
     def horizon_s(self) -> float:
@@ -299,8 +284,14 @@ def cached_design(
 
 
 # Layout of design_coefficients(): C (3x4), A - LC (4x4), L (4x3), B (4x2), then the row
-# difference predictor[2] - predictor[3] (Eq. 20 for dp only), all row-major.
-_C, _ALC, _L, _B, _PD = 0, 12, 28, 40, 48
+# difference predictor[2] - predictor[3] (Eq. 20 for dp only: 4 state entries, n - 1 future
+# inputs, the load), all row-major. The kernels read the matrices at these offsets.
+COEF_C = 0
+COEF_A_LC = COEF_C + 3 * 4
+COEF_L = COEF_A_LC + 4 * 4
+COEF_B = COEF_L + 4 * 3
+COEF_PREDICTOR = COEF_B + 4 * 2
+COEF_FIXED = COEF_PREDICTOR + 4 + 1  # all but the n - 1 future-input weights
 
 
 def design_coefficients(d: ObserverDesign) -> tuple[float, ...]:
@@ -330,7 +321,7 @@ def observer_gains(hydraulics: HydraulicParams, params: ObserverParams) -> tuple
         params.sample_time_s,
         fr.coulomb_n,
         fr.coulomb_velocity_mps,
-        params.coulomb_friction >= 0.5,
+        params.coulomb_friction,
     )
 
 
@@ -344,38 +335,42 @@ def make_observer_kernels(tanh, jit=None):
         floats); ``g``: :func:`observer_gains`. Returns (x_hat(k+1) as four values, the new
         integral, F_hat)."""
         cd1, cd2, kp, ki, T, f_c, v_c, coulomb = g
-        r1 = y1 - (k[4] * x0 + k[5] * x1 + k[6] * x2 + k[7] * x3)
-        r2 = y2 - (k[8] * x0 + k[9] * x1 + k[10] * x2 + k[11] * x3)
-        f_err = cd1 * r1 + cd2 * r2  # Eq. 21 (C_d has no V entry)
+        c, a, el, b = COEF_C, COEF_A_LC, COEF_L, COEF_B
+        # y - C x for the pressures (rows 1, 2 of C): C_d has no V entry
+        r1 = y1 - (k[c + 4] * x0 + k[c + 5] * x1 + k[c + 6] * x2 + k[c + 7] * x3)
+        r2 = y2 - (k[c + 8] * x0 + k[c + 9] * x1 + k[c + 10] * x2 + k[c + 11] * x3)
+        f_err = cd1 * r1 + cd2 * r2  # Eq. 21
         integral = integral + f_err
         load = kp * f_err + ki * (T * integral - 0.5 * T * f_err)  # Eq. 23
         u1 = load + f_c * tanh(x1 / v_c) if coulomb else load + 0.0
+        # Eq. 19, row by row: (A - LC) x + L y + B (u, F)
         n0 = (
-            (k[12] * x0 + k[13] * x1 + k[14] * x2 + k[15] * x3)
-            + (k[28] * y0 + k[29] * y1 + k[30] * y2)
-            + (k[40] * u_now + k[41] * u1)
+            (k[a] * x0 + k[a + 1] * x1 + k[a + 2] * x2 + k[a + 3] * x3)
+            + (k[el] * y0 + k[el + 1] * y1 + k[el + 2] * y2)
+            + (k[b] * u_now + k[b + 1] * u1)
         )
         n1 = (
-            (k[16] * x0 + k[17] * x1 + k[18] * x2 + k[19] * x3)
-            + (k[31] * y0 + k[32] * y1 + k[33] * y2)
-            + (k[42] * u_now + k[43] * u1)
+            (k[a + 4] * x0 + k[a + 5] * x1 + k[a + 6] * x2 + k[a + 7] * x3)
+            + (k[el + 3] * y0 + k[el + 4] * y1 + k[el + 5] * y2)
+            + (k[b + 2] * u_now + k[b + 3] * u1)
         )
         n2 = (
-            (k[20] * x0 + k[21] * x1 + k[22] * x2 + k[23] * x3)
-            + (k[34] * y0 + k[35] * y1 + k[36] * y2)
-            + (k[44] * u_now + k[45] * u1)
+            (k[a + 8] * x0 + k[a + 9] * x1 + k[a + 10] * x2 + k[a + 11] * x3)
+            + (k[el + 6] * y0 + k[el + 7] * y1 + k[el + 8] * y2)
+            + (k[b + 4] * u_now + k[b + 5] * u1)
         )
         n3 = (
-            (k[24] * x0 + k[25] * x1 + k[26] * x2 + k[27] * x3)
-            + (k[37] * y0 + k[38] * y1 + k[39] * y2)
-            + (k[46] * u_now + k[47] * u1)
+            (k[a + 12] * x0 + k[a + 13] * x1 + k[a + 14] * x2 + k[a + 15] * x3)
+            + (k[el + 9] * y0 + k[el + 10] * y1 + k[el + 11] * y2)
+            + (k[b + 6] * u_now + k[b + 7] * u1)
         )
         return n0, n1, n2, n3, integral, load
 
     def observer_predict(x0, x1, x2, x3, future, load_total, k):
         """Eq. 20 for dp = p_A - p_B, ``future`` = u(k+1 .. k+n-1)."""
-        acc = k[48] * x0 + k[49] * x1 + k[50] * x2 + k[51] * x3
-        j = 52
+        p = COEF_PREDICTOR
+        acc = k[p] * x0 + k[p + 1] * x1 + k[p + 2] * x2 + k[p + 3] * x3
+        j = p + 4
         for u in future:
             acc = acc + k[j] * u
             j += 1
@@ -404,8 +399,8 @@ class PredictiveObserver:
         self.T = self.params.sample_time_s
         a_p = hydraulics.cylinder.piston_area_m2
         self.C_d = np.array([0.0, a_p, -hydraulics.cylinder.area_ratio * a_p])  # Eq. 22
-        self.schedule = schedule if self.params.scheduled >= 0.5 else None
-        if self.params.scheduled >= 0.5 and schedule is None:
+        self.schedule = schedule if self.params.scheduled else None
+        if self.params.scheduled and schedule is None:
             raise ObserverDesignError("observer.scheduled=1 needs a KinematicSchedule")
         if self.schedule is None:
             grid = np.array([self.params.m_eq_kg])
@@ -415,7 +410,7 @@ class PredictiveObserver:
             hi = float(np.max(sch.m_eq0_kg + sch.payload_max_kg * sch.m_eq_per_kg))
             grid = np.geomspace(0.9 * lo, 1.1 * hi, 24)
         # One bank per low side: index 0 while dp >= 0 (B on charge), 1 while dp < 0.
-        sides = ("b", "a") if self.params.charge_side >= 0.5 else (None, None)
+        sides = ("b", "a") if self.params.charge_side else (None, None)
         self.banks = [
             [cached_design(hydraulics, self.params, float(m), side) for m in grid] for side in sides
         ]
@@ -426,7 +421,7 @@ class PredictiveObserver:
         self._coefs = [[design_coefficients(d) for d in bank] for bank in self.banks]
         self._k = self._coefs[0][len(self.bank) // 2]
         self._gains = observer_gains(hydraulics, self.params)
-        self._coulomb = self.params.coulomb_friction >= 0.5
+        self._coulomb = self.params.coulomb_friction
         self._x = [0.0, 0.0, 0.0, 0.0]
         self.load_hat_n = 0.0
         self._integral = 0.0

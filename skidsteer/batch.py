@@ -130,7 +130,7 @@ def simulate_batch(
     plants = _per_machine_plants(plant_overrides, len(payloads))
     scenarios = _per_machine_scenarios(scenario, len(payloads), controller)
     rp, _ = run_params(scenarios[0], overrides, params)
-    if rp.simulation.native < 0.5:
+    if not rp.simulation.native:
         # MuJoCo refuses to compile while Python act callbacks run: one thread at a time.
         if threads is not None and threads > 1:
             raise ValueError(

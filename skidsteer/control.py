@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from hydraulics.circuit import HydraulicParams
-from hydraulics.parameters import Parameters, param
+from hydraulics.parameters import Parameters, flag, param
 
 
 @dataclass(frozen=True)
@@ -195,12 +195,8 @@ class PredictiveControlParams(Parameters):
         ge=0.0,
         le=0.5,
     )
-    pump_lead: float = param(
-        1.0,
-        "0/1",
-        "1 = invert the pump's first-order lag tau_p with the next planned value",
-        ge=0.0,
-        le=1.0,
+    pump_lead: bool = flag(
+        True, "1 = invert the pump's first-order lag tau_p with the next planned value"
     )
     damping_per_bar: float = param(
         0.015,
@@ -252,7 +248,7 @@ class PredictiveVelocityController(BaselineVelocityController):
         self.mode_time_s = 0.0
         self._d = samples(pc.shaper_s, control.period_s)
         self._hist: deque[float] = deque([0.0] * self._d, maxlen=self._d or None)
-        self._a = math.exp(-control.period_s / params.pump.tau_s) if pc.pump_lead >= 0.5 else 0.0
+        self._a = math.exp(-control.period_s / params.pump.tau_s) if pc.pump_lead else 0.0
         self._limited_m3 = 0.0
         self._scale = 1.0
         self._dp_lp: float | None = None

@@ -7,7 +7,14 @@ import math
 from dataclasses import dataclass, field
 
 from hydraulics.circuit import HydraulicParams
-from hydraulics.parameters import ParameterRow, Parameters, iter_parameters, param, replace_dotted
+from hydraulics.parameters import (
+    ParameterRow,
+    Parameters,
+    flag,
+    iter_parameters,
+    param,
+    replace_dotted,
+)
 from observer.alarms import PractitionerParams
 from observer.predictive import ObserverParams
 from skidsteer.control import ControlParams, PredictiveControlParams
@@ -24,13 +31,10 @@ class SimulationParams(Parameters):
         le=5e-3,
     )
     tf_rate_hz: float = param(50.0, "Hz", "DESIGN section 7: /tf at 50-100 Hz", gt=0.0, le=1000)
-    native: float = param(
-        1.0,
-        "-",
+    native: bool = flag(
+        True,
         "chosen: 1 = the compiled callback (hydraulics.native), 0 = the Python one; the same "
         "bits, about 5x apart in speed",
-        ge=0.0,
-        le=1.0,
     )
 
 
@@ -59,10 +63,8 @@ class RunParams(Parameters):
                 f"unknown parameter {name!r}: names start with one of {', '.join(groups)} "
                 "(see `skidsteer params`)"
             )
-        if (
-            isinstance(value, bool)
-            or not isinstance(value, int | float)
-            or not math.isfinite(value)
+        if not isinstance(value, bool) and (
+            not isinstance(value, int | float) or not math.isfinite(value)
         ):
             raise ValueError(f"{name}={value!r} is not a finite number")
         if head == "hydraulics":

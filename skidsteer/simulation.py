@@ -341,7 +341,7 @@ def simulate_machines(
     references = [DelayLine(n_ref) for _ in controllers]
 
     op = rp.observer
-    template = PredictiveObserver(hp, op, kinematic_schedule() if op.scheduled >= 0.5 else None)
+    template = PredictiveObserver(hp, op, kinematic_schedule() if op.scheduled else None)
     obs = BatchedObserver(template, N)
     n_h = template.n
 
@@ -365,7 +365,7 @@ def simulate_machines(
     lo, hi = fleet.lift_range_rad
     end_margin_rad = 0.02  # start clear of the end stops
     phi0 = lo + end_margin_rad + sc0.start_fraction * (hi - lo - 2 * end_margin_rad)
-    native = rp.simulation.native >= 0.5
+    native = rp.simulation.native
     retracted = fleet.retracted_length_m
     if native:
         from hydraulics import native as nat
