@@ -468,10 +468,6 @@ class PredictiveObserver:
         self._k = self._coefs[side][i]
         return i
 
-    def _pick_design(self, x_m: float | None, dp_pa: float) -> ObserverDesign:
-        self._pick(x_m, dp_pa)
-        return self.design
-
     def update(
         self, y: np.ndarray, u_now: float, u_future: np.ndarray, x_m: float | None = None
     ) -> float:
@@ -535,16 +531,6 @@ class PredictiveObserver:
     @property
     def dp_hat_pa(self) -> float:
         return self._x[2] - self._x[3]
-
-
-def constant_future(u_now: float, n: int) -> np.ndarray:
-    """Baseline the paper rejects: the present input held over the horizon."""
-    return np.full(n - 1, u_now)
-
-
-def extrapolated_future(u_now: float, u_prev: float, n: int) -> np.ndarray:
-    """Baseline the paper rejects: linear extrapolation of the last two inputs."""
-    return u_now + (u_now - u_prev) * np.arange(1, n)
 
 
 def alarm(dp_now_pa: float, dp_pred_pa: float, margin_pa: float, arm_pa: float = 0.0) -> bool:

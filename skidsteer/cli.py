@@ -441,13 +441,9 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     if not lo <= phi <= hi:
         raise UsageError(f"--phi-rad {phi!r} is outside the lift range [{lo:.4f}, {hi:.4f}] rad")
     point = LinearisationPoint.from_kinematics(machine.operating_point(phi), payload_kg=payload)
-    points = []
-    for m in (0.0, 300.0, 840.0):
-        mc = Machine(m)
-        points += [
-            LinearisationPoint.from_kinematics(mc.operating_point(f), payload_kg=m)
-            for f in np.linspace(lo, hi, 5)
-        ]
+    from skidsteer.evaluation import uncertainty_points
+
+    points = uncertainty_points()
     out = _check_output(Path(args.plot), "--plot", ".png") if args.plot else None
     report = analysis_report(params, point, points)
     if out is not None:
@@ -727,7 +723,6 @@ def cmd_tradeoff(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from skidsteer.evaluation import control_metrics
     from skidsteer.simulation import simulate
 
     overrides, ramp = parse_overrides(args.set or [])
@@ -735,38 +730,11 @@ def cmd_compare(args: argparse.Namespace) -> int:
     sc = _scenario(args.scenario, ramp)
     if args.plot is not None:
         _check_output(Path(args.plot), "--plot", ".png")
-    cases: list[tuple[str, dict[str, float]]] = [("nominal", {})]
-    if args.robustness:
-        from skidsteer.evaluation import robustness_cases
-        from skidsteer.simulation import run_params
+    from skidsteer.evaluation import compare_controllers, print_progress
 
-        cases = robustness_cases(run_params(sc, overrides)[0].hydraulics)
-    total = 2 * len(args.payload_kg) * len(cases)
-    rows = []
-    nominal_runs: dict[float, dict[str, object]] = {}
-    for case, plant in cases:
-        for payload in args.payload_kg:
-            for ctl in ("baseline", "predictive"):
-                run = simulate(
-                    sc,
-                    payload_kg=payload,
-                    overrides=overrides,
-                    controller=ctl,
-                    plant_overrides=plant,
-                )
-                rows.append(
-                    {
-                        "case": case,
-                        "payload_kg": payload,
-                        "controller": ctl,
-                        **control_metrics(run),
-                        "energy_j": run.summary()["energy_j"],
-                    }
-                )
-                if not plant:
-                    nominal_runs.setdefault(payload, {})[ctl] = run
-                print(f"\r  {len(rows)}/{total} runs", end="", file=sys.stderr, flush=True)
-    print(file=sys.stderr)
+    rows, nominal_runs = compare_controllers(
+        sc, args.payload_kg, overrides, robustness=args.robustness, progress=print_progress
+    )
     if args.plot is not None:
         from skidsteer.plotting import plot_control_comparison
 

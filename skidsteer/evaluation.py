@@ -328,6 +328,78 @@ def control_metrics(run: Any) -> dict[str, float]:
     }
 
 
+#: The uncertainty set of ``skidsteer analyze`` (the Fig. 5 band, Eq. 24): the machine's
+#: operating points at these payloads, each at evenly spaced boom angles over the lift range.
+UNCERTAINTY_PAYLOADS_KG = (0.0, 300.0, 840.0)
+UNCERTAINTY_ANGLES = 5
+
+
+def uncertainty_points(
+    payloads_kg: Sequence[float] = UNCERTAINTY_PAYLOADS_KG, angles: int = UNCERTAINTY_ANGLES
+) -> list[Any]:
+    """The linearisation points (m_eq, F_L from the multibody machine) of the model
+    uncertainty: ``angles`` boom angles over the lift range at each payload."""
+    from observer.linear_model import LinearisationPoint
+    from skidsteer.machine import Machine
+
+    points = []
+    for m in payloads_kg:
+        mc = Machine(m)
+        lo, hi = mc.lift_range_rad()
+        points += [
+            LinearisationPoint.from_kinematics(mc.operating_point(f), payload_kg=m)
+            for f in np.linspace(lo, hi, angles)
+        ]
+    return points
+
+
+def compare_controllers(
+    scenario: Any,
+    payloads_kg: Sequence[float],
+    overrides: dict[str, float] | None = None,
+    *,
+    robustness: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[list[dict[str, Any]], dict[float, dict[str, Any]]]:
+    """Baseline against predictive control on ``scenario`` at each payload (``skidsteer
+    compare``): one row of :func:`control_metrics` and energies per case, payload and
+    controller; with ``robustness`` every payload over :func:`robustness_cases` (the machine
+    changed, the controllers nominal). Returns the rows and the nominal runs by payload and
+    controller (for the comparison plot)."""
+    from skidsteer.simulation import run_params, simulate
+
+    cases: list[tuple[str, dict[str, float]]] = [("nominal", {})]
+    if robustness:
+        cases = robustness_cases(run_params(scenario, overrides)[0].hydraulics)
+    total = 2 * len(payloads_kg) * len(cases)
+    rows: list[dict[str, Any]] = []
+    nominal_runs: dict[float, dict[str, Any]] = {}
+    for case, plant in cases:
+        for payload in payloads_kg:
+            for ctl in ("baseline", "predictive"):
+                run = simulate(
+                    scenario,
+                    payload_kg=payload,
+                    overrides=overrides,
+                    controller=ctl,
+                    plant_overrides=plant,
+                )
+                rows.append(
+                    {
+                        "case": case,
+                        "payload_kg": payload,
+                        "controller": ctl,
+                        **control_metrics(run),
+                        "energy_j": run.summary()["energy_j"],
+                    }
+                )
+                if not plant:
+                    nominal_runs.setdefault(payload, {})[ctl] = run
+                if progress:
+                    progress(len(rows), total)
+    return rows, nominal_runs
+
+
 def robustness_cases(h: HydraulicParams | None = None) -> list[tuple[str, dict[str, float]]]:
     """Issue 8's sweep around ``h`` (default: the defaults): bulk modulus +-20 %, seal friction
     +-30 %, as changes of the machine only (the observer and controller keep ``h``)."""

@@ -19,6 +19,7 @@ import numpy as np
 import pyarrow as pa
 import pytest
 import rerun as rr
+from rerun_screenshot import rerun_executable, screenshot, virtual_display, vulkan_icd_files
 
 from skidsteer.record import save_run
 from skidsteer.recording import read_recording
@@ -31,10 +32,6 @@ from skidsteer.viewer import (
     load_mjcf,
     quadrant_switches,
     recording_to_rerun,
-    rerun_executable,
-    screenshot,
-    virtual_display,
-    vulkan_icd_files,
 )
 
 PAYLOADS_KG = [0.0, 600.0]
