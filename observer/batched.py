@@ -50,17 +50,22 @@ _step, _predict = make_observer_kernels(math.tanh, jit=njit(cache=False))
 
 def _make_loops(source_hash: str) -> tuple[Any, Any]:
     # Inputs shared by all machines come as arrays of one row (u_now (1,), future (1, n - 1)):
-    # row 0 is read for every machine, so nothing is broadcast per sample.
-    def update_many(x, integral, load, y0, y1, y2, u_now, k, g, future, out):
+    # row 0 is read for every machine, so nothing is broadcast per sample. Each machine's
+    # coefficients are table[side, design]: the side from its measured dp (the streaming
+    # observer's pick), the design from the schedule (0 unless scheduled).
+    def update_many(x, integral, load, y0, y1, y2, u_now, future, table, design, side, g, out):
         """PredictiveObserver.update_floats for every machine i: x (4, N), integral and load
-        (N,) updated in place; k (N, coefficients); u_now (N,) or (1,); future (N, n - 1) or
-        (1, n - 1); out (N,) the prediction with that future."""
+        (N,) updated in place; u_now (N,) or (1,); future (N, n - 1) or (1, n - 1); table
+        (side, design, coefficient); design (N,); side (N,) written; out (N,) the prediction
+        with that future."""
         if len(source_hash) == 0:  # never: the hash is in the closure for the cache key
             return
         shared_u = u_now.shape[0] == 1
         shared_f = future.shape[0] == 1
         for i in range(x.shape[1]):
-            kk = k[i]
+            s = 0 if y1[i] - y2[i] >= 0.0 else 1
+            side[i] = s
+            kk = table[s, design[i]]
             u = u_now[0] if shared_u else u_now[i]
             n0, n1, n2, n3, integral[i], load[i] = _step(
                 x[0, i], x[1, i], x[2, i], x[3, i], integral[i], y0[i], y1[i], y2[i], u, kk, g
@@ -73,17 +78,18 @@ def _make_loops(source_hash: str) -> tuple[Any, Any]:
             f = future[0] if shared_f else future[i]
             out[i] = _predict(n0, n1, n2, n3, f, load[i] + coul, kk)
 
-    def baselines_many(x, load, k, g, u_now, u_prev, held_out, ramped_out):
+    def baselines_many(x, load, table, design, side, g, u_now, u_prev, held_out, ramped_out):
         """The rejected futures for every machine, as the single run builds them: u_now held
         (``held_out``) and the last two inputs extrapolated (``ramped_out``)."""
         if len(source_hash) == 0:
             return
-        n_future = k.shape[1] - COEF_FIXED
+        n_future = table.shape[2] - COEF_FIXED
         held = np.empty(n_future)
         ramp = np.empty(n_future)
         shared_u = u_now.shape[0] == 1
         shared_p = u_prev.shape[0] == 1
         for i in range(x.shape[1]):
+            kk = table[side[i], design[i]]
             u = u_now[0] if shared_u else u_now[i]
             up = u_prev[0] if shared_p else u_prev[i]
             step_u = u - up
@@ -93,8 +99,8 @@ def _make_loops(source_hash: str) -> tuple[Any, Any]:
             x1 = x[1, i]
             coul = g[5] * math.tanh(x1 / g[6]) if g[7] else 0.0
             total = load[i] + coul
-            held_out[i] = _predict(x[0, i], x1, x[2, i], x[3, i], held, total, k[i])
-            ramped_out[i] = _predict(x[0, i], x1, x[2, i], x[3, i], ramp, total, k[i])
+            held_out[i] = _predict(x[0, i], x1, x[2, i], x[3, i], held, total, kk)
+            ramped_out[i] = _predict(x[0, i], x1, x[2, i], x[3, i], ramp, total, kk)
 
     return _cached(update_many), _cached(baselines_many)
 
@@ -115,8 +121,8 @@ class BatchedObserver:
         self.x = np.zeros((4, n_machines))
         self.integral = np.zeros(n_machines)
         self.load = np.zeros(n_machines)
-        middle = len(template.bank) // 2
-        self.k = np.repeat(self.table[0, middle][None, :], n_machines, axis=0)
+        self.side = np.zeros(n_machines, dtype=np.intp)  # of the last update
+        self.design = np.zeros(n_machines, dtype=np.intp)
         self.started = False
         sch = template.schedule
         if sch is not None:
@@ -136,20 +142,16 @@ class BatchedObserver:
         self.integral = self.load / (ki * t.T) if ki > 0 else np.zeros(self.n_machines)
         self.started = True
 
-    def _pick(self, x_m: np.ndarray, dp: np.ndarray) -> None:
-        side = np.where(dp >= 0.0, 0, 1)
-        if self.t.schedule is None:
-            design = np.zeros(self.n_machines, dtype=np.intp)
-        else:
-            x, l0, l1, m0, m1 = self.tables
-            f0 = np.interp(x_m, x, l0)
-            f1 = np.interp(x_m, x, l1)
-            pmax = self.t.schedule.payload_max_kg
-            payload = np.minimum(np.maximum((self.load - f0) / f1, 0.0), pmax)
-            m_eq = np.interp(x_m, x, m0) + payload * np.interp(x_m, x, m1)
-            lm = np.fromiter(map(math.log, m_eq.tolist()), float, len(m_eq))
-            design = np.argmin(np.abs(self.grid[None, :] - lm[:, None]), axis=1)
-        self.k = self.table[side, design]
+    def _pick_design(self, x_m: np.ndarray) -> None:
+        """The scheduled observer's design of every machine (the streaming pick, numpy)."""
+        x, l0, l1, m0, m1 = self.tables
+        f0 = np.interp(x_m, x, l0)
+        f1 = np.interp(x_m, x, l1)
+        pmax = self.t.schedule.payload_max_kg
+        payload = np.minimum(np.maximum((self.load - f0) / f1, 0.0), pmax)
+        m_eq = np.interp(x_m, x, m0) + payload * np.interp(x_m, x, m1)
+        lm = np.fromiter(map(math.log, m_eq.tolist()), float, len(m_eq))
+        self.design = np.argmin(np.abs(self.grid[None, :] - lm[:, None]), axis=1)
 
     def _rows(self, values: Any, width: int) -> np.ndarray:
         """(N, width) per machine, or (1, width) for one set of values shared by all; width 1
@@ -168,21 +170,31 @@ class BatchedObserver:
         """One sample for every machine: measurements y0..y2 and x_m (N,), the applied input
         u_now (N,) or one for all, the known future inputs (n - 1 values or arrays); returns
         the predicted dp (N,)."""
+        return self.update_rows(
+            y0, y1, y2, self._rows(u_now, 1), self._rows(future, self.n - 1), x_m
+        )
+
+    def update_rows(self, y0, y1, y2, u_now, future, x_m, out=None) -> np.ndarray:
+        """:meth:`update` with the inputs already as rows: u_now (N,) or (1,), future
+        (N, n - 1) or (1, n - 1), float arrays; the prediction goes to ``out`` if given."""
         if not self.started:
             self._reset(y0, y1, y2)
-        self._pick(x_m, y1 - y2)
-        out = np.empty(self.n_machines)
+        if self.t.schedule is not None:
+            self._pick_design(x_m)
+        out = np.empty(self.n_machines) if out is None else out
         _update_many(
             self.x,
             self.integral,
             self.load,
-            np.asarray(y0, dtype=float),
-            np.asarray(y1, dtype=float),
-            np.asarray(y2, dtype=float),
-            self._rows(u_now, 1),
-            self.k,
+            y0,
+            y1,
+            y2,
+            u_now,
+            future,
+            self.table,
+            self.design,
+            self.side,
             self.gains,
-            self._rows(future, self.n - 1),
             out,
         )
         return out
@@ -195,7 +207,9 @@ class BatchedObserver:
         _baselines_many(
             self.x,
             self.load,
-            self.k,
+            self.table,
+            self.design,
+            self.side,
             self.gains,
             self._rows(u_now, 1),
             self._rows(u_prev, 1),
@@ -206,9 +220,10 @@ class BatchedObserver:
 
     def shift_input(self, changed: np.ndarray, delta: np.ndarray) -> None:
         """x_hat += B[:, 0] * delta where ``changed`` (the governor's correction)."""
+        k = self.table[self.side, self.design]
         for j in range(4):  # column 0 of B (4 x 2, row-major): the input V_d
             col = COEF_B + 2 * j
-            self.x[j] = np.where(changed, self.x[j] + self.k[:, col] * delta, self.x[j])
+            self.x[j] = np.where(changed, self.x[j] + k[:, col] * delta, self.x[j])
 
     @property
     def dp_hat(self) -> np.ndarray:

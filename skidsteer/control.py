@@ -16,7 +16,6 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -71,14 +70,6 @@ class DelayLine:
         return list(self._buf)
 
 
-def clip(value: Any, lo: float, hi: float) -> Any:
-    """min(max(value, lo), hi) for a float, and the same element by element for an array
-    (a batch's machines, each with its own command): the same bits either way."""
-    if isinstance(value, np.ndarray):
-        return np.minimum(np.maximum(value, lo), hi)
-    return min(max(value, lo), hi)
-
-
 class BaselineVelocityController:
     """V_d = A_p v_d / n with v_d = u v_max: the I/IV mapping of Eq. 1 in all quadrants."""
 
@@ -99,7 +90,7 @@ class BaselineVelocityController:
     def displacement_command_m3(self, joystick_delayed: float) -> float:
         vmax = self.params.pump.displacement_max_m3
         disp = self._disp_per_velocity * self.velocity_demand_mps(joystick_delayed)
-        return clip(disp, -vmax, vmax)
+        return min(max(disp, -vmax), vmax)
 
     def planned_command_m3(self, joystick_delayed: float) -> float:
         """The command the controller means to apply (what the observer is told is coming)."""
@@ -111,8 +102,6 @@ class BaselineVelocityController:
             return [self.planned_command_m3(u) for u in joysticks]
         k, v = self._disp_per_velocity, self.velocity_max_mps
         vmax = self.params.pump.displacement_max_m3
-        if joysticks and isinstance(joysticks[-1], np.ndarray):  # a batch's own commands
-            return [clip(k * (u * v), -vmax, vmax) for u in joysticks]
         return [min(max(k * (u * v), -vmax), vmax) for u in joysticks]
 
     def plan_m3(
@@ -126,6 +115,28 @@ class BaselineVelocityController:
         once per sample, with the reference delay line's contents, the observer's load estimate
         and the measured rod-side pressure (unused here)."""
         return self.planned_command_m3(joystick_delayed), self.planned_commands_m3(queued)
+
+    def planned_rows(
+        self, joystick: np.ndarray, n_ref: int, n_future: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`plan_m3` of a whole run at once, for a reference that only delays the
+        joystick: ``joystick`` (n,) or (M, n) as read at the control samples, ``n_ref`` the
+        delay in samples. Returns the command planned at each sample (n, M) and the known
+        future the observer is told (n, M, n_future): as the delay line and :meth:`plan_m3`
+        give them sample by sample (the same floats; M = 1 for one joystick shared by all)."""
+        j = np.atleast_2d(np.asarray(joystick, dtype=float))
+        m, n = j.shape
+        k, v = self._disp_per_velocity, self.velocity_max_mps
+        vmax = self.params.pump.displacement_max_m3
+        # the delay line starts full of zeros: its output at sample i is joystick i - n_ref
+        held = np.concatenate([np.zeros((m, n_ref)), j], axis=1)
+        plan = np.minimum(np.maximum(k * (held * v), -vmax), vmax)
+        now = np.ascontiguousarray(plan[:, :n].T)
+        # future m of sample i: queued value m (i + 1 + m), the last queued one beyond it
+        offsets = 1 + np.minimum(np.arange(n_future), n_ref - 1) if n_ref else np.zeros(n_future)
+        idx = np.arange(n)[:, None] + offsets[None, :].astype(np.intp)
+        future = np.ascontiguousarray(plan[:, idx].transpose(1, 0, 2))
+        return now, future
 
 
 @dataclass(frozen=True)

@@ -6,8 +6,8 @@ Optional white noise and quantisation from a seeded ``numpy.random.Generator``; 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -66,36 +66,43 @@ def sensor_overrides(preset: str) -> dict[str, float]:
         ) from None
 
 
-class Sensors:
-    """Measures y = (V, p_A, p_B) and x with the configured noise; one generator per run."""
+class SensorArray:
+    """The sensors of N machines over a run of ``n_samples`` control samples: y = (V, p_A,
+    p_B) and x measured with the configured noise, and the joystick as the controller reads
+    it. Machine i draws from its own generator, seeded with ``seeds[i]``; every draw is made
+    up front, in the order a sensor sampling one value at a time draws them (per sample: the
+    four measurement noises, then the joystick's), so a seed gives the same numbers however
+    the run is batched."""
 
-    def __init__(self, params: SensorParams, rng: np.random.Generator) -> None:
-        self.params = params
-        self.rng = rng
+    def __init__(self, params: SensorParams, seeds: Sequence[int], n_samples: int) -> None:
+        self.params = s = params
+        self.noisy = bool(s.pressure_noise_pa or s.displacement_noise_m3 or s.position_noise_m)
+        width = 4 * self.noisy + bool(s.command_noise)
+        self.draws = np.stack(
+            [np.random.default_rng(seed).standard_normal((n_samples, width)) for seed in seeds]
+        )  # (N, n_samples, width)
 
-    def _quantise(self, p: float) -> float:
+    def _quantise(self, p: np.ndarray) -> np.ndarray:
         q = self.params.pressure_quantum_pa
-        return round(p / q) * q if q > 0.0 else p
+        return np.round(p / q) * q if q > 0.0 else p
 
     def measure(
-        self, disp_m3: float, p_a_pa: float, p_b_pa: float, x_m: float
-    ) -> tuple[float, float, float, float]:
+        self, k: int, disp_m3: np.ndarray, p_a_pa: np.ndarray, p_b_pa: np.ndarray, x_m: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The measurements of sample ``k`` from the true values (N,) of every machine."""
         s = self.params
-        if s.pressure_noise_pa or s.displacement_noise_m3 or s.position_noise_m:
-            n = self.rng.standard_normal(4)
-            disp_m3 += s.displacement_noise_m3 * n[0]
-            p_a_pa += s.pressure_noise_pa * n[1]
-            p_b_pa += s.pressure_noise_pa * n[2]
-            x_m += s.position_noise_m * n[3]
+        if self.noisy:
+            n = self.draws[:, k]
+            disp_m3 = disp_m3 + s.displacement_noise_m3 * n[:, 0]
+            p_a_pa = p_a_pa + s.pressure_noise_pa * n[:, 1]
+            p_b_pa = p_b_pa + s.pressure_noise_pa * n[:, 2]
+            x_m = x_m + s.position_noise_m * n[:, 3]
         return disp_m3, self._quantise(p_a_pa), self._quantise(p_b_pa), x_m
 
-    def joystick(self, u: Any) -> Any:
-        """The joystick as the controller reads it: noisy if asked, limited to [-1, 1]; an
-        array of noise-free commands (a batch's machines) element by element, same bits."""
-        if isinstance(u, np.ndarray):
-            if self.params.command_noise:
-                raise ValueError("command noise needs one joystick reading per machine")
-            return np.minimum(np.maximum(u, -1.0), 1.0)
-        if self.params.command_noise:
-            u += self.params.command_noise * float(self.rng.standard_normal())
-        return min(max(u, -1.0), 1.0)
+    def joystick(self, k: int, u: np.ndarray) -> np.ndarray:
+        """The joystick of sample ``k`` as the controller reads it: noisy if asked, limited
+        to [-1, 1]; ``u`` (N,) or one value for all (noise-free)."""
+        c = self.params.command_noise
+        if c:
+            u = u + c * self.draws[:, k, -1]
+        return np.minimum(np.maximum(u, -1.0), 1.0)

@@ -60,7 +60,7 @@ from skidsteer.machine import PAYLOAD_MAX_KG, Machine
 from skidsteer.params import RunParams
 from skidsteer.plant import holding_state
 from skidsteer.scenarios import Scenario, resolve, with_payload
-from skidsteer.sensors import Sensors
+from skidsteer.sensors import SensorArray
 from skidsteer.signals import TF_BODIES
 
 BOOM_SIGNALS = signals.names("boom")
@@ -313,7 +313,6 @@ def simulate_machines(
     plant_hps = [by_key[key] for key in plant_keys]
     dt = rp.simulation.timestep_s
     N = len(payloads)
-    sensors = [Sensors(rp.sensors, np.random.default_rng(s)) for s in seeds]
     predictive = sc0.controller == "predictive"
 
     def make_controller():
@@ -322,12 +321,6 @@ def simulate_machines(
         return BaselineVelocityController(hp, rp.control)
 
     sp = rp.sensors
-    noisy_measure = bool(
-        sp.pressure_noise_pa
-        or sp.displacement_noise_m3
-        or sp.position_noise_m
-        or sp.pressure_quantum_pa
-    )
     n_steps = int(math.floor(sc0.duration_s / dt + 0.5))
     t_steps = np.arange(n_steps) * dt
     joysticks = [sc.joystick(t_steps) for sc in scenarios]
@@ -346,6 +339,11 @@ def simulate_machines(
     n_h = template.n
 
     n_obs = (n_steps + ctl_every - 1) // ctl_every
+    sensors = SensorArray(sp, seeds, n_obs)
+    if not per_machine:
+        # The baseline's plan depends on the joystick alone: the whole run's, at once.
+        joy = sensors.joystick(0, joystick[..., ::ctl_every])
+        planned_rows, future_rows = controllers[0].planned_rows(joy, n_ref, n_h - 1)
     ob = {k: np.zeros((n_obs, N)) for k in OBSERVER_SIGNALS}
     tf_every = max(1, samples(1.0 / rp.simulation.tf_rate_hz, dt))
     n_tf = (n_steps + tf_every - 1) // tf_every
@@ -426,25 +424,17 @@ def simulate_machines(
         at_stop = False  # a limit constraint active at some event
         while k < n_steps:
             if k % ctl_every == 0:
-                t = k * dt
                 S = d.act[act_index]  # (N_STATES, N): row j is state j of every machine
-                x_meas = d.actuator_length[lift0] - retracted
-                if noisy_measure:
-                    ys = [
-                        sensors[i].measure(
-                            float(S[DISP][i]), float(S[P_A][i]), float(S[P_B][i]), xm
-                        )
-                        for i, xm in enumerate(x_meas.tolist())
-                    ]
-                    y0, y1, y2, y_x = (np.array(col) for col in zip(*ys))
-                else:
-                    y0, y1, y2, y_x = S[DISP], S[P_A], S[P_B], x_meas
-                u_raw: Any = float(joystick[k]) if shared_joystick else joystick[:, k]
+                i_ob = k // ctl_every
+                y0, y1, y2, y_x = sensors.measure(
+                    i_ob, S[DISP], S[P_A], S[P_B], d.actuator_length[lift0] - retracted
+                )
                 if per_machine:
+                    u_raw: Any = float(joystick[k]) if shared_joystick else joystick[:, k]
+                    u_read = np.broadcast_to(sensors.joystick(i_ob, u_raw), (N,)).tolist()
                     planned_l, future_l = [], []
                     for i, (ctl, ref) in enumerate(zip(controllers, references)):
-                        u_i = u_raw if shared_joystick else float(u_raw[i])
-                        u_delayed = ref.push(sensors[i].joystick(u_i))
+                        u_delayed = ref.push(u_read[i])
                         planned_i, queued = ctl.plan_m3(
                             u_delayed, ref.contents(), float(obs.load[i]), float(y2[i])
                         )
@@ -453,15 +443,10 @@ def simulate_machines(
                             (queued + [queued[-1] if queued else planned_i] * n_h)[: n_h - 1]
                         )
                     planned: Any = np.array(planned_l)
-                    future = [np.array(col) for col in zip(*future_l)] if n_h > 1 else []
+                    future: Any = np.array(future_l, dtype=float).reshape(N, n_h - 1)
                 else:
-                    ctl, ref = controllers[0], references[0]
-                    u_delayed = ref.push(sensors[0].joystick(u_raw))
-                    planned, queued = ctl.plan_m3(u_delayed, ref.contents())
-                    future = (queued + [queued[-1] if queued else planned] * n_h)[: n_h - 1]
-                i_ob = k // ctl_every
-                pred = obs.update(y0, y1, y2, planned, future, y_x)
-                ob["dp_pred_pa"][i_ob] = pred
+                    planned, future = planned_rows[i_ob], future_rows[i_ob]
+                pred = obs.update_rows(y0, y1, y2, planned, future, y_x, out=ob["dp_pred_pa"][i_ob])
                 dp_meas = y1 - y2
                 disp_cmd = planned
                 if predictive:
@@ -469,7 +454,7 @@ def simulate_machines(
                         [
                             ctl.govern_m3(planned_l[i], dpm, pr)
                             for i, (ctl, dpm, pr) in enumerate(
-                                zip(controllers, dp_meas.tolist(), ob["dp_pred_pa"][i_ob])
+                                zip(controllers, dp_meas.tolist(), pred.tolist())
                             )
                         ]
                     )
@@ -480,7 +465,7 @@ def simulate_machines(
                 u_prev = disp_cmd
                 ob["dp_pred_held_input_pa"][i_ob] = held
                 ob["dp_pred_ramped_input_pa"][i_ob] = ramped
-                ob["t_s"][i_ob] = t
+                ob["t_s"][i_ob] = k * dt
                 ob["dp_hat_pa"][i_ob] = obs.dp_hat
                 ob["load_force_hat_n"][i_ob] = obs.load
                 ob["disp_meas_m3"][i_ob] = y0
