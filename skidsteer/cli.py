@@ -970,6 +970,32 @@ def _add_map_parser(sub: Any) -> None:
     s.set_defaults(func=cmd_map)
 
 
+def cmd_paper(args: argparse.Namespace) -> int:
+    from skidsteer import paper
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {str(out)!r} is a file, not a directory")
+    if not out.exists():
+        if not (out.parent if str(out.parent) else Path(".")).is_dir():
+            raise UsageError(f"--out {str(out)!r}: directory {str(out.parent)!r} does not exist")
+        out.mkdir()
+    _check_output(out / "report.md", "--out", ".md", written=[out / "report.html"])
+    resolution = paper.REDUCED if args.quick else paper.FULL
+    print(f"paper report ({resolution.name} resolution) into {out}", file=sys.stderr)
+    with _naming(out):
+        report = paper.make_report(out, resolution, paper.stderr_progress)
+    print(f"wrote {out / 'report.md'} and {out / 'report.html'} ({len(report.rows)} rows)")
+    return 0
+
+
+def _add_paper_parser(sub: Any) -> None:
+    s = sub.add_parser("paper", help="every result of the paper beside this project's (report)")
+    s.add_argument("--out", default="docs/paper", metavar="DIR", help="DIR/report.md, .html")
+    s.add_argument("--quick", action="store_true", help="reduced resolution (as the test runs)")
+    s.set_defaults(func=cmd_paper)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="skidsteer", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -1136,6 +1162,7 @@ def build_parser() -> argparse.ArgumentParser:
     _sensors_arg(s)
     s.set_defaults(func=cmd_sweep)
     _add_map_parser(sub)
+    _add_paper_parser(sub)
     return p
 
 
