@@ -267,9 +267,10 @@ def section_eq1(progress: Callable[[str], None]) -> Section:
                 f"{ideal:+.4f} (Eq. 1: {formula})",
                 f"{r['v_mps']:+.4f} ({100 * r['in_quadrant']:.0f} % of the window in "
                 f"{'I II III IV'.split()[case.quadrant - 1]})",
-                _pct(r["v_mps"], ideal),
-                f"leakage at dp {r['dp_pa'] / 1e5:.0f} bar takes {leak / area:+.4f} m/s "
-                "(Eq. 9 neglects volumetric losses; the truth's pump and seals leak)",
+                f"{abs(r['v_mps']) - abs(ideal):+.4f} m/s in speed "
+                f"({100 * (abs(r['v_mps']) / abs(ideal) - 1):+.1f} %)",
+                f"volumetric losses Eq. 9 neglects: the pump's and the seals' leakage at dp "
+                f"{r['dp_pa'] / 1e5:.0f} bar is worth {abs(leak / area):.4f} m/s",
                 cmd,
                 params_hash(rp),
                 r["v_mps"],
@@ -684,38 +685,48 @@ def section_fig5(
     for payload, phi0 in res.step_points:
         progress(f"Fig. 5: truth step test, {payload:g} kg at {phi0:g} rad")
         tests.append(truth_step_test(payload, phi0, params))
-    f_truth = [t["truth"].frequency_hz for t in tests]
+    ratios = [t["truth"].frequency_hz / t["linear_pole_hz"] for t in tests]
     z_truth = [t["truth"].damping for t in tests]
-    f_lin = [t["linear_pole_hz"] for t in tests]
     z_lin = [t["linear_pole_damping"] for t in tests]
-    nom = next(p for p in report["poles"] if p["mode"] == "pressure resonance")
+    near = min(tests, key=lambda t: (abs(t["payload_kg"] - 300.0), abs(t["phi_rad"] - 0.24)))
     step_cmd = "skidsteer paper (skidsteer.paper.truth_step_test: 5 % V_max step lifting at 0.4)"
     sec.rows += [
         Row(
-            "pressure resonance, truth step test [Hz]",
+            f"pressure resonance of the truth, {near['payload_kg']:g} kg at "
+            f"{near['phi_rad']:.2f} rad [Hz]",
             "6.5 (Table 1, the paper's linear model)",
-            f"{min(f_truth):.2f}-{max(f_truth):.2f} (linear model at the same points "
-            f"{min(f_lin):.2f}-{max(f_lin):.2f}; nominal {nom['frequency_hz']:.2f})",
-            f"{min(f_truth) - 6.5:+.2f} / {max(f_truth) - 6.5:+.2f} Hz",
+            f"{near['truth'].frequency_hz:.2f} (linear model at this point "
+            f"{near['linear_pole_hz']:.2f})",
+            f"{near['truth'].frequency_hz - 6.5:+.2f} Hz",
             "in the truth the low side's check valve is open, so that line is held by the "
             "charge accumulator, not by its own oil spring: one chamber's stiffness is missing "
             "and the resonance is lower than Eq. 13's",
             step_cmd,
             h,
-            float(max(f_truth)),
+            near["truth"].frequency_hz,
         ),
         Row(
-            "pressure resonance, truth step test: damping [-]",
+            f"truth / linear model resonance over {len(tests)} points [-]",
+            "1 (the paper validates its model by the observer's predictions only)",
+            f"{min(ratios):.2f}-{max(ratios):.2f}",
+            f"{min(ratios) - 1:+.2f} / {max(ratios) - 1:+.2f}",
+            "the same missing low-side stiffness at every payload and angle (table below)",
+            step_cmd,
+            h,
+            max(ratios),
+        ),
+        Row(
+            "pressure resonance of the truth: damping [-]",
             "0.05 (Table 1)",
             f"{min(z_truth):.3f}-{max(z_truth):.3f} (linear model {min(z_lin):.3f}-"
-            f"{max(z_lin):.3f}; nominal {nom['damping']:.3f})",
+            f"{max(z_lin):.3f} at the same points)",
             f"{min(z_truth) - 0.05:+.3f} / {max(z_truth) - 0.05:+.3f}",
             "measured, not modelled: the same fit applied to the linear model's own step "
             "recovers its pole (table below), so the difference is the truth's (check valves, "
             "accumulator, friction at the running speed)",
             step_cmd,
             h,
-            float(max(z_truth)),
+            max(z_truth),
         ),
     ]
     sec.tables.append(

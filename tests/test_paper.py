@@ -58,7 +58,8 @@ def test_physics_rows_are_the_physics(built) -> None:
     assert rows["pressure resonance: frequency [Hz], damping [-]"].value == pytest.approx(
         6.5, abs=0.1
     )
-    truth = rows["pressure resonance, truth step test [Hz]"].value
+    truth = next(r for q, r in rows.items() if q.startswith("pressure resonance of the truth,"))
+    truth = truth.value
     assert 3.0 < truth < 6.5  # the truth rings below the closed-line model
 
 
