@@ -1106,7 +1106,8 @@ def build_report(
     say = progress or (lambda text: None)
     with tempfile.TemporaryDirectory(prefix="skidsteer-paper-") as tmp_name:
         tmp = Path(tmp_name)
-        sections = [section_eq1(say), section_fig3(out, tmp, say)]
+        fig3 = section_fig3(out, tmp, say)  # first: a run, the cheapest thing to stop early
+        sections = [section_eq1(say), fig3]
         table1, fig5, analysis = section_fig5(out, resolution, say)
         sections += [table1, fig5, section_eq24(analysis), section_fig6(out, tmp, say)]
         sections += [section_control(out, resolution, say), section_map(out, tmp, resolution, say)]
