@@ -671,7 +671,7 @@ def section_fig5(
         f"{report['crossover_rad_s'][0]:.1f} to {hw_lo:.1f} rad/s (paper {p_lo:g}) and the "
         f"upper from {report['crossover_rad_s'][1]:.1f} to {hw_hi:.1f} rad/s (paper {p_hi:g}). "
         "The nominal point alone gives the paper's upper end (73 rad/s); the operating points "
-        "with the empty bucket, whose m_eq is several tonnes lighter than any the paper names, "
+        "with the empty bucket, whose m_eq is about half the nominal point's, "
         "lie above it at any bulk modulus hardware supports. Reaching 41 rad/s would need "
         f"K_eff near {k_needed / 1e9:.2f} GPa "
         "by the sqrt(K) rule, below the sources above; no value was tuned to close either gap."
