@@ -358,6 +358,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     overrides, ramp = parse_overrides(args.set or [])
     overrides = _with_sensors(args, overrides)
     plant_overrides = _plant_overrides(args.plant_set)
+    if args.model:  # the observer and controller take the model; the machine keeps its own
+        overrides, plant_overrides = _model_overrides(args.model, overrides, plant_overrides)
     sc = _scenario(args.scenario, ramp)
     payload = args.payload_kg if args.payload_kg is not None else sc.payload_kg
     _check_run_size(sc, overrides, args.allow_large)  # first: a refused run makes no directory
@@ -511,6 +513,11 @@ def cmd_score(args: argparse.Namespace) -> int:
     if args.json:
         print(_json_text(result, indent=2))
         return 0
+    if not result.get("truth", True):
+        print(
+            f"{path}: a measured log without multibody truth: crossings, leads and errors are "
+            "against the log's own measured dp"
+        )
     print(
         f"{path}: {result['true_crossings']} true crossings (hysteresis "
         f"{result['hysteresis_pa'] / 1e5:g} bar), horizon {result['horizon_s'] * 1e3:.0f} ms"
@@ -970,6 +977,169 @@ def _add_map_parser(sub: Any) -> None:
     s.set_defaults(func=cmd_map)
 
 
+# -- measured logs: import, identify, observe -------------------------------------------------
+def _existing(path_text: str, what: str) -> Path:
+    path = Path(path_text)
+    if not path.is_file():
+        raise UsageError(f"{what} {path_text!r} does not exist")
+    return path
+
+
+def _read_model(path_text: str):
+    from observer.identification import IdentificationError, read_model
+
+    try:
+        return read_model(_existing(path_text, "--model"))
+    except IdentificationError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _model_overrides(
+    path_text: str, overrides: dict[str, float], plant_overrides: dict[str, float]
+) -> tuple[dict[str, float], dict[str, float]]:
+    """``run --model``: the model's parameters for the observer and the controller (--set
+    wins), the machine's own (nominal, or --plant-set) kept by pinning them as plant
+    overrides."""
+    from skidsteer.params import RunParams
+
+    nominal = RunParams().as_flat_dict()
+    model = _read_model(path_text).overrides()
+    plant = {k: float(nominal[k]) for k in model if k.startswith("hydraulics.")}
+    return {**model, **overrides}, {**plant, **plant_overrides}
+
+
+def cmd_import(args: argparse.Namespace) -> int:
+    from skidsteer.logs import LogError, import_log
+
+    log = _existing(args.log, "log")
+    _existing(args.map, "--map")
+    out = _check_output(Path(args.out), "--out", ".mcap")
+    try:
+        with _naming(out):
+            summary = import_log(log, args.map, out)
+    except LogError as exc:
+        raise UsageError(str(exc)) from None
+    if args.json:
+        print(_json_text(summary, indent=2))
+        return 0
+    notes = "".join(f"; {n}" for n in summary["notes"])
+    print(f"{out}: {summary['samples']} samples, {summary['duration_s']:.3f} s, no truth{notes}")
+    return 0
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    from observer.identification import IdentificationError, IdentificationSettings, identify
+    from skidsteer.evaluation import run_params_of
+    from skidsteer.logs import LogError, measured_log
+    from skidsteer.record import decode_metadata
+    from skidsteer.recording import read_recording
+
+    path = _existing(args.path, "recording")
+    out = _check_output(Path(args.out), "--out", ".toml")
+    _check_recording(path)
+    try:
+        settings = IdentificationSettings(window_s=args.window_s)
+        rec = read_recording(path)
+        meta = decode_metadata(rec.metadata)
+        log = measured_log(rec, meta)
+        guess = {"m_eq_kg": args.m_eq_guess_kg} if args.m_eq_guess_kg else None
+        model = identify(log, run_params_of(meta).hydraulics, guess, settings, path.name)
+    except (LogError, IdentificationError, ValueError) as exc:
+        raise UsageError(str(exc)) from None
+    from skidsteer.atomic import atomic_target
+
+    with _naming(out), atomic_target(out) as tmp:
+        tmp.write_text(model.to_toml(), encoding="utf-8")
+    for w in model.warnings:
+        print(f"skidsteer: warning: {w}", file=sys.stderr)
+    if args.json:
+        print(
+            _json_text(
+                {
+                    "path": str(out),
+                    "values": model.values,
+                    "standard_errors": model.standard_errors,
+                    "excited": model.excited,
+                    "warnings": list(model.warnings),
+                },
+                indent=2,
+            )
+        )
+        return 0
+    print(f"{out}: {model.windows} windows of {args.window_s:g} s")
+    for k, v in model.values.items():
+        flag = "" if model.excited[k] else "  (not excited)"
+        print(f"  {k:<16} {v:12.5g} +- {model.standard_errors[k]:.3g}{flag}")
+    return 0
+
+
+def cmd_observe(args: argparse.Namespace) -> int:
+    from observer.identification import IdentificationError
+    from skidsteer.logs import LogError, observe_recording
+
+    path = _existing(args.path, "recording")
+    model = _read_model(args.model) if args.model else None
+    out = _check_output(Path(args.out), "--out", ".mcap")
+    if out.resolve() == path.resolve():
+        raise UsageError(f"--out {args.out!r} is the input recording; name a new file")
+    _check_recording(path)
+    try:
+        with _naming(out):
+            summary = observe_recording(path, out, model, args.horizon)
+    except (LogError, IdentificationError, ValueError) as exc:
+        raise UsageError(str(exc)) from None
+    if args.json:
+        print(_json_text(summary, indent=2))
+        return 0
+    print(f"{out}: {summary['samples']} observer samples, {summary['alarms']} alarm episodes")
+    return 0
+
+
+def _add_log_parsers(sub: Any) -> None:
+    s = sub.add_parser("import", help="a measured log (CSV or MCAP) as a recording, via a map")
+    s.add_argument("log", help="LOG.csv or LOG.mcap")
+    s.add_argument("--map", required=True, metavar="MAP.toml", help="columns, units, scales")
+    s.add_argument("--out", required=True, help="recording path (.mcap)")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_import)
+
+    s = sub.add_parser("identify", help="fit the linear model's parameters to a recording")
+    s.add_argument("path", help="RUN.mcap (imported or simulated)")
+    s.add_argument("--out", required=True, metavar="MODEL.toml", help="model path (.toml)")
+    s.add_argument(
+        "--window-s",
+        type=_finite,
+        default=0.3,
+        help="output-error window [s] (default 0.3, two resonance periods)",
+    )
+    s.add_argument(
+        "--m-eq-guess-kg",
+        type=_finite,
+        default=None,
+        help="starting value of m_eq [kg] (default: Table 1's 14.8 t)",
+    )
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_identify)
+
+    s = sub.add_parser("observe", help="run the observer offline over a recording's measurements")
+    s.add_argument("path", help="RUN.mcap")
+    s.add_argument(
+        "--model",
+        default=None,
+        metavar="MODEL.toml",
+        help="identified model (default: the recording's own parameters)",
+    )
+    s.add_argument(
+        "--horizon",
+        type=_whole(1, 100),
+        default=None,
+        help="prediction horizon [samples] (default: observer.horizon_steps)",
+    )
+    s.add_argument("--out", required=True, help="output recording (.mcap)")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_observe)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="skidsteer", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -1017,6 +1187,13 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"run beyond {MAX_RUN_STEPS:.0e} steps or {MAX_RECORDING_BYTES / 1e9:g} GB recorded",
     )
     _controller_arg(s)
+    s.add_argument(
+        "--model",
+        default=None,
+        metavar="MODEL.toml",
+        help="the observer's (and controller's) linear model, from `skidsteer identify`; the "
+        "machine keeps its own parameters",
+    )
     s.add_argument(
         "--view",
         action="store_true",
@@ -1136,6 +1313,7 @@ def build_parser() -> argparse.ArgumentParser:
     _sensors_arg(s)
     s.set_defaults(func=cmd_sweep)
     _add_map_parser(sub)
+    _add_log_parsers(sub)
     return p
 
 

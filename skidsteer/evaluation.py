@@ -128,7 +128,7 @@ def score_arrays(
     }
     rms = {}
     for name, key in RMS_BASELINES.items():
-        if key in obs:
+        if key in obs and not np.all(np.isnan(obs[key])):  # an offline observer runs none
             r, m = scoring.prediction_errors(
                 boom["t_s"], boom["dp_pa"], obs["t_s"], obs[key], horizon
             )
@@ -158,9 +158,18 @@ def score_recording(path: str | Path, **kw: float) -> dict[str, Any]:
 
     rec = read_recording(path)
     if rec.observer is None:
-        raise ValueError(f"recording {str(path)!r} has no /observer/state channel to score")
-    params = run_params_of(decode_metadata(rec.metadata))
-    return score_arrays(rec.boom, rec.observer, params=params, **kw)
+        raise ValueError(
+            f"recording {str(path)!r} has no /observer/state channel to score (a measured log: "
+            "run `skidsteer observe` on it first)"
+        )
+    meta = decode_metadata(rec.metadata)
+    params = run_params_of(meta)
+    out = score_arrays(rec.boom, rec.observer, params=params, **kw)
+    # A measured log (skidsteer import) has no multibody truth: its boom channel is the
+    # measured dp at the observer's samples, and that is what the crossings come from.
+    out["truth"] = meta.get("truth") is not False
+    out["reference"] = "multibody truth dp" if out["truth"] else "the log's measured dp"
+    return out
 
 
 def _run_and_score(args: tuple[str, float, dict[str, float], int]) -> dict[str, Any]:

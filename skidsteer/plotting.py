@@ -27,7 +27,11 @@ def plot_recording(path: str | Path, out: str | Path, title: str | None = None) 
     ax[0].plot(t, b["p_b_pa"] / 1e5, label="$p_B$")
     ax[0].set_ylabel("pressure [bar]")
     ax[0].legend(loc="upper right")
-    ax[1].plot(t, b["dp_pa"] / 1e5, color="k", lw=1.0, label=r"$\Delta p$ truth")
+    measured = (
+        '"truth": false' in rec.metadata.get("truth", "") or rec.metadata.get("truth") == "false"
+    )
+    dp_label = r"$\Delta p$ measured (no truth)" if measured else r"$\Delta p$ truth"
+    ax[1].plot(t, b["dp_pa"] / 1e5, color="k", lw=1.0, label=dp_label)
     if rec.observer is not None:
         o = rec.observer
         h = float(o["horizon_s"][0]) if o["horizon_s"].size else 0.0

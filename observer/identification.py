@@ -1,0 +1,644 @@
+r"""Identification of the linear model's uncertain parameters from a measured log.
+
+The paper's model parameters are "unknown, uncertain and/or slowly varying"; they come from
+"machine specifications and model identification measurements". The specifications (A_p,
+alpha, n, V_max, the line and charge volumes, the seal's Coulomb force) are taken as known;
+five parameters are fitted:
+
+============================  ===============================================================
+``bulk_modulus_pa``           effective K of Eq. 7-8 on the nominal volumes (sets C_HA, C_HB)
+``m_eq_kg``                   equivalent mass at the cylinder (Eq. 3-4), one value for the log
+``c_v_n_s_m``                 viscous friction coefficient c_v (Eq. 3)
+``tau_p_s``                   pump displacement time constant tau_p (Eq. 9)
+``k_li_m3_s_pa``              lumped leakage K_Li (Eq. 5-6)
+============================  ===============================================================
+
+Method: output error over windows (multiple shooting). The log is cut into windows of
+``window_s``; in each the discretised model of the observer (Eq. 17, ZOH, with the low side on
+the charge line chosen by the sign of the measured dp, as :mod:`observer.predictive` does) is
+simulated from the measured input u = V_d alone, from a fitted initial state, and its outputs
+(V, p_A, p_B and the cylinder position x, the integral of v) are compared with the measured
+ones. The load force is an estimated disturbance, one constant per window (Eq. 15). The fit is
+``scipy.optimize.least_squares`` on the residuals weighted by the sensors' noise:
+
+.. math::
+
+    \min_{\theta, \{x_{0,w}, F_{L,w}\}} \sum_w \sum_k
+        \| W (y_{meas}(k) - \hat y(k; \theta, x_{0,w}, F_{L,w})) \|^2
+
+Standard errors come from the Jacobian at the optimum: the cluster-robust ("sandwich") form
+(J^T J)^{-1} (\sum_w J_w^T r_w r_w^T J_w) (J^T J)^{-1}, with one cluster per window, because the
+residuals within a window are correlated (model error); the plain s^2 (J^T J)^{-1} is returned
+beside it. A parameter whose relative standard error exceeds ``excited_rel_se`` is reported as
+not excited by the log (a warning), and its value stays near the prior guess it started from.
+
+This module sees only measured signals and known inputs (never the truth) and imports neither
+the machine nor the simulation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.linalg import expm
+
+from hydraulics.circuit import HydraulicParams
+from hydraulics.parameters import Parameters, param
+from observer.linear_model import LinearModel
+
+#: The fitted parameters, in the order of the parameter vector (all fitted as logarithms).
+PARAMETER_NAMES = ("bulk_modulus_pa", "m_eq_kg", "c_v_n_s_m", "tau_p_s", "k_li_m3_s_pa")
+PARAMETER_UNITS = {
+    "bulk_modulus_pa": "Pa",
+    "m_eq_kg": "kg",
+    "c_v_n_s_m": "N s/m",
+    "tau_p_s": "s",
+    "k_li_m3_s_pa": "m^3/(s Pa)",
+}
+MODEL_FORMAT = "skidsteer-linear-model/1"
+
+
+class IdentificationError(ValueError):
+    """The log cannot be fitted as asked (too short, no usable window, bad model file)."""
+
+
+@dataclass(frozen=True)
+class IdentificationSettings(Parameters):
+    window_s: float = param(
+        0.3,
+        "s",
+        "chosen: two periods of the 6.5 Hz pressure resonance (Table 1), short enough that the "
+        "load force is nearly constant over a window",
+        gt=0.0,
+        le=5.0,
+    )
+    pressure_noise_pa: float = param(
+        0.5e5, "Pa", "weight: the realistic pressure sensor (skidsteer.sensors, 0.5 bar)", gt=0.0
+    )
+    displacement_noise_m3: float = param(
+        0.2e-6, "m^3/rev", "weight: the realistic swash sensor (0.2 cm^3/rev)", gt=0.0
+    )
+    position_noise_m: float = param(
+        0.5e-3, "m", "weight: the realistic position sensor (0.5 mm)", gt=0.0
+    )
+    end_margin_m: float = param(
+        0.01,
+        "m",
+        "assumed, typical: windows this close to an end stop are left out (the stop is not in "
+        "the linear model)",
+        ge=0.0,
+    )
+    pressure_min_pa: float = param(
+        3e5,
+        "Pa",
+        "assumed: windows with a pressure below this are left out (cavitation is not linear)",
+    )
+    pressure_max_pa: float = param(
+        190e5,
+        "Pa",
+        "windows above this are left out: the relief valves crack at 210 bar (DESIGN 4)",
+        gt=0.0,
+    )
+    excited_rel_se: float = param(
+        0.25,
+        "-",
+        "assumed: a parameter whose standard error exceeds this fraction of its value is not "
+        "excited by the log",
+        gt=0.0,
+    )
+    max_windows: float = param(
+        400.0, "windows", "bound on the problem size (about 2 minutes of log)", ge=1.0
+    )
+
+
+@dataclass(frozen=True)
+class MeasuredLog:
+    """What the observer measures, on its sample grid (period ``sample_time_s``).
+
+    ``disp_m3`` (V), ``p_a_pa``, ``p_b_pa`` (y of Eq. 12), ``x_m`` the cylinder extension and
+    ``u_m3`` the displacement command V_d applied from each sample on (u of Eq. 10); all (N,).
+    """
+
+    t_s: np.ndarray
+    disp_m3: np.ndarray
+    p_a_pa: np.ndarray
+    p_b_pa: np.ndarray
+    x_m: np.ndarray
+    u_m3: np.ndarray
+    sample_time_s: float
+
+    def __post_init__(self) -> None:
+        n = len(self.t_s)
+        for name in ("disp_m3", "p_a_pa", "p_b_pa", "x_m", "u_m3"):
+            a = np.asarray(getattr(self, name), dtype=float)
+            if a.shape != (n,):
+                raise IdentificationError(f"log {name} has shape {a.shape}, expected ({n},)")
+            object.__setattr__(self, name, a)
+        object.__setattr__(self, "t_s", np.asarray(self.t_s, dtype=float))
+
+    def slice(self, start: int, stop: int) -> MeasuredLog:
+        cut = {k: getattr(self, k)[start:stop] for k in ("t_s", "disp_m3", "p_a_pa", "p_b_pa")}
+        cut.update(x_m=self.x_m[start:stop], u_m3=self.u_m3[start:stop])
+        return MeasuredLog(**cut, sample_time_s=self.sample_time_s)
+
+
+@dataclass(frozen=True)
+class IdentifiedModel:
+    """The linear model's five parameters with standard errors, and how the fit went."""
+
+    values: dict[str, float]
+    standard_errors: dict[str, float]
+    standard_errors_iid: dict[str, float]
+    excited: dict[str, bool]
+    sample_time_s: float
+    windows: int = 0
+    samples: int = 0
+    rms_residual: dict[str, float] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
+    source: str = ""
+
+    def capacitances_m3_pa(self, base: HydraulicParams) -> tuple[float, float]:
+        """C_HA, C_HB (Eq. 7-8, mid-stroke) implied by the identified bulk modulus."""
+        lm = linear_model(base, self.values, low_side_on_charge=None)
+        return lm.c_ha_m3_pa, lm.c_hb_m3_pa
+
+    def overrides(self) -> dict[str, float]:
+        """The run-parameter names (see ``skidsteer params``) that carry this model into the
+        observer: the observer's hydraulics and its m_eq and c_v."""
+        return model_overrides(self.values)
+
+    def to_toml(self) -> str:
+        """The MODEL.toml text (deterministic: same model, same bytes)."""
+        lines = [
+            "# The linear model of the lift function, identified from a log (skidsteer identify).",
+            "# [model] is what `skidsteer observe --model` and `skidsteer run --model` use.",
+            f'format = "{MODEL_FORMAT}"',
+            f"source = {_toml_str(self.source)}",
+            f"sample_time_s = {_num(self.sample_time_s)}",
+            "",
+            "[model]",
+        ]
+        for k in PARAMETER_NAMES:
+            lines.append(f"{k} = {_num(self.values[k])}  # {PARAMETER_UNITS[k]}")
+        lines += ["", "[standard_error]  # cluster-robust, one cluster per window"]
+        lines += [f"{k} = {_num(self.standard_errors[k])}" for k in PARAMETER_NAMES]
+        lines += ["", "[standard_error_iid]  # s^2 (J^T J)^-1"]
+        lines += [f"{k} = {_num(self.standard_errors_iid[k])}" for k in PARAMETER_NAMES]
+        lines += ["", "[excited]"]
+        lines += [f"{k} = {'true' if self.excited[k] else 'false'}" for k in PARAMETER_NAMES]
+        lines += ["", "[fit]", f"windows = {self.windows}", f"samples = {self.samples}"]
+        lines += [f"rms_residual_{k} = {_num(v)}" for k, v in sorted(self.rms_residual.items())]
+        lines.append("warnings = [" + ", ".join(_toml_str(w) for w in self.warnings) + "]")
+        lines += ["", "[overrides]  # the same model as run parameters"]
+        lines += [f'"{k}" = {_num(v)}' for k, v in self.overrides().items()]
+        return "\n".join(lines) + "\n"
+
+
+def _num(v: float) -> str:
+    return repr(float(v)) if math.isfinite(v) else ("nan" if math.isnan(v) else "inf")
+
+
+def _toml_str(s: str) -> str:
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def model_overrides(values: Mapping[str, float]) -> dict[str, float]:
+    """Run-parameter overrides carrying a model: K, tau_p, c_v and the lumped leakage (all on
+    the pump's cross-port share, the piston seal's set to 0) into ``hydraulics.*``, m_eq and
+    c_v into ``observer.*``."""
+    return {
+        "hydraulics.bulk_modulus_pa": float(values["bulk_modulus_pa"]),
+        "hydraulics.pump.tau_s": float(values["tau_p_s"]),
+        "hydraulics.friction.viscous_n_s_m": float(values["c_v_n_s_m"]),
+        "hydraulics.cylinder.internal_leakage_m3_s_pa": 0.0,
+        "hydraulics.pump.cross_port_leakage_m3_s_pa": float(values["k_li_m3_s_pa"]),
+        "observer.m_eq_kg": float(values["m_eq_kg"]),
+        "observer.viscous_n_s_m": float(values["c_v_n_s_m"]),
+    }
+
+
+def model_hydraulics(base: HydraulicParams, values: Mapping[str, float]) -> HydraulicParams:
+    """``base`` (the machine's specifications) with a model's K, tau_p, c_v and K_Li."""
+    out = base
+    for name, value in model_overrides(values).items():
+        if name.startswith("hydraulics."):
+            out = out.with_override(name, value)
+    return out
+
+
+def linear_model(
+    base: HydraulicParams, values: Mapping[str, float], low_side_on_charge: str | None
+) -> LinearModel:
+    """The observer's continuous model (Eq. 10-15) for a parameter set, as
+    :func:`observer.predictive.design` builds it (load force 0: it is an input)."""
+    return LinearModel.from_params(
+        model_hydraulics(base, values),
+        float(values["m_eq_kg"]),
+        0.0,
+        c_v_n_s_m=float(values["c_v_n_s_m"]),
+        low_side_on_charge=low_side_on_charge,  # type: ignore[arg-type]
+    )
+
+
+def discrete_with_position(lm: LinearModel, sample_time_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """ZOH discretisation (Eq. 17) of the model augmented by the position, x' = v.
+
+    State (V, v, p_A, p_B, x), inputs (V_d, F_L): returns A (5, 5), B (5, 2), exact for inputs
+    held over the sample."""
+    f = np.zeros((7, 7))
+    f[:4, :4] = lm.F
+    f[4, 1] = 1.0
+    f[:4, 5] = lm.G[:, 0]
+    f[:4, 6] = lm.G_load[:, 0]
+    e = expm(f * sample_time_s)  # once per model: scipy's own
+    return e[:5, :5], e[:5, 5:7]
+
+
+def default_guess(base: HydraulicParams, m_eq_kg: float) -> dict[str, float]:
+    """The starting point: the specifications' values (``base``) and a guess of m_eq."""
+    return {
+        "bulk_modulus_pa": base.bulk_modulus_pa,
+        "m_eq_kg": float(m_eq_kg),
+        "c_v_n_s_m": base.friction.viscous_n_s_m,
+        "tau_p_s": base.pump.tau_s,
+        "k_li_m3_s_pa": base.cylinder.internal_leakage_m3_s_pa
+        + base.pump.cross_port_leakage_m3_s_pa,
+    }
+
+
+def usable_windows(
+    log: MeasuredLog, base: HydraulicParams, settings: IdentificationSettings
+) -> list[int]:
+    """Start indices of the windows the fit uses: whole windows away from the end stops, the
+    relief setting and cavitation, where the machine moves or is commanded."""
+    w = _window_samples(log, settings)
+    stroke = base.cylinder.stroke_m
+    starts = []
+    for s in range(0, len(log.t_s) - w + 1, w):
+        sl = slice(s, s + w)
+        x = log.x_m[sl]
+        p = np.concatenate([log.p_a_pa[sl], log.p_b_pa[sl]])
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(p))):
+            continue
+        if x.min() < settings.end_margin_m or x.max() > stroke - settings.end_margin_m:
+            continue
+        if p.min() < settings.pressure_min_pa or p.max() > settings.pressure_max_pa:
+            continue
+        starts.append(s)
+    return starts[: int(settings.max_windows)]
+
+
+def _window_samples(log: MeasuredLog, settings: IdentificationSettings) -> int:
+    return max(int(round(settings.window_s / log.sample_time_s)), 4)
+
+
+def _simulate_kernel(x0, load, u, side_b, a_b, b_b, a_a, b_a, f_c, v_c, out):
+    """The windows' simulation loop (Eq. 17 with the observer's load input), compiled."""
+    nw, w_len = u.shape
+    x = np.empty(5)
+    xn = np.empty(5)
+    for w in range(nw):
+        for i in range(5):
+            x[i] = x0[w, i]
+        for k in range(w_len):
+            out[w, k, 0] = x[0]
+            out[w, k, 1] = x[2]
+            out[w, k, 2] = x[3]
+            out[w, k, 3] = x[4]
+            u0 = u[w, k]
+            u1 = load[w] + f_c * math.tanh(x[1] / v_c)
+            a = a_b if side_b[w, k] else a_a
+            b = b_b if side_b[w, k] else b_a
+            for i in range(5):
+                acc = b[i, 0] * u0 + b[i, 1] * u1
+                for j in range(5):
+                    acc += a[i, j] * x[j]
+                xn[i] = acc
+            for i in range(5):
+                x[i] = xn[i]
+
+
+def _expm_small(m: np.ndarray) -> np.ndarray:
+    """exp(m) of a small, well-scaled matrix: Taylor series to 14 terms after scaling by 2^-s
+    to a norm <= 1/4, then s squarings (truncation error below 1e-16 relative); some 50x
+    faster than scipy.linalg.expm's Pade path on 7 x 7 here."""
+    norm = float(np.max(np.sum(np.abs(m), axis=1)))
+    s = max(0, int(math.ceil(math.log2(norm / 0.25)))) if norm > 0.25 else 0
+    a = m / (2.0**s)
+    term = np.eye(m.shape[0])
+    out = term.copy()
+    for k in range(1, 15):
+        term = term @ a / k
+        out = out + term
+    for _ in range(s):
+        out = out @ out
+    return out
+
+
+def _compiled(fn: Any) -> Any:
+    from numba import njit
+
+    try:
+        return njit(cache=True, nogil=True)(fn)
+    except RuntimeError:  # no writable cache directory: compiled each process
+        return njit(cache=False, nogil=True)(fn)
+
+
+_simulate_compiled = _compiled(_simulate_kernel)
+
+
+class _Problem:
+    """The residual function over windows, vectorised over windows."""
+
+    def __init__(
+        self,
+        log: MeasuredLog,
+        base: HydraulicParams,
+        settings: IdentificationSettings,
+        starts: list[int],
+    ) -> None:
+        self.base = base
+        self.T = log.sample_time_s
+        self.W = _window_samples(log, settings)
+        idx = np.array(starts)[:, None] + np.arange(self.W)[None, :]
+        self.u = np.ascontiguousarray(log.u_m3[idx])
+        self.y = np.stack(
+            [log.disp_m3[idx], log.p_a_pa[idx], log.p_b_pa[idx], log.x_m[idx]], axis=-1
+        )
+        self.side_b = np.ascontiguousarray((log.p_a_pa[idx] - log.p_b_pa[idx]) >= 0.0)
+        self.nw = len(starts)
+        v_max = base.pump.displacement_max_m3
+        # Nuisance scales: V, v, p_A, p_B, x, F_L (the fit works on numbers near 1).
+        self.nscale = np.array([v_max, 0.2, 1e7, 1e7, 0.1, 1e4])
+        self.weights = np.array(
+            [
+                settings.displacement_noise_m3,
+                settings.pressure_noise_pa,
+                settings.pressure_noise_pa,
+                settings.position_noise_m,
+            ]
+        )
+        a_p = base.cylinder.piston_area_m2
+        alpha = base.cylinder.area_ratio
+        self.a_p, self.alpha, self.n = a_p, alpha, base.pump.speed_rev_s
+        k0 = base.bulk_modulus_pa
+        lm0 = linear_model(base, default_guess(base, 1e4), None)
+        c_a0, c_b0 = lm0.c_ha_m3_pa, lm0.c_hb_m3_pa
+        self.volumes = []
+        for side in ("b", "a"):
+            lm = linear_model(base, default_guess(base, 1e4), side)
+            self.volumes.append((c_a0 * k0, c_b0 * k0, lm.c_ha_m3_pa - c_a0, lm.c_hb_m3_pa - c_b0))
+        v_max = base.pump.displacement_max_m3
+        self.expm_scale = np.array([v_max, 0.2, 1e7, 1e7, 0.1, v_max, 1e4])
+        self.f_template = np.zeros((7, 7))
+        self.f_template[4, 1] = 1.0  # x' = v
+        self.f_c = base.friction.coulomb_n
+        self.v_c = base.friction.coulomb_velocity_mps
+        # Initial nuisance: the measured first sample; v from the position's slope over the
+        # first samples; F_L from the measured pressures (statics).
+        y0 = self.y[:, 0, :]
+        k = min(5, self.W)
+        slope = np.polyfit(self.T * np.arange(k), self.y[:, :k, 3].T, 1)[0]
+        f0 = a_p * y0[:, 1] - alpha * a_p * y0[:, 2]
+        self.nuis0 = np.column_stack([y0[:, 0], slope, y0[:, 1], y0[:, 2], y0[:, 3], f0])
+
+    def unpack(self, z: np.ndarray) -> tuple[dict[str, float], np.ndarray]:
+        values = dict(zip(PARAMETER_NAMES, np.exp(z[:5]).tolist()))
+        nuis = z[5:].reshape(self.nw, 6) * self.nscale
+        return values, nuis
+
+    def pack(self, values: Mapping[str, float], nuis: np.ndarray) -> np.ndarray:
+        g = np.log([values[k] for k in PARAMETER_NAMES])
+        return np.concatenate([g, (nuis / self.nscale).ravel()])
+
+    def matrices(self, values: Mapping[str, float]) -> tuple[np.ndarray, ...]:
+        """(A, B) of side B and of side A on the charge line (Eq. 13-15, 17), as
+        :func:`linear_model` builds them; the volumes come from ``self.volumes`` (computed
+        once: C = volume / K; the charge line's share, gas-dominated, is held at the
+        specification's K, which changes it by under 0.5 % for K +-50 %)."""
+        k = values["bulk_modulus_pa"]
+        out = []
+        for vol_a, vol_b, c_l_a, c_l_b in self.volumes:
+            f = self.f_template.copy()
+            m, c_v, k_li, tau = (
+                values["m_eq_kg"],
+                values["c_v_n_s_m"],
+                values["k_li_m3_s_pa"],
+                values["tau_p_s"],
+            )
+            c_a, c_b = vol_a / k + c_l_a, vol_b / k + c_l_b
+            a_p, alpha, n = self.a_p, self.alpha, self.n
+            f[0, 0] = -1.0 / tau
+            f[1, 1], f[1, 2], f[1, 3] = -c_v / m, a_p / m, -alpha * a_p / m
+            f[2, 0], f[2, 1], f[2, 2], f[2, 3] = n / c_a, -a_p / c_a, -k_li / c_a, k_li / c_a
+            f[3, 0], f[3, 1] = -alpha * n / c_b, alpha * a_p / c_b
+            f[3, 2], f[3, 3] = k_li / c_b, -k_li / c_b
+            f[0, 5] = 1.0 / tau
+            f[1, 6] = -1.0 / m
+            # expm in scaled units (V_max, 0.2 m/s, 100 bar, 0.1 m; V_max, 10 kN): the raw
+            # matrix spans 1e10 and scipy's scaling-and-squaring then costs 50x more.
+            s = self.expm_scale
+            e = _expm_small((f / s[:, None]) * s[None, :] * self.T)
+            e = (e * s[:, None]) / s[None, :]
+            out += [np.ascontiguousarray(e[:5, :5]), np.ascontiguousarray(e[:5, 5:7])]
+        return tuple(out)
+
+    def simulate(self, values: Mapping[str, float], nuis: np.ndarray) -> np.ndarray:
+        """Model outputs (V, p_A, p_B, x), shape (windows, W, 4)."""
+        a_b, b_b, a_a, b_a = self.matrices(values)
+        out = np.empty((self.nw, self.W, 4))
+        _simulate_compiled(
+            np.ascontiguousarray(nuis[:, :5]),
+            np.ascontiguousarray(nuis[:, 5]),
+            self.u,
+            self.side_b,
+            a_b,
+            b_b,
+            a_a,
+            b_a,
+            self.f_c,
+            self.v_c,
+            out,
+        )
+        return out
+
+    def residuals(self, z: np.ndarray) -> np.ndarray:
+        values, nuis = self.unpack(z)
+        return ((self.simulate(values, nuis) - self.y) / self.weights).ravel()
+
+    def sparsity(self):
+        from scipy.sparse import lil_matrix
+
+        rows_per = self.W * 4
+        m = lil_matrix((self.nw * rows_per, 5 + 6 * self.nw), dtype=int)
+        m[:, :5] = 1
+        for w in range(self.nw):
+            m[w * rows_per : (w + 1) * rows_per, 5 + 6 * w : 11 + 6 * w] = 1
+        return m
+
+
+def identify(
+    log: MeasuredLog,
+    base: HydraulicParams,
+    guess: Mapping[str, float] | None = None,
+    settings: IdentificationSettings | None = None,
+    source: str = "",
+) -> IdentifiedModel:
+    """Fit the five parameters to ``log`` (see the module docstring).
+
+    ``base`` holds the machine's specifications and the starting values of K, tau_p, c_v and
+    K_Li; ``guess`` may override any starting value (m_eq defaults to Table 1's 14.8 t).
+    """
+    from scipy.optimize import least_squares
+
+    from observer.linear_model import TABLE1_M_EQ_KG
+
+    settings = settings or IdentificationSettings()
+    if not (math.isfinite(log.sample_time_s) and log.sample_time_s > 0):
+        raise IdentificationError(f"sample_time_s={log.sample_time_s!r} must be positive")
+    start = default_guess(base, TABLE1_M_EQ_KG)
+    start.update(dict(guess or {}))
+    bad = [k for k in PARAMETER_NAMES if not (math.isfinite(start[k]) and start[k] > 0)]
+    if bad:
+        raise IdentificationError(f"starting values {bad} must be positive and finite")
+    starts = usable_windows(log, base, settings)
+    if len(starts) < 3:
+        raise IdentificationError(
+            f"the log has {len(starts)} usable windows of {settings.window_s:g} s (need 3): "
+            "record a longer log that moves the boom away from the end stops"
+        )
+    prob = _Problem(log, base, settings, starts)
+    z0 = prob.pack(start, prob.nuis0)
+    # First the windows' own unknowns with the guess held (a good start), then everything.
+    res = least_squares(
+        prob.residuals,
+        z0,
+        jac_sparsity=prob.sparsity(),
+        method="trf",
+        x_scale="jac",
+        xtol=1e-8,
+        ftol=1e-8,
+        max_nfev=100,
+    )
+    z = res.x
+    values, nuis = prob.unpack(z)
+    J = res.jac.toarray() if hasattr(res.jac, "toarray") else np.asarray(res.jac)
+    r = res.fun
+    n_res, n_par = J.shape
+    jtj_inv = np.linalg.pinv(J.T @ J, rcond=1e-13)
+    s2 = float(r @ r) / max(n_res - n_par, 1)
+    cov_iid = s2 * jtj_inv[:5, :5]
+    rows_per = prob.W * 4
+    g = np.stack(
+        [
+            J[w * rows_per : (w + 1) * rows_per].T @ r[w * rows_per : (w + 1) * rows_per]
+            for w in range(prob.nw)
+        ]
+    )
+    meat = g.T @ g * prob.nw / max(prob.nw - 1, 1)
+    cov = (jtj_inv @ meat @ jtj_inv)[:5, :5]
+    se_log = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    se_log_iid = np.sqrt(np.maximum(np.diag(cov_iid), 0.0))
+    se = {k: values[k] * se_log[i] for i, k in enumerate(PARAMETER_NAMES)}
+    se_iid = {k: values[k] * se_log_iid[i] for i, k in enumerate(PARAMETER_NAMES)}
+    excited = {k: bool(se_log[i] <= settings.excited_rel_se) for i, k in enumerate(PARAMETER_NAMES)}
+    warnings = tuple(
+        f"{k}: the log does not excite it (standard error {100 * se_log[i]:.0f} % of its value); "
+        f"keep the specification's value"
+        for i, k in enumerate(PARAMETER_NAMES)
+        if not excited[k]
+    )
+    resid = (prob.simulate(values, nuis) - prob.y).reshape(-1, 4)
+    rms = {
+        name: float(np.sqrt(np.mean(resid[:, i] ** 2)))
+        for i, name in enumerate(("disp_m3", "p_a_pa", "p_b_pa", "x_m"))
+    }
+    return IdentifiedModel(
+        values=values,
+        standard_errors=se,
+        standard_errors_iid=se_iid,
+        excited=excited,
+        sample_time_s=log.sample_time_s,
+        windows=prob.nw,
+        samples=prob.nw * prob.W,
+        rms_residual=rms,
+        warnings=warnings,
+        source=source,
+    )
+
+
+def read_model(path: str | Path) -> IdentifiedModel:
+    """A MODEL.toml written by :meth:`IdentifiedModel.to_toml`; IdentificationError naming
+    the file and what is wrong (one line)."""
+    try:
+        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise IdentificationError(
+            f"model {str(path)!r} is not a readable TOML file ({exc})"
+        ) from None
+    model = data.get("model")
+    if data.get("format") != MODEL_FORMAT or not isinstance(model, dict):
+        raise IdentificationError(
+            f"model {str(path)!r} is not a {MODEL_FORMAT} file with a [model] table "
+            "(write one with `skidsteer identify`)"
+        )
+    values: dict[str, float] = {}
+    for k in PARAMETER_NAMES:
+        v = model.get(k)
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+            raise IdentificationError(
+                f"model {str(path)!r}: [model] {k} = {v!r} must be a positive number "
+                f"[{PARAMETER_UNITS[k]}]"
+            )
+        values[k] = float(v)
+    try:
+        model_hydraulics(HydraulicParams(), values)
+    except (ValueError, KeyError) as exc:
+        raise IdentificationError(f"model {str(path)!r}: {exc}") from None
+
+    def table(name: str, default: float) -> dict[str, float]:
+        t = data.get(name) if isinstance(data.get(name), dict) else {}
+        return {k: float(t.get(k, default)) for k in PARAMETER_NAMES}
+
+    ex = data.get("excited") if isinstance(data.get("excited"), dict) else {}
+    t = data.get("sample_time_s", 0.005)
+    return IdentifiedModel(
+        values=values,
+        standard_errors=table("standard_error", math.nan),
+        standard_errors_iid=table("standard_error_iid", math.nan),
+        excited={k: bool(ex.get(k, True)) for k in PARAMETER_NAMES},
+        sample_time_s=float(t) if isinstance(t, int | float) else 0.005,
+        source=str(data.get("source", "")),
+    )
+
+
+def exact_values(hydraulics: HydraulicParams, m_eq_kg: float) -> dict[str, float]:
+    """The five parameters of a known parameter set (for comparing a fit with its truth):
+    ``hydraulics``' K, c_v, tau_p and lumped K_Li, and the given m_eq."""
+    return default_guess(hydraulics, m_eq_kg)
+
+
+def replace_values(model: IdentifiedModel, **values: float) -> IdentifiedModel:
+    """A copy of ``model`` with some parameter values replaced."""
+    return dataclasses.replace(model, values={**model.values, **values})
+
+
+def summary_rows(model: IdentifiedModel) -> list[dict[str, Any]]:
+    """One row per parameter: name, unit, value, standard error, excited."""
+    return [
+        {
+            "parameter": k,
+            "unit": PARAMETER_UNITS[k],
+            "value": model.values[k],
+            "standard_error": model.standard_errors[k],
+            "excited": model.excited[k],
+        }
+        for k in PARAMETER_NAMES
+    ]

@@ -1,0 +1,442 @@
+"""Measured logs: a machine's CSV (or a foreign MCAP) mapped onto the recording's signals.
+
+A map file (TOML) names, for each signal the observer needs, the log's column, its unit and
+an optional scale and offset (``value_SI = (raw * scale + offset) * unit``)::
+
+    [log]
+    time_column = "time_ms"       # or the MCAP message's log time when omitted for MCAP
+    time_unit = "ms"
+    topic = "/lift"               # MCAP only: the topic whose messages hold the columns
+
+    [signals.p_a_pa]
+    column = "PA_psi"
+    unit = "psi"                  # Pa, kPa, MPa, bar, psi; m, mm, cm, in; rad, deg;
+                                  # m^3/rev, cm^3/rev, cc/rev, in^3/rev, percent (of V_max);
+                                  # "-", percent (joystick)
+
+Required: ``p_a_pa``, ``p_b_pa``, one of ``disp_m3`` (the measured displacement) or
+``disp_cmd_m3`` (its command), one of ``x_m`` (cylinder extension) or ``phi_rad`` (boom angle,
+converted with this machine's kinematics). Optional: ``operator_cmd``, ``p_charge_pa``.
+
+The log is resampled onto the observer's sample grid (linear interpolation; the command by
+zero-order hold, as a controller applies it). The recording it becomes holds only measured
+signals: the ``/boom/state`` columns nobody measured (velocity, load force, m_eq, friction,
+...) are NaN, and the metadata says ``truth: false`` with the list of measured signals.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from skidsteer import signals
+
+PSI_PA = 6894.757293168  # NIST: 1 psi = 6.894757293168e3 Pa
+IN_M = 0.0254
+#: SI factor of each unit a map may name, by the kind of signal.
+UNITS: dict[str, dict[str, float]] = {
+    "pressure": {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "bar": 1e5, "psi": PSI_PA},
+    "length": {"m": 1.0, "mm": 1e-3, "cm": 1e-2, "in": IN_M},
+    "angle": {"rad": 1.0, "deg": math.pi / 180.0},
+    "displacement": {
+        "m^3/rev": 1.0,
+        "cm^3/rev": 1e-6,
+        "cc/rev": 1e-6,
+        "in^3/rev": IN_M**3,
+        "percent": math.nan,  # of V_max: filled from the machine's specification
+        "fraction": math.nan,
+    },
+    "command": {"-": 1.0, "percent": 0.01},
+    "time": {"s": 1.0, "ms": 1e-3, "us": 1e-6},
+}
+TARGETS: dict[str, str] = {
+    "p_a_pa": "pressure",
+    "p_b_pa": "pressure",
+    "p_charge_pa": "pressure",
+    "disp_m3": "displacement",
+    "disp_cmd_m3": "displacement",
+    "x_m": "length",
+    "phi_rad": "angle",
+    "operator_cmd": "command",
+}
+ZERO_ORDER_HOLD = ("disp_cmd_m3", "operator_cmd")
+
+
+class LogError(ValueError):
+    """A log or map that cannot be imported; the message names the file and the fix."""
+
+
+@dataclass(frozen=True)
+class ColumnMap:
+    column: str
+    unit: str
+    scale: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class LogMap:
+    time_column: str | None
+    time_unit: str
+    topic: str | None
+    signals: dict[str, ColumnMap]
+    source_text: str = ""
+
+
+def read_map(path: str | Path) -> LogMap:
+    """Parse and check a map file (one-line LogError naming what is wrong)."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+        data = tomllib.loads(text)
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise LogError(f"map {str(p)!r} is not a readable TOML file ({exc})") from None
+    log = data.get("log", {})
+    sigs = data.get("signals")
+    if not isinstance(log, dict) or not isinstance(sigs, dict) or not sigs:
+        raise LogError(f"map {str(p)!r} needs a [log] table and [signals.NAME] tables")
+    time_unit = str(log.get("time_unit", "s"))
+    if time_unit not in UNITS["time"]:
+        raise LogError(f"map {str(p)!r}: time_unit {time_unit!r}; allowed {list(UNITS['time'])}")
+    out: dict[str, ColumnMap] = {}
+    for name, spec in sigs.items():
+        if name not in TARGETS:
+            raise LogError(f"map {str(p)!r}: unknown signal {name!r}; allowed {sorted(TARGETS)}")
+        if not isinstance(spec, dict) or not isinstance(spec.get("column"), str):
+            raise LogError(f'map {str(p)!r}: [signals.{name}] needs column = "NAME"')
+        unit = str(spec.get("unit", "")) or _default_unit(name)
+        allowed = UNITS[TARGETS[name]]
+        if unit not in allowed:
+            raise LogError(
+                f"map {str(p)!r}: [signals.{name}] unit {unit!r}; allowed {list(allowed)}"
+            )
+        nums = {}
+        for key, default in (("scale", 1.0), ("offset", 0.0)):
+            v = spec.get(key, default)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise LogError(f"map {str(p)!r}: [signals.{name}] {key} = {v!r} is not a number")
+            nums[key] = float(v)
+        out[name] = ColumnMap(spec["column"], unit, nums["scale"], nums["offset"])
+    missing = [n for n in ("p_a_pa", "p_b_pa") if n not in out]
+    if (
+        missing
+        or not ({"disp_m3", "disp_cmd_m3"} & set(out))
+        or not ({"x_m", "phi_rad"} & set(out))
+    ):
+        raise LogError(
+            f"map {str(p)!r} must map p_a_pa, p_b_pa, disp_m3 or disp_cmd_m3, and x_m or "
+            f"phi_rad (it maps {sorted(out)})"
+        )
+    tc = log.get("time_column")
+    return LogMap(
+        str(tc) if tc is not None else None,
+        time_unit,
+        str(log["topic"]) if "topic" in log else None,
+        out,
+        text,
+    )
+
+
+def _default_unit(name: str) -> str:
+    return {"pressure": "Pa", "displacement": "m^3/rev", "length": "m", "angle": "rad"}.get(
+        TARGETS[name], "-"
+    )
+
+
+def read_table(path: str | Path, log_map: LogMap) -> dict[str, np.ndarray]:
+    """The log's columns as float arrays: a CSV with a header line, or an MCAP file whose
+    ``topic`` messages (protobuf or JSON) carry the mapped fields."""
+    p = Path(path)
+    if p.suffix.lower() == ".mcap":
+        return _read_mcap_table(p, log_map)
+    try:
+        text = p.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise LogError(f"log {str(p)!r} is not a readable text file ({exc})") from None
+    rows = list(csv.reader(io.StringIO(text)))
+    rows = [r for r in rows if r and not r[0].lstrip().startswith("#")]
+    if len(rows) < 3:
+        raise LogError(f"log {str(p)!r} needs a header line and at least two rows")
+    header = [h.strip() for h in rows[0]]
+    try:
+        data = np.array([[float(v) for v in r] for r in rows[1:]], dtype=float)
+    except ValueError as exc:
+        raise LogError(f"log {str(p)!r}: a value is not a number ({exc})") from None
+    if data.ndim != 2 or data.shape[1] != len(header):
+        raise LogError(f"log {str(p)!r}: every row needs {len(header)} values")
+    return {h: data[:, i] for i, h in enumerate(header)}
+
+
+def _read_mcap_table(p: Path, log_map: LogMap) -> dict[str, np.ndarray]:
+    import json
+
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    if log_map.topic is None:
+        raise LogError(f'map: an MCAP log needs [log] topic = "/TOPIC" ({str(p)!r})')
+    cols: dict[str, list[float]] = {}
+    times: list[float] = []
+    try:
+        with open(p, "rb") as fh:
+            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+            for schema, channel, message in reader.iter_messages(topics=[log_map.topic]):
+                if channel.message_encoding == "json":
+                    fields = json.loads(message.data)
+                else:
+                    decoded = DecoderFactory().decoder_for(channel.message_encoding, schema)
+                    msg = decoded(message.data)
+                    fields = {f.name: v for f, v in msg.ListFields()}
+                times.append(message.log_time / 1e9)
+                for k, v in fields.items():
+                    if isinstance(v, int | float) and not isinstance(v, bool):
+                        cols.setdefault(k, []).append(float(v))
+    except Exception as exc:  # a foreign file: whatever the reader raises, one line
+        raise LogError(f"log {str(p)!r} is not a readable MCAP file ({exc})") from None
+    if len(times) < 2:
+        raise LogError(f"log {str(p)!r}: topic {log_map.topic!r} has fewer than two messages")
+    out = {k: np.asarray(v) for k, v in cols.items() if len(v) == len(times)}
+    out["log_time_s"] = np.asarray(times)
+    return out
+
+
+def convert(table: dict[str, np.ndarray], log_map: LogMap, v_max_m3: float, where: str):
+    """(t_s, {signal: SI values}) from the raw columns."""
+    tc = log_map.time_column or ("log_time_s" if "log_time_s" in table else None)
+    if tc is None or tc not in table:
+        raise LogError(f"{where}: time column {tc!r} not found; columns {sorted(table)}")
+    t = np.asarray(table[tc], dtype=float) * UNITS["time"][log_map.time_unit]
+    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0.0):
+        raise LogError(f"{where}: time column {tc!r} must be finite and increasing")
+    out = {}
+    for name, cm in log_map.signals.items():
+        if cm.column not in table:
+            raise LogError(
+                f"{where}: column {cm.column!r} (for {name}) not found; columns {sorted(table)}"
+            )
+        factor = UNITS[TARGETS[name]][cm.unit]
+        if math.isnan(factor):  # percent / fraction of V_max
+            factor = v_max_m3 * (0.01 if cm.unit == "percent" else 1.0)
+        out[name] = (np.asarray(table[cm.column], dtype=float) * cm.scale + cm.offset) * factor
+    return t, out
+
+
+def resample(t: np.ndarray, values: dict[str, np.ndarray], sample_time_s: float):
+    """Onto t0 + k T (k = 0 .. while inside the log): linear interpolation, commands by
+    zero-order hold; a grid point within 1e-6 T of a log sample takes that sample."""
+    n = int(math.floor((t[-1] - t[0]) / sample_time_s + 1e-6)) + 1
+    grid = t[0] + sample_time_s * np.arange(n)
+    out = {}
+    for name, v in values.items():
+        if name in ZERO_ORDER_HOLD:
+            j = np.searchsorted(t, grid + 1e-6 * sample_time_s, side="right") - 1
+            out[name] = v[np.clip(j, 0, len(v) - 1)]
+        else:
+            out[name] = np.interp(grid, t, v)
+    return grid - t[0], out, float(t[0])
+
+
+def import_log(
+    log_path: str | Path, map_path: str | Path, out: str | Path, params: Any = None
+) -> dict[str, Any]:
+    """Map, convert and resample a log and write it as a recording; return its summary."""
+    from hydraulics.circuit import quadrant
+    from skidsteer.params import RunParams
+    from skidsteer.record import package_versions
+    from skidsteer.recording import write_recording
+
+    params = params or RunParams()
+    log_map = read_map(map_path)
+    table = read_table(log_path, log_map)
+    T = params.observer.sample_time_s
+    t, sig = convert(table, log_map, params.hydraulics.pump.displacement_max_m3, str(log_path))
+    if t[-1] - t[0] < 10 * T:
+        raise LogError(f"log {str(log_path)!r} is shorter than 10 observer samples")
+    t_s, sig, t0 = resample(t, sig, T)
+    notes = []
+    if "x_m" not in sig:
+        sig["x_m"] = extension_from_angle(sig["phi_rad"])
+        notes.append("x_m from phi_rad through this machine's kinematics")
+    if "disp_m3" not in sig:
+        sig["disp_m3"] = sig["disp_cmd_m3"]
+        notes.append("displacement not logged: its command stands in for it")
+    if "disp_cmd_m3" not in sig:
+        sig["disp_cmd_m3"] = sig["disp_m3"]
+        notes.append("command not logged: the measured displacement stands in for it")
+    measured = sorted(log_map.signals)
+    n = len(t_s)
+    nan = np.full(n, np.nan)
+    boom: dict[str, np.ndarray] = {}
+    for s in signals.channel("boom"):
+        boom[s.name] = sig.get(s.name, nan)
+    boom["t_s"] = t_s
+    boom["dp_pa"] = sig["p_a_pa"] - sig["p_b_pa"]
+    boom["quadrant"] = quadrant(sig["disp_m3"], boom["dp_pa"]).astype(np.int32)
+    raw = Path(log_path).read_bytes()
+    meta = {
+        "name": Path(log_path).stem,
+        "description": f"imported log {Path(log_path).name}",
+        "source": "import",
+        "truth": False,
+        "measured_signals": measured,
+        "derived_signals": ["dp_pa", "quadrant"],
+        "notes": notes,
+        "log_file": Path(log_path).name,
+        "log_sha256": hashlib.sha256(raw).hexdigest(),
+        "log_start_s": t0,
+        "map": log_map.source_text,
+        "sample_time_s": T,
+        "duration_s": float(t_s[-1]),
+        "payload_kg": None,
+        "parameters": params.as_flat_dict(),
+        "package_versions": package_versions(),
+    }
+    write_recording(out, boom=boom, metadata=meta)
+    return {"path": str(out), "samples": n, "duration_s": float(t_s[-1]), "notes": notes}
+
+
+def extension_from_angle(phi_rad: np.ndarray) -> np.ndarray:
+    """Cylinder extension of this machine's boom at ``phi_rad`` (its MJCF kinematics)."""
+    from skidsteer.machine import Machine
+
+    m = Machine(0.0)
+    lo, hi = m.lift_range_rad()
+    grid = np.linspace(lo, hi, 201)
+    ext = np.array([m.cylinder_length_at(p) for p in grid]) - m.retracted_length_m
+    return np.interp(phi_rad, grid, ext)
+
+
+def is_measured_only(metadata: dict[str, Any]) -> bool:
+    """Whether a recording's metadata flags it as a measured log without multibody truth."""
+    return metadata.get("truth") is False
+
+
+def measured_log(rec: Any, metadata: dict[str, Any]):
+    """The observer's view of a recording, :class:`observer.identification.MeasuredLog`: an
+    imported log's own (measured) boom channel, or a simulated run's observer channel (what
+    its sensors measured)."""
+    from observer.identification import MeasuredLog
+    from skidsteer.evaluation import run_params_of
+
+    T = run_params_of(metadata).observer.sample_time_s
+    if is_measured_only(metadata):
+        b = rec.boom
+        return MeasuredLog(
+            b["t_s"], b["disp_m3"], b["p_a_pa"], b["p_b_pa"], b["x_m"], b["disp_cmd_m3"], T
+        )
+    o = rec.observer
+    if o is None or "disp_applied_m3" not in o:
+        raise LogError("the recording has no measured signals (no /observer/state channel)")
+    return MeasuredLog(
+        o["t_s"],
+        o["disp_meas_m3"],
+        o["p_a_meas_pa"],
+        o["p_b_meas_pa"],
+        o["x_meas_m"],
+        o["disp_applied_m3"],
+        T,
+    )
+
+
+def observer_run_params(metadata: dict[str, Any], model: Any, horizon_steps: int | None):
+    """The run parameters an offline observer uses: the recording's, with the model's
+    overrides (see :meth:`observer.identification.IdentifiedModel.overrides`) and the horizon."""
+    from skidsteer.evaluation import run_params_of
+
+    rp = run_params_of(metadata)
+    ov = dict(model.overrides()) if model is not None else {}
+    if horizon_steps is not None:
+        ov["observer.horizon_steps"] = float(horizon_steps)
+    return rp.with_overrides(ov)
+
+
+def observe_recording(
+    path: str | Path, out: str | Path, model: Any = None, horizon_steps: int | None = None
+) -> dict[str, Any]:
+    """Run the streaming observer (Eq. 17-23) offline over a recording's measured signals with
+    ``model`` (an :class:`observer.identification.IdentifiedModel`, or None: the recording's
+    own parameters) and write ``out``: the recording with a new ``/observer/state``."""
+    from observer.alarms import measurement_noise_std, observer_prediction_sigma_pa
+    from observer.predictive import PredictiveObserver, replay
+    from skidsteer.record import decode_metadata, package_versions
+    from skidsteer.recording import read_recording, write_recording
+    from skidsteer.sensors import SENSOR_PRESETS
+
+    rec = read_recording(path)
+    meta = decode_metadata(rec.metadata)
+    log = measured_log(rec, meta)
+    rp = observer_run_params(meta, model, horizon_steps)
+    if abs(rp.observer.sample_time_s - log.sample_time_s) > 1e-12:
+        raise LogError(
+            f"the model's sample time {rp.observer.sample_time_s:g} s differs from the log's "
+            f"{log.sample_time_s:g} s"
+        )
+    sens = rp.sensors
+    if is_measured_only(meta) or not (sens.pressure_noise_pa or sens.displacement_noise_m3):
+        # A real log's noise is unknown here: the realistic preset's (assumed, typical).
+        pre = SENSOR_PRESETS["realistic"]
+        noise = measurement_noise_std(
+            pre["sensors.pressure_noise_pa"],
+            pre["sensors.displacement_noise_m3"],
+            pre["sensors.pressure_quantum_pa"],
+        )
+    else:
+        noise = measurement_noise_std(
+            sens.pressure_noise_pa, sens.displacement_noise_m3, sens.pressure_quantum_pa
+        )
+    op = rp.observer
+    sigma = observer_prediction_sigma_pa(PredictiveObserver(rp.hydraulics, op), noise)
+    y = np.column_stack([log.disp_m3, log.p_a_pa, log.p_b_pa])
+    o = replay(rp.hydraulics, op, log.t_s, y, log.u_m3, log.x_m, None, sigma)
+    dp_meas = log.p_a_pa - log.p_b_pa
+    n = len(log.t_s)
+    obs = {
+        "t_s": log.t_s,
+        "dp_hat_pa": o["dp_hat_pa"],
+        "dp_pred_pa": o["dp_pred_pa"],
+        "horizon_s": np.full(n, op.horizon_s),
+        "load_force_hat_n": o["load_force_hat_n"],
+        "alarm": o["alarm"],
+        "dp_pred_held_input_pa": np.full(n, np.nan),  # the offline observer runs no baselines
+        "dp_pred_ramped_input_pa": np.full(n, np.nan),
+        "dp_pred_sigma_pa": np.where(dp_meas >= 0.0, sigma[0], sigma[1]),
+        "disp_meas_m3": log.disp_m3,
+        "p_a_meas_pa": log.p_a_pa,
+        "p_b_meas_pa": log.p_b_pa,
+        "dp_meas_pa": dp_meas,
+        "x_meas_m": log.x_m,
+        "disp_applied_m3": log.u_m3,
+    }
+    new_meta = dict(meta)
+    new_meta["parameters"] = rp.as_flat_dict()
+    new_meta["observer_offline"] = {
+        "input": Path(path).name,
+        "model": model.values if model is not None else "the recording's parameters",
+        "model_source": getattr(model, "source", ""),
+        "noise_std": list(noise),
+    }
+    new_meta["package_versions"] = package_versions()
+    tf = None
+    if rec.tf is not None:
+        tf = rec.tf
+    write_recording(
+        out,
+        boom=rec.boom,
+        observer=obs,
+        tf=tf,
+        metadata=new_meta,
+        attachments=rec.attachments,
+    )
+    return {
+        "path": str(out),
+        "samples": n,
+        "alarms": int(np.sum(np.diff(np.concatenate([[0], o["alarm"].astype(int)])) == 1)),
+    }
