@@ -113,6 +113,14 @@ class IdentificationSettings(Parameters):
         "excited by the log",
         gt=0.0,
     )
+    prior_rel_sd: float = param(
+        1.0,
+        "-",
+        "assumed: the specifications (the starting values) are good to a factor of e; a weak "
+        "prior residual (log theta - log theta_spec) / this keeps a parameter the log does not "
+        "excite at its specification instead of letting it drift to 0",
+        gt=0.0,
+    )
     max_windows: float = param(
         400.0, "windows", "bound on the problem size (about 2 minutes of log)", ge=1.0
     )
@@ -471,13 +479,14 @@ class _Problem:
 
     def residuals(self, z: np.ndarray) -> np.ndarray:
         values, nuis = self.unpack(z)
-        return ((self.simulate(values, nuis) - self.y) / self.weights).ravel()
+        fit = ((self.simulate(values, nuis) - self.y) / self.weights).ravel()
+        return np.concatenate([fit, (z[:5] - self.prior) / self.prior_sd])
 
     def sparsity(self):
         from scipy.sparse import lil_matrix
 
         rows_per = self.W * 4
-        m = lil_matrix((self.nw * rows_per, 5 + 6 * self.nw), dtype=int)
+        m = lil_matrix((self.nw * rows_per + 5, 5 + 6 * self.nw), dtype=int)
         m[:, :5] = 1
         for w in range(self.nw):
             m[w * rows_per : (w + 1) * rows_per, 5 + 6 * w : 11 + 6 * w] = 1
@@ -516,6 +525,7 @@ def identify(
         )
     prob = _Problem(log, base, settings, starts)
     z0 = prob.pack(start, prob.nuis0)
+    prob.prior, prob.prior_sd = z0[:5].copy(), settings.prior_rel_sd
     # First the windows' own unknowns with the guess held (a good start), then everything.
     res = least_squares(
         prob.residuals,
@@ -535,7 +545,7 @@ def identify(
     jtj_inv = np.linalg.pinv(J.T @ J, rcond=1e-13)
     s2 = float(r @ r) / max(n_res - n_par, 1)
     cov_iid = s2 * jtj_inv[:5, :5]
-    rows_per = prob.W * 4
+    rows_per = prob.W * 4  # the prior's 5 rows come last and belong to no window
     g = np.stack(
         [
             J[w * rows_per : (w + 1) * rows_per].T @ r[w * rows_per : (w + 1) * rows_per]
