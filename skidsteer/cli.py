@@ -352,8 +352,15 @@ def _check_run_size(sc, overrides: dict[str, float], allow_large: bool) -> None:
         )
 
 
+LONG_RUN_STEPS = 1e5  # a run longer than this (about 2 s of wall time) shows its progress
+
+
+def _run_progress(fraction: float) -> None:
+    print(f"\r  {100 * fraction:3.0f} %", end="", file=sys.stderr, flush=True)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
-    from skidsteer.simulation import simulate
+    from skidsteer.simulation import run_params, simulate
 
     overrides, ramp = parse_overrides(args.set or [])
     overrides = _with_sensors(args, overrides)
@@ -369,6 +376,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         out = Path(args.out)
     _check_output(out, "--out", ".mcap")
+    steps = sc.duration_s / run_params(sc, overrides)[0].simulation.timestep_s
     try:
         run = simulate(
             sc,
@@ -377,7 +385,10 @@ def cmd_run(args: argparse.Namespace) -> int:
             seed=args.seed,
             controller=args.controller,
             plant_overrides=plant_overrides,
+            progress=_run_progress if steps > LONG_RUN_STEPS else None,
         )
+        if steps > LONG_RUN_STEPS:
+            print("\r  100 %", file=sys.stderr)
     except (ValueError, KeyError) as exc:
         raise UsageError(str(exc.args[0] if isinstance(exc, KeyError) else exc)) from None
     from skidsteer.record import save_run
@@ -562,9 +573,15 @@ def _payload_range(text: str) -> list[float]:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from skidsteer.batch import sweep
     from skidsteer.evaluation import plot_sweep, print_progress, sweep_rows, write_csv
+    from skidsteer.sensors import sensor_overrides
 
     overrides, ramp = parse_overrides(args.set or [])
-    overrides = _with_sensors(args, overrides)
+    presets = args.sensors or [None]
+    for preset in args.sensors or []:
+        try:
+            sensor_overrides(preset)
+        except ValueError as exc:
+            raise UsageError(f"--sensors: {exc}") from None
     if ramp is not None:
         raise UsageError("sweep takes no scenario.ramp_s; write a TOML scenario instead")
     plant_overrides = _plant_overrides(args.plant_set)
@@ -573,17 +590,20 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if not args.out:
         out.parent.mkdir(parents=True, exist_ok=True)  # the default place, as `run` makes it
     _check_output(out, "--out", written=[out.with_suffix(".csv"), out.with_suffix(".png")])
-    print(f"sweep {args.scenario}: {len(args.payload_kg)} payloads", file=sys.stderr)
-    results = sweep(
-        args.scenario,
-        args.payload_kg,
-        overrides,
-        seed=args.seed,
-        progress=print_progress,
-        controller=args.controller,
-        plant_overrides=plant_overrides,
-    )
-    rows = sweep_rows(results)
+    rows = []
+    for preset in presets:
+        label = f", sensors {preset}" if preset else ""
+        print(f"sweep {args.scenario}: {len(args.payload_kg)} payloads{label}", file=sys.stderr)
+        results = sweep(
+            args.scenario,
+            args.payload_kg,
+            {**sensor_overrides(preset), **overrides} if preset else overrides,
+            seed=args.seed,
+            progress=print_progress,
+            controller=args.controller,
+            plant_overrides=plant_overrides,
+        )
+        rows += [{"sensors": preset, **r} if preset else r for r in sweep_rows(results)]
     with _naming(out.with_suffix(".csv")):
         write_csv(rows, out.with_suffix(".csv"))
     with _naming(out.with_suffix(".png")):
@@ -592,11 +612,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(_json_text(rows, indent=2))
         return 0
     names = ("observer", "dp_threshold", "dp_slope", "paper_observer")
+    prev = None
     print(
         f"{'payload':>8} {'cross':>5} | "
         + " | ".join(f"{n + ': first/med/min ms, miss, FA':<34}" for n in names)
     )
     for r in rows:
+        if r.get("sensors") not in (None, prev):
+            print(f"sensors: {r['sensors']}")
+        prev = r.get("sensors")
         cells = [
             f"{r[n + '_first_lead_ms'] or '-'}/{r[n + '_median_lead_ms'] or '-'}"
             f"/{r[n + '_min_lead_ms'] or '-'}, {r[n + '_missed']}, {r[n + '_false_alarms']}"
@@ -1304,7 +1328,13 @@ def build_parser() -> argparse.ArgumentParser:
     _plant_set_arg(s)
     s.add_argument("--out", default=None, help="path stem for the CSV and PNG")
     s.add_argument("--json", action="store_true")
-    _sensors_arg(s)
+    s.add_argument(
+        "--sensors",
+        type=lambda t: [v for v in t.split(",") if v],
+        default=None,
+        help="sensor presets to sweep, a comma list of ideal, realistic (each gets its rows; "
+        "default: the scenario's sensors)",
+    )
     s.set_defaults(func=cmd_sweep)
     _add_map_parser(sub)
     _add_paper_parser(sub)

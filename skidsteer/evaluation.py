@@ -254,21 +254,28 @@ def plot_sweep(rows: list[dict[str, Any]], path: Path, title: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    p = [r["payload_kg"] for r in rows]
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
     styles = {"observer": "o-", "dp_threshold": "s--", "dp_slope": "^:", "paper_observer": "d-."}
-    for name, st in styles.items():
-        first = [
-            r[f"{name}_first_lead_ms"] if r[f"{name}_first_lead_ms"] is not None else np.nan
-            for r in rows
-        ]
-        med = [
-            r[f"{name}_median_lead_ms"] if r[f"{name}_median_lead_ms"] is not None else np.nan
-            for r in rows
-        ]
-        ax[0].plot(p, first, st, label=f"{name}: first crossing")
-        ax[0].plot(p, med, st, alpha=0.4, label=f"{name}: median")
-        ax[1].plot(p, [r[f"{name}_rms_error_bar"] for r in rows], st, label=name)
+    presets = list(dict.fromkeys(r.get("sensors") for r in rows))
+    for preset in presets:
+        rs = [r for r in rows if r.get("sensors") == preset]
+        p = [r["payload_kg"] for r in rs]
+        tag = f" ({preset})" if preset else ""
+        alpha = 1.0 if preset == presets[0] else 0.55
+        for name, st in styles.items():
+            first = [
+                r[f"{name}_first_lead_ms"] if r[f"{name}_first_lead_ms"] is not None else np.nan
+                for r in rs
+            ]
+            med = [
+                r[f"{name}_median_lead_ms"] if r[f"{name}_median_lead_ms"] is not None else np.nan
+                for r in rs
+            ]
+            ax[0].plot(p, first, st, alpha=alpha, label=f"{name}{tag}: first crossing")
+            ax[0].plot(p, med, st, alpha=0.4 * alpha, label=f"{name}{tag}: median")
+            ax[1].plot(
+                p, [r[f"{name}_rms_error_bar"] for r in rs], st, alpha=alpha, label=name + tag
+            )
     ax[0].set_xlabel("payload [kg]")
     ax[0].set_ylabel("lead time [ms]")
     ax[0].legend(fontsize=7)

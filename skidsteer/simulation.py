@@ -22,7 +22,7 @@ import math
 import numbers
 import time
 import warnings
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -292,12 +292,14 @@ def simulate_machines(
     seeds: list[int],
     params: RunParams | None,
     plants: list[dict[str, float]],
+    progress: Callable[[float], None] | None = None,
 ) -> list[Run]:
     """The run loop: one run per machine, machine i carrying ``payloads[i]``, ``seeds[i]``
     (its sensor noise) and ``plants[i]`` (its ``hydraulics.*`` overrides) and following
     ``scenarios[i]``'s joystick. The scenarios share duration, start, controller and overrides
     (one clock, one observer design); see :func:`skidsteer.batch.simulate_batch` for the
-    argument checks of the public entry."""
+    argument checks of the public entry. ``progress`` is called with the fraction done about
+    once per simulated second."""
     # -- the set-up, once ----------------------------------------------------------------------
     sc0 = scenarios[0]
     scs = [with_payload(sc, p) for sc, p in zip(scenarios, payloads)]
@@ -406,6 +408,7 @@ def simulate_machines(
     d.time = 0.0
     o_cmd = np.zeros((N, n_steps))  # V_d per machine and step (held between control samples)
     n_transport = samples(rp.control.transport_delay_s, dt)  # D/A delay in plant steps
+    report_every = max(1, samples(1.0, dt) // ctl_every) * ctl_every  # a control sample
     disp_cmd: Any = np.zeros(N)
     u_prev: Any = 0.0
 
@@ -474,6 +477,8 @@ def simulate_machines(
                 ob["dp_meas_pa"][i_ob] = dp_meas
                 ob["x_meas_m"][i_ob] = y_x
                 ob["disp_applied_m3"][i_ob] = disp_cmd
+            if progress is not None and k % report_every == 0:
+                progress(k / n_steps)
             if k % tf_every == 0:
                 i_tf = k // tf_every
                 tf_t[i_tf] = k * dt
@@ -584,6 +589,7 @@ def simulate(
     params: RunParams | None = None,
     controller: str | None = None,
     plant_overrides: dict[str, float] | None = None,
+    progress: Callable[[float], None] | None = None,
 ) -> Run:
     """Run ``scenario`` headless and return its signals.
 
@@ -592,6 +598,7 @@ def simulate(
     ``plant_overrides`` (``hydraulics.*`` names) change the machine only: the observer and the
     controller keep the parameters above, as a real controller keeps its nominal model
     (robustness studies). ``run.params`` are those nominal ones; the recording names both.
+    ``progress`` is called with the fraction done about once per simulated second.
     """
     sc = resolve(scenario) if isinstance(scenario, str) else scenario
     if payload_kg is not None:
@@ -599,4 +606,4 @@ def simulate(
     if controller is not None:
         sc = dataclasses.replace(sc, controller=controller)
     plants = [dict(plant_overrides or {})]
-    return simulate_machines([sc], [sc.payload_kg], overrides, [seed], params, plants)[0]
+    return simulate_machines([sc], [sc.payload_kg], overrides, [seed], params, plants, progress)[0]

@@ -423,3 +423,15 @@ def test_every_option_says_what_it_is():
         for action in parser._actions:
             if action.option_strings and action.option_strings != ["-h", "--help"]:
                 assert action.help, (name, action.option_strings)
+
+
+def test_a_run_reports_its_progress_once_per_simulated_second():
+    import dataclasses as dc
+
+    from skidsteer.scenarios import resolve
+
+    seen: list[float] = []
+    sc = dc.replace(resolve("hold"), duration_s=3.5)
+    simulate(sc, progress=seen.append)
+    assert seen == sorted(seen) and len(seen) == 4  # at 0, 1, 2 and 3 s
+    assert seen[0] == 0.0 and seen[-1] == pytest.approx(3.0 / 3.5)
