@@ -27,6 +27,15 @@ class FrictionParams(Parameters):
         ge=0.0,
     )
 
+    def check(self) -> None:
+        """The parameters together (after every override): an inverted Stribeck hump, friction
+        falling at standstill, is no seal's."""
+        if self.breakaway_n < self.coulomb_n:
+            raise ValueError(
+                f"hydraulics.friction.breakaway_n={self.breakaway_n!r} is below coulomb_n="
+                f"{self.coulomb_n!r}; allowed breakaway_n >= coulomb_n [N]"
+            )
+
 
 def friction_force(
     v_mps: np.ndarray, p_a_pa: np.ndarray, p_b_pa: np.ndarray, fr: FrictionParams

@@ -38,7 +38,6 @@ the machine nor the simulation.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import tomllib
 from collections.abc import Mapping
@@ -47,10 +46,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.linalg import expm
 
 from hydraulics.circuit import HydraulicParams
-from hydraulics.parameters import Parameters, param
+from hydraulics.parameters import Parameters, param, whole
 from observer.linear_model import LinearModel
 
 #: The fitted parameters, in the order of the parameter vector (all fitted as logarithms).
@@ -121,8 +119,8 @@ class IdentificationSettings(Parameters):
         "excite at its specification instead of letting it drift to 0",
         gt=0.0,
     )
-    max_windows: float = param(
-        400.0, "windows", "bound on the problem size (about 2 minutes of log)", ge=1.0
+    max_windows: int = whole(
+        400, "windows", "bound on the problem size (about 2 minutes of log)", ge=1
     )
 
 
@@ -171,11 +169,6 @@ class IdentifiedModel:
     rms_residual: dict[str, float] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
     source: str = ""
-
-    def capacitances_m3_pa(self, base: HydraulicParams) -> tuple[float, float]:
-        """C_HA, C_HB (Eq. 7-8, mid-stroke) implied by the identified bulk modulus."""
-        lm = linear_model(base, self.values, low_side_on_charge=None)
-        return lm.c_ha_m3_pa, lm.c_hb_m3_pa
 
     def overrides(self) -> dict[str, float]:
         """The run-parameter names (see ``skidsteer params``) that carry this model into the
@@ -253,20 +246,6 @@ def linear_model(
         c_v_n_s_m=float(values["c_v_n_s_m"]),
         low_side_on_charge=low_side_on_charge,  # type: ignore[arg-type]
     )
-
-
-def discrete_with_position(lm: LinearModel, sample_time_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """ZOH discretisation (Eq. 17) of the model augmented by the position, x' = v.
-
-    State (V, v, p_A, p_B, x), inputs (V_d, F_L): returns A (5, 5), B (5, 2), exact for inputs
-    held over the sample."""
-    f = np.zeros((7, 7))
-    f[:4, :4] = lm.F
-    f[4, 1] = 1.0
-    f[:4, 5] = lm.G[:, 0]
-    f[:4, 6] = lm.G_load[:, 0]
-    e = expm(f * sample_time_s)  # once per model: scipy's own
-    return e[:5, :5], e[:5, 5:7]
 
 
 def default_guess(base: HydraulicParams, m_eq_kg: float) -> dict[str, float]:
@@ -499,11 +478,14 @@ def identify(
     guess: Mapping[str, float] | None = None,
     settings: IdentificationSettings | None = None,
     source: str = "",
+    unidentifiable: Mapping[str, str] | None = None,
 ) -> IdentifiedModel:
     """Fit the five parameters to ``log`` (see the module docstring).
 
     ``base`` holds the machine's specifications and the starting values of K, tau_p, c_v and
     K_Li; ``guess`` may override any starting value (m_eq defaults to Table 1's 14.8 t).
+    ``unidentifiable`` names parameters the log cannot tell (name -> why): they are reported
+    as not excited and kept at their specification whatever the fit gives.
     """
     from scipy.optimize import least_squares
 
@@ -526,7 +508,6 @@ def identify(
     prob = _Problem(log, base, settings, starts)
     z0 = prob.pack(start, prob.nuis0)
     prob.prior, prob.prior_sd = z0[:5].copy(), settings.prior_rel_sd
-    # First the windows' own unknowns with the guess held (a good start), then everything.
     res = least_squares(
         prob.residuals,
         z0,
@@ -558,14 +539,30 @@ def identify(
     se_log_iid = np.sqrt(np.maximum(np.diag(cov_iid), 0.0))
     se = {k: values[k] * se_log[i] for i, k in enumerate(PARAMETER_NAMES)}
     se_iid = {k: values[k] * se_log_iid[i] for i, k in enumerate(PARAMETER_NAMES)}
-    excited = {k: bool(se_log[i] <= settings.excited_rel_se) for i, k in enumerate(PARAMETER_NAMES)}
-    warnings = tuple(
-        f"{k}: the log does not excite it (standard error {100 * se_log[i]:.0f} % of its value); "
-        f"keep the specification's value"
+    why = dict(unidentifiable or {})
+    excited = {
+        k: bool(se_log[i] <= settings.excited_rel_se) and k not in why
+        for i, k in enumerate(PARAMETER_NAMES)
+    }
+    warnings = [
+        f"{k}: "
+        + (
+            why[k]
+            if k in why
+            else f"the log does not excite it (standard error {100 * se_log[i]:.0f} % of its value)"
+        )
+        + f"; kept at the specification's {start[k]:.4g} (the fit gave {values[k]:.4g})"
         for i, k in enumerate(PARAMETER_NAMES)
         if not excited[k]
-    )
-    resid = (prob.simulate(values, nuis) - prob.y).reshape(-1, 4)
+    ]
+    if res.status <= 0:  # stopped at max_nfev: not a converged fit
+        warnings.append(
+            f"the fit stopped after {res.nfev} evaluations without converging ({res.message}); "
+            "the values are its last iterate"
+        )
+    fitted = dict(values)
+    values = {k: values[k] if excited[k] else float(start[k]) for k in PARAMETER_NAMES}
+    resid = (prob.simulate(fitted, nuis) - prob.y).reshape(-1, 4)
     rms = {
         name: float(np.sqrt(np.mean(resid[:, i] ** 2)))
         for i, name in enumerate(("disp_m3", "p_a_pa", "p_b_pa", "x_m"))
@@ -579,7 +576,7 @@ def identify(
         windows=prob.nw,
         samples=prob.nw * prob.W,
         rms_residual=rms,
-        warnings=warnings,
+        warnings=tuple(warnings),
         source=source,
     )
 
@@ -615,10 +612,28 @@ def read_model(path: str | Path) -> IdentifiedModel:
 
     def table(name: str, default: float) -> dict[str, float]:
         t = data.get(name) if isinstance(data.get(name), dict) else {}
-        return {k: float(t.get(k, default)) for k in PARAMETER_NAMES}
+        out = {}
+        for k in PARAMETER_NAMES:
+            v = t.get(k, default)
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise IdentificationError(
+                    f"model {str(path)!r}: [{name}] {k} = {v!r} must be a number "
+                    f"[{PARAMETER_UNITS[k]}]"
+                )
+            out[k] = float(v)
+        return out
 
     ex = data.get("excited") if isinstance(data.get("excited"), dict) else {}
+    for k, v in ex.items():
+        if not isinstance(v, bool):
+            raise IdentificationError(
+                f"model {str(path)!r}: [excited] {k} = {v!r} must be true or false"
+            )
     t = data.get("sample_time_s", 0.005)
+    if isinstance(t, bool) or not isinstance(t, int | float) or not 0.0 < t <= 0.1:
+        raise IdentificationError(
+            f"model {str(path)!r}: sample_time_s = {t!r} must be a number in (0, 0.1] [s]"
+        )
     return IdentifiedModel(
         values=values,
         standard_errors=table("standard_error", math.nan),
@@ -633,22 +648,3 @@ def exact_values(hydraulics: HydraulicParams, m_eq_kg: float) -> dict[str, float
     """The five parameters of a known parameter set (for comparing a fit with its truth):
     ``hydraulics``' K, c_v, tau_p and lumped K_Li, and the given m_eq."""
     return default_guess(hydraulics, m_eq_kg)
-
-
-def replace_values(model: IdentifiedModel, **values: float) -> IdentifiedModel:
-    """A copy of ``model`` with some parameter values replaced."""
-    return dataclasses.replace(model, values={**model.values, **values})
-
-
-def summary_rows(model: IdentifiedModel) -> list[dict[str, Any]]:
-    """One row per parameter: name, unit, value, standard error, excited."""
-    return [
-        {
-            "parameter": k,
-            "unit": PARAMETER_UNITS[k],
-            "value": model.values[k],
-            "standard_error": model.standard_errors[k],
-            "excited": model.excited[k],
-        }
-        for k in PARAMETER_NAMES
-    ]

@@ -45,7 +45,11 @@ class _DefaultsFormatter(argparse.HelpFormatter):
             and "default" not in text
             and not any(default is v for v in (None, False, argparse.SUPPRESS))
         ):
-            shown = ",".join(f"{v:g}" for v in default) if isinstance(default, list) else default
+            shown = (
+                ",".join(f"{v:g}" if isinstance(v, float) else str(v) for v in default)
+                if isinstance(default, list)
+                else default
+            )
             text += f" (default: {shown})"
         return text
 
@@ -355,8 +359,22 @@ def _check_run_size(sc, overrides: dict[str, float], allow_large: bool) -> None:
 LONG_RUN_STEPS = 1e5  # a run longer than this (about 2 s of wall time) shows its progress
 
 
+class _PROGRESS:
+    """Whether a progress line is open on stderr (a message then starts a line of its own)."""
+
+    open = False
+
+
 def _run_progress(fraction: float) -> None:
     print(f"\r  {100 * fraction:3.0f} %", end="", file=sys.stderr, flush=True)
+    _PROGRESS.open = True
+
+
+def _progress(done: int, total: int) -> None:
+    from skidsteer.evaluation import print_progress
+
+    print_progress(done, total)
+    _PROGRESS.open = done < total
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -365,9 +383,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     overrides, ramp = parse_overrides(args.set or [])
     overrides = _with_sensors(args, overrides)
     plant_overrides = _plant_overrides(args.plant_set)
-    if args.model:  # the observer and controller take the model; the machine keeps its own
-        overrides, plant_overrides = _model_overrides(args.model, overrides, plant_overrides)
     sc = _scenario(args.scenario, ramp)
+    if args.model:  # the observer and controller take the model; the machine keeps its own
+        overrides, plant_overrides = _model_overrides(args.model, sc, overrides, plant_overrides)
     payload = args.payload_kg if args.payload_kg is not None else sc.payload_kg
     _check_run_size(sc, overrides, args.allow_large)  # first: a refused run makes no directory
     if args.out is None:
@@ -389,6 +407,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         )
         if steps > LONG_RUN_STEPS:
             print("\r  100 %", file=sys.stderr)
+            _PROGRESS.open = False
     except (ValueError, KeyError) as exc:
         raise UsageError(str(exc.args[0] if isinstance(exc, KeyError) else exc)) from None
     from skidsteer.record import save_run
@@ -572,7 +591,7 @@ def _payload_range(text: str) -> list[float]:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from skidsteer.batch import sweep
-    from skidsteer.evaluation import plot_sweep, print_progress, sweep_rows, write_csv
+    from skidsteer.evaluation import plot_sweep, sweep_rows, write_csv
     from skidsteer.sensors import sensor_overrides
 
     overrides, ramp = parse_overrides(args.set or [])
@@ -599,7 +618,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             args.payload_kg,
             {**sensor_overrides(preset), **overrides} if preset else overrides,
             seed=args.seed,
-            progress=print_progress,
+            progress=_progress,
             controller=args.controller,
             plant_overrides=plant_overrides,
         )
@@ -648,6 +667,8 @@ def cmd_view(args: argparse.Namespace) -> int:
         saved = recording_to_rerun(path, rrd_path=args.save, spawn=args.save is None)
     except (NoDisplayError, ValueError) as exc:
         raise UsageError(str(exc)) from None
+    except RuntimeError as exc:  # Rerun's file writer stopping (a full disk): one line
+        raise UsageError(f"--save {args.save!r}: the Rerun file writer failed ({exc})") from None
     if saved is not None:
         print(saved)
     return 0
@@ -713,7 +734,7 @@ def _cell(value: float | None) -> str:
 
 
 def cmd_tradeoff(args: argparse.Namespace) -> int:
-    from skidsteer.evaluation import print_progress, write_csv
+    from skidsteer.evaluation import write_csv
     from skidsteer.roc import plot_roc, roc_table
     from skidsteer.sensors import sensor_overrides
 
@@ -731,7 +752,7 @@ def cmd_tradeoff(args: argparse.Namespace) -> int:
         out.parent.mkdir(parents=True, exist_ok=True)  # the default place, as `run` makes it
     _check_output(out, "--out", written=[out.with_suffix(".csv"), out.with_suffix(".png")])
     print("simulating the reference runs per sensor preset and seed", file=sys.stderr)
-    rows = roc_table(args.sensors, seeds, overrides, progress=print_progress)
+    rows = roc_table(args.sensors, seeds, overrides, progress=_progress)
     with _naming(out.with_suffix(".csv")):
         write_csv(rows, out.with_suffix(".csv"))
     with _naming(out.with_suffix(".png")):
@@ -761,10 +782,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
     sc = _scenario(args.scenario, ramp)
     if args.plot is not None:
         _check_output(Path(args.plot), "--plot", ".png")
-    from skidsteer.evaluation import compare_controllers, print_progress
+    from skidsteer.evaluation import compare_controllers
 
     rows, nominal_runs = compare_controllers(
-        sc, args.payload_kg, overrides, robustness=args.robustness, progress=print_progress
+        sc, args.payload_kg, overrides, robustness=args.robustness, progress=_progress
     )
     if args.plot is not None:
         from skidsteer.plotting import plot_control_comparison
@@ -861,7 +882,6 @@ def _plant_set_arg(s: argparse.ArgumentParser) -> None:
 
 def cmd_map(args: argparse.Namespace) -> int:
     from skidsteer import design_map as dm
-    from skidsteer.evaluation import print_progress
 
     overrides, ramp = parse_overrides(args.set or [])
     sc = _scenario(args.scenario, ramp)
@@ -888,7 +908,7 @@ def cmd_map(args: argparse.Namespace) -> int:
     try:
         with dm.open_executor(args.executor, args.workers) as executor:
             print(f"map {sc.name}: {len(spec.cells())} cells, table {paths[0]}", file=sys.stderr)
-            result = dm.run_map(spec, paths[0], executor, print_progress)
+            result = dm.run_map(spec, paths[0], executor, _progress)
     except (ValueError, KeyError) as exc:  # a foreign or damaged table, an unknown executor
         raise UsageError(str(exc.args[0] if isinstance(exc, KeyError) else exc)) from None
     bounds = dm.write_map(result, out)
@@ -1013,14 +1033,17 @@ def _read_model(path_text: str):
 
 
 def _model_overrides(
-    path_text: str, overrides: dict[str, float], plant_overrides: dict[str, float]
+    path_text: str, sc: Any, overrides: dict[str, float], plant_overrides: dict[str, float]
 ) -> tuple[dict[str, float], dict[str, float]]:
     """``run --model``: the model's parameters for the observer and the controller (--set
-    wins), the machine's own (nominal, or --plant-set) kept by pinning them as plant
-    overrides."""
-    from skidsteer.params import RunParams
+    wins), the machine's own (the scenario's and --set's, or --plant-set) kept by pinning them
+    as plant overrides."""
+    from skidsteer.simulation import run_params
 
-    nominal = RunParams().as_flat_dict()
+    try:
+        nominal = run_params(sc, overrides)[0].as_flat_dict()
+    except (ValueError, KeyError) as exc:
+        raise UsageError(str(exc.args[0] if isinstance(exc, KeyError) else exc)) from None
     model = _read_model(path_text).overrides()
     plant = {k: float(nominal[k]) for k in model if k.startswith("hydraulics.")}
     return {**model, **overrides}, {**plant, **plant_overrides}
@@ -1048,7 +1071,12 @@ def cmd_import(args: argparse.Namespace) -> int:
 def cmd_identify(args: argparse.Namespace) -> int:
     from observer.identification import IdentificationError, IdentificationSettings, identify
     from skidsteer.evaluation import run_params_of
-    from skidsteer.logs import LogError, measured_log
+    from skidsteer.logs import (
+        COMMAND_SUBSTITUTED,
+        DISPLACEMENT_SUBSTITUTED,
+        LogError,
+        measured_log,
+    )
     from skidsteer.record import decode_metadata
     from skidsteer.recording import read_recording
 
@@ -1060,8 +1088,13 @@ def cmd_identify(args: argparse.Namespace) -> int:
         rec = read_recording(path)
         meta = decode_metadata(rec.metadata)
         log = measured_log(rec, meta)
-        guess = {"m_eq_kg": args.m_eq_guess_kg} if args.m_eq_guess_kg else None
-        model = identify(log, run_params_of(meta).hydraulics, guess, settings, path.name)
+        guess = {"m_eq_kg": args.m_eq_guess_kg} if args.m_eq_guess_kg is not None else None
+        notes = meta.get("notes") or []
+        lagless = [n for n in (DISPLACEMENT_SUBSTITUTED, COMMAND_SUBSTITUTED) if n in notes]
+        why = {"tau_p_s": f"the pump's lag needs both V and V_d ({lagless[0]})"} if lagless else {}
+        model = identify(
+            log, run_params_of(meta).hydraulics, guess, settings, path.name, unidentifiable=why
+        )
     except (LogError, IdentificationError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     from skidsteer.atomic import atomic_target
@@ -1160,6 +1193,9 @@ def _add_log_parsers(sub: Any) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="skidsteer", description=__doc__.splitlines()[0])
+    from skidsteer import __version__
+
+    p.add_argument("--version", action="version", version=f"skidsteer {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     s = sub.add_parser("info", help="machine data and operating points over the lift range")
@@ -1222,12 +1258,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_run)
 
     s = sub.add_parser("plot", help="Fig. 3-style plot of a recording (PNG)")
-    s.add_argument("path")
+    s.add_argument("path", help="a recording (.mcap)")
     s.add_argument("--out", default=None)
     s.set_defaults(func=cmd_plot)
 
     s = sub.add_parser("compare", help="baseline against predictive control on a scenario")
-    s.add_argument("scenario", nargs="?", default="lower-fast")
+    s.add_argument("scenario", nargs="?", default="lower-fast", help="built-in name or FILE.toml")
     s.add_argument("--payload-kg", type=_payload_range, default=_payload_range("0,75,150,400,840"))
     s.add_argument("--set", action="append", metavar="NAME=VALUE")
     s.add_argument("--plot", default=None, metavar="FILE.png", help="v, dp, quadrant per payload")
@@ -1263,7 +1299,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_tradeoff)
 
     s = sub.add_parser("export", help="a recording's signals as CSV (for MATLAB, Excel, ...)")
-    s.add_argument("path")
+    s.add_argument("path", help="a recording (.mcap)")
     s.add_argument(
         "--out",
         default=None,
@@ -1273,7 +1309,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_export)
 
     s = sub.add_parser("view", help="the recording on a Rerun timeline (3D boom + signals)")
-    s.add_argument("path")
+    s.add_argument("path", help="a recording (.mcap)")
     s.add_argument(
         "--save",
         default=None,
@@ -1304,7 +1340,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_analyze)
 
     s = sub.add_parser("score", help="score the observer and baselines of a recording")
-    s.add_argument("path")
+    s.add_argument("path", help="a recording (.mcap)")
     s.add_argument(
         "--hysteresis-bar",
         type=_finite,
@@ -1315,7 +1351,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_score)
 
     s = sub.add_parser("sweep", help="run and score a scenario over payloads")
-    s.add_argument("scenario")
+    s.add_argument("scenario", help="built-in name (see `skidsteer scenarios`) or FILE.toml")
     s.add_argument(
         "--payload-kg",
         type=_payload_range,
@@ -1382,7 +1418,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:
         return 0
     except KeyboardInterrupt:  # the writers remove their .partial files on the way out
-        print("skidsteer: interrupted", file=sys.stderr)
+        # on a line of its own, also when a progress line was being drawn
+        print(("\n" if _PROGRESS.open else "") + "skidsteer: interrupted", file=sys.stderr)
         return 130
     except OSError as exc:  # a full disk, a file system that refuses: one line, exit 2
         where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""

@@ -39,6 +39,20 @@ def _measured(boom: dict[str, np.ndarray], obs: dict[str, np.ndarray], key: str)
     return np.asarray(boom[f"{key}_pa"], dtype=float)[idx]
 
 
+def paper_form(params: RunParams) -> ObserverParams:
+    """The paper's form of the observer: its horizon (practitioner.paper_horizon_steps),
+    margin 0 and the plain alarm (no hold, no hysteresis, no noise term; armed beyond
+    observer.alarm_arm_pa like every alarm here)."""
+    return dataclasses.replace(
+        params.observer,
+        horizon_steps=params.practitioner.paper_horizon_steps,
+        alarm_margin_pa=0.0,
+        alarm_release_pa=0.0,
+        alarm_hold_s=0.0,
+        alarm_noise_z=0.0,
+    )
+
+
 def practitioner_alarms(
     boom: dict[str, np.ndarray], obs: dict[str, np.ndarray], params: RunParams
 ) -> dict[str, tuple[np.ndarray, np.ndarray, float]]:
@@ -60,15 +74,7 @@ def practitioner_alarms(
         alarms.debounced_alarm(dp, slope, margin_pa=pp.slope_margin_pa, **debounce),
         pp.slope_horizon_s,
     )
-    # The paper's form: its horizon, margin 0, the plain alarm (no hold, no hysteresis).
-    paper = dataclasses.replace(
-        op,
-        horizon_steps=pp.paper_horizon_steps,
-        alarm_margin_pa=0.0,
-        alarm_release_pa=0.0,
-        alarm_hold_s=0.0,
-        alarm_noise_z=0.0,
-    )
+    paper = paper_form(params)
     y = np.column_stack(
         [
             obs["disp_meas_m3"] if "disp_meas_m3" in obs else _truth_at(boom, obs, "disp_m3"),
@@ -140,17 +146,23 @@ def score_arrays(
 def run_params_of(metadata: dict[str, Any]) -> RunParams:
     """The parameters a recording was made with (its metadata), as far as this version knows
     them; defaults for the rest."""
+    import warnings
+
     known = RunParams().as_flat_dict()
     values = metadata.get("parameters") or {}
-    ov = {
-        k: float(v)
-        for k, v in values.items()
-        if k in known and isinstance(v, int | float) and not isinstance(v, bool)
-    }
-    try:
-        return RunParams().with_overrides(ov)
-    except (KeyError, ValueError):
-        return RunParams()
+    if not isinstance(values, dict):
+        warnings.warn("the recording's parameters are unreadable: defaults used", stacklevel=2)
+        values = {}
+    out = RunParams()
+    for k in sorted(values):
+        v = values[k]
+        if k not in known or isinstance(v, bool) or not isinstance(v, int | float):
+            continue  # a newer or older version's parameter
+        try:
+            out = out.with_override(k, float(v))
+        except (KeyError, ValueError) as exc:
+            warnings.warn(f"recording parameter {k}={v!r} ignored: {exc}", stacklevel=2)
+    return out
 
 
 def score_recording(path: str | Path, **kw: float) -> dict[str, Any]:

@@ -183,18 +183,25 @@ def _read_mcap_table(p: Path, log_map: LogMap) -> dict[str, np.ndarray]:
 
     if log_map.topic is None:
         raise LogError(f'map: an MCAP log needs [log] topic = "/TOPIC" ({str(p)!r})')
+    from skidsteer.recording import verify_checksums
+
+    try:
+        verify_checksums(p)  # mcap's reader does not check the summary's CRC
+    except ValueError as exc:
+        raise LogError(str(exc)) from None
     cols: dict[str, list[float]] = {}
     times: list[float] = []
     try:
         with open(p, "rb") as fh:
-            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+            reader = make_reader(fh, validate_crcs=True, decoder_factories=[DecoderFactory()])
             for schema, channel, message in reader.iter_messages(topics=[log_map.topic]):
                 if channel.message_encoding == "json":
                     fields = json.loads(message.data)
                 else:
                     decoded = DecoderFactory().decoder_for(channel.message_encoding, schema)
                     msg = decoded(message.data)
-                    fields = {f.name: v for f, v in msg.ListFields()}
+                    # every field, zeros too (ListFields leaves out fields at their default)
+                    fields = {f.name: getattr(msg, f.name) for f in msg.DESCRIPTOR.fields}
                 times.append(message.log_time / 1e9)
                 for k, v in fields.items():
                     if isinstance(v, int | float) and not isinstance(v, bool):
@@ -267,10 +274,10 @@ def import_log(
         notes.append("x_m from phi_rad through this machine's kinematics")
     if "disp_m3" not in sig:
         sig["disp_m3"] = sig["disp_cmd_m3"]
-        notes.append("displacement not logged: its command stands in for it")
+        notes.append(DISPLACEMENT_SUBSTITUTED)
     if "disp_cmd_m3" not in sig:
         sig["disp_cmd_m3"] = sig["disp_m3"]
-        notes.append("command not logged: the measured displacement stands in for it")
+        notes.append(COMMAND_SUBSTITUTED)
     measured = sorted(log_map.signals)
     n = len(t_s)
     nan = np.full(n, np.nan)
@@ -346,6 +353,12 @@ def measured_log(rec: Any, metadata: dict[str, Any]):
     )
 
 
+#: Notes in a measured log's metadata when one of the pump's signals stands in for the other:
+#: the pump's lag tau_p cannot be identified from such a log.
+DISPLACEMENT_SUBSTITUTED = "displacement not logged: its command stands in for it"
+COMMAND_SUBSTITUTED = "command not logged: the measured displacement stands in for it"
+
+
 def observer_run_params(metadata: dict[str, Any], model: Any, horizon_steps: int | None):
     """The run parameters an offline observer uses: the recording's, with the model's
     overrides (see :meth:`observer.identification.IdentifiedModel.overrides`) and the horizon."""
@@ -374,10 +387,11 @@ def observe_recording(
     meta = decode_metadata(rec.metadata)
     log = measured_log(rec, meta)
     rp = observer_run_params(meta, model, horizon_steps)
-    if abs(rp.observer.sample_time_s - log.sample_time_s) > 1e-12:
+    if model is not None and abs(model.sample_time_s - log.sample_time_s) > 1e-12:
+        # the model's discrete matrices are for its own sample time
         raise LogError(
-            f"the model's sample time {rp.observer.sample_time_s:g} s differs from the log's "
-            f"{log.sample_time_s:g} s"
+            f"the model's sample time {model.sample_time_s:g} s differs from the log's "
+            f"{log.sample_time_s:g} s (identify the model on a log of this sample time)"
         )
     sens = rp.sensors
     if is_measured_only(meta) or not (sens.pressure_noise_pa or sens.displacement_noise_m3):

@@ -19,6 +19,7 @@ import numpy as np
 from observer import alarms, scoring
 from observer.predictive import replay
 from skidsteer.atomic import atomic_target
+from skidsteer.evaluation import paper_form
 from skidsteer.params import RunParams
 from skidsteer.sensors import sensor_overrides
 
@@ -71,8 +72,7 @@ def _record(label: str, run: Any) -> _Recorded:
     T = params.observer.sample_time_s
     dp = np.asarray(o["dp_meas_pa"], dtype=float)
     y = np.column_stack([o["disp_meas_m3"], o["p_a_meas_pa"], o["p_b_meas_pa"]])
-    paper_op = dataclasses.replace(params.observer, horizon_steps=pp.paper_horizon_steps)
-    paper = replay(params.hydraulics, paper_op, o["t_s"], y, o["disp_applied_m3"])
+    paper = replay(params.hydraulics, paper_form(params), o["t_s"], y, o["disp_applied_m3"])
     sigma_pos = float(np.max(np.where(dp >= 0.0, o["dp_pred_sigma_pa"], 0.0), initial=0.0))
     sigma_neg = float(np.max(np.where(dp < 0.0, o["dp_pred_sigma_pa"], 0.0), initial=0.0))
     return _Recorded(

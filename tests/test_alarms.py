@@ -173,7 +173,10 @@ def test_observer_beats_every_practitioner_alarm(realistic_scores):
 
 def test_roc_observer_leads_every_practitioner_alarm_at_equal_false_alarm_rate():
     """Read off the ROC: wherever a practitioner alarm sits (false alarms per minute, median
-    lead), the observer has a setting with no more false alarms and a longer median lead."""
+    lead), the observer has a setting with no more false alarms and a longer median lead.
+    Below the observer's lowest rate (the limit cycle's near-crossings, about 3.5 per minute)
+    only the threshold at 1-3 bar sits, catching almost nothing: there it is compared with
+    the observer's lowest-rate setting, and its lead must be under 10 ms."""
     from skidsteer.roc import roc_table
 
     rows = roc_table(("realistic",), seeds=(1,))
@@ -183,6 +186,8 @@ def test_roc_observer_leads_every_practitioner_alarm_at_equal_false_alarm_rate()
     for r in rows:
         if r["alarm"] == "observer" or r["lead_median_ms"] is None:
             continue
+        if r["false_alarms_per_min"] < lowest:
+            assert r["alarm"] == "dp_threshold" and r["lead_median_ms"] < 10.0, r
         rate = max(r["false_alarms_per_min"], lowest)
         best = max(o["lead_median_ms"] for o in obs if o["false_alarms_per_min"] <= rate + 1e-9)
         assert best > r["lead_median_ms"], (r["alarm"], r["setting_bar"])

@@ -186,3 +186,71 @@ def test_map_with_a_missing_column_is_one_line(tmp_path, capsys):
     assert main([*argv, "--out", str(tmp_path / "o.mcap")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and ("not found" in err or "shorter" in err)
+
+
+def test_an_mcap_log_imports_every_field_and_refuses_a_damaged_one(tmp_path, capsys):
+    """A foreign MCAP log (here this project's own recording, read as a log of
+    /observer/state): fields that are zero at times (the command, the displacement) still
+    come through, and a damaged file is named as damaged, not read."""
+    import dataclasses as dc
+
+    from skidsteer.record import save_run
+    from skidsteer.recording import read_recording
+    from skidsteer.scenarios import resolve
+    from skidsteer.simulation import simulate
+
+    run = simulate(dc.replace(resolve("lower-fast"), duration_s=1.0), 0.0)
+    rec = save_run(run, tmp_path / "log.mcap")
+    (tmp_path / "map.toml").write_text(
+        '[log]\ntopic = "/observer/state"\n'
+        + "".join(
+            f'[signals.{sig}]\ncolumn = "{col}"\n'
+            for sig, col in (
+                ("p_a_pa", "p_a_meas_pa"),
+                ("p_b_pa", "p_b_meas_pa"),
+                ("disp_m3", "disp_meas_m3"),
+                ("disp_cmd_m3", "disp_applied_m3"),
+                ("x_m", "x_meas_m"),
+            )
+        )
+    )
+    out = tmp_path / "imp.mcap"
+    assert main(["import", str(rec), "--map", str(tmp_path / "map.toml"), "--out", str(out)]) == 0
+    imported = read_recording(out)
+    o = run.observer
+    n = min(len(o["t_s"]), len(imported.boom["t_s"]))
+    np.testing.assert_allclose(imported.boom["disp_cmd_m3"][:n], o["disp_applied_m3"][:n])
+    np.testing.assert_allclose(imported.boom["p_a_pa"][:n], o["p_a_meas_pa"][:n])
+    raw = bytearray(rec.read_bytes())
+    raw[len(raw) // 2] ^= 0x10
+    (tmp_path / "bad.mcap").write_bytes(bytes(raw))
+    args = ["import", str(tmp_path / "bad.mcap"), "--map", str(tmp_path / "map.toml")]
+    capsys.readouterr()
+    assert main([*args, "--out", str(tmp_path / "bad_out.mcap")]) == 2
+    err = capsys.readouterr().err
+    assert "damaged" in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "bad_out.mcap").exists()
+
+
+def test_run_with_a_model_keeps_the_machine_the_user_set(tmp_path, capsys):
+    """``run --model``: the observer takes the model, the machine keeps its --set values
+    (here a softer oil), and a damaged model file is one line, exit 2."""
+    from skidsteer.record import load_metadata
+
+    model = tmp_path / "m.toml"
+    model.write_text(
+        'format = "skidsteer-linear-model/1"\nsample_time_s = 0.005\n[model]\n'
+        "bulk_modulus_pa = 1.5e9\nm_eq_kg = 14800.0\nc_v_n_s_m = 8000.0\n"
+        "tau_p_s = 0.03\nk_li_m3_s_pa = 4.4e-12\n"
+    )
+    out = tmp_path / "r.mcap"
+    args = ["run", "hold", "--set", "hydraulics.bulk_modulus_pa=1e9", "--model", str(model)]
+    assert main([*args, "--out", str(out)]) == 0
+    meta = load_metadata(out)
+    assert meta["parameters"]["hydraulics.bulk_modulus_pa"] == 1e9  # --set wins for all
+    assert meta["plant_overrides"]["hydraulics.bulk_modulus_pa"] == 1e9  # the machine's own
+    model.write_text(model.read_text() + '[standard_error]\nbulk_modulus_pa = "x"\n')
+    capsys.readouterr()
+    assert main([*args, "--out", str(tmp_path / "s.mcap")]) == 2
+    err = capsys.readouterr().err
+    assert "[standard_error] bulk_modulus_pa = 'x'" in err and len(err.splitlines()) == 1

@@ -435,3 +435,33 @@ def test_a_run_reports_its_progress_once_per_simulated_second():
     simulate(sc, progress=seen.append)
     assert seen == sorted(seen) and len(seen) == 4  # at 0, 1, 2 and 3 s
     assert seen[0] == 0.0 and seen[-1] == pytest.approx(3.0 / 3.5)
+
+
+def test_every_command_prints_its_help_and_the_version(capsys):
+    from skidsteer.cli import build_parser, main
+
+    sub = next(a for a in build_parser()._actions if hasattr(a, "choices") and a.choices)
+    for name in sub.choices:
+        with pytest.raises(SystemExit) as exc:
+            main([name, "--help"])
+        assert exc.value.code == 0, name
+        assert "usage: skidsteer" in capsys.readouterr().out, name
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.startswith("skidsteer 0.")
+
+
+def test_an_interrupt_during_progress_gets_a_line_of_its_own(capsys, monkeypatch):
+    from skidsteer import cli
+
+    def interrupted(*args, **kwargs):
+        cli._run_progress(0.5)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("skidsteer.simulation.simulate", interrupted)
+    monkeypatch.setattr(cli, "LONG_RUN_STEPS", 0)
+    assert cli.main(["run", "hold", "--out", "/tmp/never.mcap"]) == 130
+    err = capsys.readouterr().err
+    assert err.endswith("\nskidsteer: interrupted\n"), err
+    cli._PROGRESS.open = False
