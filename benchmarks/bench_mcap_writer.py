@@ -21,7 +21,7 @@ import mcap.writer
 import numpy as np
 
 from skidsteer import recording as rec
-from skidsteer.record import run_metadata
+from skidsteer.run_file import run_metadata
 from skidsteer.scenarios import resolve
 from skidsteer.simulation import simulate
 

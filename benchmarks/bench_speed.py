@@ -44,7 +44,7 @@ from observer.predictive import PredictiveObserver
 from skidsteer.evaluation import replay_recording
 from skidsteer.machine import Machine
 from skidsteer.operator import JoystickProfile
-from skidsteer.record import save_run
+from skidsteer.run_file import save_run
 from skidsteer.scenarios import Scenario, resolve
 from skidsteer.simulation import simulate
 

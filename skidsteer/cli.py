@@ -410,7 +410,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             _PROGRESS.open = False
     except (ValueError, KeyError) as exc:
         raise UsageError(str(exc.args[0] if isinstance(exc, KeyError) else exc)) from None
-    from skidsteer.record import save_run
+    from skidsteer.run_file import save_run
 
     with _naming(out):
         save_run(run, out)
@@ -1077,8 +1077,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
         LogError,
         measured_log,
     )
-    from skidsteer.record import decode_metadata
     from skidsteer.recording import read_recording
+    from skidsteer.run_file import decode_metadata
 
     path = _existing(args.path, "recording")
     out = _check_output(Path(args.out), "--out", ".toml")

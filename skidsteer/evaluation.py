@@ -166,7 +166,7 @@ def run_params_of(metadata: dict[str, Any]) -> RunParams:
 
 
 def score_recording(path: str | Path, **kw: float) -> dict[str, Any]:
-    from skidsteer.record import decode_metadata
+    from skidsteer.run_file import decode_metadata
 
     rec = read_recording(path)
     if rec.observer is None:

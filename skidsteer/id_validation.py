@@ -147,8 +147,8 @@ def write_machine_csv(run: Any, path: Path) -> None:
 def import_run(run: Any, workdir: Path, name: str):
     """(recording path, MeasuredLog) of ``run`` through CSV and ``import``."""
     from skidsteer.logs import import_log, measured_log
-    from skidsteer.record import decode_metadata
     from skidsteer.recording import read_recording
+    from skidsteer.run_file import decode_metadata
 
     log_csv = workdir / f"{name}.csv"
     map_path = workdir / "map.toml"

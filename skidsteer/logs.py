@@ -257,8 +257,8 @@ def import_log(
     """Map, convert and resample a log and write it as a recording; return its summary."""
     from hydraulics.circuit import quadrant
     from skidsteer.params import RunParams
-    from skidsteer.record import package_versions
     from skidsteer.recording import write_recording
+    from skidsteer.run_file import package_versions
 
     params = params or RunParams()
     log_map = read_map(map_path)
@@ -379,8 +379,8 @@ def observe_recording(
     own parameters) and write ``out``: the recording with a new ``/observer/state``."""
     from observer.alarms import measurement_noise_std, observer_prediction_sigma_pa
     from observer.predictive import PredictiveObserver, replay
-    from skidsteer.record import decode_metadata, package_versions
     from skidsteer.recording import read_recording, write_recording
+    from skidsteer.run_file import decode_metadata, package_versions
     from skidsteer.sensors import SENSOR_PRESETS
 
     rec = read_recording(path)

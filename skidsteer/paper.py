@@ -140,8 +140,8 @@ def params_hash(params: RunParams) -> str:
 
 
 def report_versions() -> dict[str, str]:
-    """skidsteer.record.package_versions() and matplotlib (it draws the figures)."""
-    from skidsteer.record import package_versions
+    """skidsteer.run_file.package_versions() and matplotlib (it draws the figures)."""
+    from skidsteer.run_file import package_versions
 
     out = dict(package_versions())
     try:
@@ -321,9 +321,9 @@ def oscillation_figures(run: Any) -> dict[str, float]:
 
 
 def _plot_run(run: Any, out: Path, tmp: Path, title: str) -> None:
-    """Record ``run`` (record.save_run) and draw it as `skidsteer plot` does."""
+    """Record ``run`` (run_file.save_run) and draw it as `skidsteer plot` does."""
     from skidsteer.plotting import plot_recording
-    from skidsteer.record import save_run
+    from skidsteer.run_file import save_run
 
     mcap = tmp / f"{out.stem}.mcap"
     save_run(run, mcap)

@@ -151,7 +151,7 @@ def test_compare_plot(tmp_path, capsys):
 def test_plant_set_cli(tmp_path, capsys):
     """`run --plant-set` reaches the recording's metadata; a non-machine name exits 2."""
     from skidsteer.cli import main
-    from skidsteer.record import load_metadata
+    from skidsteer.run_file import load_metadata
 
     out = tmp_path / "r.mcap"
     args = ["run", "hold", "--plant-set", "hydraulics.bulk_modulus_pa=1e9", "--out", str(out)]

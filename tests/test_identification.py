@@ -88,8 +88,8 @@ def _leaves(d, prefix=""):
 def test_round_trip_export_import_scores_the_same(tmp_path):
     from skidsteer.evaluation import score_arrays, score_recording
     from skidsteer.logs import observe_recording
-    from skidsteer.record import decode_metadata, save_run
     from skidsteer.recording import read_recording
+    from skidsteer.run_file import decode_metadata, save_run
 
     run = iv.simulate_plant(iv.PLANTS[0], "lower-fast", 0.0, 5)
     sim = save_run(run, tmp_path / "sim.mcap")
@@ -134,7 +134,7 @@ def test_round_trip_export_import_scores_the_same(tmp_path):
 def test_imported_log_cli_end_to_end(tmp_path, capsys):
     run = iv.simulate_plant(iv.PLANTS[2], "lift-lower", 400.0, 7)
     path, _ = iv.import_run(run, tmp_path, "machine")
-    from skidsteer.record import load_metadata
+    from skidsteer.run_file import load_metadata
 
     meta = load_metadata(path)
     assert meta["truth"] is False and "p_a_pa" in meta["measured_signals"]
@@ -194,8 +194,8 @@ def test_an_mcap_log_imports_every_field_and_refuses_a_damaged_one(tmp_path, cap
     come through, and a damaged file is named as damaged, not read."""
     import dataclasses as dc
 
-    from skidsteer.record import save_run
     from skidsteer.recording import read_recording
+    from skidsteer.run_file import save_run
     from skidsteer.scenarios import resolve
     from skidsteer.simulation import simulate
 
@@ -235,7 +235,7 @@ def test_an_mcap_log_imports_every_field_and_refuses_a_damaged_one(tmp_path, cap
 def test_run_with_a_model_keeps_the_machine_the_user_set(tmp_path, capsys):
     """``run --model``: the observer takes the model, the machine keeps its --set values
     (here a softer oil), and a damaged model file is one line, exit 2."""
-    from skidsteer.record import load_metadata
+    from skidsteer.run_file import load_metadata
 
     model = tmp_path / "m.toml"
     model.write_text(

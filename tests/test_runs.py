@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from skidsteer.params import RunParams
-from skidsteer.record import save_run
 from skidsteer.recording import BOOM_FIELDS, read_recording
+from skidsteer.run_file import save_run
 from skidsteer.scenarios import builtin, load_toml, names
 from skidsteer.simulation import simulate
 

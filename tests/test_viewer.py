@@ -21,8 +21,8 @@ import pytest
 import rerun as rr
 from rerun_screenshot import rerun_executable, screenshot, virtual_display, vulkan_icd_files
 
-from skidsteer.record import save_run
 from skidsteer.recording import read_recording
+from skidsteer.run_file import save_run
 from skidsteer.simulation import simulate
 from skidsteer.viewer import (
     ALARMS,
