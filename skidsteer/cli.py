@@ -1051,13 +1051,21 @@ def _model_overrides(
 
 def cmd_import(args: argparse.Namespace) -> int:
     from skidsteer.logs import LogError, import_log
+    from skidsteer.params import RunParams
 
     log = _existing(args.log, "log")
     _existing(args.map, "--map")
+    overrides, ramp = parse_overrides(args.set or [])
+    if ramp is not None:
+        raise UsageError("import takes no scenario.ramp_s: a log has no scenario")
+    try:
+        params = RunParams().with_overrides(overrides)
+    except (ValueError, KeyError) as exc:
+        raise UsageError(str(exc.args[0] if isinstance(exc, KeyError) else exc)) from None
     out = _check_output(Path(args.out), "--out", ".mcap")
     try:
         with _naming(out):
-            summary = import_log(log, args.map, out)
+            summary = import_log(log, args.map, out, params)
     except LogError as exc:
         raise UsageError(str(exc)) from None
     if args.json:
@@ -1151,6 +1159,14 @@ def _add_log_parsers(sub: Any) -> None:
     s.add_argument("log", help="LOG.csv or LOG.mcap")
     s.add_argument("--map", required=True, metavar="MAP.toml", help="columns, units, scales")
     s.add_argument("--out", required=True, help="recording path (.mcap)")
+    s.add_argument(
+        "--set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="the logged machine's specifications where they differ from this one's (e.g. "
+        "hydraulics.cylinder.bore_m, hydraulics.pump.displacement_max_m3): recorded with the "
+        "log, so identify and observe use them; repeatable",
+    )
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_import)
 

@@ -221,6 +221,13 @@ def test_an_mcap_log_imports_every_field_and_refuses_a_damaged_one(tmp_path, cap
     n = min(len(o["t_s"]), len(imported.boom["t_s"]))
     np.testing.assert_allclose(imported.boom["disp_cmd_m3"][:n], o["disp_applied_m3"][:n])
     np.testing.assert_allclose(imported.boom["p_a_pa"][:n], o["p_a_meas_pa"][:n])
+    # a foreign machine's specifications travel with its log
+    from skidsteer.run_file import load_metadata
+
+    big = tmp_path / "big.mcap"
+    bore = ["--set", "hydraulics.cylinder.bore_m=0.07", "--out", str(big)]
+    assert main(["import", str(rec), "--map", str(tmp_path / "map.toml"), *bore]) == 0
+    assert load_metadata(big)["parameters"]["hydraulics.cylinder.bore_m"] == 0.07
     raw = bytearray(rec.read_bytes())
     raw[len(raw) // 2] ^= 0x10
     (tmp_path / "bad.mcap").write_bytes(bytes(raw))
