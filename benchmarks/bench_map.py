@@ -56,7 +56,9 @@ def main() -> int:
         controllers=(args.controller,),
     )
     cells = len(spec.cells())
-    steps = int(round(sc.duration_s / 1e-3))  # plant steps of one run (timestep 1 ms)
+    from skidsteer.params import RunParams
+
+    steps = int(round(sc.duration_s / RunParams().simulation.timestep_s))  # per run
     simulate_batch(SCENARIO, [0.0] * 4)  # compile and cache before timing
     rows = []
     with tempfile.TemporaryDirectory() as tmp:

@@ -546,7 +546,8 @@ def cmd_score(args: argparse.Namespace) -> int:
         )
     print(
         f"{path}: {result['true_crossings']} true crossings (hysteresis "
-        f"{result['hysteresis_pa'] / 1e5:g} bar), horizon {result['horizon_s'] * 1e3:.0f} ms"
+        f"{result['hysteresis_pa'] / 1e5:g} bar), horizon {result['horizon_s'] * 1e3:.0f} ms, "
+        f"sensors {result['sensors']}"
     )
     print(f"  observer           {_format_score(result['observer'])}")
     for name, s in result["practitioner"].items():

@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from skidsteer.atomic import atomic_target
+from skidsteer.machine import validate_payload_kg
 from skidsteer.operator import JoystickProfile
 from skidsteer.params import RunParams
 from skidsteer.scenarios import CONTROLLERS, Scenario
@@ -121,7 +122,9 @@ class MapSpec:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "payloads_kg", tuple(float(p) for p in self.payloads_kg))
+        object.__setattr__(
+            self, "payloads_kg", tuple(validate_payload_kg(float(p)) for p in self.payloads_kg)
+        )
         object.__setattr__(self, "speeds", tuple(validate_speed(s) for s in self.speeds))
         object.__setattr__(
             self, "vary", tuple((n, tuple(float(v) for v in vs)) for n, vs in self.vary)

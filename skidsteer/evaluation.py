@@ -106,7 +106,10 @@ def score_arrays(
     params = params or RunParams()
     horizon = float(obs["horizon_s"][0])
     crossings = scoring.true_crossings(boom["t_s"], boom["dp_pa"], hysteresis_pa)
+    from skidsteer.sensors import preset_name
+
     out: dict[str, Any] = {
+        "sensors": preset_name(params.sensors),
         "horizon_s": horizon,
         "hysteresis_pa": hysteresis_pa,
         "window_s": window_s,
@@ -181,6 +184,8 @@ def score_recording(path: str | Path, **kw: float) -> dict[str, Any]:
     # measured dp at the observer's samples, and that is what the crossings come from.
     out["truth"] = meta.get("truth") is not False
     out["reference"] = "multibody truth dp" if out["truth"] else "the log's measured dp"
+    if not out["truth"]:
+        out["sensors"] = "the machine's own"  # a real log: its sensors are what they were
     return out
 
 

@@ -247,9 +247,11 @@ def section_eq1(progress: Callable[[str], None]) -> Section:
     )
     cmd = "skidsteer paper (skidsteer.paper.steady_velocity: tests/test_hydraulics.py's runs)"
     results = {}
+    hashes = {}
     for case in STEADY_CASES:
         progress(f"Eq. 1: {case.label}")
         rp = RunParams().with_overrides(dict(case.overrides))
+        hashes[case.quadrant] = params_hash(rp)
         p = rp.hydraulics
         r = steady_velocity(case, p)
         results[case.quadrant] = r
@@ -288,7 +290,7 @@ def section_eq1(progress: Callable[[str], None]) -> Section:
             "the two runs differ in dp and so in leakage; the quadrant, not the load, sets the "
             "area the pump flow divides by",
             cmd,
-            params_hash(RunParams()),
+            f"{hashes[3]} / {hashes[4]}",  # the III and the IV run's
             ratio,
         )
     )

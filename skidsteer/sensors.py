@@ -66,6 +66,15 @@ def sensor_overrides(preset: str) -> dict[str, float]:
         ) from None
 
 
+def preset_name(params: SensorParams) -> str:
+    """The preset ``params`` are (measurement noise and quantum; command noise aside), or
+    "custom"."""
+    for name, values in SENSOR_PRESETS.items():
+        if all(getattr(params, k.split(".", 1)[1]) == v for k, v in values.items()):
+            return name
+    return "custom"
+
+
 class SensorArray:
     """The sensors of N machines over a run of ``n_samples`` control samples: y = (V, p_A,
     p_B) and x measured with the configured noise, and the joystick as the controller reads

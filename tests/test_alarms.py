@@ -74,6 +74,13 @@ def test_slope_prediction_extrapolates_a_ramp():
 
 def test_sensor_preset_names_and_scenario_key(tmp_path):
     assert sensor_overrides("realistic")["sensors.pressure_noise_pa"] == 0.5e5
+    from skidsteer.params import RunParams
+    from skidsteer.sensors import preset_name
+
+    for name in SENSOR_PRESETS:
+        assert preset_name(RunParams().with_overrides(sensor_overrides(name)).sensors) == name
+    odd = RunParams().with_override("sensors.pressure_noise_pa", 1e4).sensors
+    assert preset_name(odd) == "custom"
     with pytest.raises(ValueError, match="allowed presets are ideal, realistic"):
         sensor_overrides("perfect")
     f = tmp_path / "noisy.toml"

@@ -123,7 +123,10 @@ def test_round_trip_export_import_scores_the_same(tmp_path):
     assert back["truth"] is False
     assert direct["true_crossings"] >= 3
     got = dict(_leaves(back))
+    assert back["sensors"] == "the machine's own"  # how the log was measured is not known
     for key, want in _leaves(direct):
+        if key == ".sensors":
+            continue
         have = got[key]
         if isinstance(want, float) and math.isfinite(want):
             assert have == pytest.approx(want, rel=1e-6, abs=1e-6), key

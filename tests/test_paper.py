@@ -39,7 +39,7 @@ def test_every_row_has_both_numbers_a_command_and_a_parameter_hash(built) -> Non
         assert math.isfinite(r.value), f"{r.quantity}: project value {r.value!r}"
         assert r.why.strip() and r.difference.strip(), r.quantity
         assert r.command.startswith("skidsteer "), r.quantity
-        assert re.fullmatch(r"[0-9a-f]{12}", r.params_hash), r.quantity
+        assert re.fullmatch(r"[0-9a-f]{12}( / [0-9a-f]{12})*", r.params_hash), r.quantity
     assert report.params_hash == paper.params_hash(RunParams())
     for name in ("mujoco", "numpy", "matplotlib"):
         assert name in report.versions
