@@ -427,6 +427,7 @@ def step_constants(p: HydraulicParams) -> StepConstants:
     hit = _CONSTANTS.get(id(p))
     if hit is not None and hit[0] is p:
         return hit[1]
+    p.friction.check()
     pump, cyl, cv, rv, ch, fl, fr = (
         p.pump,
         p.cylinder,

@@ -38,6 +38,7 @@ starts a new episode at each onset, so chatter costs lead; the debounced alarm d
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -163,7 +164,21 @@ def prediction_sigma_pa(
     The observer's kernels are run from rest on a unit impulse in each channel (the Coulomb
     term off: the observer is then linear), and the squared responses summed until they have
     died away. ``coefficients`` and ``gains`` are the design's (``design_coefficients``,
-    ``observer_gains``)."""
+    ``observer_gains``). Cached: a design and a sensor set
+    give one figure, and its impulse responses cost some 80 ms in Python."""
+    return _prediction_sigma_pa(
+        tuple(float(v) for v in coefficients),
+        tuple(gains),
+        int(n_future),
+        tuple(float(v) for v in noise_std),
+    )
+
+
+@functools.lru_cache(maxsize=64)
+def _prediction_sigma_pa(
+    coefficients: tuple, gains: tuple, n_future: int, noise_std: tuple[float, float, float]
+) -> float:
+    """The impulse-response sum of :func:`prediction_sigma_pa` (hashable arguments)."""
     g = tuple(gains[:7]) + (False,)
     future = [0.0] * n_future
     total = 0.0

@@ -53,6 +53,17 @@ def paper_form(params: RunParams) -> ObserverParams:
     )
 
 
+def debounce_settings(op: ObserverParams) -> dict[str, float]:
+    """The debouncing every alarm here shares with the observer's (arming, hysteresis, hold,
+    sample time): keyword arguments of :func:`observer.alarms.debounced_alarm`."""
+    return {
+        "arm_pa": op.alarm_arm_pa,
+        "release_pa": op.alarm_release_pa,
+        "hold_s": op.alarm_hold_s,
+        "sample_time_s": op.sample_time_s,
+    }
+
+
 def practitioner_alarms(
     boom: dict[str, np.ndarray], obs: dict[str, np.ndarray], params: RunParams
 ) -> dict[str, tuple[np.ndarray, np.ndarray, float]]:
@@ -60,12 +71,7 @@ def practitioner_alarms(
     op, pp = params.observer, params.practitioner
     T = op.sample_time_s
     dp = _measured(boom, obs, "dp")
-    debounce = {
-        "arm_pa": op.alarm_arm_pa,
-        "release_pa": op.alarm_release_pa,
-        "hold_s": op.alarm_hold_s,
-        "sample_time_s": T,
-    }
+    debounce = debounce_settings(op)
     out: dict[str, tuple[np.ndarray, np.ndarray, float]] = {}
     out["dp_threshold"] = (dp, alarms.threshold_alarm(dp, pp.threshold_pa, **debounce), 0.0)
     slope = alarms.slope_prediction(dp, pp.slope_horizon_s, pp.slope_filter_s, T)

@@ -546,24 +546,15 @@ def truth_step_test(
     (Eq. 7-8 at mid-stroke) at the window's operating point, with the same fit to its step."""
     from observer.linear_model import LinearisationPoint, LinearModel
     from skidsteer.machine import Machine
-    from skidsteer.plant import Plant
+    from skidsteer.plant import step_window
 
     params = params or HydraulicParams()
     v_max = params.pump.displacement_max_m3
 
     def run(step: float) -> dict[str, np.ndarray]:
-        out: dict[str, list[float]] = {"dp": [], "phi": [], "v": [], "x": []}
-        with Plant(payload_kg, params, phi0_rad=phi0_rad, native=True) as plant:
-            for _ in range(settle_steps):
-                plant.step(disp_fraction * v_max)
-            for _ in range(window_steps):
-                plant.step((disp_fraction + step) * v_max)
-                s = plant.state
-                out["dp"].append(s[P_A] - s[P_B])
-                out["phi"].append(plant.machine.boom_angle_rad())
-                out["v"].append(plant.machine.cylinder_velocity_mps())
-                out["x"].append(plant.machine.extension_m())
-        return {k: np.asarray(v) for k, v in out.items()}
+        return step_window(
+            payload_kg, phi0_rad, disp_fraction, step, settle_steps, window_steps, params
+        )
 
     base, stepped = run(0.0), run(step_fraction)
     t = 1e-3 * np.arange(1, window_steps + 1)

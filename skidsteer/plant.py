@@ -102,3 +102,35 @@ class Plant:
     @property
     def state(self) -> np.ndarray:
         return self.actuator.state
+
+
+def step_window(
+    payload_kg: float,
+    phi0_rad: float,
+    disp_fraction: float,
+    step_fraction: float,
+    settle_steps: int,
+    window_steps: int,
+    params: HydraulicParams | None = None,
+) -> dict[str, np.ndarray]:
+    """A step test on the multibody truth: lift steadily at ``disp_fraction`` of V_max for
+    ``settle_steps``, then hold V_d ``step_fraction`` higher for ``window_steps`` (timestep
+    steps); the window's dp, boom angle, velocity, extension and charge pressure. A run with
+    ``step_fraction`` 0 from the same start is its baseline."""
+    from hydraulics.circuit import P_A, P_B, P_L
+
+    params = params or HydraulicParams()
+    v_max = params.pump.displacement_max_m3
+    out: dict[str, list[float]] = {k: [] for k in ("dp", "phi", "v", "x", "p_l")}
+    with Plant(payload_kg, params, phi0_rad=phi0_rad, native=True) as plant:
+        for _ in range(settle_steps):
+            plant.step(disp_fraction * v_max)
+        for _ in range(window_steps):
+            plant.step((disp_fraction + step_fraction) * v_max)
+            s = plant.state
+            out["dp"].append(s[P_A] - s[P_B])
+            out["phi"].append(plant.machine.boom_angle_rad())
+            out["v"].append(plant.machine.cylinder_velocity_mps())
+            out["x"].append(plant.machine.extension_m())
+            out["p_l"].append(s[P_L])
+    return {k: np.asarray(v) for k, v in out.items()}

@@ -17,9 +17,8 @@ from typing import Any
 import numpy as np
 
 from observer import alarms, scoring
-from observer.predictive import replay
 from skidsteer.atomic import atomic_target
-from skidsteer.evaluation import paper_form
+from skidsteer.evaluation import debounce_settings, practitioner_alarms
 from skidsteer.params import RunParams
 from skidsteer.sensors import sensor_overrides
 
@@ -68,24 +67,18 @@ class _Recorded:
 def _record(label: str, run: Any) -> _Recorded:
     """What the alarms need of a run: measured dp, each alarm's prediction, the truth."""
     o, params = run.observer, run.params
-    pp = params.practitioner
-    T = params.observer.sample_time_s
     dp = np.asarray(o["dp_meas_pa"], dtype=float)
-    y = np.column_stack([o["disp_meas_m3"], o["p_a_meas_pa"], o["p_b_meas_pa"]])
-    paper = replay(params.hydraulics, paper_form(params), o["t_s"], y, o["disp_applied_m3"])
     sigma_pos = float(np.max(np.where(dp >= 0.0, o["dp_pred_sigma_pa"], 0.0), initial=0.0))
     sigma_neg = float(np.max(np.where(dp < 0.0, o["dp_pred_sigma_pa"], 0.0), initial=0.0))
+    predictions = {"observer": np.asarray(o["dp_pred_pa"], dtype=float)}
+    for name, (pred, _, _) in practitioner_alarms(run.boom, o, params).items():
+        predictions[name] = pred
     return _Recorded(
         label,
         float(run.scenario.duration_s),
         np.asarray(o["t_s"], dtype=float),
         dp,
-        {
-            "observer": np.asarray(o["dp_pred_pa"], dtype=float),
-            "paper_observer": paper["dp_pred_pa"],
-            "dp_slope": alarms.slope_prediction(dp, pp.slope_horizon_s, pp.slope_filter_s, T),
-            "dp_threshold": dp,
-        },
+        predictions,
         (sigma_pos, sigma_neg),
         run.boom["t_s"],
         run.boom["dp_pa"],
@@ -95,12 +88,7 @@ def _record(label: str, run: Any) -> _Recorded:
 
 def _alarm(name: str, setting_pa: float, rec: _Recorded, params: RunParams) -> np.ndarray:
     op = params.observer
-    debounce = {
-        "arm_pa": op.alarm_arm_pa,
-        "release_pa": op.alarm_release_pa,
-        "hold_s": op.alarm_hold_s,
-        "sample_time_s": op.sample_time_s,
-    }
+    debounce = debounce_settings(op)
     pred = rec.predictions[name]
     if name == "observer":  # margins below 0 too: the ROC goes past the parameter's range
         return alarms.debounced_alarm(

@@ -250,3 +250,14 @@ def test_timestep_convergence_within_half_a_bar():
     assert err.max() <= 0.5e5, f"max dp difference {err.max() / 1e5:.3f} bar"
     # and the run did move: a real cycle, not a trivially converged hold
     assert np.ptp(fine.boom["x_m"]) > 0.2
+
+
+def test_a_breakaway_below_coulomb_friction_is_refused_whatever_the_order_of_overrides():
+    from hydraulics.circuit import step_constants
+
+    bad = HydraulicParams().with_override("hydraulics.friction.coulomb_n", 3000.0)
+    with pytest.raises(ValueError, match=r"breakaway_n=2500.0 is below coulomb_n=3000.0"):
+        step_constants(bad)
+    # breakaway lowered first, then Coulomb: valid at the end, so accepted
+    ok = HydraulicParams().with_override("hydraulics.friction.breakaway_n", 1000.0)
+    step_constants(ok.with_override("hydraulics.friction.coulomb_n", 500.0))

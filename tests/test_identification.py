@@ -17,6 +17,19 @@ from observer.identification import PARAMETER_NAMES, read_model
 from skidsteer import id_validation as iv
 from skidsteer.cli import main
 
+# The observer channel's measured columns as a log map's [signals] (an exported recording, or
+# the recording itself, read as a machine's log).
+OBSERVER_COLUMNS_MAP = "".join(
+    f'[signals.{sig}]\ncolumn = "{col}"\n'
+    for sig, col in (
+        ("p_a_pa", "p_a_meas_pa"),
+        ("p_b_pa", "p_b_meas_pa"),
+        ("disp_m3", "disp_meas_m3"),
+        ("disp_cmd_m3", "disp_applied_m3"),
+        ("x_m", "x_meas_m"),
+    )
+)
+
 
 @pytest.fixture(scope="module")
 def results():
@@ -103,19 +116,7 @@ def test_round_trip_export_import_scores_the_same(tmp_path):
     direct = score_arrays(measured, o, params=params)
 
     assert main(["export", str(sim), "--out", str(tmp_path / "x")]) == 0
-    (tmp_path / "map.toml").write_text(
-        '[log]\ntime_column = "t_s"\n'
-        + "".join(
-            f'[signals.{sig}]\ncolumn = "{col}"\n'
-            for sig, col in (
-                ("p_a_pa", "p_a_meas_pa"),
-                ("p_b_pa", "p_b_meas_pa"),
-                ("disp_m3", "disp_meas_m3"),
-                ("disp_cmd_m3", "disp_applied_m3"),
-                ("x_m", "x_meas_m"),
-            )
-        )
-    )
+    (tmp_path / "map.toml").write_text('[log]\ntime_column = "t_s"\n' + OBSERVER_COLUMNS_MAP)
     args = ["import", str(tmp_path / "x.observer.csv"), "--map", str(tmp_path / "map.toml")]
     assert main([*args, "--out", str(tmp_path / "imp.mcap")]) == 0
     assert main(["observe", str(tmp_path / "imp.mcap"), "--out", str(tmp_path / "b.mcap")]) == 0
@@ -204,19 +205,7 @@ def test_an_mcap_log_imports_every_field_and_refuses_a_damaged_one(tmp_path, cap
 
     run = simulate(dc.replace(resolve("lower-fast"), duration_s=1.0), 0.0)
     rec = save_run(run, tmp_path / "log.mcap")
-    (tmp_path / "map.toml").write_text(
-        '[log]\ntopic = "/observer/state"\n'
-        + "".join(
-            f'[signals.{sig}]\ncolumn = "{col}"\n'
-            for sig, col in (
-                ("p_a_pa", "p_a_meas_pa"),
-                ("p_b_pa", "p_b_meas_pa"),
-                ("disp_m3", "disp_meas_m3"),
-                ("disp_cmd_m3", "disp_applied_m3"),
-                ("x_m", "x_meas_m"),
-            )
-        )
-    )
+    (tmp_path / "map.toml").write_text('[log]\ntopic = "/observer/state"\n' + OBSERVER_COLUMNS_MAP)
     out = tmp_path / "imp.mcap"
     assert main(["import", str(rec), "--map", str(tmp_path / "map.toml"), "--out", str(out)]) == 0
     imported = read_recording(out)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from hydraulics.circuit import P_A, P_B, P_L, HydraulicParams
+from hydraulics.circuit import HydraulicParams
 from observer.analysis import (
     PAPER_FIG5,
     ModelErrorNorms,
@@ -35,7 +35,7 @@ from observer.linear_model import (
     pressure_level_pole_estimate_1_s,
 )
 from skidsteer.machine import Machine
-from skidsteer.plant import Plant
+from skidsteer.plant import step_window
 
 PARAMS = HydraulicParams()
 
@@ -202,20 +202,15 @@ TRUTH_WINDOW_STEPS = 300
 
 def _truth_run(step_fraction: float) -> dict[str, np.ndarray]:
     """Lift steadily at 0.4 V_max, then hold or step V_d for the 0.3 s window (1 ms steps)."""
-    v_max = PARAMS.pump.displacement_max_m3
-    out: dict[str, list[float]] = {k: [] for k in ("dp", "phi", "x", "v", "p_l")}
-    with Plant(TRUTH_PAYLOAD_KG, PARAMS, phi0_rad=TRUTH_PHI0_RAD) as plant:
-        for _ in range(TRUTH_SETTLE_STEPS):
-            plant.step(TRUTH_DISP_FRACTION * v_max)
-        for _ in range(TRUTH_WINDOW_STEPS):
-            plant.step((TRUTH_DISP_FRACTION + step_fraction) * v_max)
-            s = plant.state
-            out["dp"].append(s[P_A] - s[P_B])
-            out["phi"].append(plant.machine.boom_angle_rad())
-            out["x"].append(plant.machine.extension_m())
-            out["v"].append(plant.machine.cylinder_velocity_mps())
-            out["p_l"].append(s[P_L])
-    return {k: np.asarray(v) for k, v in out.items()}
+    return step_window(
+        TRUTH_PAYLOAD_KG,
+        TRUTH_PHI0_RAD,
+        TRUTH_DISP_FRACTION,
+        step_fraction,
+        TRUTH_SETTLE_STEPS,
+        TRUTH_WINDOW_STEPS,
+        PARAMS,
+    )
 
 
 @pytest.fixture(scope="module")
