@@ -28,7 +28,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -273,15 +273,17 @@ def quadrant(disp_m3: np.ndarray, dp_pa: np.ndarray) -> np.ndarray:
     return np.where(lifting, np.where(positive, 1, 2), np.where(positive, 4, 3)).astype(np.int8)
 
 
-def initial_state(p: HydraulicParams, p_a_pa: float, p_b_pa: float | None = None) -> np.ndarray:
+def initial_state(p: HydraulicParams, p_a_pa: Any, p_b_pa: Any = None) -> np.ndarray:
     """A state at rest: zero displacement, charge at its relief setting, the pilot pistons
-    where they settle at these pressures."""
-    s = np.zeros(N_STATES)
-    s[P_L] = p.charge.relief_setting_pa
-    s[P_B] = p.charge.relief_setting_pa if p_b_pa is None else p_b_pa
-    s[P_A] = p_a_pa
-    s[S_A] = float(check_valve_static_opening(s[P_A], s[P_B], s[P_L], p.pocv)[0])
-    s[S_B] = float(check_valve_static_opening(s[P_B], s[P_A], s[P_L], p.pocv)[0])
+    where they settle at these pressures. Arrays of pressures (M,) give M states (M,
+    N_STATES), each the bits one of them gives alone."""
+    p_a = np.asarray(p_a_pa, dtype=float)
+    s = np.zeros(p_a.shape + (N_STATES,))
+    s[..., P_L] = p.charge.relief_setting_pa
+    s[..., P_B] = p.charge.relief_setting_pa if p_b_pa is None else p_b_pa
+    s[..., P_A] = p_a
+    s[..., S_A] = check_valve_static_opening(s[..., P_A], s[..., P_B], s[..., P_L], p.pocv)[0]
+    s[..., S_B] = check_valve_static_opening(s[..., P_B], s[..., P_A], s[..., P_L], p.pocv)[0]
     return s
 
 

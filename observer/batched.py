@@ -6,7 +6,8 @@ in one compiled loop over machines. The loop calls the very kernels the streamin
 (:func:`~observer.predictive.make_observer_kernels`, compiled here: the same operations in
 the same order), so each machine's estimate, load and prediction are bit-identical to its own
 streaming observer's. The model pick of the scheduled observer (which design of the bank) is
-vectorised numpy (``np.interp`` and ``log`` as the streaming pick computes them).
+compiled too (:func:`pick_design`: ``np.interp`` and ``log`` as the streaming pick computes
+them).
 """
 
 from __future__ import annotations
@@ -46,6 +47,26 @@ def _cached(fn: Any) -> Any:
 
 
 _step, _predict = make_observer_kernels(math.tanh, jit=njit(cache=False))
+
+
+@njit(cache=False, nogil=True)
+def pick_design(x_m, load_n, schedule, grid):
+    """The scheduled observer's design for one machine: m_eq at the measured extension
+    ``x_m`` and the payload the load estimate implies, the bank's nearest in log m_eq.
+    ``schedule`` (6, n): extension, F_L0, dF_L/dkg, m_eq0, dm_eq/dkg over the extension, and
+    the largest payload (row 5, every entry); ``grid`` the bank's log m_eq."""
+    x = schedule[0]
+    f0 = np.interp(x_m, x, schedule[1])
+    f1 = np.interp(x_m, x, schedule[2])
+    payload = min(max((load_n - f0) / f1, 0.0), schedule[5, 0])
+    m_eq = np.interp(x_m, x, schedule[3]) + payload * np.interp(x_m, x, schedule[4])
+    lm = math.log(m_eq)
+    best, i = abs(grid[0] - lm), 0
+    for j in range(1, grid.shape[0]):
+        dist = abs(grid[j] - lm)
+        if dist < best:
+            best, i = dist, j
+    return i
 
 
 def _make_loops(source_hash: str) -> tuple[Any, Any]:
@@ -125,33 +146,32 @@ class BatchedObserver:
         self.design = np.zeros(n_machines, dtype=np.intp)
         self.started = False
         sch = template.schedule
+        # (0, 1) and one grid point when unscheduled: the compiled loops test the row count
+        self.schedule_table = np.zeros((0, 1))
+        self.grid = np.zeros(1)
         if sch is not None:
             self.grid = np.array(template._bank_log_list)
-            self.tables = tuple(
-                np.asarray(a, dtype=float)
-                for a in (sch.extension_m, sch.load0_n, sch.load_per_kg_n)
-                + (sch.m_eq0_kg, sch.m_eq_per_kg)
+            rows = (sch.extension_m, sch.load0_n, sch.load_per_kg_n, sch.m_eq0_kg, sch.m_eq_per_kg)
+            self.schedule_table = np.array(
+                [np.asarray(a, dtype=float) for a in rows]
+                + [np.full(len(sch.extension_m), float(sch.payload_max_kg))]
             )
 
-    def _reset(self, y0: np.ndarray, y1: np.ndarray, y2: np.ndarray) -> None:
+    def start(self, y0: np.ndarray, y1: np.ndarray, y2: np.ndarray) -> None:
+        """Start every machine's estimate at the first measurement (as the streaming
+        observer's ``reset``): x_hat = (V, 0, p_A, p_B), F_hat = C_d y. In place: compiled
+        callers hold these arrays."""
         t = self.t
-        self.x = np.array([y0, np.zeros(self.n_machines), y1, y2], dtype=float)
-        loads = [float(t.C_d @ np.array([a, b, c])) for a, b, c in zip(y0, y1, y2)]
-        self.load = np.array(loads)
+        self.x[:] = np.array([y0, np.zeros(self.n_machines), y1, y2], dtype=float)
+        self.load[:] = [float(t.C_d @ np.array([a, b, c])) for a, b, c in zip(y0, y1, y2)]
         ki = t.params.load_ki_per_s
-        self.integral = self.load / (ki * t.T) if ki > 0 else np.zeros(self.n_machines)
+        self.integral[:] = self.load / (ki * t.T) if ki > 0 else 0.0
         self.started = True
 
     def _pick_design(self, x_m: np.ndarray) -> None:
-        """The scheduled observer's design of every machine (the streaming pick, numpy)."""
-        x, l0, l1, m0, m1 = self.tables
-        f0 = np.interp(x_m, x, l0)
-        f1 = np.interp(x_m, x, l1)
-        pmax = self.t.schedule.payload_max_kg
-        payload = np.minimum(np.maximum((self.load - f0) / f1, 0.0), pmax)
-        m_eq = np.interp(x_m, x, m0) + payload * np.interp(x_m, x, m1)
-        lm = np.fromiter(map(math.log, m_eq.tolist()), float, len(m_eq))
-        self.design = np.argmin(np.abs(self.grid[None, :] - lm[:, None]), axis=1)
+        """The scheduled observer's design of every machine (the streaming pick)."""
+        for i, (x, load) in enumerate(zip(np.asarray(x_m, dtype=float).tolist(), self.load)):
+            self.design[i] = pick_design(x, load, self.schedule_table, self.grid)
 
     def _rows(self, values: Any, width: int) -> np.ndarray:
         """(N, width) per machine, or (1, width) for one set of values shared by all; width 1
@@ -178,7 +198,7 @@ class BatchedObserver:
         """:meth:`update` with the inputs already as rows: u_now (N,) or (1,), future
         (N, n - 1) or (1, n - 1), float arrays; the prediction goes to ``out`` if given."""
         if not self.started:
-            self._reset(y0, y1, y2)
+            self.start(y0, y1, y2)
         if self.t.schedule is not None:
             self._pick_design(x_m)
         out = np.empty(self.n_machines) if out is None else out

@@ -227,6 +227,94 @@ class PredictiveControlParams(Parameters):
     )
 
 
+# A predictive controller's state, one row per machine (the layout of its kernels).
+PC_MODE_III = 0  # 1.0 while in the quadrant-III mapping
+PC_MODE_TIME = 1  # time in the present mapping [s]
+PC_LIMITED = 2  # the last acceleration-limited command [m^3/rev]
+PC_SCALE = 3  # the acceleration limit's scale, 0..1
+PC_DP_LP = 4  # the low-pass of the measured dp [Pa]
+PC_STARTED = 5  # 1.0 once the low-pass holds a value
+PC_STATE = 6
+
+
+def predictive_plan(u_delayed, queued, load_n, p_low_pa, st, hist, hist_pos, c, base, seq, out):
+    """The plan over the known reference (:class:`PredictiveVelocityController`, steps 1, 2
+    and 4): acceleration limit, zero-phase ZV shaper (half at k - d, half at k + d), pump lag
+    inverted, the III mapping when in it. ``queued`` (m,) the delay line's contents oldest
+    first; ``st`` the machine's state row (``PC_*``); ``hist`` its ring of the last d limited
+    commands, oldest at ``hist_pos``; ``c``: :func:`predictive_constants`; ``base`` (m + 1,),
+    ``seq`` (m + 2 + 2 d,) scratch; ``out`` (m + 1,) the command now, then the queued ones.
+    Plain Python on floats, compiled as it is by :mod:`skidsteer.control_sample`."""
+    per_v, v_max, vmax, alpha, f_c, c_v, g, a_p, acc_min, T, a, d_f = c[:12]
+    floor, d = c[12], int(d_f)
+    m = queued.shape[0]
+    for j in range(m + 1):
+        u = u_delayed if j == 0 else queued[j - 1]
+        base[j] = min(max(per_v * (u * v_max), -vmax), vmax)
+    # 1. lowering faster only as fast as gravity can give (less friction and the hold)
+    hold_n = a_p * (floor + (1.0 - alpha) * p_low_pa)
+    mass_kg = max(load_n, 1.0) / g
+    prev = st[PC_LIMITED]
+    for j in range(m + 1):
+        b = base[j]
+        if b < prev and b < 0.0:
+            speed = max(-prev, 0.0) / per_v
+            acc = (load_n - f_c - c_v * speed - hold_n) / mass_kg
+            acc = max(acc * st[PC_SCALE], acc_min)
+            b = max(b, min(prev, 0.0) - acc * per_v * T)
+        base[j] = b
+        prev = b
+    st[PC_LIMITED] = base[0]
+    # 2. the shaper over [the last d limited commands, the limited plan, its last value held]
+    n_seq = m + 2 + 2 * d
+    for j in range(d):
+        seq[j] = hist[(hist_pos + j) % d]
+    for j in range(m + 1):
+        seq[d + j] = base[j]
+    for j in range(d + m + 1, n_seq):
+        seq[j] = seq[d + m]
+    if d:
+        hist[hist_pos] = base[0]  # the oldest gives way
+    mode_iii = st[PC_MODE_III] != 0.0
+    for j in range(m + 1):
+        now = 0.5 * (seq[j] + seq[j + 2 * d])
+        nxt = 0.5 * (seq[j + 1] + seq[j + 1 + 2 * d])
+        cmd = min(max((nxt - a * now) / (1.0 - a), -vmax), vmax)
+        out[j] = alpha * cmd if cmd < 0.0 and mode_iii else cmd
+
+
+def predictive_govern(planned_m3, dp_meas_pa, dp_plan_pa, st, c):
+    """The command to apply now, given the observer's prediction of the plan
+    (:class:`PredictiveVelocityController`, steps 2-4); updates the state row ``st``."""
+    vmax, alpha, T = c[2], c[3], c[9]
+    guard, switch, dwell, down, up, damping, lp = c[13:20]
+    if st[PC_STARTED] == 0.0:
+        st[PC_DP_LP] = dp_meas_pa
+        st[PC_STARTED] = 1.0
+    dp_ac = dp_meas_pa - st[PC_DP_LP]
+    st[PC_DP_LP] += T / lp * dp_ac
+    st[PC_MODE_TIME] += T
+    out = planned_m3
+    if planned_m3 >= 0.0:
+        st[PC_MODE_III] = 0.0
+    elif st[PC_MODE_III] == 0.0:
+        if dp_plan_pa < guard and dp_plan_pa < dp_meas_pa:
+            # Speeding up as planned would take dp below the guard: ask gravity for less.
+            st[PC_SCALE] = max(0.0, st[PC_SCALE] - T / down)
+        else:
+            st[PC_SCALE] = min(1.0, st[PC_SCALE] + T / up)
+        if dp_plan_pa < -switch and dp_meas_pa < guard:
+            # Quadrant III is coming anyway: take its mapping now, the pump lags tau_p.
+            st[PC_MODE_III] = 1.0
+            st[PC_MODE_TIME] = 0.0
+            out = alpha * planned_m3
+    elif st[PC_MODE_TIME] >= dwell and dp_meas_pa > guard and dp_plan_pa > guard:
+        st[PC_MODE_III] = 0.0
+        st[PC_MODE_TIME] = 0.0
+        out = planned_m3 / alpha
+    return min(max(out - damping * vmax * dp_ac / 1e5, -vmax), vmax)
+
+
 class PredictiveVelocityController(BaselineVelocityController):
     """Four-quadrant velocity control on the observer's prediction (docs/control.md).
 
@@ -242,6 +330,9 @@ class PredictiveVelocityController(BaselineVelocityController):
        V_d = alpha A_p v_d / n, is taken before the switch, so the velocity stays continuous
        instead of jumping by 1/alpha; left once measured and predicted dp are back above
        ``guard_pa`` (after ``dwell_s``).
+
+    The steps are :func:`predictive_plan` and :func:`predictive_govern`, on one machine's
+    state here (Python floats) and compiled over machines in the run loop's control sample.
     """
 
     name = "predictive"
@@ -255,38 +346,22 @@ class PredictiveVelocityController(BaselineVelocityController):
         super().__init__(params, control)
         self.predictive = pc = predictive or PredictiveControlParams()
         self.alpha = params.cylinder.area_ratio
-        self.mode_iii = False
-        self.mode_time_s = 0.0
-        self._d = samples(pc.shaper_s, control.period_s)
-        self._hist: deque[float] = deque([0.0] * self._d, maxlen=self._d or None)
-        self._a = math.exp(-control.period_s / params.pump.tau_s) if pc.pump_lead else 0.0
-        self._limited_m3 = 0.0
-        self._scale = 1.0
-        self._dp_lp: float | None = None
+        self.shaper_samples = samples(pc.shaper_s, control.period_s)
+        self.constants = predictive_constants(self)
+        self.state = np.zeros(PC_STATE)
+        self.state[PC_SCALE] = 1.0
+        self._hist = np.zeros(self.shaper_samples)
+        self._hist_pos = 0
+
+    @property
+    def mode_iii(self) -> bool:
+        return bool(self.state[PC_MODE_III])
 
     def planned_command_m3(self, joystick_delayed: float) -> float:
         base = super().displacement_command_m3(joystick_delayed)
         if base < 0.0 and self.mode_iii:
             return self.alpha * base
         return base
-
-    def _accel_limited(self, base: list[float], load_n: float, p_low_pa: float) -> list[float]:
-        """The base plan with its lowering acceleration limited to what the load can give."""
-        pc, hp = self.predictive, self.params
-        a_p, fr, per_v = hp.cylinder.piston_area_m2, hp.friction, self._disp_per_velocity
-        hold_n = a_p * (pc.accel_floor_pa + (1.0 - self.alpha) * p_low_pa)
-        mass_kg = max(load_n, 1.0) / pc.gravity_mps2
-        prev = self._limited_m3
-        out = []
-        for b in base:
-            if b < prev and b < 0.0:
-                speed = max(-prev, 0.0) / per_v
-                acc = (load_n - fr.coulomb_n - fr.viscous_n_s_m * speed - hold_n) / mass_kg
-                acc = max(acc * self._scale, pc.accel_min_mps2)
-                b = max(b, min(prev, 0.0) - acc * per_v * self.control.period_s)
-            out.append(b)
-            prev = b
-        return out
 
     def plan_m3(
         self,
@@ -295,53 +370,56 @@ class PredictiveVelocityController(BaselineVelocityController):
         load_n: float = 0.0,
         p_low_pa: float = 0.0,
     ) -> tuple[float, list[float]]:
-        """The plan over the known reference: acceleration limit, zero-phase ZV shaper (half
-        at k - d, half at k + d), pump lag inverted, the III mapping when in it."""
-        base = [self.displacement_command_m3(u) for u in [joystick_delayed, *queued]]
-        base = self._accel_limited(base, load_n, p_low_pa)
-        self._limited_m3 = base[0]
-        d, m = self._d, len(queued)
-        seq = [*self._hist, *base]
-        seq += [seq[-1]] * (m + 2 + 2 * d - len(seq))
+        """:func:`predictive_plan` of one sample: the command now and the queued ones."""
+        m, d = len(queued), self.shaper_samples
+        out = np.empty(m + 1)
+        predictive_plan(
+            joystick_delayed,
+            np.array(queued, dtype=float),
+            load_n,
+            p_low_pa,
+            self.state,
+            self._hist,
+            self._hist_pos,
+            self.constants,
+            np.empty(m + 1),
+            np.empty(m + 2 + 2 * d),
+            out,
+        )
         if d:
-            self._hist.append(base[0])
-        shaped = [0.5 * (seq[j] + seq[j + 2 * d]) for j in range(m + 2)]
-        a = self._a
-        vmax = self.params.pump.displacement_max_m3
-        out = []
-        for j in range(m + 1):
-            c = min(max((shaped[j + 1] - a * shaped[j]) / (1.0 - a), -vmax), vmax)
-            out.append(self.alpha * c if c < 0.0 and self.mode_iii else c)
-        return out[0], out[1:]
+            self._hist_pos = (self._hist_pos + 1) % d
+        return float(out[0]), out[1:].tolist()
 
     def govern_m3(self, planned_m3: float, dp_meas_pa: float, dp_plan_pa: float) -> float:
-        """The command to apply now, given the observer's prediction of the plan."""
-        pc = self.predictive
-        T = self.control.period_s
-        if self._dp_lp is None:
-            self._dp_lp = dp_meas_pa
-        dp_ac = dp_meas_pa - self._dp_lp
-        self._dp_lp += T / pc.damping_lp_s * dp_ac
-        self.mode_time_s += T
-        out = planned_m3
-        if planned_m3 >= 0.0:
-            self.mode_iii = False
-        elif not self.mode_iii:
-            if dp_plan_pa < pc.guard_pa and dp_plan_pa < dp_meas_pa:
-                # Speeding up as planned would take dp below the guard: ask gravity for less.
-                self._scale = max(0.0, self._scale - T / pc.scale_down_s)
-            else:
-                self._scale = min(1.0, self._scale + T / pc.scale_up_s)
-            if dp_plan_pa < -pc.switch_pa and dp_meas_pa < pc.guard_pa:
-                # Quadrant III is coming anyway: take its mapping now, the pump lags tau_p.
-                self.mode_iii = True
-                self.mode_time_s = 0.0
-                out = self.alpha * planned_m3
-        elif (
-            self.mode_time_s >= pc.dwell_s and dp_meas_pa > pc.guard_pa and dp_plan_pa > pc.guard_pa
-        ):
-            self.mode_iii = False
-            self.mode_time_s = 0.0
-            out = planned_m3 / self.alpha
-        vmax = self.params.pump.displacement_max_m3
-        return min(max(out - pc.damping_per_bar * vmax * dp_ac / 1e5, -vmax), vmax)
+        """:func:`predictive_govern`: the command to apply now."""
+        return float(
+            predictive_govern(planned_m3, dp_meas_pa, dp_plan_pa, self.state, self.constants)
+        )
+
+
+def predictive_constants(ctl: PredictiveVelocityController) -> tuple[float, ...]:
+    """The numbers :func:`predictive_plan` and :func:`predictive_govern` read, in their order."""
+    pc, hp, cp = ctl.predictive, ctl.params, ctl.control
+    lead = math.exp(-cp.period_s / hp.pump.tau_s) if pc.pump_lead else 0.0
+    return (
+        ctl._disp_per_velocity,
+        ctl.velocity_max_mps,
+        hp.pump.displacement_max_m3,
+        ctl.alpha,
+        hp.friction.coulomb_n,
+        hp.friction.viscous_n_s_m,
+        pc.gravity_mps2,
+        hp.cylinder.piston_area_m2,
+        pc.accel_min_mps2,
+        cp.period_s,
+        lead,
+        float(ctl.shaper_samples),
+        pc.accel_floor_pa,
+        pc.guard_pa,
+        pc.switch_pa,
+        pc.dwell_s,
+        pc.scale_down_s,
+        pc.scale_up_s,
+        pc.damping_per_bar,
+        pc.damping_lp_s,
+    )

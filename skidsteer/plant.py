@@ -12,9 +12,10 @@ from skidsteer.machine import LIFT_TENDONS, Machine, compile_spec, payload_spec
 DEFAULT_TIMESTEP_S = 1e-3
 
 
-def holding_state(params: HydraulicParams, load_force_n: float) -> np.ndarray:
+def holding_state(params: HydraulicParams, load_force_n: float | np.ndarray) -> np.ndarray:
     """The circuit at rest under ``load_force_n``: zero displacement, the charge line at its
-    relief setting, the holding pressure in A and the check valves where they settle."""
+    relief setting, the holding pressure in A and the check valves where they settle (loads
+    (M,) give M states at once, (M, N_STATES))."""
     p_l = params.charge.relief_setting_pa
     return initial_state(params, holding_pressure_a(load_force_n, p_l, params), p_l)
 

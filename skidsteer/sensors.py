@@ -75,6 +75,23 @@ def preset_name(params: SensorParams) -> str:
     return "custom"
 
 
+def sensor_reading(disp_m3, p_a_pa, p_b_pa, x_m, n0, n1, n2, n3, c):
+    """What the sensors read from the true values: white noise (standard normal draws n0..n3
+    scaled by the noise levels) and the pressures quantised. ``c``:
+    :meth:`SensorArray.constants`. Arrays or floats alike: numpy over machines here, compiled
+    on floats by :mod:`skidsteer.control_sample` (the same operations, the same bits)."""
+    noisy, disp_noise, p_noise, x_noise, quantum = c
+    if noisy:
+        disp_m3 = disp_m3 + disp_noise * n0
+        p_a_pa = p_a_pa + p_noise * n1
+        p_b_pa = p_b_pa + p_noise * n2
+        x_m = x_m + x_noise * n3
+    if quantum > 0.0:
+        p_a_pa = np.rint(p_a_pa / quantum) * quantum
+        p_b_pa = np.rint(p_b_pa / quantum) * quantum
+    return disp_m3, p_a_pa, p_b_pa, x_m
+
+
 class SensorArray:
     """The sensors of N machines over a run of ``n_samples`` control samples: y = (V, p_A,
     p_B) and x measured with the configured noise, and the joystick as the controller reads
@@ -91,26 +108,30 @@ class SensorArray:
             [np.random.default_rng(seed).standard_normal((n_samples, width)) for seed in seeds]
         )  # (N, n_samples, width)
 
-    def _quantise(self, p: np.ndarray) -> np.ndarray:
-        q = self.params.pressure_quantum_pa
-        return np.round(p / q) * q if q > 0.0 else p
+    def constants(self) -> tuple[float, ...]:
+        """The numbers :func:`sensor_reading` reads, in its order."""
+        s = self.params
+        return (
+            float(self.noisy),
+            s.displacement_noise_m3,
+            s.pressure_noise_pa,
+            s.position_noise_m,
+            s.pressure_quantum_pa,
+        )
 
     def measure(
         self, k: int, disp_m3: np.ndarray, p_a_pa: np.ndarray, p_b_pa: np.ndarray, x_m: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The measurements of sample ``k`` from the true values (N,) of every machine."""
-        s = self.params
-        if self.noisy:
-            n = self.draws[:, k]
-            disp_m3 = disp_m3 + s.displacement_noise_m3 * n[:, 0]
-            p_a_pa = p_a_pa + s.pressure_noise_pa * n[:, 1]
-            p_b_pa = p_b_pa + s.pressure_noise_pa * n[:, 2]
-            x_m = x_m + s.position_noise_m * n[:, 3]
-        return disp_m3, self._quantise(p_a_pa), self._quantise(p_b_pa), x_m
+        n = self.draws[:, k] if self.noisy else np.zeros((len(self.draws), 4))
+        return sensor_reading(
+            disp_m3, p_a_pa, p_b_pa, x_m, n[:, 0], n[:, 1], n[:, 2], n[:, 3], self.constants()
+        )
 
-    def joystick(self, k: int, u: np.ndarray) -> np.ndarray:
-        """The joystick of sample ``k`` as the controller reads it: noisy if asked, limited
-        to [-1, 1]; ``u`` (N,) or one value for all (noise-free)."""
+    def joystick(self, k: int | slice, u: np.ndarray) -> np.ndarray:
+        """The joystick of sample(s) ``k`` as the controller reads it: noisy if asked, limited
+        to [-1, 1]; ``u`` (N,) or one value for all (noise-free), or for a slice of samples
+        (n,) or (N, n)."""
         c = self.params.command_noise
         if c:
             u = u + c * self.draws[:, k, -1]

@@ -50,10 +50,10 @@ from observer.predictive import KinematicSchedule, PredictiveObserver
 from skidsteer import signals
 from skidsteer.control import (
     BaselineVelocityController,
-    DelayLine,
     PredictiveVelocityController,
     samples,
 )
+from skidsteer.control_sample import ControlSample
 from skidsteer.energy import energy_balance
 from skidsteer.fleet import Fleet
 from skidsteer.machine import PAYLOAD_MAX_KG, Machine
@@ -317,10 +317,12 @@ def simulate_machines(
     N = len(payloads)
     predictive = sc0.controller == "predictive"
 
-    def make_controller():
-        if predictive:
-            return PredictiveVelocityController(hp, rp.control, rp.predictive)
-        return BaselineVelocityController(hp, rp.control)
+    if predictive:
+        controller: BaselineVelocityController = PredictiveVelocityController(
+            hp, rp.control, rp.predictive
+        )
+    else:
+        controller = BaselineVelocityController(hp, rp.control)
 
     sp = rp.sensors
     n_steps = int(math.floor(sc0.duration_s / dt + 0.5))
@@ -328,25 +330,16 @@ def simulate_machines(
     joysticks = [sc.joystick(t_steps) for sc in scenarios]
     shared_joystick = all(np.array_equal(j, joysticks[0]) for j in joysticks[1:])
     joystick = joysticks[0] if shared_joystick else np.stack(joysticks)  # (T,) or (N, T)
-    # One controller and one reference line for all unless they hold per-machine state.
-    # (different commands alone need none: the baseline plans arrays of commands)
-    per_machine = predictive or bool(sp.command_noise)
-    controllers = [make_controller() for _ in range(N if per_machine else 1)]
     n_ref = samples(rp.control.reference_delay_s, rp.control.period_s)
-    references = [DelayLine(n_ref) for _ in controllers]
 
     op = rp.observer
     template = PredictiveObserver(hp, op, kinematic_schedule() if op.scheduled else None)
     obs = BatchedObserver(template, N)
-    n_h = template.n
 
     n_obs = (n_steps + ctl_every - 1) // ctl_every
     sensors = SensorArray(sp, seeds, n_obs)
-    if not per_machine:
-        # The baseline's plan depends on the joystick alone: the whole run's, at once.
-        joy = sensors.joystick(0, joystick[..., ::ctl_every])
-        planned_rows, future_rows = controllers[0].planned_rows(joy, n_ref, n_h - 1)
-    ob = {k: np.zeros((n_obs, N)) for k in OBSERVER_SIGNALS}
+    ob_rows = np.zeros((len(OBSERVER_SIGNALS), n_obs, N))  # the observer channel, recorded
+    ob = dict(zip(OBSERVER_SIGNALS, ob_rows))
     tf_every = max(1, samples(1.0 / rp.simulation.tf_rate_hz, dt))
     n_tf = (n_steps + tf_every - 1) // tf_every
     tf_t = np.zeros(n_tf)
@@ -378,6 +371,11 @@ def simulate_machines(
     loads = fleet.load_force_n()
     j_d = np.array([fleet.j_d_kg_m2(i) for i in range(N)])
     com = d.subtree_com.reshape(-1)
+    # the circuits at rest, one vectorised solve per distinct plant
+    holding = np.empty((N, N_STATES))
+    for key, plant_hp in by_key.items():
+        rows_of = [i for i in range(N) if plant_keys[i] == key]
+        holding[rows_of] = holding_state(plant_hp, loads[rows_of])
     for i in range(N):
         plant_hp = plant_hps[i]
         act = HydraulicActuator(
@@ -389,7 +387,7 @@ def simulate_machines(
             native=native,
             slots=(int_slots[i], float_slots[i]) if native else None,
         )
-        act.set_state(holding_state(plant_hp, float(loads[i])))
+        act.set_state(holding[i])
         actuators.append(act)
         lift = int(fleet.lift_ids[0][i])
         c3 = 3 * int(fleet.boom_body[i])
@@ -406,13 +404,20 @@ def simulate_machines(
             ]
         )
     d.time = 0.0
+    sample = ControlSample(
+        controller,
+        obs,
+        sensors,
+        joystick[..., ::ctl_every],
+        n_ref,
+        ob_rows,
+        plant=(d.act, fleet.act_index, d.actuator_length, fleet.lift_ids[0], retracted),
+    )
     o_cmd = np.zeros((N, n_steps))  # V_d per machine and step (held between control samples)
     n_transport = samples(rp.control.transport_delay_s, dt)  # D/A delay in plant steps
     report_every = max(1, samples(1.0, dt) // ctl_every) * ctl_every  # a control sample
-    disp_cmd: Any = np.zeros(N)
-    u_prev: Any = 0.0
+    disp_cmd = np.zeros(N)
 
-    act_index, lift0 = fleet.act_index, fleet.lift_ids[0]
     installed: list[HydraulicActuator] = []
     wall0 = time.perf_counter()
     try:
@@ -427,56 +432,7 @@ def simulate_machines(
         at_stop = False  # a limit constraint active at some event
         while k < n_steps:
             if k % ctl_every == 0:
-                S = d.act[act_index]  # (N_STATES, N): row j is state j of every machine
-                i_ob = k // ctl_every
-                y0, y1, y2, y_x = sensors.measure(
-                    i_ob, S[DISP], S[P_A], S[P_B], d.actuator_length[lift0] - retracted
-                )
-                if per_machine:
-                    u_raw: Any = float(joystick[k]) if shared_joystick else joystick[:, k]
-                    u_read = np.broadcast_to(sensors.joystick(i_ob, u_raw), (N,)).tolist()
-                    planned_l, future_l = [], []
-                    for i, (ctl, ref) in enumerate(zip(controllers, references)):
-                        u_delayed = ref.push(u_read[i])
-                        planned_i, queued = ctl.plan_m3(
-                            u_delayed, ref.contents(), float(obs.load[i]), float(y2[i])
-                        )
-                        planned_l.append(planned_i)
-                        future_l.append(
-                            (queued + [queued[-1] if queued else planned_i] * n_h)[: n_h - 1]
-                        )
-                    planned: Any = np.array(planned_l)
-                    future: Any = np.array(future_l, dtype=float).reshape(N, n_h - 1)
-                else:
-                    planned, future = planned_rows[i_ob], future_rows[i_ob]
-                pred = obs.update_rows(y0, y1, y2, planned, future, y_x, out=ob["dp_pred_pa"][i_ob])
-                dp_meas = y1 - y2
-                disp_cmd = planned
-                if predictive:
-                    disp_cmd = np.array(
-                        [
-                            ctl.govern_m3(planned_l[i], dpm, pr)
-                            for i, (ctl, dpm, pr) in enumerate(
-                                zip(controllers, dp_meas.tolist(), pred.tolist())
-                            )
-                        ]
-                    )
-                    changed = disp_cmd != planned
-                    if changed.any():
-                        obs.shift_input(changed, disp_cmd - planned)
-                held, ramped = obs.baselines(disp_cmd, u_prev)
-                u_prev = disp_cmd
-                ob["dp_pred_held_input_pa"][i_ob] = held
-                ob["dp_pred_ramped_input_pa"][i_ob] = ramped
-                ob["t_s"][i_ob] = k * dt
-                ob["dp_hat_pa"][i_ob] = obs.dp_hat
-                ob["load_force_hat_n"][i_ob] = obs.load
-                ob["disp_meas_m3"][i_ob] = y0
-                ob["p_a_meas_pa"][i_ob] = y1
-                ob["p_b_meas_pa"][i_ob] = y2
-                ob["dp_meas_pa"][i_ob] = dp_meas
-                ob["x_meas_m"][i_ob] = y_x
-                ob["disp_applied_m3"][i_ob] = disp_cmd
+                disp_cmd = sample.run(k // ctl_every, k * dt)
             if progress is not None and k % report_every == 0:
                 progress(k / n_steps)
             if k % tf_every == 0:
@@ -488,7 +444,7 @@ def simulate_machines(
                 tf_pos[i_tf] = d.xpos[fleet.tf_body]
                 tf_quat[i_tf] = d.xquat[fleet.tf_body]
             nxt = next_event(k, n_steps, ctl_every, tf_every, n_transport)
-            o_cmd[:, k:nxt] = np.reshape(disp_cmd, (-1, 1))
+            o_cmd[:, k:nxt] = disp_cmd[:, None]
             applied = o_cmd[:, k - n_transport] if k >= n_transport else 0.0
             if native:
                 float_slots[:, nat.F_CMD] = applied
@@ -572,7 +528,7 @@ def simulate_machines(
             wall / N,
             observer=o,
         )
-        run.extra["controller"] = controllers[0].name
+        run.extra["controller"] = controller.name
         run.extra["energy_j"] = energy
         run.extra["circuit_state"] = logged[i, :, :N_STATES].copy()
         if plants[i]:

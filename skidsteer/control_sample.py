@@ -1,0 +1,320 @@
+"""The 5 ms control sample of every machine in one compiled call.
+
+Per machine, in order: the sensors read the circuit and the cylinder
+(:func:`~skidsteer.sensors.sensor_reading`); the controller plans the command for now and for
+the known future (the baseline's plan comes precomputed, :meth:`BaselineVelocityController.
+planned_rows`; the predictive one plans here, :func:`~skidsteer.control.predictive_plan`);
+the observer picks its model and advances (Eq. 19-23, the kernels of
+:func:`~observer.predictive.make_observer_kernels`) and predicts dp(k+n) of the plan
+(Eq. 20); the predictive controller governs the command on that prediction
+(:func:`~skidsteer.control.predictive_govern`) and the observer is told what is applied; the
+rejected futures (held and ramped input) are predicted for the score. Every function is the
+one the single-machine Python objects run, compiled by numba here: the same operations in the
+same order, so the same bits.
+
+:class:`ControlSample` holds the per-machine state and the run's recorded observer rows, and
+one :meth:`ControlSample.run` call does all machines: no Python per machine.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from hydraulics.circuit import DISP, P_A, P_B
+from observer.batched import BatchedObserver, pick_design
+from observer.predictive import COEF_B, make_observer_kernels
+from skidsteer import signals
+from skidsteer.control import (
+    PC_SCALE,
+    PC_STATE,
+    BaselineVelocityController,
+    PredictiveVelocityController,
+    predictive_govern,
+    predictive_plan,
+)
+from skidsteer.sensors import SensorArray, sensor_reading
+
+#: The observer-channel columns the sample writes, in the order of its ``rows`` argument.
+SAMPLE_COLUMNS = (
+    "t_s",
+    "dp_pred_pa",
+    "dp_pred_held_input_pa",
+    "dp_pred_ramped_input_pa",
+    "dp_hat_pa",
+    "load_force_hat_n",
+    "disp_meas_m3",
+    "p_a_meas_pa",
+    "p_b_meas_pa",
+    "dp_meas_pa",
+    "x_meas_m",
+    "disp_applied_m3",
+)
+(
+    _T,
+    _PRED,
+    _HELD,
+    _RAMPED,
+    _DP_HAT,
+    _LOAD,
+    _DISP,
+    _P_A,
+    _P_B,
+    _DP,
+    _X,
+    _APPLIED,
+) = range(len(SAMPLE_COLUMNS))
+
+
+def _source_hash() -> str:
+    """numba keys a cached function on its own code only; the functions it compiles live in
+    these files, so the cached sample carries their hash and recompiles when one changes."""
+    root = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256()
+    for name in (
+        "skidsteer/control_sample.py",
+        "skidsteer/control.py",
+        "skidsteer/sensors.py",
+        "observer/predictive.py",
+        "observer/batched.py",
+    ):
+        h.update((root / name).read_bytes())
+    return h.hexdigest()
+
+
+_step, _predict = make_observer_kernels(math.tanh, jit=njit(cache=False))
+_reading = njit(cache=False)(sensor_reading)
+_plan = njit(cache=False)(predictive_plan)
+_govern = njit(cache=False)(predictive_govern)
+_pick = pick_design
+
+
+def _make_sample(source_hash: str) -> Any:
+    def control_sample(
+        i,
+        t_s,
+        act,
+        act_index,
+        length,
+        lift,
+        retracted,
+        draws,
+        sensor_c,
+        predictive,
+        joy,
+        plan_now,
+        plan_future,
+        ref,
+        hist,
+        ctl,
+        ctl_c,
+        x,
+        integral,
+        load,
+        side,
+        design,
+        table,
+        gains,
+        schedule,
+        grid,
+        u_prev,
+        cmd,
+        ob,
+        rows,
+    ):
+        """Sample ``i`` (at ``t_s``) of every machine; see the module docstring. ``act``,
+        ``length``: MjData's act and actuator_length, read at ``act_index`` (state, machine)
+        and ``lift``; ``cmd`` (N,) receives the command to apply; ``ob[rows[c], i]`` each
+        recorded column c of :data:`SAMPLE_COLUMNS`."""
+        if len(source_hash) == 0:  # never: the hash is in the closure for the cache key
+            return
+        n_machines = x.shape[1]
+        n_future = plan_future.shape[2]
+        noisy = sensor_c[0] != 0.0
+        n_ref = ref.shape[1]
+        d = hist.shape[1]
+        shared_plan = plan_now.shape[1] == 1
+        shared_joy = joy.shape[0] == 1
+        queued = np.empty(n_ref)
+        base = np.empty(n_ref + 1)
+        seq = np.empty(n_ref + 2 + 2 * d)
+        planned_all = np.empty(n_ref + 1)
+        future = np.empty(n_future)
+        held = np.empty(n_future)
+        ramp = np.empty(n_future)
+        f_c, v_c, coulomb = gains[5], gains[6], gains[7]
+        for m in range(n_machines):
+            # -- the sensors
+            n0 = n1 = n2 = n3 = 0.0
+            if noisy:
+                n0, n1, n2, n3 = draws[m, i, 0], draws[m, i, 1], draws[m, i, 2], draws[m, i, 3]
+            y0, y1, y2, y_x = _reading(
+                act[act_index[DISP, m]],
+                act[act_index[P_A, m]],
+                act[act_index[P_B, m]],
+                length[lift[m]] - retracted,
+                n0,
+                n1,
+                n2,
+                n3,
+                sensor_c,
+            )
+            # -- the plan: now, and the known future the observer is told
+            if predictive:
+                u_read = joy[0 if shared_joy else m, i]
+                if n_ref:  # the reference delay line, all machines in step
+                    pos = i % n_ref
+                    u_delayed = ref[m, pos]
+                    ref[m, pos] = u_read
+                    for j in range(n_ref):
+                        queued[j] = ref[m, (pos + 1 + j) % n_ref]
+                else:
+                    u_delayed = u_read
+                _plan(
+                    u_delayed,
+                    queued,
+                    load[m],
+                    y2,
+                    ctl[m],
+                    hist[m],
+                    i % d if d else 0,
+                    ctl_c,
+                    base,
+                    seq,
+                    planned_all,
+                )
+                planned = planned_all[0]
+                for j in range(n_future):  # the queued plan, its last value held beyond it
+                    if j < n_ref:
+                        future[j] = planned_all[1 + j]
+                    elif n_ref:
+                        future[j] = planned_all[n_ref]
+                    else:
+                        future[j] = planned
+            else:
+                col = 0 if shared_plan else m
+                planned = plan_now[i, col]
+                for j in range(n_future):
+                    future[j] = plan_future[i, col, j]
+            # -- the observer: its model, one step, the prediction of the plan
+            if schedule.shape[0]:
+                design[m] = _pick(y_x, load[m], schedule, grid)
+            s = 0 if y1 - y2 >= 0.0 else 1
+            side[m] = s
+            kk = table[s, design[m]]
+            x0, x1, x2, x3, integral[m], load[m] = _step(
+                x[0, m], x[1, m], x[2, m], x[3, m], integral[m], y0, y1, y2, planned, kk, gains
+            )
+            coul = f_c * math.tanh(x1 / v_c) if coulomb else 0.0
+            pred = _predict(x0, x1, x2, x3, future, load[m] + coul, kk)
+            # -- the command: governed on the prediction, the observer told what is applied
+            dp_meas = y1 - y2
+            applied = planned
+            if predictive:
+                applied = _govern(planned, dp_meas, pred, ctl[m], ctl_c)
+                if applied != planned:
+                    delta = applied - planned
+                    x0 = x0 + kk[COEF_B] * delta
+                    x1 = x1 + kk[COEF_B + 2] * delta
+                    x2 = x2 + kk[COEF_B + 4] * delta
+                    x3 = x3 + kk[COEF_B + 6] * delta
+            x[0, m] = x0
+            x[1, m] = x1
+            x[2, m] = x2
+            x[3, m] = x3
+            # -- the rejected futures, from the estimate as the next sample starts from it
+            step_u = applied - u_prev[m]
+            for j in range(n_future):
+                held[j] = applied
+                ramp[j] = applied + step_u * float(j + 1)
+            coul = f_c * math.tanh(x1 / v_c) if coulomb else 0.0
+            total = load[m] + coul
+            ob[rows[_HELD], i, m] = _predict(x0, x1, x2, x3, held, total, kk)
+            ob[rows[_RAMPED], i, m] = _predict(x0, x1, x2, x3, ramp, total, kk)
+            u_prev[m] = applied
+            cmd[m] = applied
+            ob[rows[_T], i, m] = t_s
+            ob[rows[_PRED], i, m] = pred
+            ob[rows[_DP_HAT], i, m] = x2 - x3
+            ob[rows[_LOAD], i, m] = load[m]
+            ob[rows[_DISP], i, m] = y0
+            ob[rows[_P_A], i, m] = y1
+            ob[rows[_P_B], i, m] = y2
+            ob[rows[_DP], i, m] = dp_meas
+            ob[rows[_X], i, m] = y_x
+            ob[rows[_APPLIED], i, m] = applied
+
+    try:
+        # nogil: fleets on threads run their samples side by side
+        return njit(cache=True, nogil=True)(control_sample)
+    except RuntimeError:  # no writable cache directory: compiled each process
+        return njit(cache=False, nogil=True)(control_sample)
+
+
+_control_sample = _make_sample(_source_hash())
+
+
+class ControlSample:
+    """The control sample of ``N`` machines over a run of ``n_samples`` samples, recording the
+    observer channel into ``ob`` (one (n_samples, N) block per signal of
+    ``signals.names("observer")``). ``act`` and ``length`` are MjData's act and
+    actuator_length (views, read in place at every sample); machine i's circuit state j is
+    ``act[act_index[j, i]]`` and its cylinder length ``length[lift[i]]``."""
+
+    def __init__(
+        self,
+        controller: BaselineVelocityController,
+        observer: BatchedObserver,
+        sensors: SensorArray,
+        joystick: np.ndarray,
+        n_ref: int,
+        ob: np.ndarray,
+        plant: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float],
+    ) -> None:
+        n_machines, n_future = observer.n_machines, observer.n - 1
+        self.observer = observer
+        self.sensors = sensors
+        self.plant = plant
+        self.predictive = isinstance(controller, PredictiveVelocityController)
+        # the joystick as the controller reads it at each sample: (1 or N, n_samples)
+        joy = np.atleast_2d(sensors.joystick(slice(None), joystick))
+        if self.predictive:
+            joy = np.ascontiguousarray(joy)
+            plan_now, plan_future = np.zeros((0, 1)), np.zeros((0, 1, n_future))
+            d, ctl_c = controller.shaper_samples, controller.constants
+        else:
+            # the baseline's plan depends on the joystick alone: the whole run's, at once
+            plan_now, plan_future = controller.planned_rows(joy, n_ref, n_future)
+            joy, d, n_ref, ctl_c = np.zeros((1, 0)), 0, 0, (0.0,) * 20
+        ctl = np.zeros((n_machines, PC_STATE))
+        ctl[:, PC_SCALE] = 1.0
+        draws = sensors.draws if sensors.draws.shape[2] >= 4 else np.zeros((1, 1, 4))
+        self.cmd = np.zeros(n_machines)  # the command applied from this sample on
+        names = signals.names("observer")
+        rows = np.array([names.index(c) for c in SAMPLE_COLUMNS], dtype=np.intp)
+        act, act_index, length, lift, retracted_m = plant
+        o = observer
+        self._args = (
+            *(act, act_index, length, lift, retracted_m),
+            *(draws, np.array(sensors.constants())),
+            *(self.predictive, joy, plan_now, plan_future),
+            *(np.zeros((n_machines, n_ref)), np.zeros((n_machines, d)), ctl, np.array(ctl_c)),
+            *(o.x, o.integral, o.load, o.side, o.design, o.table, np.array(o.gains, dtype=float)),
+            *(o.schedule_table, o.grid),
+            *(np.zeros(n_machines), self.cmd, ob, rows),
+        )
+
+    def run(self, i: int, t_s: float) -> np.ndarray:
+        """Sample ``i`` at ``t_s`` of every machine; returns the commands to apply (N,)."""
+        if not self.observer.started:
+            act, act_index, length, lift, retracted_m = self.plant
+            s = act[act_index]
+            y = self.sensors.measure(i, s[DISP], s[P_A], s[P_B], length[lift] - retracted_m)
+            self.observer.start(*y[:3])
+        _control_sample(i, t_s, *self._args)
+        return self.cmd
