@@ -325,6 +325,24 @@ def observer_gains(hydraulics: HydraulicParams, params: ObserverParams) -> tuple
     )
 
 
+def input_correction(x0, x1, x2, x3, delta, k):
+    """x_hat(k+1) + B[:, 0] delta: the estimate when the input applied at k differs by
+    ``delta`` from the one the step was given (a governor changed it after the prediction).
+    ``k``: :func:`design_coefficients`. Plain floats; compiled as it is for the run loop."""
+    b = COEF_B  # B is 4 x 2, row-major: column 0 is the input V_d
+    return x0 + k[b] * delta, x1 + k[b + 2] * delta, x2 + k[b + 4] * delta, x3 + k[b + 6] * delta
+
+
+def rejected_futures(u_now, u_prev, held, ramped):
+    """Fill ``held`` with u_now and ``ramped`` with u_now + (u_now - u_prev) (j + 1): the
+    futures the paper rejects (the present input held, the last two extrapolated), which the
+    score predicts beside the known one."""
+    step_u = u_now - u_prev
+    for j in range(held.shape[0]):
+        held[j] = u_now
+        ramped[j] = u_now + step_u * float(j + 1)
+
+
 def make_observer_kernels(tanh, jit=None):
     """Eq. 19-23 as (observer_step, observer_predict) over ``tanh``, compiled by ``jit`` when
     given: one source for the streaming observer (Python floats) and the batch's compiled
@@ -531,6 +549,19 @@ class PredictiveObserver:
     @property
     def dp_hat_pa(self) -> float:
         return self._x[2] - self._x[3]
+
+    def apply_input(self, delta_m3: float) -> None:
+        """The input applied this sample differs from the one :meth:`update` was given by
+        ``delta_m3``: correct the estimate (:func:`input_correction`)."""
+        x0, x1, x2, x3 = self._x
+        self._x = list(input_correction(x0, x1, x2, x3, delta_m3, self._k))
+
+    def baselines(self, u_now: float, u_prev: float) -> tuple[float, float]:
+        """dp at k+n predicted for the rejected futures (:func:`rejected_futures`): the
+        present input held, and the last two extrapolated."""
+        held, ramped = np.empty(self.n - 1), np.empty(self.n - 1)
+        rejected_futures(u_now, u_prev, held, ramped)
+        return self.predict_floats(held.tolist()), self.predict_floats(ramped.tolist())
 
 
 def alarm(dp_now_pa: float, dp_pred_pa: float, margin_pa: float, arm_pa: float = 0.0) -> bool:

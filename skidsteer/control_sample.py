@@ -28,7 +28,7 @@ from numba import njit
 
 from hydraulics.circuit import DISP, P_A, P_B
 from observer.batched import BatchedObserver, pick_design
-from observer.predictive import COEF_B, make_observer_kernels
+from observer.predictive import input_correction, make_observer_kernels, rejected_futures
 from skidsteer import signals
 from skidsteer.control import (
     PC_SCALE,
@@ -92,6 +92,8 @@ _reading = njit(cache=False)(sensor_reading)
 _plan = njit(cache=False)(predictive_plan)
 _govern = njit(cache=False)(predictive_govern)
 _pick = pick_design
+_correct = njit(cache=False)(input_correction)
+_rejected = njit(cache=False)(rejected_futures)
 
 
 def _make_sample(source_hash: str) -> Any:
@@ -218,20 +220,13 @@ def _make_sample(source_hash: str) -> Any:
             if predictive:
                 applied = _govern(planned, dp_meas, pred, ctl[m], ctl_c)
                 if applied != planned:
-                    delta = applied - planned
-                    x0 = x0 + kk[COEF_B] * delta
-                    x1 = x1 + kk[COEF_B + 2] * delta
-                    x2 = x2 + kk[COEF_B + 4] * delta
-                    x3 = x3 + kk[COEF_B + 6] * delta
+                    x0, x1, x2, x3 = _correct(x0, x1, x2, x3, applied - planned, kk)
             x[0, m] = x0
             x[1, m] = x1
             x[2, m] = x2
             x[3, m] = x3
             # -- the rejected futures, from the estimate as the next sample starts from it
-            step_u = applied - u_prev[m]
-            for j in range(n_future):
-                held[j] = applied
-                ramp[j] = applied + step_u * float(j + 1)
+            _rejected(applied, u_prev[m], held, ramp)
             coul = f_c * math.tanh(x1 / v_c) if coulomb else 0.0
             total = load[m] + coul
             ob[rows[_HELD], i, m] = _predict(x0, x1, x2, x3, held, total, kk)
@@ -304,7 +299,7 @@ class ControlSample:
             *(draws, np.array(sensors.constants())),
             *(self.predictive, joy, plan_now, plan_future),
             *(np.zeros((n_machines, n_ref)), np.zeros((n_machines, d)), ctl, np.array(ctl_c)),
-            *(o.x, o.integral, o.load, o.side, o.design, o.table, np.array(o.gains, dtype=float)),
+            *(o.x, o.integral, o.load, o.side, o.design, o.table, o.gains),
             *(o.schedule_table, o.grid),
             *(np.zeros(n_machines), self.cmd, ob, rows),
         )

@@ -10,9 +10,8 @@ is the fleet of one; :func:`skidsteer.batch.simulate_batch` runs many, and each 
 the one :func:`simulate` returns, bit for bit (see :class:`BatchEndStopWarning` for the one
 exception).
 
-The control sample is vectorised over machines: sensors and controllers are one object per
-machine where they hold state or noise, the observers one
-:class:`~observer.batched.BatchedObserver` (the streaming observer's kernels compiled).
+The control sample of every machine is one compiled call (:mod:`skidsteer.control_sample`:
+sensors, controller, observer, governor, baselines), so no Python runs per machine.
 """
 
 from __future__ import annotations

@@ -1,0 +1,141 @@
+"""The run loop's compiled control sample is the Python objects' sample, bit for bit.
+
+The loop runs sensors, controller, observer, governor and baselines of every machine in one
+numba call (skidsteer/control_sample.py). Here the same run is replayed sample by sample with
+the single-machine Python objects: the streaming PredictiveObserver, the controllers, the
+reference DelayLine and the sensor model, on the measurements the run recorded. Every
+recorded observer column must come out with the same bits, and the measurements must be the
+sensor model applied to the plant's truth at that sample.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from observer.predictive import PredictiveObserver
+from skidsteer.control import (
+    BaselineVelocityController,
+    DelayLine,
+    PredictiveVelocityController,
+    samples,
+)
+from skidsteer.sensors import SensorArray, sensor_overrides, sensor_reading
+from skidsteer.simulation import kinematic_schedule, simulate
+
+REALISTIC = sensor_overrides("realistic")
+
+CASES = {
+    "baseline, ideal sensors": ("lower-fast", 0.0, "baseline", {}),
+    "baseline, joystick noise": ("lower-fast", 0.0, "baseline", {"sensors.command_noise": 0.03}),
+    "predictive, realistic sensors": ("lower-fast", 100.0, "predictive", REALISTIC),
+    "predictive, scheduled, joystick noise, short reference delay": (
+        "lift-lower",
+        0.0,
+        "predictive",
+        {
+            **REALISTIC,
+            "observer.scheduled": 1,
+            "sensors.command_noise": 0.03,
+            "control.reference_delay_s": 0.02,
+            "predictive.dwell_s": 0.05,
+        },
+    ),
+}
+
+
+@pytest.fixture(scope="module", params=list(CASES))
+def case(request):
+    scenario, payload, controller, overrides = CASES[request.param]
+    return simulate(scenario, payload, overrides, seed=11, controller=controller)
+
+
+def _replay(run):
+    """The observer channel from the Python objects, on the run's recorded measurements."""
+    rp = run.params
+    o = run.observer
+    hp = rp.hydraulics
+    predictive = run.extra["controller"] == "predictive"
+    ctl = (
+        PredictiveVelocityController(hp, rp.control, rp.predictive)
+        if predictive
+        else BaselineVelocityController(hp, rp.control)
+    )
+    scheduled = rp.observer.scheduled
+    obs = PredictiveObserver(hp, rp.observer, kinematic_schedule() if scheduled else None)
+    n_ref = samples(rp.control.reference_delay_s, rp.control.period_s)
+    ref = DelayLine(n_ref)
+    ctl_every = samples(rp.control.period_s, rp.simulation.timestep_s)
+    n_obs = len(o["t_s"])
+    sensors = SensorArray(rp.sensors, [run.seed], n_obs)
+    joystick = run.boom["operator_cmd"][::ctl_every]
+    n = obs.n
+    out = {k: np.empty(n_obs) for k in ("dp_pred_pa", "held", "ramped", "dp_hat", "load", "cmd")}
+    u_prev = 0.0
+    for i in range(n_obs):
+        y0, y1, y2 = (float(o[k][i]) for k in ("disp_meas_m3", "p_a_meas_pa", "p_b_meas_pa"))
+        if i == 0:
+            obs.reset(np.array([y0, y1, y2]))
+        u_delayed = ref.push(float(np.ravel(sensors.joystick(i, joystick[i]))[0]))
+        planned, queued = ctl.plan_m3(u_delayed, ref.contents(), obs.load_hat_n, y2)
+        future = (queued + [queued[-1] if queued else planned] * n)[: n - 1]
+        x_m = float(o["x_meas_m"][i]) if scheduled else None
+        pred = obs.update_floats(y0, y1, y2, planned, future, x_m)
+        applied = planned
+        if predictive:
+            applied = ctl.govern_m3(planned, y1 - y2, pred)
+            if applied != planned:
+                obs.apply_input(applied - planned)
+        out["held"][i], out["ramped"][i] = obs.baselines(applied, u_prev)
+        u_prev = applied
+        out["dp_pred_pa"][i] = pred
+        out["dp_hat"][i] = obs.dp_hat_pa
+        out["load"][i] = obs.load_hat_n
+        out["cmd"][i] = applied
+    return out
+
+
+def test_the_compiled_sample_is_the_python_objects_sample(case):
+    o = case.observer
+    py = _replay(case)
+    for mine, theirs in (
+        ("dp_pred_pa", "dp_pred_pa"),
+        ("held", "dp_pred_held_input_pa"),
+        ("ramped", "dp_pred_ramped_input_pa"),
+        ("dp_hat", "dp_hat_pa"),
+        ("load", "load_force_hat_n"),
+        ("cmd", "disp_applied_m3"),
+    ):
+        np.testing.assert_array_equal(py[mine], o[theirs], err_msg=theirs)
+    # and the command the plant saw is that one, held over the sample
+    ctl_every = samples(case.params.control.period_s, case.params.simulation.timestep_s)
+    np.testing.assert_array_equal(case.boom["disp_cmd_m3"][::ctl_every], o["disp_applied_m3"])
+
+
+def test_the_sensors_read_the_plant_at_their_sample(case):
+    """y = the sensor model of the truth entering the sample's first step (V, p_A, p_B); the
+    position as MuJoCo last computed it, at the start of the step before (1 ms old)."""
+    rp = case.params
+    ctl_every = samples(rp.control.period_s, rp.simulation.timestep_s)
+    o, b = case.observer, case.boom
+    n_obs = len(o["t_s"])
+    k = np.arange(n_obs) * ctl_every
+    sensors = SensorArray(rp.sensors, [case.seed], n_obs)
+    n = sensors.draws[0] if sensors.noisy else np.zeros((n_obs, 4))
+    expected = sensor_reading(
+        b["disp_m3"][k],
+        b["p_a_pa"][k],
+        b["p_b_pa"][k],
+        b["x_m"][np.maximum(k - 1, 0)],
+        n[:, 0],
+        n[:, 1],
+        n[:, 2],
+        n[:, 3],
+        sensors.constants(),
+    )
+    for name, want in zip(("disp_meas_m3", "p_a_meas_pa", "p_b_meas_pa", "x_meas_m"), expected):
+        np.testing.assert_array_equal(o[name], want, err_msg=name)
+    np.testing.assert_array_equal(o["dp_meas_pa"], o["p_a_meas_pa"] - o["p_b_meas_pa"])
+    if sensors.noisy:  # the noise is there, and at the configured level
+        resid = o["p_a_meas_pa"] - b["p_a_pa"][k]
+        assert 0.8 < np.std(resid) / rp.sensors.pressure_noise_pa < 1.2
