@@ -12,10 +12,10 @@ finds it by the ``MjData`` and the actuator id it is called with, so one model m
 several circuits (a fleet of machines in :mod:`skidsteer.batch`). MuJoCo refuses to compile a
 model while act callbacks are installed, so compile first, then install.
 
-Two backends run the same step: ``native=False`` calls the Python kernels from Python
-callbacks (the readable reference); ``native=True`` installs the numba-compiled callback of
-:mod:`hydraulics.native`, which MuJoCo calls as C (bit-identical, several times faster). One
-backend at a time per process.
+Two backends run the same step (:func:`hydraulics.actuator_step.make_actuator_step`):
+``native=False`` calls it on Python floats from Python callbacks (the readable reference);
+``native=True`` installs the numba-compiled callback of :mod:`hydraulics.native`, which
+MuJoCo calls as C (bit-identical, several times faster). One backend at a time per process.
 
 Either backend can log each step from inside the callback (:meth:`HydraulicActuator.start_log`):
 the circuit state and any MjData values (probes) as MuJoCo saw them in that step, so that
@@ -32,6 +32,7 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
+from hydraulics.actuator_step import MAX_PROBES, make_actuator_step
 from hydraulics.circuit import (
     N_STATES,
     HydraulicParams,
@@ -39,6 +40,8 @@ from hydraulics.circuit import (
     step_constants,
     step_kernel,
 )
+
+_actuator_step = make_actuator_step(cylinder_force_kernel, step_kernel)
 
 
 def hydraulic_actuator_spec(spec: mujoco.MjSpec, actuator_names: Sequence[str]) -> None:
@@ -51,8 +54,6 @@ def hydraulic_actuator_spec(spec: mujoco.MjSpec, actuator_names: Sequence[str]) 
             act.dyntype = mujoco.mjtDyn.mjDYN_USER
             act.actdim = N_STATES
 
-
-MAX_PROBES = 16  # MjData values a step's log row can copy (the compiled slot has room for these)
 
 # id(MjData) -> {actuator id: the Python-backend actuator driving it}
 _REGISTRY: dict[int, dict[int, weakref.ref]] = {}
@@ -150,7 +151,7 @@ class HydraulicActuator:
         self._force_n = 0.0
         self._force_per_cylinder_n = 0.0
         self._n_cyl = len(ids)
-        self._last_time: float | None = None
+        self._last_time = math.nan  # of the last step (none yet)
         self._last_v = 0.0
         # Views into MjData (its buffers never move): the callback reads and writes through
         # these instead of asking the binding for a new array on every step.
@@ -302,33 +303,15 @@ class HydraulicActuator:
         x = float(self._length[i]) - self.retracted_length_m
         v = float(self._velocity[i])
         s0, s1, s2, s3, s4, s5 = self._act.tolist()
-        c = step_constants(self.params)  # cached per parameter object
-        self._force_n = cylinder_force_kernel(s1, s2, v, c)
-        self._force_per_cylinder_n = self._force_n / self._n_cyl
-        # The piston moves during the step: MuJoCo's semi-implicit Euler moves it by
-        # dt v(t + dt), so the circuit gets that velocity (extrapolated from the last step)
-        # and the mid-step position; the chambers' volumes then follow the piston's own
-        # (the oil balance closes with the multibody's positions, not just the circuit's).
         t = d.time
-        dt = self.dt_s
-        last = self._last_time
-        if last is not None and abs(t - last - dt) < 1e-12:
-            v_step = v + (v - self._last_v)
-        else:
-            v_step = v
-        self._last_time, self._last_v = t, v
-        x_mid = x + 0.5 * dt * v_step
-        n0, n1, n2, n3, n4, n5 = step_kernel(
-            s0, s1, s2, s3, s4, s5, float(self._disp_cmd_m3), x_mid, v_step, dt, c
+        force, per_cylinder, *rates = _actuator_step(
+            *(s0, s1, s2, s3, s4, s5),
+            *(float(self._disp_cmd_m3), x, v, t, self._last_time, self._last_v),
+            *(self.dt_s, float(self._n_cyl), step_constants(self.params)),  # cached per params
         )
-        # MuJoCo's Euler update act + dt * act_dot then lands on the step (to rounding).
-        ad = self._act_dot
-        ad[0] = (n0 - s0) / dt
-        ad[1] = (n1 - s1) / dt
-        ad[2] = (n2 - s2) / dt
-        ad[3] = (n3 - s3) / dt
-        ad[4] = (n4 - s4) / dt
-        ad[5] = (n5 - s5) / dt
+        self._force_n, self._force_per_cylinder_n = force, per_cylinder
+        self._last_time, self._last_v = t, v
+        self._act_dot[:] = rates
         log = self._log
         if log is not None and self._log_row < log.shape[0]:
             row = log[self._log_row]

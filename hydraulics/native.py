@@ -31,7 +31,7 @@ import numpy as np
 from numba import carray, cfunc, njit, types
 from numba.extending import intrinsic
 
-from hydraulics.actuator import MAX_PROBES
+from hydraulics.actuator_step import MAX_PROBES, make_actuator_step
 from hydraulics.circuit import (
     N_CONST,
     N_STATES,
@@ -228,6 +228,7 @@ _step_py, _force_py, _rhs_py = _make_kernels(
 # the cached callbacks below compile them in.
 step_kernel_native = _inline(_step_py)
 cylinder_force_kernel_native = _inline(_force_py)
+_actuator_step = make_actuator_step(cylinder_force_kernel_native, step_kernel_native, jit=_inline)
 
 
 @_jit
@@ -247,7 +248,8 @@ def _find(d_addr, actuator_id):
 
 @_inline
 def _advance(ia, fa, actuator_id):
-    """HydraulicActuator.advance, on the slot: the same steps in the same order."""
+    """HydraulicActuator.advance on the slot: the same actuator step (make_actuator_step),
+    MuJoCo's numbers read and written through their addresses."""
     s = _int_slot(ia)
     f = _float_slot(fa)
     if actuator_id != s[I_STATE_ID]:
@@ -258,28 +260,34 @@ def _advance(ia, fa, actuator_id):
     v = _load(s[I_VELOCITY])
     s0, s1, s2 = _load(act), _load(act + 8), _load(act + 16)
     s3, s4, s5 = _load(act + 24), _load(act + 32), _load(act + 40)
-    force = cylinder_force_kernel_native(s1, s2, v, c)
-    f[F_FORCE] = force
-    f[F_FORCE_PER_CYL] = force / f[F_N_CYL]
     t = _load(s[I_TIME])
-    dt = f[F_DT]
-    last = f[F_LAST_TIME]
-    if not math.isnan(last) and abs(t - last - dt) < 1e-12:
-        v_step = v + (v - f[F_LAST_V])
-    else:
-        v_step = v
+    force, per_cylinder, r0, r1, r2, r3, r4, r5 = _actuator_step(
+        s0,
+        s1,
+        s2,
+        s3,
+        s4,
+        s5,
+        f[F_CMD],
+        x,
+        v,
+        t,
+        f[F_LAST_TIME],
+        f[F_LAST_V],
+        f[F_DT],
+        f[F_N_CYL],
+        c,
+    )
+    f[F_FORCE] = force
+    f[F_FORCE_PER_CYL] = per_cylinder
     f[F_LAST_TIME] = t
     f[F_LAST_V] = v
-    x_mid = x + 0.5 * dt * v_step
-    n0, n1, n2, n3, n4, n5 = step_kernel_native(
-        s0, s1, s2, s3, s4, s5, f[F_CMD], x_mid, v_step, dt, c
-    )
-    _store(act_dot, (n0 - s0) / dt)
-    _store(act_dot + 8, (n1 - s1) / dt)
-    _store(act_dot + 16, (n2 - s2) / dt)
-    _store(act_dot + 24, (n3 - s3) / dt)
-    _store(act_dot + 32, (n4 - s4) / dt)
-    _store(act_dot + 40, (n5 - s5) / dt)
+    _store(act_dot, r0)
+    _store(act_dot + 8, r1)
+    _store(act_dot + 16, r2)
+    _store(act_dot + 24, r3)
+    _store(act_dot + 32, r4)
+    _store(act_dot + 40, r5)
     log = s[I_LOG]
     row = s[I_LOG_ROW]
     if log != 0 and row < s[I_LOG_ROWS]:

@@ -259,7 +259,8 @@ class ControlSample:
     observer channel into ``ob`` (one (n_samples, N) block per signal of
     ``signals.names("observer")``). ``act`` and ``length`` are MjData's act and
     actuator_length (views, read in place at every sample); machine i's circuit state j is
-    ``act[act_index[j, i]]`` and its cylinder length ``length[lift[i]]``."""
+    ``act[act_index[j, i]]`` and its cylinder length ``length[lift[i]]``. The commands go
+    to ``command_out`` (N,) if given (the compiled actuators' command slots: no copy)."""
 
     def __init__(
         self,
@@ -270,6 +271,7 @@ class ControlSample:
         n_ref: int,
         ob: np.ndarray,
         plant: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float],
+        command_out: np.ndarray | None = None,
     ) -> None:
         n_machines, n_future = observer.n_machines, observer.n - 1
         self.observer = observer
@@ -289,7 +291,8 @@ class ControlSample:
         ctl = np.zeros((n_machines, PC_STATE))
         ctl[:, PC_SCALE] = 1.0
         draws = sensors.draws if sensors.draws.shape[2] >= 4 else np.zeros((1, 1, 4))
-        self.cmd = np.zeros(n_machines)  # the command applied from this sample on
+        # the command applied from this sample on: where the actuators read it, if given
+        self.cmd = np.zeros(n_machines) if command_out is None else command_out
         names = signals.names("observer")
         rows = np.array([names.index(c) for c in SAMPLE_COLUMNS], dtype=np.intp)
         act, act_index, length, lift, retracted_m = plant

@@ -261,16 +261,14 @@ def run_params(
     return rp, ctl_every
 
 
-def next_event(k: int, n_steps: int, ctl_every: int, tf_every: int, n_transport: int) -> int:
-    """The first step after ``k`` at which Python must act: a control sample, a /tf sample,
-    the transport delay handing on a new command, or the end; MuJoCo runs the steps between
-    in one ``mj_step(nstep=...)``."""
-    return min(
-        n_steps,
-        (k // ctl_every + 1) * ctl_every,
-        (k // tf_every + 1) * tf_every,
-        n_transport + ((k - n_transport) // ctl_every + 1) * ctl_every,
-    )
+def event_steps(n_steps: int, ctl_every: int, tf_every: int, n_transport: int) -> list[int]:
+    """The steps at which Python must act, and the end: the control samples, the /tf samples,
+    the transport delay handing on each command; MuJoCo runs the steps between in one
+    ``mj_step(nstep=...)``."""
+    marks = [range(0, n_steps, ctl_every), range(0, n_steps, tf_every)]
+    if n_transport:
+        marks.append(range(n_transport, n_steps, ctl_every))
+    return sorted(set().union(*marks) | {n_steps})
 
 
 class BatchEndStopWarning(UserWarning):
@@ -403,6 +401,10 @@ def simulate_machines(
             ]
         )
     d.time = 0.0
+    n_transport = samples(rp.control.transport_delay_s, dt)  # D/A delay in plant steps
+    # Without a transport delay the sample writes the commands where the compiled actuators
+    # read them; otherwise the loop hands each on n_transport steps later.
+    direct = native and n_transport == 0
     sample = ControlSample(
         controller,
         obs,
@@ -411,11 +413,11 @@ def simulate_machines(
         n_ref,
         ob_rows,
         plant=(d.act, fleet.act_index, d.actuator_length, fleet.lift_ids[0], retracted),
+        command_out=float_slots[:, nat.F_CMD] if direct else None,
     )
-    o_cmd = np.zeros((N, n_steps))  # V_d per machine and step (held between control samples)
-    n_transport = samples(rp.control.transport_delay_s, dt)  # D/A delay in plant steps
+    issued = ob["disp_applied_m3"]  # (n_obs, N): the command of each sample
+    events = event_steps(n_steps, ctl_every, tf_every, n_transport)
     report_every = max(1, samples(1.0, dt) // ctl_every) * ctl_every  # a control sample
-    disp_cmd = np.zeros(N)
 
     installed: list[HydraulicActuator] = []
     wall0 = time.perf_counter()
@@ -427,11 +429,10 @@ def simulate_machines(
         logged = np.empty((N, n_steps, N_STATES + len(probes[0])))
         for act, pr, block in zip(actuators, probes, logged):
             act.start_log(n_steps, pr, out=block)
-        k = 0
         at_stop = False  # a limit constraint active at some event
-        while k < n_steps:
+        for k, nxt in zip(events[:-1], events[1:]):
             if k % ctl_every == 0:
-                disp_cmd = sample.run(k // ctl_every, k * dt)
+                sample.run(k // ctl_every, k * dt)
             if progress is not None and k % report_every == 0:
                 progress(k / n_steps)
             if k % tf_every == 0:
@@ -442,22 +443,23 @@ def simulate_machines(
                 mujoco.mj_kinematics(m, d)
                 tf_pos[i_tf] = d.xpos[fleet.tf_body]
                 tf_quat[i_tf] = d.xquat[fleet.tf_body]
-            nxt = next_event(k, n_steps, ctl_every, tf_every, n_transport)
-            o_cmd[:, k:nxt] = disp_cmd[:, None]
-            applied = o_cmd[:, k - n_transport] if k >= n_transport else 0.0
-            if native:
-                float_slots[:, nat.F_CMD] = applied
-            else:
-                for act, u in zip(actuators, np.broadcast_to(applied, (N,)).tolist()):
-                    act.disp_cmd_m3 = u
+            if not direct:
+                j = k - n_transport
+                applied = issued[j // ctl_every] if j >= 0 else np.zeros(N)
+                if native:
+                    float_slots[:, nat.F_CMD] = applied
+                else:
+                    for act, u in zip(actuators, applied.tolist()):
+                        act.disp_cmd_m3 = u
             mujoco.mj_step(m, d, nstep=nxt - k)
             at_stop = at_stop or d.nefc > 0
-            k = nxt
         rows = [act.stop_log() for act in actuators]
     finally:
         for act in installed:
             act.uninstall()
     wall = time.perf_counter() - wall0
+    # V_d as issued at each step: the sample's command, held until the next
+    o_cmd = np.repeat(issued.T, ctl_every, axis=1)[:, :n_steps]
     if any(r != n_steps for r in rows):
         raise RuntimeError(f"the actuators logged {min(rows)} of {n_steps} steps")
     if at_stop and N > 1:
