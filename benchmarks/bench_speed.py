@@ -117,11 +117,14 @@ def bare_step_us(payload_kg: float, steps: int, repeat: int) -> float:
 
 
 def coupled(payload_kg: float, repeat: int, native: float = 1.0):
+    """Loop time per plant step, the real-time factor, and the part of the step spent in
+    ``mj_step`` (MuJoCo with the circuit's callbacks) of the fastest run."""
     ov = {"simulation.native": native}
     runs = [simulate(SCENARIO, payload_kg=payload_kg, overrides=ov) for _ in range(repeat)]
-    wall = min(r.wall_s for r in runs)
-    n = runs[0].boom["t_s"].size
-    return wall / n * 1e6, runs[0].scenario.duration_s / wall
+    best = min(runs, key=lambda r: r.wall_s)
+    n = best.boom["t_s"].size
+    wall = best.wall_s
+    return wall / n * 1e6, best.scenario.duration_s / wall, best.extra["stepping_s"] / n * 1e6
 
 
 def circuit_step_us(repeat: int) -> tuple[float, float]:
@@ -248,8 +251,11 @@ def sweep_figures(n_payloads: int, workers: int):
         if hasattr(batch, "default_threads"):
             gc.collect()
             t0 = time.perf_counter()
-            batch.simulate_batch(sc, payloads, threads=1)
-            out["batch_1_thread_s"] = min(out["batch_1_thread_s"], time.perf_counter() - t0)
+            one = batch.simulate_batch(sc, payloads, threads=1)
+            t_one = time.perf_counter() - t0
+            if t_one < out["batch_1_thread_s"]:
+                out["batch_1_thread_s"] = t_one
+                out["batch_1_thread_stepping_s"] = sum(r.extra["stepping_s"] for r in one)
     if hasattr(batch, "default_threads"):
         out["threads"] = batch.default_threads(n_payloads)
         out["fleet_bare_s"] = fleet_bare_s(payloads, int(round(sc.duration_s / 1e-3)))
@@ -352,13 +358,25 @@ def main(argv: list[str] | None = None) -> int:
     coupled(0.0, 1)  # load the compiled callback (numba's cache) outside the timing
     for _ in range(args.repeat):
         bare = min(bare, bare_step_us(0.0, 3000, 3))
-        us, r = coupled(0.0, 1)
-        step_us, rtf = min(step_us, us), max(rtf, r)
-        us, r = coupled(0.0, 1, native=0.0)
+        us, r, in_step = coupled(0.0, 1)
+        if us < step_us:
+            step_us, stepping_us = us, in_step
+        rtf = max(rtf, r)
+        us, r, _ = coupled(0.0, 1, native=0.0)
         py_us, py_rtf = min(py_us, us), max(py_rtf, r)
     rows.append(("bare mj_step (Python loop)", f"{bare:.2f} us", ""))
     rows.append((f"coupled step ({SCENARIO}, 0 kg), whole loop", f"{step_us:.2f} us", ""))
-    rows.append(("1. coupled / bare", f"{step_us / bare:.1f} x", "<= 3 x"))
+    rows.append(("1. coupled / bare", f"{step_us / bare:.1f} x", "<= 1.5 x"))
+    rows.append(
+        (
+            "   of it in mj_step (MuJoCo + the compiled circuit)",
+            f"{stepping_us:.2f} us = {stepping_us / bare:.1f} x bare",
+            "",
+        )
+    )
+    rows.append(
+        ("   of it in Python (control sample, /tf, events)", f"{step_us - stepping_us:.2f} us", "")
+    )
     rows.append(("   real-time factor", f"{rtf:.1f} x real time", ""))
     rows.append(("   coupled, Python callbacks (simulation.native=0)", f"{py_us:.2f} us", ""))
     rows.append(("   Python callbacks / bare", f"{py_us / bare:.1f} x", ""))
@@ -394,6 +412,18 @@ def main(argv: list[str] | None = None) -> int:
                     (
                         f"   floor: MuJoCo alone, {n} machines, one thread",
                         f"{s['fleet_bare_s']:.2f} s",
+                        "",
+                    )
+                )
+                one, bare_fleet = s["batch_1_thread_s"], s["fleet_bare_s"]
+                rows.append(
+                    ("   floor / batch (one thread)", f"{100 * bare_fleet / one:.0f} %", ">= 75 %")
+                )
+                stepping = s["batch_1_thread_stepping_s"]
+                rows.append(
+                    (
+                        "   of the batch in mj_step (MuJoCo + 64 compiled circuits)",
+                        f"{stepping:.2f} s = {stepping / bare_fleet:.1f} x the floor",
                         "",
                     )
                 )

@@ -582,9 +582,9 @@ def _make_kernels(
         return r, r * (e * inv_k + gas / p_abs) / vol
 
     @jit
-    def valve(p, q, y, pl, r_line, r_l, c):
-        """The POCV from L into the line at p, piloted by q, its piston at y
-        (hydraulics.valves): oil into the line, the piston's rate, the oil it moves to L."""
+    def valve_body(p, y, pl, r_line, r_l, c):
+        """The POCV from L into the line at p, its piston at y (hydraulics.valves): the oil
+        into the line, and the pilot chamber pressure that balances the piston."""
         y_chk = (pl - p - c[_CRACK]) * c[_INV_SPAN]
         seat = c[_STOP] * (w * softplus(y * inv_w))
         spring = c[_SPAN] * (w * softplus((y - y_chk) * inv_w))
@@ -595,13 +595,26 @@ def _make_kernels(
         d = pl - p
         flow = opening * c[_KV] * d / sqrt(sqrt(d * d + c[_LAM2]))
         stops = c[_STOP] * (w * softplus((y - 1.0) * inv_w) - w * softplus((-c[_GAP] - y) * inv_w))
-        dpx = q - (pl + (contact + stops) * c[_INV_PILOT])
+        return flow * where(d >= 0.0, r_l, r_line), pl + (contact + stops) * c[_INV_PILOT]
+
+    @jit
+    def valve_pilot(body, q, c):
+        """The valve with its body and pilot pressure q: (oil into the line, the piston's
+        rate, the oil the piston moves to L)."""
+        flow, balance = body
+        dpx = q - balance
         drain = -maximum(-dpx, 0.0)  # the free-flow check passes draining flow only
         rate = (
             c[_G_ORIFICE] * (dpx / sqrt(sqrt(dpx * dpx + c[_LAM2])))
             + c[_G_CHECK] * (drain / sqrt(sqrt(drain * drain + c[_LAM2])))
         ) * c[_INV_VX]
-        return flow * where(d >= 0.0, r_l, r_line), rate, c[_VX] * rate
+        return flow, rate, c[_VX] * rate
+
+    @jit
+    def valve(p, q, y, pl, r_line, r_l, c):
+        """The POCV from L into the line at p, piloted by q, its piston at y
+        (hydraulics.valves): oil into the line, the piston's rate, the oil it moves to L."""
+        return valve_pilot(valve_body(p, y, pl, r_line, r_l, c), q, c)
 
     @jit
     def network(V, pa, pb, pl, ra, rb, rl, valve_a, valve_b, c):
@@ -748,19 +761,44 @@ def _make_kernels(
         rb, drb = density(pb, c)
         rl, _ = density(pl, c)
         ml, dml = charge_oil(pl, c)
-        val_a = valve(pa, pb, ya, pl, ra, rl, c)
-        val_b = valve(pb, pa, yb, pl, rb, rl, c)
+        body_a = valve_body(pa, ya, pl, ra, rl, c)
+        body_b = valve_body(pb, yb, pl, rb, rl, c)
+        val_a = valve_pilot(body_a, pb, c)
+        val_b = valve_pilot(body_b, pa, c)
         g = network(V, pa, pb, pl, ra, rb, rl, val_a, val_b, c)
         gv = network(V + e0, pa, pb, pl, ra, rb, rl, val_a, val_b, c)
         pa_, pb_, pl_ = pa + e1, pb + e2, pl + e3
         ra_, _ = density(pa_, c)
         rb_, _ = density(pb_, c)
         rl_, _ = density(pl_, c)
+        # a valve's body does not see its pilot pressure: the other side's column reuses it
         cols = (
             network(V, pa, pb, pl, ra, rb, rl, valve(pa, pb, ya + e4, pl, ra, rl, c), val_b, c),
             network(V, pa, pb, pl, ra, rb, rl, val_a, valve(pb, pa, yb + e5, pl, rb, rl, c), c),
-            network_at(V, pa_, pb, pl, ya, yb, ra_, rb, rl, c),
-            network_at(V, pa, pb_, pl, ya, yb, ra, rb_, rl, c),
+            network(
+                V,
+                pa_,
+                pb,
+                pl,
+                ra_,
+                rb,
+                rl,
+                valve(pa_, pb, ya, pl, ra_, rl, c),
+                valve_pilot(body_b, pa_, c),
+                c,
+            ),
+            network(
+                V,
+                pa,
+                pb_,
+                pl,
+                ra,
+                rb_,
+                rl,
+                valve_pilot(body_a, pb_, c),
+                valve(pb_, pa, yb, pl, rb_, rl, c),
+                c,
+            ),
             network_at(V, pa, pb, pl_, ya, yb, ra, rb, rl_, c),
         )
         vol_a, vol_b = volumes(x, c)

@@ -430,6 +430,7 @@ def simulate_machines(
         for act, pr, block in zip(actuators, probes, logged):
             act.start_log(n_steps, pr, out=block)
         at_stop = False  # a limit constraint active at some event
+        stepping = 0.0  # of the wall time, in mj_step (MuJoCo and the circuits' callbacks)
         for k, nxt in zip(events[:-1], events[1:]):
             if k % ctl_every == 0:
                 sample.run(k // ctl_every, k * dt)
@@ -451,7 +452,9 @@ def simulate_machines(
                 else:
                     for act, u in zip(actuators, applied.tolist()):
                         act.disp_cmd_m3 = u
+            t_step = time.perf_counter()
             mujoco.mj_step(m, d, nstep=nxt - k)
+            stepping += time.perf_counter() - t_step
             at_stop = at_stop or d.nefc > 0
         rows = [act.stop_log() for act in actuators]
     finally:
@@ -531,6 +534,7 @@ def simulate_machines(
         )
         run.extra["controller"] = controller.name
         run.extra["energy_j"] = energy
+        run.extra["stepping_s"] = stepping / N  # this run's share, as wall_s
         run.extra["circuit_state"] = logged[i, :, :N_STATES].copy()
         if plants[i]:
             run.extra["plant_overrides"] = dict(plant_keys[i])
