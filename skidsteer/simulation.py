@@ -17,11 +17,13 @@ sensors, controller, observer, governor, baselines), so no Python runs per machi
 from __future__ import annotations
 
 import dataclasses
+import heapq
+import itertools
 import math
 import numbers
 import time
 import warnings
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -261,14 +263,19 @@ def run_params(
     return rp, ctl_every
 
 
-def event_steps(n_steps: int, ctl_every: int, tf_every: int, n_transport: int) -> list[int]:
-    """The steps at which Python must act, and the end: the control samples, the /tf samples,
-    the transport delay handing on each command; MuJoCo runs the steps between in one
-    ``mj_step(nstep=...)``."""
+def event_steps(n_steps: int, ctl_every: int, tf_every: int, n_transport: int) -> Iterator[int]:
+    """The steps at which Python must act, in order, and then the end: the control samples,
+    the /tf samples, the transport delay handing on each command; MuJoCo runs the steps
+    between in one ``mj_step(nstep=...)``. Generated as the loop goes (a long run's list
+    would hold millions)."""
     marks = [range(0, n_steps, ctl_every), range(0, n_steps, tf_every)]
     if n_transport:
         marks.append(range(n_transport, n_steps, ctl_every))
-    return sorted(set().union(*marks) | {n_steps})
+    last = -1
+    for k in heapq.merge(*marks, (n_steps,)):
+        if k != last:
+            yield k
+            last = k
 
 
 class BatchEndStopWarning(UserWarning):
@@ -431,7 +438,7 @@ def simulate_machines(
             act.start_log(n_steps, pr, out=block)
         at_stop = False  # a limit constraint active at some event
         stepping = 0.0  # of the wall time, in mj_step (MuJoCo and the circuits' callbacks)
-        for k, nxt in zip(events[:-1], events[1:]):
+        for k, nxt in itertools.pairwise(events):
             if k % ctl_every == 0:
                 sample.run(k // ctl_every, k * dt)
             if progress is not None and k % report_every == 0:

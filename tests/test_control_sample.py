@@ -139,3 +139,17 @@ def test_the_sensors_read_the_plant_at_their_sample(case):
     if sensors.noisy:  # the noise is there, and at the configured level
         resid = o["p_a_meas_pa"] - b["p_a_pa"][k]
         assert 0.8 < np.std(resid) / rp.sensors.pressure_noise_pa < 1.2
+
+
+@pytest.mark.parametrize("n_transport", [0, 3, 5, 12])
+def test_the_loop_stops_at_every_event_and_only_there(n_transport):
+    """Control samples every 5 steps, /tf every 20, the transport delay handing each command
+    on n_transport steps after its sample; strictly increasing, ending at the run's end."""
+    from skidsteer.simulation import event_steps
+
+    n_steps = 1003
+    events = list(event_steps(n_steps, 5, 20, n_transport))
+    wanted = set(range(0, n_steps, 5)) | set(range(0, n_steps, 20)) | {n_steps}
+    if n_transport:
+        wanted |= set(range(n_transport, n_steps, 5))
+    assert events == sorted(wanted)
