@@ -287,7 +287,7 @@ class ControlSample:
         else:
             # the baseline's plan depends on the joystick alone: the whole run's, at once
             plan_now, plan_future = controller.planned_rows(joy, n_ref, n_future)
-            joy, d, n_ref, ctl_c = np.zeros((1, 0)), 0, 0, (0.0,) * 20
+            joy, d, n_ref, ctl_c = np.zeros((1, 0)), 0, 0, ()  # none read
         ctl = np.zeros((n_machines, PC_STATE))
         ctl[:, PC_SCALE] = 1.0
         draws = sensors.draws if sensors.draws.shape[2] >= 4 else np.zeros((1, 1, 4))
