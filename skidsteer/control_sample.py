@@ -82,6 +82,7 @@ def _source_hash() -> str:
         "skidsteer/sensors.py",
         "observer/predictive.py",
         "observer/batched.py",
+        "hydraulics/circuit.py",  # the state indices it reads
     ):
         h.update((root / name).read_bytes())
     return h.hexdigest()
