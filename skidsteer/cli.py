@@ -10,6 +10,7 @@ import argparse
 import contextlib
 import json
 import math
+import os
 import re
 import sys
 from collections.abc import Iterator, Sequence
@@ -682,6 +683,8 @@ def cmd_export(args: argparse.Namespace) -> int:
     if not path.is_file():
         raise UsageError(f"recording {str(path)!r} does not exist")
     stem = Path(args.out) if args.out else path.with_suffix("")
+    if args.out and (args.out.endswith(("/", os.sep)) or stem.is_dir()):
+        stem = stem / path.with_suffix("").name  # into the directory, named after the file
     _check_output(
         stem,
         "--out",
@@ -1321,7 +1324,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--out",
         default=None,
         metavar="STEM",
-        help="writes STEM.boom.csv (1 kHz) and STEM.observer.csv (default: next to the file)",
+        help="writes STEM.boom.csv (1 kHz) and STEM.observer.csv (default: next to the file; a "
+        "directory, or a name ending in /: into it, named after the recording)",
     )
     s.set_defaults(func=cmd_export)
 

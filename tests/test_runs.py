@@ -296,6 +296,24 @@ def test_cli_export_csv_equals_the_run(tmp_path):
     assert not list(tmp_path.glob("*.partial"))
 
 
+@pytest.mark.parametrize("out", ["csv/", "csv"])
+def test_cli_export_into_a_directory(tmp_path, out):
+    """`--out DIR/` (or an existing DIR) writes DIR/NAME.boom.csv, named after the recording;
+    a directory that does not exist is refused, nothing written."""
+    rec = tmp_path / "h.mcap"
+    assert _cli("run", "hold", "--out", str(rec)).returncode == 0
+    (tmp_path / "csv").mkdir()
+    res = _cli("export", str(rec), "--out", str(tmp_path / out))
+    assert res.returncode == 0, res.stderr
+    assert sorted(p.name for p in (tmp_path / "csv").iterdir()) == [
+        "h.boom.csv",
+        "h.observer.csv",
+    ]
+    res = _cli("export", str(rec), "--out", str(tmp_path / "absent") + "/")
+    assert res.returncode == 2 and "does not exist" in res.stderr
+    assert not (tmp_path / "absent").exists()
+
+
 @pytest.mark.parametrize("name", ["../../evil", "/tmp/abs_evil", "a.b", "", "x" * 65, "sp ace"])
 def test_scenario_names_are_names(tmp_path, name):
     """A scenario file's name becomes the recording's file name: letters, digits, - and _."""
