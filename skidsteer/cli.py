@@ -666,11 +666,10 @@ def cmd_view(args: argparse.Namespace) -> int:
         _check_output(out, "--save", ".rrd")
     _check_recording(path)
     try:
-        saved = recording_to_rerun(path, rrd_path=args.save, spawn=args.save is None)
+        with _naming(Path(args.save) if args.save is not None else path):
+            saved = recording_to_rerun(path, rrd_path=args.save, spawn=args.save is None)
     except (NoDisplayError, ValueError) as exc:
         raise UsageError(str(exc)) from None
-    except RuntimeError as exc:  # Rerun's file writer stopping (a full disk): one line
-        raise UsageError(f"--save {args.save!r}: the Rerun file writer failed ({exc})") from None
     if saved is not None:
         print(saved)
     return 0

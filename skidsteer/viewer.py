@@ -60,6 +60,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from skidsteer import signals
+from skidsteer.atomic import atomic_target
 from skidsteer.recording import Recording, read_recording
 
 __all__ = [
@@ -773,7 +774,8 @@ def recording_to_rerun(
 ) -> Path | None:
     """Convert the MCAP recording ``mcap_path`` to Rerun; return the ``.rrd`` path or None.
 
-    ``rrd_path``: save there (headless; written as ``NAME.partial`` and renamed when complete).
+    ``rrd_path``: save there (headless; written under a temporary name and renamed when
+    complete).
     ``spawn``: open a native viewer and stream to it (needs a display). Both may be given.
     Raises ValueError if neither is, :class:`NoDisplayError` for ``spawn`` without a display.
     """
@@ -791,31 +793,36 @@ def recording_to_rerun(
     recording = read_recording(mcap_path)
     meta = _metadata_values(recording.metadata)
     blueprint = build_blueprint(_title(meta))
-    stream = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
 
-    final = Path(rrd_path) if rrd_path is not None else None
-    partial = final.with_name(final.name + ".partial") if final is not None else None
-    sinks: list[Any] = []
-    if partial is not None:
-        sinks.append(rr.FileSink(str(partial)))
-    try:
-        if spawn:
-            stream.spawn(connect=False)
-            sinks.append(rr.GrpcSink())
-        stream.set_sinks(*sinks, default_blueprint=blueprint)
+    def convert(stream: rr.RecordingStream) -> None:
         stream.send_recording_name(_title(meta))
         props = {k: v if isinstance(v, str) else json.dumps(v) for k, v in meta.items()}
         if props:
             stream.send_property("scenario", rr.AnyValues(**props))
         log_recording(stream, recording, source_path=str(mcap_path))
-        stream.flush()
-        stream.disconnect()
-        if final is not None and partial is not None:
-            os.replace(partial, final)
-    except BaseException:
-        if partial is not None:
-            partial.unlink(missing_ok=True)
-        raise
+
+    if spawn:
+        live = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
+        live.spawn(connect=False)
+        live.set_sinks(rr.GrpcSink(), default_blueprint=blueprint)
+        convert(live)
+        live.flush()
+        live.disconnect()
+    if rrd_path is None:
+        return None
+    # Encoded in memory and written by this process: Rerun's own file sink blocks for good
+    # when the disk is full at its first write, and leaves the file half-written.
+    stream = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
+    encoded = rr.binary_stream(recording=stream)
+    stream.send_blueprint(blueprint, make_active=False, make_default=True)
+    convert(stream)
+    data = encoded.read(flush=True) or b""
+    stream.disconnect()
+    final = Path(rrd_path)
+    with atomic_target(final) as partial, open(partial, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
     return final
 
 

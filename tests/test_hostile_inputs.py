@@ -532,11 +532,13 @@ def _cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str
 def test_a_full_disk_leaves_the_old_files_and_no_partial(
     small_fs: Any, tiny_recording: bytes, tmp_path: Path
 ) -> None:
-    """A 64 kB file system, nearly full: the run (340 kB), the export and the plot each fail
-    with exit 2 and one line saying there is no space, and where; the older files at their
-    targets are intact, and no .partial is left."""
+    """A 64 kB file system, nearly full: the run (340 kB), the export, the plot and the Rerun
+    file each fail with exit 2 and one line saying there is no space, and where; the older
+    files at their targets are intact, and no .partial is left (Rerun's own file sink blocked
+    for good here)."""
     full = small_fs("full", "size=64k")
-    old = {n: f"old {n}".encode() for n in ("x.mcap", "x.boom.csv", "x.observer.csv", "p.png")}
+    names = ("x.mcap", "x.boom.csv", "x.observer.csv", "p.png", "v.rrd")
+    old = {n: f"old {n}".encode() for n in names}
     for n, data in old.items():
         (full / n).write_bytes(data)
     (full / "filler").write_bytes(bytes(40 * 1024))
@@ -546,6 +548,7 @@ def test_a_full_disk_leaves_the_old_files_and_no_partial(
         ["run", "hold", "--out", str(full / "x.mcap")],
         ["export", str(rec), "--out", str(full / "x")],
         ["plot", str(rec), "--out", str(full / "p.png")],
+        ["view", str(rec), "--save", str(full / "v.rrd")],
     ):
         res = _cli(*args)
         assert res.returncode == 2, (args, res.stderr)
