@@ -6,7 +6,7 @@ alpha, n, V_max, the line and charge volumes, the seal's Coulomb force) are take
 five parameters are fitted:
 
 ============================  ===============================================================
-``bulk_modulus_pa``           effective K of Eq. 7-8 on the nominal volumes (sets C_HA, C_HB)
+``bulk_modulus_pa``           effective K of Eq. 7-8 (C_HA, C_HB on the nominal volumes)
 ``m_eq_kg``                   equivalent mass at the cylinder (Eq. 3-4), one value for the log
 ``c_v_n_s_m``                 viscous friction coefficient c_v (Eq. 3)
 ``tau_p_s``                   pump displacement time constant tau_p (Eq. 9)
@@ -15,10 +15,12 @@ five parameters are fitted:
 
 Method: output error over windows (multiple shooting). The log is cut into windows of
 ``window_s``; in each the discretised model of the observer (Eq. 17, ZOH, with the low side on
-the charge line chosen by the sign of the measured dp, as :mod:`observer.predictive` does) is
-simulated from the measured input u = V_d alone, from a fitted initial state, and its outputs
-(V, p_A, p_B and the cylinder position x, the integral of v) are compared with the measured
-ones. The load force is an estimated disturbance, one constant per window (Eq. 15). The fit is
+the charge line chosen by the sign of the measured dp, as :mod:`observer.predictive` does, and
+C_HA, C_HB of Eq. 7-8 at the window's mean measured piston position instead of mid-stroke, so
+that K is the oil's and holds over the whole stroke) is simulated from the measured input
+u = V_d alone, from a fitted initial state, and its outputs (V, p_A, p_B and the cylinder
+position x, the integral of v) are compared with the measured ones. The load force is an
+estimated disturbance, one constant per window (Eq. 15). The fit is
 ``scipy.optimize.least_squares`` on the residuals weighted by the sensors' noise:
 
 .. math::
@@ -301,8 +303,8 @@ def _simulate_kernel(x0, load, u, side_b, a_b, b_b, a_a, b_a, f_c, v_c, out):
             out[w, k, 3] = x[4]
             u0 = u[w, k]
             u1 = load[w] + f_c * math.tanh(x[1] / v_c)
-            a = a_b if side_b[w, k] else a_a
-            b = b_b if side_b[w, k] else b_a
+            a = a_b[w] if side_b[w, k] else a_a[w]
+            b = b_b[w] if side_b[w, k] else b_a[w]
             for i in range(5):
                 acc = b[i, 0] * u0 + b[i, 1] * u1
                 for j in range(5):
@@ -313,13 +315,13 @@ def _simulate_kernel(x0, load, u, side_b, a_b, b_b, a_a, b_a, f_c, v_c, out):
 
 
 def _expm_small(m: np.ndarray) -> np.ndarray:
-    """exp(m) of a small, well-scaled matrix: Taylor series to 14 terms after scaling by 2^-s
-    to a norm <= 1/4, then s squarings (truncation error below 1e-16 relative); some 50x
-    faster than scipy.linalg.expm's Pade path on 7 x 7 here."""
-    norm = float(np.max(np.sum(np.abs(m), axis=1)))
+    """exp(m) of small, well-scaled matrices (a stack, ``(..., n, n)``): Taylor series to 14
+    terms after scaling by 2^-s to a norm <= 1/4, then s squarings (truncation error below
+    1e-16 relative); some 50x faster than scipy.linalg.expm's Pade path on 7 x 7 here."""
+    norm = float(np.max(np.sum(np.abs(m), axis=-1)))
     s = max(0, int(math.ceil(math.log2(norm / 0.25)))) if norm > 0.25 else 0
     a = m / (2.0**s)
-    term = np.eye(m.shape[0])
+    term = np.broadcast_to(np.eye(m.shape[-1]), m.shape).copy()
     out = term.copy()
     for k in range(1, 15):
         term = term @ a / k
@@ -375,13 +377,20 @@ class _Problem:
         a_p = base.cylinder.piston_area_m2
         alpha = base.cylinder.area_ratio
         self.a_p, self.alpha, self.n = a_p, alpha, base.pump.speed_rev_s
-        k0 = base.bulk_modulus_pa
+        # C_HA, C_HB of Eq. 7-8 at each window's measured piston position, not at mid-stroke:
+        # a log that moves over part of the stroke then gives the oil's K, which the
+        # observer's mid-stroke capacitances (and any other position) take over unchanged.
+        cyl = base.cylinder
+        x_w = np.clip(np.mean(self.y[:, :, 3], axis=1), 0.0, cyl.stroke_m)
+        vol_a = cyl.line_volume_m3 + a_p * x_w
+        vol_b = cyl.line_volume_m3 + alpha * a_p * (cyl.stroke_m - x_w)
         lm0 = linear_model(base, default_guess(base, 1e4), None)
-        c_a0, c_b0 = lm0.c_ha_m3_pa, lm0.c_hb_m3_pa
         self.volumes = []
         for side in ("b", "a"):
             lm = linear_model(base, default_guess(base, 1e4), side)
-            self.volumes.append((c_a0 * k0, c_b0 * k0, lm.c_ha_m3_pa - c_a0, lm.c_hb_m3_pa - c_b0))
+            self.volumes.append(
+                (vol_a, vol_b, lm.c_ha_m3_pa - lm0.c_ha_m3_pa, lm.c_hb_m3_pa - lm0.c_hb_m3_pa)
+            )
         v_max = base.pump.displacement_max_m3
         self.expm_scale = np.array([v_max, 0.2, 1e7, 1e7, 0.1, v_max, 1e4])
         self.f_template = np.zeros((7, 7))
@@ -406,35 +415,33 @@ class _Problem:
         return np.concatenate([g, (nuis / self.nscale).ravel()])
 
     def matrices(self, values: Mapping[str, float]) -> tuple[np.ndarray, ...]:
-        """(A, B) of side B and of side A on the charge line (Eq. 13-15, 17), as
-        :func:`linear_model` builds them; the volumes come from ``self.volumes`` (computed
-        once: C = volume / K; the charge line's share, gas-dominated, is held at the
-        specification's K, which changes it by under 0.5 % for K +-50 %)."""
+        """(A, B) per window of side B and of side A on the charge line (Eq. 13-15, 17), as
+        :func:`linear_model` builds them but with C = volume(x_w) / K at the window's
+        position x_w (Eq. 7-8); the charge line's share, gas-dominated, is held at the
+        specification's K, which changes it by under 0.5 % for K +-50 %. Each (windows, 5, 5)
+        and (windows, 5, 2)."""
         k = values["bulk_modulus_pa"]
+        m, c_v = values["m_eq_kg"], values["c_v_n_s_m"]
+        k_li, tau = values["k_li_m3_s_pa"], values["tau_p_s"]
+        a_p, alpha, n = self.a_p, self.alpha, self.n
         out = []
         for vol_a, vol_b, c_l_a, c_l_b in self.volumes:
-            f = self.f_template.copy()
-            m, c_v, k_li, tau = (
-                values["m_eq_kg"],
-                values["c_v_n_s_m"],
-                values["k_li_m3_s_pa"],
-                values["tau_p_s"],
-            )
             c_a, c_b = vol_a / k + c_l_a, vol_b / k + c_l_b
-            a_p, alpha, n = self.a_p, self.alpha, self.n
-            f[0, 0] = -1.0 / tau
-            f[1, 1], f[1, 2], f[1, 3] = -c_v / m, a_p / m, -alpha * a_p / m
-            f[2, 0], f[2, 1], f[2, 2], f[2, 3] = n / c_a, -a_p / c_a, -k_li / c_a, k_li / c_a
-            f[3, 0], f[3, 1] = -alpha * n / c_b, alpha * a_p / c_b
-            f[3, 2], f[3, 3] = k_li / c_b, -k_li / c_b
-            f[0, 5] = 1.0 / tau
-            f[1, 6] = -1.0 / m
+            f = np.broadcast_to(self.f_template, (self.nw, 7, 7)).copy()
+            f[:, 0, 0] = -1.0 / tau
+            f[:, 1, 1], f[:, 1, 2], f[:, 1, 3] = -c_v / m, a_p / m, -alpha * a_p / m
+            f[:, 2, 0], f[:, 2, 1] = n / c_a, -a_p / c_a
+            f[:, 2, 2], f[:, 2, 3] = -k_li / c_a, k_li / c_a
+            f[:, 3, 0], f[:, 3, 1] = -alpha * n / c_b, alpha * a_p / c_b
+            f[:, 3, 2], f[:, 3, 3] = k_li / c_b, -k_li / c_b
+            f[:, 0, 5] = 1.0 / tau
+            f[:, 1, 6] = -1.0 / m
             # expm in scaled units (V_max, 0.2 m/s, 100 bar, 0.1 m; V_max, 10 kN): the raw
             # matrix spans 1e10 and scipy's scaling-and-squaring then costs 50x more.
             s = self.expm_scale
             e = _expm_small((f / s[:, None]) * s[None, :] * self.T)
             e = (e * s[:, None]) / s[None, :]
-            out += [np.ascontiguousarray(e[:5, :5]), np.ascontiguousarray(e[:5, 5:7])]
+            out += [np.ascontiguousarray(e[:, :5, :5]), np.ascontiguousarray(e[:, :5, 5:7])]
         return tuple(out)
 
     def simulate(self, values: Mapping[str, float], nuis: np.ndarray) -> np.ndarray:

@@ -162,15 +162,20 @@ def import_run(run: Any, workdir: Path, name: str):
 
 def hidden_values(plant: HiddenPlant, run: Any, model: IdentifiedModel) -> dict[str, float]:
     """The plant's truth in the model's terms. K: the bulk modulus that, on the model's
-    nominal mid-stroke volume (Eq. 7-8), gives the plant's mean cap-side stiffness 1/C_HA over
-    the log's positions (the model has one C_HA; the truth's varies with the piston and its
-    line volume); m_eq: the truth's mean over the log; c_v, tau_p, K_Li: the plant's."""
+    nominal volumes of Eq. 7-8 at the log's piston positions (the fit's volumes), gives the
+    plant's mean cap-side stiffness K_eff(p_A) / V_A over the log (the truth's chamber
+    volumes, its line volume and dead volume, and the oil's entrained air at p_A); m_eq: the
+    truth's mean over the log; c_v, tau_p, K_Li: the plant's."""
+    from hydraulics.fluid import effective_bulk_modulus
+
     rp = RunParams()
     plant_h = rp.with_overrides(plant.overrides()).hydraulics
     nominal = rp.hydraulics.cylinder
-    v_mid = nominal.line_volume_m3 + nominal.piston_area_m2 * nominal.stroke_m / 2.0
-    vol_a, _ = chamber_volumes(np.asarray(run.boom["x_m"]), plant_h.cylinder)
-    k_eff = plant_h.bulk_modulus_pa * v_mid * float(np.mean(1.0 / np.asarray(vol_a)))
+    x = np.asarray(run.boom["x_m"])
+    vol_a, _ = chamber_volumes(x, plant_h.cylinder)
+    k_a = effective_bulk_modulus(np.asarray(run.boom["p_a_pa"]), plant_h.fluid)
+    model_vol_a = nominal.line_volume_m3 + nominal.piston_area_m2 * np.clip(x, 0.0, None)
+    k_eff = float(np.mean(k_a / np.asarray(vol_a)) / np.mean(1.0 / model_vol_a))
     out = exact_values(plant_h, float(np.mean(run.boom["m_eq_kg"])))
     out["bulk_modulus_pa"] = k_eff
     return out

@@ -57,11 +57,10 @@ def test_held_out_prediction_errors_against_the_exact_model(results):
     for r in results:
         one, six = r["prediction"][1], r["prediction"][6]
         assert one["identified"] <= 1.2 * one["exact"], (r["plant"].name, one)
-        # The 1.2x target holds for one step but not for six on every plant: measured 1.18-1.30
-        # (docs/identification.md). The fitted tau_p sits 1.5-2.5 ms above the plant's (the
-        # swash rate limit, outside the linear model, slows large steps) and one C_HA stands
-        # for a capacitance that varies with the piston; both grow with the horizon.
-        assert six["identified"] <= 1.35 * six["exact"], (r["plant"].name, six)
+        # The held-out raise-lower runs over the whole stroke, the identification log over its
+        # lower 40 %: this holds because the fit takes C_HA, C_HB at each window's position
+        # (with mid-stroke volumes it gave 1.15-1.30x, docs/identification.md).
+        assert six["identified"] <= 1.2 * six["exact"], (r["plant"].name, six)
 
 
 def test_identified_observer_leads_light_lowerings_by_40_ms(results):
