@@ -378,7 +378,7 @@ def observe_recording(
     ``model`` (an :class:`observer.identification.IdentifiedModel`, or None: the recording's
     own parameters) and write ``out``: the recording with a new ``/observer/state``."""
     from observer.alarms import measurement_noise_std, observer_prediction_sigma_pa
-    from observer.predictive import PredictiveObserver, replay
+    from observer.predictive import PredictiveObserver
     from skidsteer.recording import read_recording, write_recording
     from skidsteer.run_file import decode_metadata, package_versions
     from skidsteer.sensors import SENSOR_PRESETS
@@ -409,7 +409,7 @@ def observe_recording(
     op = rp.observer
     sigma = observer_prediction_sigma_pa(PredictiveObserver(rp.hydraulics, op), noise)
     y = np.column_stack([log.disp_m3, log.p_a_pa, log.p_b_pa])
-    o = replay(rp.hydraulics, op, log.t_s, y, log.u_m3, log.x_m, None, sigma)
+    o = replay_with_baselines(rp.hydraulics, op, y, log.u_m3, log.x_m, sigma)
     dp_meas = log.p_a_pa - log.p_b_pa
     n = len(log.t_s)
     obs = {
@@ -419,8 +419,8 @@ def observe_recording(
         "horizon_s": np.full(n, op.horizon_s),
         "load_force_hat_n": o["load_force_hat_n"],
         "alarm": o["alarm"],
-        "dp_pred_held_input_pa": np.full(n, np.nan),  # the offline observer runs no baselines
-        "dp_pred_ramped_input_pa": np.full(n, np.nan),
+        "dp_pred_held_input_pa": o["dp_pred_held_input_pa"],
+        "dp_pred_ramped_input_pa": o["dp_pred_ramped_input_pa"],
         "dp_pred_sigma_pa": np.where(dp_meas >= 0.0, sigma[0], sigma[1]),
         "disp_meas_m3": log.disp_m3,
         "p_a_meas_pa": log.p_a_pa,
@@ -454,3 +454,55 @@ def observe_recording(
         "samples": n,
         "alarms": int(np.sum(np.diff(np.concatenate([[0], o["alarm"].astype(int)])) == 1)),
     }
+
+
+def replay_with_baselines(
+    hydraulics: Any,
+    params: Any,
+    y: np.ndarray,
+    u: np.ndarray,
+    x_m: np.ndarray | None = None,
+    sigma_pa: tuple[float, float] = (0.0, 0.0),
+) -> dict[str, np.ndarray]:
+    """:func:`observer.predictive.replay` (Eq. 19-23 over a log, the future inputs read from
+    ``u`` itself) with the scoring's RMS baselines beside the prediction, as a simulated run's
+    observer computes them: Eq. 20 from the same x_hat(k+1) and load estimate with the present
+    input held over the horizon (``dp_pred_held_input_pa``) and with the last two inputs
+    extrapolated (``dp_pred_ramped_input_pa``; the input before the first sample is 0, as a
+    run starts).
+
+    ``y`` (N, 3) measured (V, p_A, p_B), ``u`` (N,) applied V_d, ``x_m`` (N,) the measured
+    position (used only by a scheduled observer), ``sigma_pa`` the alarm's prediction noise.
+    """
+    from observer.alarms import observer_alarm
+    from observer.predictive import PredictiveObserver
+
+    obs = PredictiveObserver(hydraulics, params)
+    n = obs.n
+    rows = np.asarray(y, dtype=float).reshape(-1, 3)
+    N = len(rows)
+    u_list = np.asarray(u, dtype=float).tolist()
+    u_pad = u_list + [u_list[-1] if N else 0.0] * n
+    xs = [None] * N if x_m is None else np.asarray(x_m, dtype=float).tolist()
+    names = ("dp_pred_pa", "dp_hat_pa", "load_force_hat_n")
+    cols: dict[str, list[float]] = {k: [] for k in (*names, *RMS_BASELINE_COLUMNS)}
+    u_prev = 0.0
+    for k in range(N):
+        y0, y1, y2 = rows[k]
+        u_now = u_pad[k]
+        cols["dp_pred_pa"].append(obs.update_floats(y0, y1, y2, u_now, u_pad[k + 1 : k + n], xs[k]))
+        cols["dp_hat_pa"].append(obs.dp_hat_pa)
+        cols["load_force_hat_n"].append(obs.load_hat_n)
+        step = u_now - u_prev
+        held = obs.predict_floats([u_now] * (n - 1))
+        ramped = obs.predict_floats([u_now + step * float(j + 1) for j in range(n - 1)])
+        cols["dp_pred_held_input_pa"].append(held)
+        cols["dp_pred_ramped_input_pa"].append(ramped)
+        u_prev = u_now
+    out = {k: np.array(v, dtype=float) for k, v in cols.items()}
+    out["alarm"] = observer_alarm(params, rows[:, 1] - rows[:, 2], out["dp_pred_pa"], sigma_pa)
+    return out
+
+
+#: The observer channel's RMS baselines (skidsteer.signals), computed offline too.
+RMS_BASELINE_COLUMNS = ("dp_pred_held_input_pa", "dp_pred_ramped_input_pa")

@@ -252,3 +252,38 @@ def test_run_with_a_model_keeps_the_machine_the_user_set(tmp_path, capsys):
     assert main([*args, "--out", str(tmp_path / "s.mcap")]) == 2
     err = capsys.readouterr().err
     assert "[standard_error] bulk_modulus_pa = 'x'" in err and len(err.splitlines()) == 1
+
+
+def test_observe_computes_the_rms_baselines_as_a_simulated_run(tmp_path):
+    """``observe`` on a simulated recording with its own parameters reproduces the run's
+    observer channel, the held-input and ramped-input baselines included (the same Eq. 20 from
+    the same estimate), and ``score`` then reports their RMS like a simulated run's."""
+    import dataclasses as dc
+
+    from skidsteer.evaluation import score_recording
+    from skidsteer.logs import observe_recording
+    from skidsteer.recording import read_recording
+    from skidsteer.run_file import save_run
+    from skidsteer.scenarios import resolve
+    from skidsteer.sensors import sensor_overrides
+    from skidsteer.simulation import simulate
+
+    run = simulate(
+        dc.replace(resolve("lower-fast"), duration_s=2.0),
+        0.0,
+        overrides=sensor_overrides("realistic"),
+        seed=3,
+    )
+    sim = save_run(run, tmp_path / "sim.mcap")
+    observe_recording(sim, tmp_path / "obs.mcap")
+    o = read_recording(tmp_path / "obs.mcap").observer
+    for key in ("dp_pred_pa", "dp_pred_held_input_pa", "dp_pred_ramped_input_pa"):
+        np.testing.assert_allclose(o[key], run.observer[key], rtol=1e-12, atol=1e-3)
+    # the ramp extrapolates the input's last step: it differs from the held input while the
+    # joystick ramps
+    assert np.max(np.abs(o["dp_pred_ramped_input_pa"] - o["dp_pred_held_input_pa"])) > 1e5
+    want = score_recording(sim)["rms_baselines"]
+    got = score_recording(tmp_path / "obs.mcap")["rms_baselines"]
+    assert set(got) == set(want) == {"held_input", "ramped_input"}
+    for name, s in want.items():
+        assert got[name]["rms_error_pa"] == pytest.approx(s["rms_error_pa"], rel=1e-9)
