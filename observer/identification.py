@@ -122,7 +122,11 @@ class IdentificationSettings(Parameters):
         gt=0.0,
     )
     max_windows: int = whole(
-        400, "windows", "bound on the problem size (about 2 minutes of log)", ge=1
+        400,
+        "windows",
+        "bound on the problem size (about 2 minutes of log at 0.3 s); a log with more usable "
+        "windows is fitted on this many spread evenly over it, with a warning",
+        ge=3,
     )
 
 
@@ -265,8 +269,8 @@ def default_guess(base: HydraulicParams, m_eq_kg: float) -> dict[str, float]:
 def usable_windows(
     log: MeasuredLog, base: HydraulicParams, settings: IdentificationSettings
 ) -> list[int]:
-    """Start indices of the windows the fit uses: whole windows away from the end stops, the
-    relief setting and cavitation, where the machine moves or is commanded."""
+    """Start indices of every usable window: whole windows away from the end stops, the
+    relief setting and cavitation (:func:`spread_windows` picks the fit's from them)."""
     w = _window_samples(log, settings)
     stroke = base.cylinder.stroke_m
     starts = []
@@ -281,7 +285,16 @@ def usable_windows(
         if p.min() < settings.pressure_min_pa or p.max() > settings.pressure_max_pa:
             continue
         starts.append(s)
-    return starts[: int(settings.max_windows)]
+    return starts
+
+
+def spread_windows(starts: list[int], max_windows: int) -> list[int]:
+    """At most ``max_windows`` of ``starts``, evenly spaced over them (first and last kept):
+    the whole log counts, not only its beginning, when it is longer than the bound."""
+    if len(starts) <= max_windows:
+        return list(starts)
+    pick = np.unique(np.round(np.linspace(0, len(starts) - 1, max_windows)).astype(int))
+    return [starts[i] for i in pick]
 
 
 def _window_samples(log: MeasuredLog, settings: IdentificationSettings) -> int:
@@ -506,12 +519,13 @@ def identify(
     bad = [k for k in PARAMETER_NAMES if not (math.isfinite(start[k]) and start[k] > 0)]
     if bad:
         raise IdentificationError(f"starting values {bad} must be positive and finite")
-    starts = usable_windows(log, base, settings)
-    if len(starts) < 3:
+    usable = usable_windows(log, base, settings)
+    if len(usable) < 3:
         raise IdentificationError(
-            f"the log has {len(starts)} usable windows of {settings.window_s:g} s (need 3): "
+            f"the log has {len(usable)} usable windows of {settings.window_s:g} s (need 3): "
             "record a longer log that moves the boom away from the end stops"
         )
+    starts = spread_windows(usable, int(settings.max_windows))
     prob = _Problem(log, base, settings, starts)
     z0 = prob.pack(start, prob.nuis0)
     prob.prior, prob.prior_sd = z0[:5].copy(), settings.prior_rel_sd
@@ -562,6 +576,14 @@ def identify(
         for i, k in enumerate(PARAMETER_NAMES)
         if not excited[k]
     ]
+    if len(starts) < len(usable):
+        w_s = _window_samples(log, settings) * log.sample_time_s
+        warnings.append(
+            f"the log has {len(usable)} usable windows of {w_s:g} s; the fit used "
+            f"{len(starts)} of them ({len(starts) * w_s:.0f} s of "
+            f"{len(usable) * w_s:.0f} s), spread evenly over the whole log: raise "
+            f"max_windows (identify --max-windows, now {settings.max_windows}) to use them all"
+        )
     if res.status <= 0:  # stopped at max_nfev: not a converged fit
         warnings.append(
             f"the fit stopped after {res.nfev} evaluations without converging ({res.message}); "

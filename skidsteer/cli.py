@@ -1093,7 +1093,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     out = _check_output(Path(args.out), "--out", ".toml")
     _check_recording(path)
     try:
-        settings = IdentificationSettings(window_s=args.window_s)
+        settings = IdentificationSettings(window_s=args.window_s, max_windows=args.max_windows)
         rec = read_recording(path)
         meta = decode_metadata(rec.metadata)
         log = measured_log(rec, meta)
@@ -1185,6 +1185,13 @@ def _add_log_parsers(sub: Any) -> None:
         type=_finite,
         default=None,
         help="starting value of m_eq [kg] (default: Table 1's 14.8 t)",
+    )
+    s.add_argument(
+        "--max-windows",
+        type=_whole(3, 100000),
+        default=400,
+        help="most windows fitted (a longer log: this many spread evenly over it, with a "
+        "warning; default 400, about 2 minutes at 0.3 s)",
     )
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_identify)

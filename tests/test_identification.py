@@ -287,3 +287,36 @@ def test_observe_computes_the_rms_baselines_as_a_simulated_run(tmp_path):
     assert set(got) == set(want) == {"held_input", "ramped_input"}
     for name, s in want.items():
         assert got[name]["rms_error_pa"] == pytest.approx(s["rms_error_pa"], rel=1e-9)
+
+
+def test_a_log_longer_than_max_windows_is_fitted_over_its_whole_length(tmp_path, capsys):
+    """With more usable windows than ``max_windows``, the fit takes that many spread evenly
+    over the log (its first and last included, not only its beginning), says so in the
+    model's warnings and on identify's stderr, and names the option that changes it."""
+    from observer.identification import (
+        IdentificationSettings,
+        identify,
+        spread_windows,
+        usable_windows,
+    )
+    from skidsteer.params import RunParams
+
+    assert spread_windows(list(range(0, 100, 10)), 4) == [0, 30, 60, 90]
+    assert spread_windows([5, 7], 4) == [5, 7]
+    run = iv.simulate_plant(iv.PLANTS[2], "lift-lower", 400.0, 7)
+    path, log = iv.import_run(run, tmp_path, "machine")
+    h = RunParams().hydraulics
+    settings = IdentificationSettings(max_windows=4)
+    usable = usable_windows(log, h, settings)
+    assert len(usable) > 8
+    model = identify(log, h, settings=settings)
+    assert model.windows == 4
+    (note,) = [w for w in model.warnings if "max_windows" in w]
+    assert f"{len(usable)} usable windows" in note and "used 4" in note
+    assert (
+        main(["identify", str(path), "--max-windows", "4", "--out", str(tmp_path / "m.toml")]) == 0
+    )
+    err = capsys.readouterr().err
+    assert "--max-windows" in err and "spread evenly over the whole log" in err
+    assert main(["identify", str(path), "--out", str(tmp_path / "n.toml")]) == 0
+    assert "max_windows" not in capsys.readouterr().err  # all windows fit: no warning
