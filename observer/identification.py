@@ -499,13 +499,16 @@ def identify(
     settings: IdentificationSettings | None = None,
     source: str = "",
     unidentifiable: Mapping[str, str] | None = None,
+    log_warnings: tuple[str, ...] = (),
 ) -> IdentifiedModel:
     """Fit the five parameters to ``log`` (see the module docstring).
 
     ``base`` holds the machine's specifications and the starting values of K, tau_p, c_v and
     K_Li; ``guess`` may override any starting value (m_eq defaults to Table 1's 14.8 t).
     ``unidentifiable`` names parameters the log cannot tell (name -> why): they are reported
-    as not excited and kept at their specification whatever the fit gives.
+    as not excited and kept at their specification whatever the fit gives. ``log_warnings``
+    (what the caller knows is doubtful about the log, e.g. a position derived through another
+    machine's kinematics) come first in the result's warnings.
     """
     from scipy.optimize import least_squares
 
@@ -565,7 +568,7 @@ def identify(
         k: bool(se_log[i] <= settings.excited_rel_se) and k not in why
         for i, k in enumerate(PARAMETER_NAMES)
     }
-    warnings = [
+    warnings = list(log_warnings) + [
         f"{k}: "
         + (
             why[k]
@@ -663,12 +666,29 @@ def read_model(path: str | Path) -> IdentifiedModel:
         raise IdentificationError(
             f"model {str(path)!r}: sample_time_s = {t!r} must be a number in (0, 0.1] [s]"
         )
+    fit = data.get("fit") if isinstance(data.get("fit"), dict) else {}
+    notes = fit.get("warnings", [])
+    if not isinstance(notes, list) or not all(isinstance(w, str) for w in notes):
+        raise IdentificationError(
+            f"model {str(path)!r}: [fit] warnings = {notes!r} must be a list of strings"
+        )
+    counts = {}
+    for key in ("windows", "samples"):
+        v = fit.get(key, 0)
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise IdentificationError(
+                f"model {str(path)!r}: [fit] {key} = {v!r} must be a whole number >= 0"
+            )
+        counts[key] = v
     return IdentifiedModel(
         values=values,
         standard_errors=table("standard_error", math.nan),
         standard_errors_iid=table("standard_error_iid", math.nan),
         excited={k: bool(ex.get(k, True)) for k in PARAMETER_NAMES},
         sample_time_s=float(t) if isinstance(t, int | float) else 0.005,
+        windows=counts["windows"],
+        samples=counts["samples"],
+        warnings=tuple(notes),
         source=str(data.get("source", "")),
     )
 

@@ -1081,6 +1081,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
     from observer.identification import IdentificationError, IdentificationSettings, identify
     from skidsteer.evaluation import run_params_of
     from skidsteer.logs import (
+        ANGLE_FROM_THIS_MACHINE,
+        ANGLE_WARNING,
         COMMAND_SUBSTITUTED,
         DISPLACEMENT_SUBSTITUTED,
         LogError,
@@ -1101,8 +1103,15 @@ def cmd_identify(args: argparse.Namespace) -> int:
         notes = meta.get("notes") or []
         lagless = [n for n in (DISPLACEMENT_SUBSTITUTED, COMMAND_SUBSTITUTED) if n in notes]
         why = {"tau_p_s": f"the pump's lag needs both V and V_d ({lagless[0]})"} if lagless else {}
+        doubts = (ANGLE_WARNING,) if ANGLE_FROM_THIS_MACHINE in notes else ()
         model = identify(
-            log, run_params_of(meta).hydraulics, guess, settings, path.name, unidentifiable=why
+            log,
+            run_params_of(meta).hydraulics,
+            guess,
+            settings,
+            path.name,
+            unidentifiable=why,
+            log_warnings=doubts,
         )
     except (LogError, IdentificationError, ValueError) as exc:
         raise UsageError(str(exc)) from None

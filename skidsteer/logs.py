@@ -15,8 +15,20 @@ an optional scale and offset (``value_SI = (raw * scale + offset) * unit``)::
                                   # "-", percent (joystick)
 
 Required: ``p_a_pa``, ``p_b_pa``, one of ``disp_m3`` (the measured displacement) or
-``disp_cmd_m3`` (its command), one of ``x_m`` (cylinder extension) or ``phi_rad`` (boom angle,
-converted with this machine's kinematics). Optional: ``operator_cmd``, ``p_charge_pa``.
+``disp_cmd_m3`` (its command), one of ``x_m`` (cylinder extension) or ``phi_rad`` (boom angle).
+Optional: ``operator_cmd``, ``p_charge_pa``.
+
+A boom angle becomes a cylinder extension through the logged machine's kinematics when the
+map gives them as a table (extension against angle, monotonic)::
+
+    [kinematics]
+    phi = [-0.61, 0.0, 0.6, 1.2]      # boom angle, increasing
+    phi_unit = "rad"                  # rad, deg
+    x = [0.0, 0.21, 0.43, 0.63]       # cylinder extension at each angle
+    x_unit = "m"                      # m, mm, cm, in
+
+and through this machine's (its MJCF) otherwise, which is right only for this machine: the
+import notes it, and ``identify`` warns.
 
 The log is resampled onto the observer's sample grid (linear interpolation; the command by
 zero-order hold, as a controller applies it). The recording it becomes holds only measured
@@ -89,6 +101,8 @@ class LogMap:
     topic: str | None
     signals: dict[str, ColumnMap]
     source_text: str = ""
+    #: (boom angle [rad], cylinder extension [m]) of the logged machine, or None
+    kinematics: tuple[np.ndarray, np.ndarray] | None = None
 
 
 def read_map(path: str | Path) -> LogMap:
@@ -142,7 +156,53 @@ def read_map(path: str | Path) -> LogMap:
         str(log["topic"]) if "topic" in log else None,
         out,
         text,
+        _read_kinematics(data.get("kinematics"), str(p)),
     )
+
+
+def _read_kinematics(table: Any, where: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """The map's [kinematics] table as (phi [rad], x [m]); LogError naming what is wrong."""
+    if table is None:
+        return None
+    if not isinstance(table, dict):
+        raise LogError(f"map {where!r}: kinematics must be a table [kinematics]")
+    arrays = []
+    for key, kind, unit_key in (("phi", "angle", "phi_unit"), ("x", "length", "x_unit")):
+        unit = table.get(unit_key, "rad" if kind == "angle" else "m")
+        if not isinstance(unit, str) or unit not in UNITS[kind]:
+            raise LogError(
+                f"map {where!r}: [kinematics] {unit_key} {unit!r}; allowed {list(UNITS[kind])}"
+            )
+        v = table.get(key)
+        if (
+            not isinstance(v, list)
+            or len(v) < 2
+            or not all(isinstance(e, int | float) and not isinstance(e, bool) for e in v)
+            or not all(math.isfinite(e) for e in v)
+        ):
+            raise LogError(
+                f"map {where!r}: [kinematics] {key} = {v!r} must be a list of at least two "
+                "finite numbers"
+            )
+        arrays.append(np.asarray(v, dtype=float) * UNITS[kind][unit])
+    phi, x = arrays
+    if len(phi) != len(x):
+        raise LogError(
+            f"map {where!r}: [kinematics] phi has {len(phi)} values and x {len(x)}; "
+            "they must pair up"
+        )
+    if np.any(np.diff(phi) <= 0.0):
+        raise LogError(f"map {where!r}: [kinematics] phi must be strictly increasing")
+    dx = np.diff(x)
+    if not (np.all(dx > 0.0) or np.all(dx < 0.0)):
+        raise LogError(f"map {where!r}: [kinematics] x must be strictly monotonic in phi")
+    unknown = sorted(set(table) - {"phi", "x", "phi_unit", "x_unit"})
+    if unknown:
+        raise LogError(
+            f"map {where!r}: [kinematics] unknown key {unknown[0]!r}; allowed phi, phi_unit, "
+            "x, x_unit"
+        )
+    return phi, x
 
 
 def _default_unit(name: str) -> str:
@@ -270,8 +330,19 @@ def import_log(
     t_s, sig, t0 = resample(t, sig, T)
     notes = []
     if "x_m" not in sig:
-        sig["x_m"] = extension_from_angle(sig["phi_rad"])
-        notes.append("x_m from phi_rad through this machine's kinematics")
+        if log_map.kinematics is not None:
+            phi, x = log_map.kinematics
+            lo, hi = float(np.min(sig["phi_rad"])), float(np.max(sig["phi_rad"]))
+            if lo < phi[0] or hi > phi[-1]:
+                raise LogError(
+                    f"log {str(log_path)!r}: the boom angle spans {lo:.4g} to {hi:.4g} rad, "
+                    f"outside the map's [kinematics] {phi[0]:.4g} to {phi[-1]:.4g} rad"
+                )
+            sig["x_m"] = np.interp(sig["phi_rad"], phi, x)
+            notes.append(ANGLE_FROM_MAP_KINEMATICS)
+        else:
+            sig["x_m"] = extension_from_angle(sig["phi_rad"])
+            notes.append(ANGLE_FROM_THIS_MACHINE)
     if "disp_m3" not in sig:
         sig["disp_m3"] = sig["disp_cmd_m3"]
         notes.append(DISPLACEMENT_SUBSTITUTED)
@@ -352,6 +423,15 @@ def measured_log(rec: Any, metadata: dict[str, Any]):
         T,
     )
 
+
+#: Notes in a measured log's metadata on how its cylinder position was found from the angle.
+ANGLE_FROM_THIS_MACHINE = "x_m from phi_rad through this machine's kinematics"
+ANGLE_FROM_MAP_KINEMATICS = "x_m from phi_rad through the map's [kinematics] table"
+ANGLE_WARNING = (
+    "the cylinder position comes from the logged boom angle through this machine's "
+    "kinematics (models/skidsteer.xml): right only for this machine; for another, give its "
+    "kinematics in the map's [kinematics] table (or log the position) and import again"
+)
 
 #: Notes in a measured log's metadata when one of the pump's signals stands in for the other:
 #: the pump's lag tau_p cannot be identified from such a log.

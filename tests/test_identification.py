@@ -320,3 +320,52 @@ def test_a_log_longer_than_max_windows_is_fitted_over_its_whole_length(tmp_path,
     assert "--max-windows" in err and "spread evenly over the whole log" in err
     assert main(["identify", str(path), "--out", str(tmp_path / "n.toml")]) == 0
     assert "max_windows" not in capsys.readouterr().err  # all windows fit: no warning
+
+
+def test_a_boom_angle_log_uses_the_maps_kinematics_or_warns(tmp_path, capsys):
+    """A log with the boom angle and no cylinder position: through the map's [kinematics]
+    table when it gives the logged machine's (here a table that doubles this machine's
+    extension, so the table is seen to be used), else through this machine's, with a
+    warning in the identified model and on identify's stderr."""
+    from skidsteer.logs import ANGLE_WARNING, extension_from_angle
+    from skidsteer.machine import Machine
+    from skidsteer.recording import read_recording
+    from skidsteer.run_file import load_metadata
+    from skidsteer.simulation import simulate
+
+    run = simulate("lift-lower", payload_kg=400.0)
+    o, b = run.observer, run.boom
+    phi = np.interp(o["t_s"], b["t_s"], b["phi_rad"])
+    cols = {"t": o["t_s"], "pa": o["p_a_meas_pa"], "pb": o["p_b_meas_pa"]}
+    cols.update(v=o["disp_meas_m3"], u=o["disp_applied_m3"], phi_deg=np.degrees(phi))
+    rows = np.column_stack(list(cols.values()))
+    np.savetxt(tmp_path / "log.csv", rows, delimiter=",", header=",".join(cols), comments="")
+    base = '[log]\ntime_column = "t"\n' + "".join(
+        f'[signals.{s}]\ncolumn = "{c}"\n'
+        for s, c in (("p_a_pa", "pa"), ("p_b_pa", "pb"), ("disp_m3", "v"), ("disp_cmd_m3", "u"))
+    )
+    base += '[signals.phi_rad]\ncolumn = "phi_deg"\nunit = "deg"\n'
+    grid = np.linspace(*Machine(0.0).lift_range_rad(), 101)
+    table = (
+        "[kinematics]\n"
+        f"phi = [{', '.join(f'{v:.6f}' for v in np.degrees(grid))}]\n"
+        'phi_unit = "deg"\n'
+        f"x = [{', '.join(f'{2e3 * v:.6f}' for v in extension_from_angle(grid))}]\n"
+        'x_unit = "mm"\n'
+    )
+    (tmp_path / "own.toml").write_text(base + table)
+    (tmp_path / "this.toml").write_text(base)
+    for name in ("own", "this"):
+        argv = ["import", str(tmp_path / "log.csv"), "--map", str(tmp_path / f"{name}.toml")]
+        assert main([*argv, "--out", str(tmp_path / f"{name}.mcap")]) == 0
+    x_own = read_recording(tmp_path / "own.mcap").boom["x_m"]
+    x_this = read_recording(tmp_path / "this.mcap").boom["x_m"]
+    np.testing.assert_allclose(x_own, 2.0 * x_this, rtol=1e-3, atol=1e-4)
+    np.testing.assert_allclose(x_this, o["x_meas_m"][: len(x_this)], atol=2e-3)
+    assert "table" in load_metadata(tmp_path / "own.mcap")["notes"][0]
+    capsys.readouterr()
+    assert main(["identify", str(tmp_path / "this.mcap"), "--out", str(tmp_path / "m.toml")]) == 0
+    assert "this machine's kinematics" in capsys.readouterr().err
+    assert ANGLE_WARNING in read_model(tmp_path / "m.toml").warnings
+    assert main(["identify", str(tmp_path / "own.mcap"), "--out", str(tmp_path / "n.toml")]) == 0
+    assert "kinematics" not in capsys.readouterr().err
