@@ -1064,6 +1064,8 @@ def cmd_import(args: argparse.Namespace) -> int:
     except (ValueError, KeyError) as exc:
         raise UsageError(str(exc.args[0] if isinstance(exc, KeyError) else exc)) from None
     out = _check_output(Path(args.out), "--out", ".mcap")
+    if out.resolve() == log.resolve():  # an MCAP log replaced by its import: the log is lost
+        raise UsageError(f"--out {args.out!r} is the log itself; name a new file")
     try:
         with _naming(out):
             summary = import_log(log, args.map, out, params)

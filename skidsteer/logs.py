@@ -80,6 +80,8 @@ TARGETS: dict[str, str] = {
     "operator_cmd": "command",
 }
 ZERO_ORDER_HOLD = ("disp_cmd_m3", "operator_cmd")
+#: Most observer samples an import makes (as a run's 1e7 steps): 14 h at 5 ms.
+MAX_SAMPLES = 10_000_000
 
 
 class LogError(ValueError):
@@ -117,26 +119,37 @@ def read_map(path: str | Path) -> LogMap:
     sigs = data.get("signals")
     if not isinstance(log, dict) or not isinstance(sigs, dict) or not sigs:
         raise LogError(f"map {str(p)!r} needs a [log] table and [signals.NAME] tables")
-    time_unit = str(log.get("time_unit", "s"))
-    if time_unit not in UNITS["time"]:
+    # A misspelt key (``units = "psi"``) would leave its value out silently: refused.
+    _known_keys(data, ("log", "signals", "kinematics"), "", p)
+    _known_keys(log, ("time_column", "time_unit", "topic"), "[log] ", p)
+    time_unit = log.get("time_unit", "s")
+    if not isinstance(time_unit, str) or time_unit not in UNITS["time"]:
         raise LogError(f"map {str(p)!r}: time_unit {time_unit!r}; allowed {list(UNITS['time'])}")
+    for key in ("time_column", "topic"):
+        if key in log and not (isinstance(log[key], str) and log[key]):
+            raise LogError(f"map {str(p)!r}: [log] {key} = {log[key]!r}; allowed: a name")
     out: dict[str, ColumnMap] = {}
     for name, spec in sigs.items():
         if name not in TARGETS:
             raise LogError(f"map {str(p)!r}: unknown signal {name!r}; allowed {sorted(TARGETS)}")
         if not isinstance(spec, dict) or not isinstance(spec.get("column"), str):
             raise LogError(f'map {str(p)!r}: [signals.{name}] needs column = "NAME"')
-        unit = str(spec.get("unit", "")) or _default_unit(name)
+        _known_keys(spec, ("column", "unit", "scale", "offset"), f"[signals.{name}] ", p)
+        unit = spec.get("unit", _default_unit(name))
         allowed = UNITS[TARGETS[name]]
-        if unit not in allowed:
+        if not isinstance(unit, str) or unit not in allowed:
             raise LogError(
                 f"map {str(p)!r}: [signals.{name}] unit {unit!r}; allowed {list(allowed)}"
             )
         nums = {}
         for key, default in (("scale", 1.0), ("offset", 0.0)):
             v = spec.get(key, default)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise LogError(f"map {str(p)!r}: [signals.{name}] {key} = {v!r} is not a number")
+            bad = isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v)
+            if bad or (key == "scale" and v == 0):
+                raise LogError(
+                    f"map {str(p)!r}: [signals.{name}] {key} = {v!r}; allowed: a finite number"
+                    + (", not 0" if key == "scale" else "")
+                )
             nums[key] = float(v)
         out[name] = ColumnMap(spec["column"], unit, nums["scale"], nums["offset"])
     missing = [n for n in ("p_a_pa", "p_b_pa") if n not in out]
@@ -205,6 +218,14 @@ def _read_kinematics(table: Any, where: str) -> tuple[np.ndarray, np.ndarray] | 
     return phi, x
 
 
+def _known_keys(table: dict[str, Any], allowed: tuple[str, ...], where: str, p: Path) -> None:
+    unknown = sorted(set(table) - set(allowed))
+    if unknown:
+        raise LogError(
+            f"map {str(p)!r}: {where}unknown key {unknown[0]!r}; allowed {list(allowed)}"
+        )
+
+
 def _default_unit(name: str) -> str:
     return {"pressure": "Pa", "displacement": "m^3/rev", "length": "m", "angle": "rad"}.get(
         TARGETS[name], "-"
@@ -221,18 +242,43 @@ def read_table(path: str | Path, log_map: LogMap) -> dict[str, np.ndarray]:
         text = p.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise LogError(f"log {str(p)!r} is not a readable text file ({exc})") from None
-    rows = list(csv.reader(io.StringIO(text)))
-    rows = [r for r in rows if r and not r[0].lstrip().startswith("#")]
+    reader = csv.reader(io.StringIO(text))
+    rows, lines = [], []
+    try:
+        for r in reader:
+            if r and not r[0].lstrip().startswith("#"):
+                rows.append(r)
+                lines.append(reader.line_num)
+    except csv.Error as exc:
+        raise LogError(f"log {str(p)!r} line {reader.line_num}: not CSV ({exc})") from None
     if len(rows) < 3:
         raise LogError(f"log {str(p)!r} needs a header line and at least two rows")
     header = [h.strip() for h in rows[0]]
-    try:
-        data = np.array([[float(v) for v in r] for r in rows[1:]], dtype=float)
-    except ValueError as exc:
-        raise LogError(f"log {str(p)!r}: a value is not a number ({exc})") from None
-    if data.ndim != 2 or data.shape[1] != len(header):
-        raise LogError(f"log {str(p)!r}: every row needs {len(header)} values")
-    return {h: data[:, i] for i, h in enumerate(header)}
+    data = np.empty((len(rows) - 1, len(header)))
+    for i, (r, line) in enumerate(zip(rows[1:], lines[1:])):
+        if len(r) != len(header):
+            raise LogError(
+                f"log {str(p)!r} line {line}: {len(r)} values; the header has {len(header)}"
+            )
+        for j, v in enumerate(r):
+            try:
+                data[i, j] = float(v)
+            except ValueError:
+                raise LogError(
+                    f"log {str(p)!r} line {line}, column {header[j]!r}: {v!r} is not a number"
+                ) from None
+    out = {h: data[:, i] for i, h in enumerate(header)}
+    out[LINE_KEY] = np.asarray(lines[1:], dtype=float)
+    return out
+
+
+#: The reserved table entry holding each row's line in the CSV (message number in an MCAP),
+#: so that an error names where the bad value is.
+LINE_KEY = "#line"
+
+
+def _columns(table: dict[str, np.ndarray]) -> list[str]:
+    return sorted(k for k in table if k != LINE_KEY)
 
 
 def _read_mcap_table(p: Path, log_map: LogMap) -> dict[str, np.ndarray]:
@@ -272,27 +318,60 @@ def _read_mcap_table(p: Path, log_map: LogMap) -> dict[str, np.ndarray]:
         raise LogError(f"log {str(p)!r}: topic {log_map.topic!r} has fewer than two messages")
     out = {k: np.asarray(v) for k, v in cols.items() if len(v) == len(times)}
     out["log_time_s"] = np.asarray(times)
+    out[LINE_KEY] = np.arange(1.0, len(times) + 1.0)
     return out
 
 
 def convert(table: dict[str, np.ndarray], log_map: LogMap, v_max_m3: float, where: str):
     """(t_s, {signal: SI values}) from the raw columns."""
     tc = log_map.time_column or ("log_time_s" if "log_time_s" in table else None)
-    if tc is None or tc not in table:
-        raise LogError(f"{where}: time column {tc!r} not found; columns {sorted(table)}")
+    line = table.get(LINE_KEY, np.arange(1.0, len(next(iter(table.values()))) + 1.0))
+    row = "line" if "log_time_s" not in table else "message"
+    if tc is None:
+        raise LogError(
+            f'{where}: the map needs [log] time_column = "NAME" for a CSV log; columns '
+            f"{_columns(table)}"
+        )
+    if tc not in table or tc == LINE_KEY:
+        raise LogError(f"{where}: time column {tc!r} not found; columns {_columns(table)}")
     t = np.asarray(table[tc], dtype=float) * UNITS["time"][log_map.time_unit]
-    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0.0):
-        raise LogError(f"{where}: time column {tc!r} must be finite and increasing")
+    bad = np.flatnonzero(~np.isfinite(t))
+    if bad.size:
+        i = int(bad[0])
+        raise LogError(
+            f"{where} {row} {line[i]:.0f}: time {tc!r} = {float(table[tc][i])!r}; allowed: finite, "
+            "strictly increasing numbers"
+        )
+    back = np.flatnonzero(np.diff(t) <= 0.0)
+    if back.size:
+        i = int(back[0]) + 1
+        raise LogError(
+            f"{where} {row} {line[i]:.0f}: time {tc!r} = {table[tc][i]:.10g} after "
+            f"{table[tc][i - 1]:.10g}; allowed: strictly increasing time"
+        )
     out = {}
     for name, cm in log_map.signals.items():
-        if cm.column not in table:
+        if cm.column not in table or cm.column == LINE_KEY:
             raise LogError(
-                f"{where}: column {cm.column!r} (for {name}) not found; columns {sorted(table)}"
+                f"{where}: column {cm.column!r} (for {name}) not found; columns {_columns(table)}"
+            )
+        raw = np.asarray(table[cm.column], dtype=float)
+        bad = np.flatnonzero(~np.isfinite(raw))
+        if bad.size:
+            i = int(bad[0])
+            raise LogError(
+                f"{where} {row} {line[i]:.0f}, column {cm.column!r} (for {name}): "
+                f"{float(raw[i])!r}; allowed: finite numbers (cut the log or fill the gap)"
             )
         factor = UNITS[TARGETS[name]][cm.unit]
         if math.isnan(factor):  # percent / fraction of V_max
             factor = v_max_m3 * (0.01 if cm.unit == "percent" else 1.0)
-        out[name] = (np.asarray(table[cm.column], dtype=float) * cm.scale + cm.offset) * factor
+        out[name] = (raw * cm.scale + cm.offset) * factor
+        if not np.all(np.isfinite(out[name])):  # finite raw values, a scale that overflows
+            raise LogError(
+                f"{where}: column {cm.column!r} (for {name}) overflows with scale {cm.scale!r} "
+                f"and unit {cm.unit!r}; allowed: values finite in SI units"
+            )
     return t, out
 
 
@@ -327,6 +406,12 @@ def import_log(
     t, sig = convert(table, log_map, params.hydraulics.pump.displacement_max_m3, str(log_path))
     if t[-1] - t[0] < 10 * T:
         raise LogError(f"log {str(log_path)!r} is shorter than 10 observer samples")
+    if (t[-1] - t[0]) / T > MAX_SAMPLES:  # a time unit mistaken (ms read as s) would fill memory
+        raise LogError(
+            f"log {str(log_path)!r} spans {t[-1] - t[0]:.6g} s, more than {MAX_SAMPLES:.0e} "
+            f"observer samples of {T:g} s; allowed: up to {MAX_SAMPLES * T / 3600:.3g} h "
+            f"(is the map's time_unit {log_map.time_unit!r} right?)"
+        )
     t_s, sig, t0 = resample(t, sig, T)
     notes = []
     if "x_m" not in sig:

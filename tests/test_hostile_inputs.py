@@ -21,6 +21,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -605,3 +606,522 @@ def test_line_breaks_in_an_argument_stay_on_one_line(capsys: pytest.CaptureFixtu
     code, _, err = _call(["info", "--nope", "a\nb\u2028c"], capsys)
     assert code == 2
     assert "a\\nb\\u2028c" in _assert_one_line_error(err, ["info"])
+
+
+# -- measured logs: import, identify, observe -------------------------------------------------
+LOG_EXAMPLES = 80
+
+
+@pytest.fixture(scope="module")
+def measured_files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, bytes]:
+    """A machine's CSV log (psi, mm, percent, ms; 3 s of lifting and lowering 400 kg), its
+    map, the recording it imports to (its data-section CRC stamped, as the tiny recording's),
+    the model identified from it, and the recording as a foreign MCAP log with its map."""
+    import dataclasses as dc
+
+    from skidsteer import id_validation as iv
+    from skidsteer.run_file import save_run
+    from skidsteer.scenarios import resolve
+
+    d = tmp_path_factory.mktemp("measured")
+    run = iv.simulate_plant(
+        iv.PLANTS[2], dc.replace(resolve("lift-lower"), duration_s=3.0), 400.0, 1
+    )
+    iv.write_machine_csv(run, d / "log.csv")
+    (d / "map.toml").write_text(iv.MAP_TOML)
+    with _inside(d):
+        assert cli.main(["import", "log.csv", "--map", "map.toml", "--out", "imp.mcap"]) == 0
+        imported = _with_data_crc((d / "imp.mcap").read_bytes())
+        (d / "imp.mcap").write_bytes(imported)
+        assert cli.main(["identify", "imp.mcap", "--out", "model.toml"]) == 0
+    save_run(run, d / "sim.mcap")
+    mcap_map = '[log]\ntopic = "/observer/state"\n' + "".join(
+        f'[signals.{s}]\ncolumn = "{c}"\n'
+        for s, c in (
+            ("p_a_pa", "p_a_meas_pa"),
+            ("p_b_pa", "p_b_meas_pa"),
+            ("disp_m3", "disp_meas_m3"),
+            ("disp_cmd_m3", "disp_applied_m3"),
+            ("x_m", "x_meas_m"),
+        )
+    )
+    return {
+        "log.csv": (d / "log.csv").read_bytes(),
+        "map.toml": iv.MAP_TOML.encode(),
+        "imp.mcap": imported,
+        "model.toml": (d / "model.toml").read_bytes(),
+        "log.mcap": _with_data_crc((d / "sim.mcap").read_bytes()),
+        "mcap_map.toml": mcap_map.encode(),
+    }
+
+
+LOG_COMMANDS = {
+    "import": ["import", "log.csv", "--map", "map.toml", "--out", "out/r.mcap"],
+    "import_mcap": ["import", "log.mcap", "--map", "mcap_map.toml", "--out", "out/r.mcap"],
+    "identify": ["identify", "imp.mcap", "--out", "out/m.toml"],
+    "observe": ["observe", "imp.mcap", "--model", "model.toml", "--out", "out/o.mcap"],
+}
+
+
+def _run_in(d: Path, argv: list[str], capsys: pytest.CaptureFixture[str]):
+    """``argv`` in ``d`` with an empty out/: (code, stdout, stderr, {name: bytes} in out/)."""
+    out_dir = d / "out"
+    shutil.rmtree(out_dir, ignore_errors=True)
+    out_dir.mkdir()
+    with _inside(d):
+        code, out, err = _call(argv, capsys)
+    return code, out, err, {p.name: p.read_bytes() for p in sorted(out_dir.iterdir())}
+
+
+def _assert_refused(code: Any, err: str, files: dict[str, bytes], d: Path, why: Any) -> str:
+    assert code == 2, (why, code, err)
+    line = _assert_one_line_error(err, [repr(why)])
+    assert files == {}, (why, sorted(files))
+    assert not _leftovers(d), why
+    return line
+
+
+def _csv_rows(raw: bytes) -> list[list[str]]:
+    return [r.split(",") for r in raw.decode().splitlines()]
+
+
+def _csv_bytes(rows: list[list[str]]) -> bytes:
+    return ("\n".join(",".join(r) for r in rows) + "\n").encode()
+
+
+_cell = st.tuples(st.floats(0, 1, exclude_max=True), st.floats(0, 1, exclude_max=True))
+_csv_damage = st.one_of(
+    st.tuples(st.just("drop column"), st.integers(0, 6)),
+    st.tuples(st.just("rename column"), st.integers(0, 6), _garbage),
+    st.tuples(
+        st.just("bad value"),
+        _cell,
+        st.sampled_from(["nan", "NaN", "inf", "-inf", "1e400", "", " ", "x", "1,5", "0x10", "--"]),
+    ),
+    st.tuples(st.just("time backwards"), st.floats(0, 1, exclude_max=True)),
+    st.tuples(st.just("time repeated"), st.floats(0, 1, exclude_max=True)),
+    st.tuples(st.just("short row"), st.floats(0, 1, exclude_max=True)),
+    st.tuples(st.just("long row"), st.floats(0, 1, exclude_max=True)),
+    st.tuples(st.just("truncate"), st.floats(0, 1, exclude_max=True)),
+    st.tuples(
+        st.just("bytes"), st.floats(0, 1, exclude_max=True), st.binary(min_size=1, max_size=8)
+    ),
+    st.tuples(st.just("header only"), st.just(None)),
+    st.tuples(st.just("time huge"), st.sampled_from(["1e12", "1e300", "9e15"])),
+)
+
+
+def _damaged_csv(raw: bytes, damage: tuple[Any, ...]) -> bytes:
+    kind = damage[0]
+    rows = _csv_rows(raw)
+    body = len(rows) - 1
+    if kind == "drop column":
+        return _csv_bytes([r[: damage[1]] + r[damage[1] + 1 :] for r in rows])
+    if kind == "rename column":
+        rows[0][damage[1]] = damage[2].replace(",", "").replace("\n", "") or "?"
+        return _csv_bytes(rows)
+    if kind == "bad value":
+        (row, col), value = damage[1], damage[2]
+        rows[1 + int(row * body)][int(col * len(rows[0]))] = value
+        return _csv_bytes(rows)
+    at = 1 + int(damage[1] * (body - 1)) if isinstance(damage[1], float) else 1
+    if kind == "time backwards":
+        rows[at], rows[at + 1] = rows[at + 1], rows[at]
+    elif kind == "time repeated":
+        rows[at + 1][0] = rows[at][0]
+    elif kind == "short row":
+        rows[at] = rows[at][:-1]
+    elif kind == "long row":
+        rows[at] = rows[at] + ["1"]
+    elif kind == "truncate":
+        return raw[: int(damage[1] * len(raw))]
+    elif kind == "bytes":
+        pos = int(damage[1] * len(raw))
+        return raw[:pos] + damage[2] + raw[pos + len(damage[2]) :]
+    elif kind == "header only":
+        return _csv_bytes(rows[:1])
+    elif kind == "time huge":  # a logger's clock jump: the last sample far in the future
+        rows[-1][0] = damage[1]
+    return _csv_bytes(rows)
+
+
+_map_damage = st.one_of(
+    st.tuples(
+        st.just("unit"),
+        st.sampled_from(["PA_psi", "PB_psi", "swash_pct", "stroke_mm", "joystick_pct"]),
+        st.sampled_from(["PSI", "Psi", "ps", "psi ", "bar.", "mm2", "%", "pct", "", "1", "m/s"]),
+    ),
+    st.tuples(st.just("time unit"), st.sampled_from(["sec", "MS", "msec", "", "h", "ns"])),
+    st.tuples(st.just("signal"), st.sampled_from(["p_a", "pa_pa", "x", "disp", "phi"])),
+    st.tuples(st.just("column"), st.sampled_from(["PA_PSI", "PA psi", "", "pa_psi"])),
+    st.tuples(st.just("scale"), st.sampled_from(['"2"', "nan", "inf", "true", "[1]", "0", "-0.0"])),
+    st.tuples(st.just("drop"), st.sampled_from(["p_a_pa", "p_b_pa", "x_m", "[log]"])),
+    st.tuples(st.just("truncate"), st.floats(0, 1, exclude_max=True)),
+    st.tuples(
+        st.just("kinematics"),
+        st.sampled_from(
+            [
+                "phi = [0.0, 1.0]\nx = [0.0]",
+                "phi = [1.0, 0.0]\nx = [0.0, 0.5]",
+                "phi = [0.0, 1.0]\nx = [0.2, 0.2]",
+                'phi = "0, 1"\nx = [0.0, 0.5]',
+                "phi = [0.0, nan]\nx = [0.0, 0.5]",
+                'phi = [0.0, 1.0]\nx = [0.0, 0.5]\nphi_unit = "grad"',
+                "phi = [0.0, 1.0]\nx = [0.0, 0.5]\nx_mm = 1",
+            ]
+        ),
+    ),
+)
+
+
+def _damaged_map(text: str, damage: tuple[Any, ...]) -> str:
+    kind = damage[0]
+    if kind == "unit":
+        head, tail = text.split(f'column = "{damage[1]}"\n', 1)
+        unit_line, rest = tail.split("\n", 1)
+        return f'{head}column = "{damage[1]}"\nunit = "{damage[2]}"\n{rest}'
+    if kind == "time unit":
+        return text.replace('time_unit = "ms"', f'time_unit = "{damage[1]}"')
+    if kind == "signal":
+        return text.replace("[signals.p_a_pa]", f"[signals.{damage[1]}]")
+    if kind == "column":
+        return text.replace('"PA_psi"', f'"{damage[1]}"')
+    if kind == "scale":
+        return text.replace('unit = "psi"\n', f'unit = "psi"\nscale = {damage[1]}\n', 1)
+    if kind == "drop":
+        name = damage[1]
+        if name == "[log]":
+            return text.replace("[log]\n", "")
+        head, tail = text.split(f"[signals.{name}]\n", 1)
+        return head + tail.split("\n", 2)[2]
+    if kind == "truncate":
+        return text[: int(damage[1] * len(text))]
+    # A boom-angle log: the position column mapped as an angle, with a damaged table.
+    return (
+        text.replace("[signals.x_m]", "[signals.phi_rad]").replace('unit = "mm"', 'unit = "deg"')
+        + f"[kinematics]\n{damage[1]}\n"
+    )
+
+
+def _log_dir(d: Path, files: dict[str, bytes]) -> None:
+    for name, raw in files.items():
+        (d / name).write_bytes(raw)
+
+
+def test_damaged_logs_and_maps_are_refused_in_one_line(
+    measured_files: dict[str, bytes], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A machine's CSV with a column missing or renamed, NaN, infinity or text in a cell,
+    time that runs backwards or repeats, rows short or long, truncated, bytes written over;
+    a map with unit typos, unknown signals or columns, bad scales, a signal left out,
+    truncated, a damaged kinematics table: `import` exits 0 with the intact file's signals or
+    2 with one line that names the value and what is allowed, and leaves out/ empty."""
+    from skidsteer.recording import read_recording
+
+    ref = tmp_path / "ref"
+    ref.mkdir()
+    _log_dir(ref, measured_files)
+    code, _, err, files = _run_in(ref, LOG_COMMANDS["import"], capsys)
+    assert code == 0 and list(files) == ["r.mcap"], err
+    intact = read_recording(ref / "out" / "r.mcap").boom
+    tally = {"same": 0, "refused": 0}
+    lines = []
+
+    @settings(FUZZ, max_examples=LOG_EXAMPLES)
+    @given(
+        damage=st.one_of(
+            _csv_damage.map(lambda d: ("csv", d)), _map_damage.map(lambda d: ("map", d))
+        )
+    )
+    def check(damage: tuple[str, Any]) -> None:
+        which, how = damage
+        with tempfile.TemporaryDirectory(dir=tmp_path) as d:
+            _log_dir(Path(d), measured_files)
+            if which == "csv":
+                (Path(d) / "log.csv").write_bytes(_damaged_csv(measured_files["log.csv"], how))
+            else:
+                text = _damaged_map(measured_files["map.toml"].decode(), how)
+                (Path(d) / "map.toml").write_text(text)
+            code, _, err, files = _run_in(Path(d), LOG_COMMANDS["import"], capsys)
+            if code == 0:
+                # accepted: the intact log's signals (a truncated log: a prefix of them)
+                boom = read_recording(Path(d) / "out" / "r.mcap").boom
+                n = len(boom["t_s"]) - 2
+                assert n > 0 and (how[0] == "truncate" or n >= len(intact["t_s"]) - 3), damage
+                for k in ("p_a_pa", "p_b_pa", "x_m", "disp_m3", "disp_cmd_m3"):
+                    np.testing.assert_array_equal(boom[k][:n], intact[k][:n], err_msg=str(damage))
+                tally["same"] += 1
+                return
+            line = _assert_refused(code, err, files, Path(d), damage)
+            kind = how[0]
+            if kind in ("bad value", "short row", "long row"):
+                assert " line " in line, (damage, line)
+            if kind in ("time backwards", "time repeated"):
+                assert "strictly increasing" in line, (damage, line)
+            if kind == "unit":
+                assert repr(how[2]) in line and "allowed" in line, (damage, line)
+            if kind == "time huge":
+                assert "time_unit" in line, (damage, line)
+            lines.append(line)
+            tally["refused"] += 1
+
+    check()
+    print(f"\ndamaged logs and maps: {LOG_EXAMPLES} cases, {tally}")
+    for line in lines[:40]:
+        print("  ", line[:200])
+    assert tally["refused"] > 0
+
+
+_model_damage = st.one_of(
+    st.tuples(
+        st.just("value"),
+        st.sampled_from(
+            ["bulk_modulus_pa", "m_eq_kg", "c_v_n_s_m", "tau_p_s", "k_li_m3_s_pa", "sample_time_s"]
+        ),
+        st.sampled_from(["nan", "inf", "-1.0", "0", '"1e9"', "true", "[1.0]", "1e400", "0.5"]),
+    ),
+    st.tuples(st.just("format"), st.sampled_from(['"skidsteer-linear-model/2"', '""', "1"])),
+    st.tuples(st.just("drop"), st.sampled_from(["[model]", "tau_p_s", "format"])),
+    st.tuples(st.just("truncate"), st.floats(0, 1, exclude_max=True)),
+    st.tuples(
+        st.just("bytes"), st.floats(0, 1, exclude_max=True), st.binary(min_size=1, max_size=4)
+    ),
+)
+
+
+def _damaged_model(raw: bytes, damage: tuple[Any, ...]) -> bytes:
+    import re
+
+    kind = damage[0]
+    text = raw.decode()
+    if kind == "value":
+        # the key's first line (in [model], or the top-level sample time)
+        return re.sub(
+            rf"(?m)^{damage[1]} = [^ \n]*", f"{damage[1]} = {damage[2]}", text, count=1
+        ).encode()
+    if kind == "format":
+        return re.sub(r"(?m)^format = .*$", f"format = {damage[1]}", text).encode()
+    if kind == "drop":
+        key = damage[1]
+        if key == "[model]":
+            return text.replace("[model]\n", "").encode()
+        return re.sub(rf"(?m)^{key} = .*\n", "", text, count=1).encode()
+    if kind == "truncate":
+        return raw[: int(damage[1] * len(raw))]
+    pos = int(damage[1] * len(raw))
+    return raw[:pos] + damage[2] + raw[pos + len(damage[2]) :]
+
+
+def test_damaged_recordings_models_and_mcap_logs_are_refused_in_one_line(
+    measured_files: dict[str, bytes],
+    tiny_recording: bytes,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """An imported recording damaged (flips, truncations, garbage, other tools' files) for
+    `identify` and `observe`, a foreign MCAP log damaged for `import`, a MODEL.toml with bad
+    values, another format, a key left out, truncated or written over for `observe`: exit 0
+    with the intact input's outputs (a model that still reads: any valid run), or exit 2 with
+    one line and out/ empty."""
+    from skidsteer.recording import read_recording
+
+    ref = tmp_path / "ref"
+    ref.mkdir()
+    _log_dir(ref, measured_files)
+    reference = {}
+    for name, argv in LOG_COMMANDS.items():
+        reference[name] = _run_in(ref, argv, capsys)
+        assert reference[name][0] == 0, reference[name]
+        if name == "import_mcap":
+            intact_import = read_recording(ref / "out" / "r.mcap").boom
+    foreign = _foreign_files(tiny_recording, tmp_path)
+    targets = {"imp.mcap": ("identify", "observe"), "log.mcap": ("import_mcap",)}
+    tally = {"same": 0, "refused": 0, "model read": 0}
+
+    @settings(FUZZ, max_examples=LOG_EXAMPLES)
+    @given(
+        target=st.sampled_from(["imp.mcap", "log.mcap", "model.toml"]),
+        damage=_damage,
+        model_damage=_model_damage,
+    )
+    def check(target: str, damage: tuple[str, Any], model_damage: tuple[Any, ...]) -> None:
+        with tempfile.TemporaryDirectory(dir=tmp_path) as d:
+            _log_dir(Path(d), measured_files)
+            if target == "model.toml":
+                raw = _damaged_model(measured_files[target], model_damage)
+                (Path(d) / target).write_bytes(raw)
+                code, _, err, files = _run_in(Path(d), LOG_COMMANDS["observe"], capsys)
+                if code == 0:
+                    assert list(files) == ["o.mcap"] and not _leftovers(Path(d)), model_damage
+                    tally["model read"] += 1
+                else:
+                    line = _assert_refused(code, err, files, Path(d), model_damage)
+                    assert "model.toml" in line, line
+                    tally["refused"] += 1
+                return
+            (Path(d) / target).write_bytes(_damaged(measured_files[target], damage, foreign))
+            for name in targets[target]:
+                code, out, err, files = _run_in(Path(d), LOG_COMMANDS[name], capsys)
+                if code != 0:
+                    line = _assert_refused(code, err, files, Path(d), (name, damage))
+                    assert target in line, (name, damage, line)
+                    tally["refused"] += 1
+                elif name == "import_mcap":  # the log's sha256 differs: compare the signals
+                    boom = read_recording(Path(d) / "out" / "r.mcap").boom
+                    for k, v in intact_import.items():
+                        np.testing.assert_array_equal(boom[k], v, err_msg=str(damage))
+                    tally["same"] += 1
+                else:
+                    assert (out, files) == reference[name][1::2], (name, damage)
+                    tally["same"] += 1
+
+    check()
+    print(f"\ndamaged recordings, MCAP logs and models: {LOG_EXAMPLES} cases, {tally}")
+    assert tally["refused"] > tally["same"]
+
+
+_LOG_GOOD = {
+    "log": ["log.csv", "log.mcap", "bad.csv"],
+    "map": ["map.toml", "mcap_map.toml", "bad_map.toml"],
+    "path": ["imp.mcap", "bad.mcap", "log.mcap"],
+    "model": ["model.toml", "bad_model.toml"],
+    "out": ["out/x.mcap", "out/x.toml", "x.mcap", "imp.mcap", "log.mcap", "model.toml", "out"],
+    "set": ["hydraulics.cylinder.bore_m=0.07", "hydraulics.pump.tau_s=0.03"],
+    "window_s": ["0.3", "0.2", "5", "0"],
+    "max_windows": ["3", "4", "400"],
+    "horizon": ["1", "6", "10"],
+    "m_eq_guess_kg": ["15000", "0", "-1"],
+}
+
+
+@st.composite
+def _log_argv(draw: st.DrawFn) -> list[str]:
+    commands = _commands()
+    name = draw(st.sampled_from(["import", "identify", "observe"]))
+    argv = [name]
+    hostile = st.one_of(_garbage, _numbers, _paths, _sets)
+    for a in commands[name]._actions:
+        if a.option_strings == ["-h", "--help"]:
+            continue
+        good = _LOG_GOOD.get(a.dest, [])
+        # hypothesis draws towards the first choices: the good values there, hostile last
+        value = st.integers(0, 5).flatmap(
+            lambda k, good=good: hostile if k == 5 or not good else st.sampled_from(good)
+        )
+        if not a.option_strings:
+            if draw(st.integers(0, 9)) < 9:
+                argv.append(draw(value))
+            continue
+        counts = [1, 1, 1, 0, 2] if a.required else [0, 1, 0, 2]
+        for _ in range(draw(st.sampled_from(counts))):
+            argv.append(draw(st.sampled_from(a.option_strings)))
+            if a.nargs != 0:
+                argv.append(draw(value))
+    if draw(st.integers(0, 7)) == 7:
+        argv.insert(draw(st.integers(1, len(argv))), draw(st.one_of(_garbage, st.just("--nope"))))
+    return argv
+
+
+def test_import_identify_observe_argument_vectors_end_in_exit_0_or_one_line_exit_2(
+    measured_files: dict[str, bytes],
+    tiny_recording: bytes,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """Random argument vectors for the three commands, run for real on a good log, map,
+    recording and model and on damaged ones beside them: exit 0, or exit 2 with one line and
+    no traceback; a refused command changes no file (nothing half-written, no .partial)."""
+    bad = {
+        "bad.csv": _damaged_csv(measured_files["log.csv"], ("bad value", (0.5, 0.3), "nan")),
+        "bad_map.toml": _damaged_map(
+            measured_files["map.toml"].decode(), ("unit", "PA_psi", "PSI")
+        ).encode(),
+        "bad.mcap": measured_files["imp.mcap"][: len(measured_files["imp.mcap"]) // 2],
+        "bad_model.toml": _damaged_model(measured_files["model.toml"], ("value", "tau_p_s", "-1")),
+    }
+    tally: dict[Any, int] = {}
+    errors: list[str] = []
+
+    def snapshot(d: Path) -> dict[str, bytes]:
+        return {str(p.relative_to(d)): p.read_bytes() for p in d.rglob("*") if p.is_file()}
+
+    @settings(FUZZ, max_examples=LOG_EXAMPLES)
+    @given(argv=_log_argv())
+    def check(argv: list[str]) -> None:
+        with tempfile.TemporaryDirectory(dir=tmp_path) as d, _inside(Path(d)):
+            _log_dir(Path(d), {**measured_files, **bad})
+            _fixture_dir(Path(d), tiny_recording)
+            (Path(d) / "out").mkdir()
+            before = snapshot(Path(d))
+            code, _, err = _call(argv, capsys)
+            if code == 2:
+                errors.append(_assert_one_line_error(err, argv))
+                assert snapshot(Path(d)) == before, argv
+            else:
+                assert code == 0, (argv, code, err)
+                assert "Traceback" not in err, (argv, err)
+            assert not _leftovers(Path(d)), argv
+        tally[code] = tally.get(code, 0) + 1
+
+    check()
+    print(f"\nimport/identify/observe argument vectors: {LOG_EXAMPLES} cases, {tally}")
+    for line in errors[:60]:
+        print("  ", line[:160])
+    assert tally.get(0) and tally.get(2)
+
+
+@pytest.mark.parametrize(
+    "which, damage, fragments",
+    [
+        ("csv", ("drop column", 1), ["'PA_psi'", "not found", "columns"]),
+        ("csv", ("bad value", (0.5, 0.2), "nan"), ["line ", "'PA_psi'", "nan", "allowed: finite"]),
+        ("csv", ("bad value", (0.5, 0.5), "1e400"), ["line ", "inf", "allowed: finite"]),
+        ("csv", ("bad value", (0.5, 0.0), "x"), ["line ", "'time_ms'", "'x' is not a number"]),
+        ("csv", ("time backwards", 0.5), ["line ", "'time_ms'", "allowed: strictly increasing"]),
+        ("csv", ("time repeated", 0.5), ["line ", "allowed: strictly increasing"]),
+        ("csv", ("short row", 0.5), ["line ", "6 values; the header has 7"]),
+        ("csv", ("time huge", "1e12"), ["spans 1e+09 s", "allowed: up to", "time_unit 'ms'"]),
+        ("map", ("unit", "PA_psi", "PSI"), ["[signals.p_a_pa] unit 'PSI'", "allowed", "'psi'"]),
+        ("map", ("unit", "stroke_mm", "mm2"), ["[signals.x_m] unit 'mm2'", "allowed", "'mm'"]),
+        ("map", ("unit", "swash_pct", "%"), ["[signals.disp_m3] unit '%'", "'percent'"]),
+        ("map", ("time unit", "msec"), ["time_unit 'msec'", "allowed", "'ms'"]),
+        ("map", ("scale", "0"), ["scale = 0", "allowed: a finite number, not 0"]),
+        ("map", ("kinematics", "phi = [1.0, 0.0]\nx = [0.0, 0.5]"), ["phi must be strictly"]),
+    ],
+)
+def test_each_damaged_log_or_map_is_named_in_one_line(
+    measured_files: dict[str, bytes],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    which: str,
+    damage: tuple[Any, ...],
+    fragments: list[str],
+) -> None:
+    """The fuzzed damages one by one, each with what its line must say."""
+    _log_dir(tmp_path, measured_files)
+    if which == "csv":
+        (tmp_path / "log.csv").write_bytes(_damaged_csv(measured_files["log.csv"], damage))
+    else:
+        (tmp_path / "map.toml").write_text(
+            _damaged_map(measured_files["map.toml"].decode(), damage)
+        )
+    code, _, err, files = _run_in(tmp_path, LOG_COMMANDS["import"], capsys)
+    line = _assert_refused(code, err, files, tmp_path, damage)
+    for fragment in fragments:
+        assert fragment in line, (fragment, line)
+
+
+def test_a_misspelt_map_key_is_refused_not_ignored(
+    measured_files: dict[str, bytes], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``units = "psi"`` for ``unit``: ignored, it would read psi as Pa (a 6895x error)."""
+    _log_dir(tmp_path, measured_files)
+    text = measured_files["map.toml"].decode().replace('unit = "psi"', 'units = "psi"', 1)
+    (tmp_path / "map.toml").write_text(text)
+    code, _, err, files = _run_in(tmp_path, LOG_COMMANDS["import"], capsys)
+    line = _assert_refused(code, err, files, tmp_path, "units")
+    assert "[signals.p_a_pa] unknown key 'units'" in line and "'unit'" in line, line
+    (tmp_path / "log.mcap").write_bytes(measured_files["imp.mcap"])
+    argv = ["import", "log.mcap", "--map", "mcap_map.toml", "--out", "log.mcap"]
+    code, _, err, files = _run_in(tmp_path, argv, capsys)
+    assert "is the log itself" in _assert_refused(code, err, files, tmp_path, argv)
