@@ -65,6 +65,26 @@ PLANTS = (
     HiddenPlant("P4", 0.9, 1.2, 0.028, 1.3, 600.0),
     HiddenPlant("P5", 1.1, 0.8, 0.037, 0.7, 450.0),
 )
+
+
+def random_plants(count: int, seed: int) -> list[HiddenPlant]:
+    """``count`` plants drawn uniformly from the issue's ranges (K +-20 %, friction +-30 %,
+    tau_p 25-40 ms, line volume +-30 %; payload 300-600 kg in 100 kg steps): plants the
+    tests were not written on."""
+    rng = np.random.default_rng(seed)
+    return [
+        HiddenPlant(
+            f"R{i + 1}",
+            float(rng.uniform(0.8, 1.2)),
+            float(rng.uniform(0.7, 1.3)),
+            float(rng.uniform(0.025, 0.040)),
+            float(rng.uniform(0.7, 1.3)),
+            float(rng.choice([300.0, 400.0, 500.0, 600.0])),
+        )
+        for i in range(count)
+    ]
+
+
 ID_SCENARIO = "lift-lower"  # lift and lower a load at 50-60 % joystick
 HELD_OUT_SCENARIO = "raise-lower"
 
@@ -268,6 +288,17 @@ def _fmt(k: str, v: float) -> str:
 def report(results: list[dict[str, Any]]) -> str:
     """The markdown tables of docs/identification.md."""
     lines = [
+        "| plant | K factor | friction | tau_p | line volume | payload |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in results:
+        p = r["plant"]
+        lines.append(
+            f"| {p.name} | {p.bulk:.2f} | {p.friction:.2f} | {1e3 * p.tau_p_s:.0f} ms | "
+            f"{p.line:.2f} | {p.payload_kg:g} kg |"
+        )
+    lines += [
+        "",
         "| plant | parameter | hidden | identified +- SE | z | excited |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
@@ -312,5 +343,18 @@ def report(results: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def main(argv: list[str] | None = None) -> None:
+    """``python -m skidsteer.id_validation [--random N [--seed S]]``: the report's tables for
+    the five plants of the tests, or for N plants drawn from the issue's ranges."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m skidsteer.id_validation")
+    ap.add_argument("--random", type=int, default=0, help="N plants drawn from the ranges")
+    ap.add_argument("--seed", type=int, default=2027, help="seed of the draw")
+    args = ap.parse_args(argv)
+    plants = random_plants(args.random, args.seed) if args.random > 0 else list(PLANTS)
+    print(report([validate_plant(p) for p in plants]))
+
+
 if __name__ == "__main__":
-    print(report([validate_plant(p) for p in PLANTS]))
+    main()
