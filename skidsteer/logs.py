@@ -631,10 +631,10 @@ def replay_with_baselines(
 ) -> dict[str, np.ndarray]:
     """:func:`observer.predictive.replay` (Eq. 19-23 over a log, the future inputs read from
     ``u`` itself) with the scoring's RMS baselines beside the prediction, as a simulated run's
-    observer computes them: Eq. 20 from the same x_hat(k+1) and load estimate with the present
-    input held over the horizon (``dp_pred_held_input_pa``) and with the last two inputs
-    extrapolated (``dp_pred_ramped_input_pa``; the input before the first sample is 0, as a
-    run starts).
+    observer computes them (:meth:`~observer.predictive.PredictiveObserver.baselines`: Eq. 20
+    from the same x_hat(k+1) and load estimate with the present input held over the horizon,
+    ``dp_pred_held_input_pa``, and with the last two inputs extrapolated,
+    ``dp_pred_ramped_input_pa``; the input before the first sample is 0, as a run starts).
 
     ``y`` (N, 3) measured (V, p_A, p_B), ``u`` (N,) applied V_d, ``x_m`` (N,) the measured
     position (used only by a scheduled observer), ``sigma_pa`` the alarm's prediction noise.
@@ -658,9 +658,7 @@ def replay_with_baselines(
         cols["dp_pred_pa"].append(obs.update_floats(y0, y1, y2, u_now, u_pad[k + 1 : k + n], xs[k]))
         cols["dp_hat_pa"].append(obs.dp_hat_pa)
         cols["load_force_hat_n"].append(obs.load_hat_n)
-        step = u_now - u_prev
-        held = obs.predict_floats([u_now] * (n - 1))
-        ramped = obs.predict_floats([u_now + step * float(j + 1) for j in range(n - 1)])
+        held, ramped = obs.baselines(u_now, u_prev)
         cols["dp_pred_held_input_pa"].append(held)
         cols["dp_pred_ramped_input_pa"].append(ramped)
         u_prev = u_now
