@@ -1066,6 +1066,8 @@ def cmd_import(args: argparse.Namespace) -> int:
     except (ValueError, KeyError) as exc:
         raise UsageError(str(exc.args[0] if isinstance(exc, KeyError) else exc)) from None
     out = _check_output(Path(args.out), "--out", ".mcap")
+    if out.resolve() == log.resolve():  # an MCAP log replaced by its import: the log is lost
+        raise UsageError(f"--out {args.out!r} is the log itself; name a new file")
     try:
         with _naming(out):
             summary = import_log(log, args.map, out, params)
@@ -1083,6 +1085,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
     from observer.identification import IdentificationError, IdentificationSettings, identify
     from skidsteer.evaluation import run_params_of
     from skidsteer.logs import (
+        ANGLE_FROM_THIS_MACHINE,
+        ANGLE_WARNING,
         COMMAND_SUBSTITUTED,
         DISPLACEMENT_SUBSTITUTED,
         LogError,
@@ -1095,7 +1099,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     out = _check_output(Path(args.out), "--out", ".toml")
     _check_recording(path)
     try:
-        settings = IdentificationSettings(window_s=args.window_s)
+        settings = IdentificationSettings(window_s=args.window_s, max_windows=args.max_windows)
         rec = read_recording(path)
         meta = decode_metadata(rec.metadata)
         log = measured_log(rec, meta)
@@ -1103,8 +1107,15 @@ def cmd_identify(args: argparse.Namespace) -> int:
         notes = meta.get("notes") or []
         lagless = [n for n in (DISPLACEMENT_SUBSTITUTED, COMMAND_SUBSTITUTED) if n in notes]
         why = {"tau_p_s": f"the pump's lag needs both V and V_d ({lagless[0]})"} if lagless else {}
+        doubts = (ANGLE_WARNING,) if ANGLE_FROM_THIS_MACHINE in notes else ()
         model = identify(
-            log, run_params_of(meta).hydraulics, guess, settings, path.name, unidentifiable=why
+            log,
+            run_params_of(meta).hydraulics,
+            guess,
+            settings,
+            path.name,
+            unidentifiable=why,
+            log_warnings=doubts,
         )
     except (LogError, IdentificationError, ValueError) as exc:
         raise UsageError(str(exc)) from None
@@ -1187,6 +1198,13 @@ def _add_log_parsers(sub: Any) -> None:
         type=_finite,
         default=None,
         help="starting value of m_eq [kg] (default: Table 1's 14.8 t)",
+    )
+    s.add_argument(
+        "--max-windows",
+        type=_whole(3, 100000),
+        default=400,
+        help="most windows fitted (a longer log: this many spread evenly over it, with a "
+        "warning; default 400, about 2 minutes at 0.3 s)",
     )
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_identify)

@@ -65,6 +65,26 @@ PLANTS = (
     HiddenPlant("P4", 0.9, 1.2, 0.028, 1.3, 600.0),
     HiddenPlant("P5", 1.1, 0.8, 0.037, 0.7, 450.0),
 )
+
+
+def random_plants(count: int, seed: int) -> list[HiddenPlant]:
+    """``count`` plants drawn uniformly from the issue's ranges (K +-20 %, friction +-30 %,
+    tau_p 25-40 ms, line volume +-30 %; payload 300-600 kg in 100 kg steps): plants the
+    tests were not written on."""
+    rng = np.random.default_rng(seed)
+    return [
+        HiddenPlant(
+            f"R{i + 1}",
+            float(rng.uniform(0.8, 1.2)),
+            float(rng.uniform(0.7, 1.3)),
+            float(rng.uniform(0.025, 0.040)),
+            float(rng.uniform(0.7, 1.3)),
+            float(rng.choice([300.0, 400.0, 500.0, 600.0])),
+        )
+        for i in range(count)
+    ]
+
+
 ID_SCENARIO = "lift-lower"  # lift and lower a load at 50-60 % joystick
 HELD_OUT_SCENARIO = "raise-lower"
 
@@ -162,15 +182,20 @@ def import_run(run: Any, workdir: Path, name: str):
 
 def hidden_values(plant: HiddenPlant, run: Any, model: IdentifiedModel) -> dict[str, float]:
     """The plant's truth in the model's terms. K: the bulk modulus that, on the model's
-    nominal mid-stroke volume (Eq. 7-8), gives the plant's mean cap-side stiffness 1/C_HA over
-    the log's positions (the model has one C_HA; the truth's varies with the piston and its
-    line volume); m_eq: the truth's mean over the log; c_v, tau_p, K_Li: the plant's."""
+    nominal volumes of Eq. 7-8 at the log's piston positions (the fit's volumes), gives the
+    plant's mean cap-side stiffness K_eff(p_A) / V_A over the log (the truth's chamber
+    volumes, its line volume and dead volume, and the oil's entrained air at p_A); m_eq: the
+    truth's mean over the log; c_v, tau_p, K_Li: the plant's."""
+    from hydraulics.fluid import effective_bulk_modulus
+
     rp = RunParams()
     plant_h = rp.with_overrides(plant.overrides()).hydraulics
     nominal = rp.hydraulics.cylinder
-    v_mid = nominal.line_volume_m3 + nominal.piston_area_m2 * nominal.stroke_m / 2.0
-    vol_a, _ = chamber_volumes(np.asarray(run.boom["x_m"]), plant_h.cylinder)
-    k_eff = plant_h.bulk_modulus_pa * v_mid * float(np.mean(1.0 / np.asarray(vol_a)))
+    x = np.asarray(run.boom["x_m"])
+    vol_a, _ = chamber_volumes(x, plant_h.cylinder)
+    k_a = effective_bulk_modulus(np.asarray(run.boom["p_a_pa"]), plant_h.fluid)
+    model_vol_a = nominal.line_volume_m3 + nominal.piston_area_m2 * np.clip(x, 0.0, None)
+    k_eff = float(np.mean(k_a / np.asarray(vol_a)) / np.mean(1.0 / model_vol_a))
     out = exact_values(plant_h, float(np.mean(run.boom["m_eq_kg"])))
     out["bulk_modulus_pa"] = k_eff
     return out
@@ -263,6 +288,17 @@ def _fmt(k: str, v: float) -> str:
 def report(results: list[dict[str, Any]]) -> str:
     """The markdown tables of docs/identification.md."""
     lines = [
+        "| plant | K factor | friction | tau_p | line volume | payload |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in results:
+        p = r["plant"]
+        lines.append(
+            f"| {p.name} | {p.bulk:.2f} | {p.friction:.2f} | {1e3 * p.tau_p_s:.0f} ms | "
+            f"{p.line:.2f} | {p.payload_kg:g} kg |"
+        )
+    lines += [
+        "",
         "| plant | parameter | hidden | identified +- SE | z | excited |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
@@ -307,5 +343,18 @@ def report(results: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def main(argv: list[str] | None = None) -> None:
+    """``python -m skidsteer.id_validation [--random N [--seed S]]``: the report's tables for
+    the five plants of the tests, or for N plants drawn from the issue's ranges."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m skidsteer.id_validation")
+    ap.add_argument("--random", type=int, default=0, help="N plants drawn from the ranges")
+    ap.add_argument("--seed", type=int, default=2027, help="seed of the draw")
+    args = ap.parse_args(argv)
+    plants = random_plants(args.random, args.seed) if args.random > 0 else list(PLANTS)
+    print(report([validate_plant(p) for p in plants]))
+
+
 if __name__ == "__main__":
-    print(report([validate_plant(p) for p in PLANTS]))
+    main()

@@ -15,8 +15,20 @@ an optional scale and offset (``value_SI = (raw * scale + offset) * unit``)::
                                   # "-", percent (joystick)
 
 Required: ``p_a_pa``, ``p_b_pa``, one of ``disp_m3`` (the measured displacement) or
-``disp_cmd_m3`` (its command), one of ``x_m`` (cylinder extension) or ``phi_rad`` (boom angle,
-converted with this machine's kinematics). Optional: ``operator_cmd``, ``p_charge_pa``.
+``disp_cmd_m3`` (its command), one of ``x_m`` (cylinder extension) or ``phi_rad`` (boom angle).
+Optional: ``operator_cmd``, ``p_charge_pa``.
+
+A boom angle becomes a cylinder extension through the logged machine's kinematics when the
+map gives them as a table (extension against angle, monotonic)::
+
+    [kinematics]
+    phi = [-0.61, 0.0, 0.6, 1.2]      # boom angle, increasing
+    phi_unit = "rad"                  # rad, deg
+    x = [0.0, 0.21, 0.43, 0.63]       # cylinder extension at each angle
+    x_unit = "m"                      # m, mm, cm, in
+
+and through this machine's (its MJCF) otherwise, which is right only for this machine: the
+import notes it, and ``identify`` warns.
 
 The log is resampled onto the observer's sample grid (linear interpolation; the command by
 zero-order hold, as a controller applies it). The recording it becomes holds only measured
@@ -68,6 +80,8 @@ TARGETS: dict[str, str] = {
     "operator_cmd": "command",
 }
 ZERO_ORDER_HOLD = ("disp_cmd_m3", "operator_cmd")
+#: Most observer samples an import makes (as a run's 1e7 steps): 14 h at 5 ms.
+MAX_SAMPLES = 10_000_000
 
 
 class LogError(ValueError):
@@ -89,6 +103,8 @@ class LogMap:
     topic: str | None
     signals: dict[str, ColumnMap]
     source_text: str = ""
+    #: (boom angle [rad], cylinder extension [m]) of the logged machine, or None
+    kinematics: tuple[np.ndarray, np.ndarray] | None = None
 
 
 def read_map(path: str | Path) -> LogMap:
@@ -103,26 +119,37 @@ def read_map(path: str | Path) -> LogMap:
     sigs = data.get("signals")
     if not isinstance(log, dict) or not isinstance(sigs, dict) or not sigs:
         raise LogError(f"map {str(p)!r} needs a [log] table and [signals.NAME] tables")
-    time_unit = str(log.get("time_unit", "s"))
-    if time_unit not in UNITS["time"]:
+    # A misspelt key (``units = "psi"``) would leave its value out silently: refused.
+    _known_keys(data, ("log", "signals", "kinematics"), "", p)
+    _known_keys(log, ("time_column", "time_unit", "topic"), "[log] ", p)
+    time_unit = log.get("time_unit", "s")
+    if not isinstance(time_unit, str) or time_unit not in UNITS["time"]:
         raise LogError(f"map {str(p)!r}: time_unit {time_unit!r}; allowed {list(UNITS['time'])}")
+    for key in ("time_column", "topic"):
+        if key in log and not (isinstance(log[key], str) and log[key]):
+            raise LogError(f"map {str(p)!r}: [log] {key} = {log[key]!r}; allowed: a name")
     out: dict[str, ColumnMap] = {}
     for name, spec in sigs.items():
         if name not in TARGETS:
             raise LogError(f"map {str(p)!r}: unknown signal {name!r}; allowed {sorted(TARGETS)}")
         if not isinstance(spec, dict) or not isinstance(spec.get("column"), str):
             raise LogError(f'map {str(p)!r}: [signals.{name}] needs column = "NAME"')
-        unit = str(spec.get("unit", "")) or _default_unit(name)
+        _known_keys(spec, ("column", "unit", "scale", "offset"), f"[signals.{name}] ", p)
+        unit = spec.get("unit", _default_unit(name))
         allowed = UNITS[TARGETS[name]]
-        if unit not in allowed:
+        if not isinstance(unit, str) or unit not in allowed:
             raise LogError(
                 f"map {str(p)!r}: [signals.{name}] unit {unit!r}; allowed {list(allowed)}"
             )
         nums = {}
         for key, default in (("scale", 1.0), ("offset", 0.0)):
             v = spec.get(key, default)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise LogError(f"map {str(p)!r}: [signals.{name}] {key} = {v!r} is not a number")
+            bad = isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v)
+            if bad or (key == "scale" and v == 0):
+                raise LogError(
+                    f"map {str(p)!r}: [signals.{name}] {key} = {v!r}; allowed: a finite number"
+                    + (", not 0" if key == "scale" else "")
+                )
             nums[key] = float(v)
         out[name] = ColumnMap(spec["column"], unit, nums["scale"], nums["offset"])
     missing = [n for n in ("p_a_pa", "p_b_pa") if n not in out]
@@ -142,7 +169,61 @@ def read_map(path: str | Path) -> LogMap:
         str(log["topic"]) if "topic" in log else None,
         out,
         text,
+        _read_kinematics(data.get("kinematics"), str(p)),
     )
+
+
+def _read_kinematics(table: Any, where: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """The map's [kinematics] table as (phi [rad], x [m]); LogError naming what is wrong."""
+    if table is None:
+        return None
+    if not isinstance(table, dict):
+        raise LogError(f"map {where!r}: kinematics must be a table [kinematics]")
+    arrays = []
+    for key, kind, unit_key in (("phi", "angle", "phi_unit"), ("x", "length", "x_unit")):
+        unit = table.get(unit_key, "rad" if kind == "angle" else "m")
+        if not isinstance(unit, str) or unit not in UNITS[kind]:
+            raise LogError(
+                f"map {where!r}: [kinematics] {unit_key} {unit!r}; allowed {list(UNITS[kind])}"
+            )
+        v = table.get(key)
+        if (
+            not isinstance(v, list)
+            or len(v) < 2
+            or not all(isinstance(e, int | float) and not isinstance(e, bool) for e in v)
+            or not all(math.isfinite(e) for e in v)
+        ):
+            raise LogError(
+                f"map {where!r}: [kinematics] {key} = {v!r} must be a list of at least two "
+                "finite numbers"
+            )
+        arrays.append(np.asarray(v, dtype=float) * UNITS[kind][unit])
+    phi, x = arrays
+    if len(phi) != len(x):
+        raise LogError(
+            f"map {where!r}: [kinematics] phi has {len(phi)} values and x {len(x)}; "
+            "they must pair up"
+        )
+    if np.any(np.diff(phi) <= 0.0):
+        raise LogError(f"map {where!r}: [kinematics] phi must be strictly increasing")
+    dx = np.diff(x)
+    if not (np.all(dx > 0.0) or np.all(dx < 0.0)):
+        raise LogError(f"map {where!r}: [kinematics] x must be strictly monotonic in phi")
+    unknown = sorted(set(table) - {"phi", "x", "phi_unit", "x_unit"})
+    if unknown:
+        raise LogError(
+            f"map {where!r}: [kinematics] unknown key {unknown[0]!r}; allowed phi, phi_unit, "
+            "x, x_unit"
+        )
+    return phi, x
+
+
+def _known_keys(table: dict[str, Any], allowed: tuple[str, ...], where: str, p: Path) -> None:
+    unknown = sorted(set(table) - set(allowed))
+    if unknown:
+        raise LogError(
+            f"map {str(p)!r}: {where}unknown key {unknown[0]!r}; allowed {list(allowed)}"
+        )
 
 
 def _default_unit(name: str) -> str:
@@ -161,18 +242,43 @@ def read_table(path: str | Path, log_map: LogMap) -> dict[str, np.ndarray]:
         text = p.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise LogError(f"log {str(p)!r} is not a readable text file ({exc})") from None
-    rows = list(csv.reader(io.StringIO(text)))
-    rows = [r for r in rows if r and not r[0].lstrip().startswith("#")]
+    reader = csv.reader(io.StringIO(text))
+    rows, lines = [], []
+    try:
+        for r in reader:
+            if r and not r[0].lstrip().startswith("#"):
+                rows.append(r)
+                lines.append(reader.line_num)
+    except csv.Error as exc:
+        raise LogError(f"log {str(p)!r} line {reader.line_num}: not CSV ({exc})") from None
     if len(rows) < 3:
         raise LogError(f"log {str(p)!r} needs a header line and at least two rows")
     header = [h.strip() for h in rows[0]]
-    try:
-        data = np.array([[float(v) for v in r] for r in rows[1:]], dtype=float)
-    except ValueError as exc:
-        raise LogError(f"log {str(p)!r}: a value is not a number ({exc})") from None
-    if data.ndim != 2 or data.shape[1] != len(header):
-        raise LogError(f"log {str(p)!r}: every row needs {len(header)} values")
-    return {h: data[:, i] for i, h in enumerate(header)}
+    data = np.empty((len(rows) - 1, len(header)))
+    for i, (r, line) in enumerate(zip(rows[1:], lines[1:])):
+        if len(r) != len(header):
+            raise LogError(
+                f"log {str(p)!r} line {line}: {len(r)} values; the header has {len(header)}"
+            )
+        for j, v in enumerate(r):
+            try:
+                data[i, j] = float(v)
+            except ValueError:
+                raise LogError(
+                    f"log {str(p)!r} line {line}, column {header[j]!r}: {v!r} is not a number"
+                ) from None
+    out = {h: data[:, i] for i, h in enumerate(header)}
+    out[LINE_KEY] = np.asarray(lines[1:], dtype=float)
+    return out
+
+
+#: The reserved table entry holding each row's line in the CSV (message number in an MCAP),
+#: so that an error names where the bad value is.
+LINE_KEY = "#line"
+
+
+def _columns(table: dict[str, np.ndarray]) -> list[str]:
+    return sorted(k for k in table if k != LINE_KEY)
 
 
 def _read_mcap_table(p: Path, log_map: LogMap) -> dict[str, np.ndarray]:
@@ -212,27 +318,60 @@ def _read_mcap_table(p: Path, log_map: LogMap) -> dict[str, np.ndarray]:
         raise LogError(f"log {str(p)!r}: topic {log_map.topic!r} has fewer than two messages")
     out = {k: np.asarray(v) for k, v in cols.items() if len(v) == len(times)}
     out["log_time_s"] = np.asarray(times)
+    out[LINE_KEY] = np.arange(1.0, len(times) + 1.0)
     return out
 
 
 def convert(table: dict[str, np.ndarray], log_map: LogMap, v_max_m3: float, where: str):
     """(t_s, {signal: SI values}) from the raw columns."""
     tc = log_map.time_column or ("log_time_s" if "log_time_s" in table else None)
-    if tc is None or tc not in table:
-        raise LogError(f"{where}: time column {tc!r} not found; columns {sorted(table)}")
+    line = table.get(LINE_KEY, np.arange(1.0, len(next(iter(table.values()))) + 1.0))
+    row = "line" if "log_time_s" not in table else "message"
+    if tc is None:
+        raise LogError(
+            f'{where}: the map needs [log] time_column = "NAME" for a CSV log; columns '
+            f"{_columns(table)}"
+        )
+    if tc not in table or tc == LINE_KEY:
+        raise LogError(f"{where}: time column {tc!r} not found; columns {_columns(table)}")
     t = np.asarray(table[tc], dtype=float) * UNITS["time"][log_map.time_unit]
-    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0.0):
-        raise LogError(f"{where}: time column {tc!r} must be finite and increasing")
+    bad = np.flatnonzero(~np.isfinite(t))
+    if bad.size:
+        i = int(bad[0])
+        raise LogError(
+            f"{where} {row} {line[i]:.0f}: time {tc!r} = {float(table[tc][i])!r}; allowed: finite, "
+            "strictly increasing numbers"
+        )
+    back = np.flatnonzero(np.diff(t) <= 0.0)
+    if back.size:
+        i = int(back[0]) + 1
+        raise LogError(
+            f"{where} {row} {line[i]:.0f}: time {tc!r} = {table[tc][i]:.10g} after "
+            f"{table[tc][i - 1]:.10g}; allowed: strictly increasing time"
+        )
     out = {}
     for name, cm in log_map.signals.items():
-        if cm.column not in table:
+        if cm.column not in table or cm.column == LINE_KEY:
             raise LogError(
-                f"{where}: column {cm.column!r} (for {name}) not found; columns {sorted(table)}"
+                f"{where}: column {cm.column!r} (for {name}) not found; columns {_columns(table)}"
+            )
+        raw = np.asarray(table[cm.column], dtype=float)
+        bad = np.flatnonzero(~np.isfinite(raw))
+        if bad.size:
+            i = int(bad[0])
+            raise LogError(
+                f"{where} {row} {line[i]:.0f}, column {cm.column!r} (for {name}): "
+                f"{float(raw[i])!r}; allowed: finite numbers (cut the log or fill the gap)"
             )
         factor = UNITS[TARGETS[name]][cm.unit]
         if math.isnan(factor):  # percent / fraction of V_max
             factor = v_max_m3 * (0.01 if cm.unit == "percent" else 1.0)
-        out[name] = (np.asarray(table[cm.column], dtype=float) * cm.scale + cm.offset) * factor
+        out[name] = (raw * cm.scale + cm.offset) * factor
+        if not np.all(np.isfinite(out[name])):  # finite raw values, a scale that overflows
+            raise LogError(
+                f"{where}: column {cm.column!r} (for {name}) overflows with scale {cm.scale!r} "
+                f"and unit {cm.unit!r}; allowed: values finite in SI units"
+            )
     return t, out
 
 
@@ -267,11 +406,28 @@ def import_log(
     t, sig = convert(table, log_map, params.hydraulics.pump.displacement_max_m3, str(log_path))
     if t[-1] - t[0] < 10 * T:
         raise LogError(f"log {str(log_path)!r} is shorter than 10 observer samples")
+    if (t[-1] - t[0]) / T > MAX_SAMPLES:  # a time unit mistaken (ms read as s) would fill memory
+        raise LogError(
+            f"log {str(log_path)!r} spans {t[-1] - t[0]:.6g} s, more than {MAX_SAMPLES:.0e} "
+            f"observer samples of {T:g} s; allowed: up to {MAX_SAMPLES * T / 3600:.3g} h "
+            f"(is the map's time_unit {log_map.time_unit!r} right?)"
+        )
     t_s, sig, t0 = resample(t, sig, T)
     notes = []
     if "x_m" not in sig:
-        sig["x_m"] = extension_from_angle(sig["phi_rad"])
-        notes.append("x_m from phi_rad through this machine's kinematics")
+        if log_map.kinematics is not None:
+            phi, x = log_map.kinematics
+            lo, hi = float(np.min(sig["phi_rad"])), float(np.max(sig["phi_rad"]))
+            if lo < phi[0] or hi > phi[-1]:
+                raise LogError(
+                    f"log {str(log_path)!r}: the boom angle spans {lo:.4g} to {hi:.4g} rad, "
+                    f"outside the map's [kinematics] {phi[0]:.4g} to {phi[-1]:.4g} rad"
+                )
+            sig["x_m"] = np.interp(sig["phi_rad"], phi, x)
+            notes.append(ANGLE_FROM_MAP_KINEMATICS)
+        else:
+            sig["x_m"] = extension_from_angle(sig["phi_rad"])
+            notes.append(ANGLE_FROM_THIS_MACHINE)
     if "disp_m3" not in sig:
         sig["disp_m3"] = sig["disp_cmd_m3"]
         notes.append(DISPLACEMENT_SUBSTITUTED)
@@ -353,6 +509,15 @@ def measured_log(rec: Any, metadata: dict[str, Any]):
     )
 
 
+#: Notes in a measured log's metadata on how its cylinder position was found from the angle.
+ANGLE_FROM_THIS_MACHINE = "x_m from phi_rad through this machine's kinematics"
+ANGLE_FROM_MAP_KINEMATICS = "x_m from phi_rad through the map's [kinematics] table"
+ANGLE_WARNING = (
+    "the cylinder position comes from the logged boom angle through this machine's "
+    "kinematics (models/skidsteer.xml): right only for this machine; for another, give its "
+    "kinematics in the map's [kinematics] table (or log the position) and import again"
+)
+
 #: Notes in a measured log's metadata when one of the pump's signals stands in for the other:
 #: the pump's lag tau_p cannot be identified from such a log.
 DISPLACEMENT_SUBSTITUTED = "displacement not logged: its command stands in for it"
@@ -378,7 +543,7 @@ def observe_recording(
     ``model`` (an :class:`observer.identification.IdentifiedModel`, or None: the recording's
     own parameters) and write ``out``: the recording with a new ``/observer/state``."""
     from observer.alarms import measurement_noise_std, observer_prediction_sigma_pa
-    from observer.predictive import PredictiveObserver, replay
+    from observer.predictive import PredictiveObserver
     from skidsteer.recording import read_recording, write_recording
     from skidsteer.run_file import decode_metadata, package_versions
     from skidsteer.sensors import SENSOR_PRESETS
@@ -409,7 +574,7 @@ def observe_recording(
     op = rp.observer
     sigma = observer_prediction_sigma_pa(PredictiveObserver(rp.hydraulics, op), noise)
     y = np.column_stack([log.disp_m3, log.p_a_pa, log.p_b_pa])
-    o = replay(rp.hydraulics, op, log.t_s, y, log.u_m3, log.x_m, None, sigma)
+    o = replay_with_baselines(rp.hydraulics, op, y, log.u_m3, log.x_m, sigma)
     dp_meas = log.p_a_pa - log.p_b_pa
     n = len(log.t_s)
     obs = {
@@ -419,8 +584,8 @@ def observe_recording(
         "horizon_s": np.full(n, op.horizon_s),
         "load_force_hat_n": o["load_force_hat_n"],
         "alarm": o["alarm"],
-        "dp_pred_held_input_pa": np.full(n, np.nan),  # the offline observer runs no baselines
-        "dp_pred_ramped_input_pa": np.full(n, np.nan),
+        "dp_pred_held_input_pa": o["dp_pred_held_input_pa"],
+        "dp_pred_ramped_input_pa": o["dp_pred_ramped_input_pa"],
         "dp_pred_sigma_pa": np.where(dp_meas >= 0.0, sigma[0], sigma[1]),
         "disp_meas_m3": log.disp_m3,
         "p_a_meas_pa": log.p_a_pa,
@@ -454,3 +619,53 @@ def observe_recording(
         "samples": n,
         "alarms": int(np.sum(np.diff(np.concatenate([[0], o["alarm"].astype(int)])) == 1)),
     }
+
+
+def replay_with_baselines(
+    hydraulics: Any,
+    params: Any,
+    y: np.ndarray,
+    u: np.ndarray,
+    x_m: np.ndarray | None = None,
+    sigma_pa: tuple[float, float] = (0.0, 0.0),
+) -> dict[str, np.ndarray]:
+    """:func:`observer.predictive.replay` (Eq. 19-23 over a log, the future inputs read from
+    ``u`` itself) with the scoring's RMS baselines beside the prediction, as a simulated run's
+    observer computes them (:meth:`~observer.predictive.PredictiveObserver.baselines`: Eq. 20
+    from the same x_hat(k+1) and load estimate with the present input held over the horizon,
+    ``dp_pred_held_input_pa``, and with the last two inputs extrapolated,
+    ``dp_pred_ramped_input_pa``; the input before the first sample is 0, as a run starts).
+
+    ``y`` (N, 3) measured (V, p_A, p_B), ``u`` (N,) applied V_d, ``x_m`` (N,) the measured
+    position (used only by a scheduled observer), ``sigma_pa`` the alarm's prediction noise.
+    """
+    from observer.alarms import observer_alarm
+    from observer.predictive import PredictiveObserver
+
+    obs = PredictiveObserver(hydraulics, params)
+    n = obs.n
+    rows = np.asarray(y, dtype=float).reshape(-1, 3)
+    N = len(rows)
+    u_list = np.asarray(u, dtype=float).tolist()
+    u_pad = u_list + [u_list[-1] if N else 0.0] * n
+    xs = [None] * N if x_m is None else np.asarray(x_m, dtype=float).tolist()
+    names = ("dp_pred_pa", "dp_hat_pa", "load_force_hat_n")
+    cols: dict[str, list[float]] = {k: [] for k in (*names, *RMS_BASELINE_COLUMNS)}
+    u_prev = 0.0
+    for k in range(N):
+        y0, y1, y2 = rows[k]
+        u_now = u_pad[k]
+        cols["dp_pred_pa"].append(obs.update_floats(y0, y1, y2, u_now, u_pad[k + 1 : k + n], xs[k]))
+        cols["dp_hat_pa"].append(obs.dp_hat_pa)
+        cols["load_force_hat_n"].append(obs.load_hat_n)
+        held, ramped = obs.baselines(u_now, u_prev)
+        cols["dp_pred_held_input_pa"].append(held)
+        cols["dp_pred_ramped_input_pa"].append(ramped)
+        u_prev = u_now
+    out = {k: np.array(v, dtype=float) for k, v in cols.items()}
+    out["alarm"] = observer_alarm(params, rows[:, 1] - rows[:, 2], out["dp_pred_pa"], sigma_pa)
+    return out
+
+
+#: The observer channel's RMS baselines (skidsteer.signals), computed offline too.
+RMS_BASELINE_COLUMNS = ("dp_pred_held_input_pa", "dp_pred_ramped_input_pa")

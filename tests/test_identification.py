@@ -57,11 +57,10 @@ def test_held_out_prediction_errors_against_the_exact_model(results):
     for r in results:
         one, six = r["prediction"][1], r["prediction"][6]
         assert one["identified"] <= 1.2 * one["exact"], (r["plant"].name, one)
-        # The 1.2x target holds for one step but not for six on every plant: measured 1.18-1.30
-        # (docs/identification.md). The fitted tau_p sits 1.5-2.5 ms above the plant's (the
-        # swash rate limit, outside the linear model, slows large steps) and one C_HA stands
-        # for a capacitance that varies with the piston; both grow with the horizon.
-        assert six["identified"] <= 1.35 * six["exact"], (r["plant"].name, six)
+        # The held-out raise-lower runs over the whole stroke, the identification log over its
+        # lower 40 %: this holds because the fit takes C_HA, C_HB at each window's position
+        # (with mid-stroke volumes it gave 1.15-1.30x, docs/identification.md).
+        assert six["identified"] <= 1.2 * six["exact"], (r["plant"].name, six)
 
 
 def test_identified_observer_leads_light_lowerings_by_40_ms(results):
@@ -253,3 +252,120 @@ def test_run_with_a_model_keeps_the_machine_the_user_set(tmp_path, capsys):
     assert main([*args, "--out", str(tmp_path / "s.mcap")]) == 2
     err = capsys.readouterr().err
     assert "[standard_error] bulk_modulus_pa = 'x'" in err and len(err.splitlines()) == 1
+
+
+def test_observe_computes_the_rms_baselines_as_a_simulated_run(tmp_path):
+    """``observe`` on a simulated recording with its own parameters reproduces the run's
+    observer channel, the held-input and ramped-input baselines included (the same Eq. 20 from
+    the same estimate), and ``score`` then reports their RMS like a simulated run's."""
+    import dataclasses as dc
+
+    from skidsteer.evaluation import score_recording
+    from skidsteer.logs import observe_recording
+    from skidsteer.recording import read_recording
+    from skidsteer.run_file import save_run
+    from skidsteer.scenarios import resolve
+    from skidsteer.sensors import sensor_overrides
+    from skidsteer.simulation import simulate
+
+    run = simulate(
+        dc.replace(resolve("lower-fast"), duration_s=2.0),
+        0.0,
+        overrides=sensor_overrides("realistic"),
+        seed=3,
+    )
+    sim = save_run(run, tmp_path / "sim.mcap")
+    observe_recording(sim, tmp_path / "obs.mcap")
+    o = read_recording(tmp_path / "obs.mcap").observer
+    for key in ("dp_pred_pa", "dp_pred_held_input_pa", "dp_pred_ramped_input_pa"):
+        np.testing.assert_allclose(o[key], run.observer[key], rtol=1e-12, atol=1e-3)
+    # the ramp extrapolates the input's last step: it differs from the held input while the
+    # joystick ramps
+    assert np.max(np.abs(o["dp_pred_ramped_input_pa"] - o["dp_pred_held_input_pa"])) > 1e5
+    want = score_recording(sim)["rms_baselines"]
+    got = score_recording(tmp_path / "obs.mcap")["rms_baselines"]
+    assert set(got) == set(want) == {"held_input", "ramped_input"}
+    for name, s in want.items():
+        assert got[name]["rms_error_pa"] == pytest.approx(s["rms_error_pa"], rel=1e-9)
+
+
+def test_a_log_longer_than_max_windows_is_fitted_over_its_whole_length(tmp_path, capsys):
+    """With more usable windows than ``max_windows``, the fit takes that many spread evenly
+    over the log (its first and last included, not only its beginning), says so in the
+    model's warnings and on identify's stderr, and names the option that changes it."""
+    from observer.identification import (
+        IdentificationSettings,
+        identify,
+        spread_windows,
+        usable_windows,
+    )
+    from skidsteer.params import RunParams
+
+    assert spread_windows(list(range(0, 100, 10)), 4) == [0, 30, 60, 90]
+    assert spread_windows([5, 7], 4) == [5, 7]
+    run = iv.simulate_plant(iv.PLANTS[2], "lift-lower", 400.0, 7)
+    path, log = iv.import_run(run, tmp_path, "machine")
+    h = RunParams().hydraulics
+    settings = IdentificationSettings(max_windows=4)
+    usable = usable_windows(log, h, settings)
+    assert len(usable) > 8
+    model = identify(log, h, settings=settings)
+    assert model.windows == 4
+    (note,) = [w for w in model.warnings if "max_windows" in w]
+    assert f"{len(usable)} usable windows" in note and "used 4" in note
+    assert (
+        main(["identify", str(path), "--max-windows", "4", "--out", str(tmp_path / "m.toml")]) == 0
+    )
+    err = capsys.readouterr().err
+    assert "--max-windows" in err and "spread evenly over the whole log" in err
+    assert main(["identify", str(path), "--out", str(tmp_path / "n.toml")]) == 0
+    assert "max_windows" not in capsys.readouterr().err  # all windows fit: no warning
+
+
+def test_a_boom_angle_log_uses_the_maps_kinematics_or_warns(tmp_path, capsys):
+    """A log with the boom angle and no cylinder position: through the map's [kinematics]
+    table when it gives the logged machine's (here a table that doubles this machine's
+    extension, so the table is seen to be used), else through this machine's, with a
+    warning in the identified model and on identify's stderr."""
+    from skidsteer.logs import ANGLE_WARNING, extension_from_angle
+    from skidsteer.machine import Machine
+    from skidsteer.recording import read_recording
+    from skidsteer.run_file import load_metadata
+    from skidsteer.simulation import simulate
+
+    run = simulate("lift-lower", payload_kg=400.0)
+    o, b = run.observer, run.boom
+    phi = np.interp(o["t_s"], b["t_s"], b["phi_rad"])
+    cols = {"t": o["t_s"], "pa": o["p_a_meas_pa"], "pb": o["p_b_meas_pa"]}
+    cols.update(v=o["disp_meas_m3"], u=o["disp_applied_m3"], phi_deg=np.degrees(phi))
+    rows = np.column_stack(list(cols.values()))
+    np.savetxt(tmp_path / "log.csv", rows, delimiter=",", header=",".join(cols), comments="")
+    base = '[log]\ntime_column = "t"\n' + "".join(
+        f'[signals.{s}]\ncolumn = "{c}"\n'
+        for s, c in (("p_a_pa", "pa"), ("p_b_pa", "pb"), ("disp_m3", "v"), ("disp_cmd_m3", "u"))
+    )
+    base += '[signals.phi_rad]\ncolumn = "phi_deg"\nunit = "deg"\n'
+    grid = np.linspace(*Machine(0.0).lift_range_rad(), 101)
+    table = (
+        "[kinematics]\n"
+        f"phi = [{', '.join(f'{v:.6f}' for v in np.degrees(grid))}]\n"
+        'phi_unit = "deg"\n'
+        f"x = [{', '.join(f'{2e3 * v:.6f}' for v in extension_from_angle(grid))}]\n"
+        'x_unit = "mm"\n'
+    )
+    (tmp_path / "own.toml").write_text(base + table)
+    (tmp_path / "this.toml").write_text(base)
+    for name in ("own", "this"):
+        argv = ["import", str(tmp_path / "log.csv"), "--map", str(tmp_path / f"{name}.toml")]
+        assert main([*argv, "--out", str(tmp_path / f"{name}.mcap")]) == 0
+    x_own = read_recording(tmp_path / "own.mcap").boom["x_m"]
+    x_this = read_recording(tmp_path / "this.mcap").boom["x_m"]
+    np.testing.assert_allclose(x_own, 2.0 * x_this, rtol=1e-3, atol=1e-4)
+    np.testing.assert_allclose(x_this, o["x_meas_m"][: len(x_this)], atol=2e-3)
+    assert "table" in load_metadata(tmp_path / "own.mcap")["notes"][0]
+    capsys.readouterr()
+    assert main(["identify", str(tmp_path / "this.mcap"), "--out", str(tmp_path / "m.toml")]) == 0
+    assert "this machine's kinematics" in capsys.readouterr().err
+    assert ANGLE_WARNING in read_model(tmp_path / "m.toml").warnings
+    assert main(["identify", str(tmp_path / "own.mcap"), "--out", str(tmp_path / "n.toml")]) == 0
+    assert "kinematics" not in capsys.readouterr().err
