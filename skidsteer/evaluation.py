@@ -143,7 +143,7 @@ def score_arrays(
     }
     rms = {}
     for name, key in RMS_BASELINES.items():
-        if key in obs and not np.all(np.isnan(obs[key])):  # an offline observer runs none
+        if key in obs and not np.all(np.isnan(obs[key])):  # a recording may carry none
             r, m = scoring.prediction_errors(
                 boom["t_s"], boom["dp_pa"], obs["t_s"], obs[key], horizon
             )
