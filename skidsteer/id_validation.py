@@ -56,7 +56,7 @@ class HiddenPlant:
         }
 
 
-#: Five plants spanning the issue's ranges (K +-20 %, friction +-30 %, tau_p 25-40 ms, line
+#: Five plants spanning the validation's ranges (K +-20 %, friction +-30 %, tau_p 25-40 ms, line
 #: volume +-30 %); the payload is what the identification log carries, unknown to the fit.
 PLANTS = (
     HiddenPlant("P1", 0.8, 1.3, 0.025, 0.7, 400.0),
@@ -68,7 +68,7 @@ PLANTS = (
 
 
 def random_plants(count: int, seed: int) -> list[HiddenPlant]:
-    """``count`` plants drawn uniformly from the issue's ranges (K +-20 %, friction +-30 %,
+    """``count`` plants drawn uniformly from the validation's ranges (K +-20 %, friction +-30 %,
     tau_p 25-40 ms, line volume +-30 %; payload 300-600 kg in 100 kg steps): plants the
     tests were not written on."""
     rng = np.random.default_rng(seed)
@@ -345,7 +345,7 @@ def report(results: list[dict[str, Any]]) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     """``python -m skidsteer.id_validation [--random N [--seed S]]``: the report's tables for
-    the five plants of the tests, or for N plants drawn from the issue's ranges."""
+    the five plants of the tests, or for N plants drawn from the validation's ranges."""
     import argparse
 
     ap = argparse.ArgumentParser(prog="python -m skidsteer.id_validation")
