@@ -282,8 +282,10 @@ def initial_state(p: HydraulicParams, p_a_pa: Any, p_b_pa: Any = None) -> np.nda
     s[..., P_L] = p.charge.relief_setting_pa
     s[..., P_B] = p.charge.relief_setting_pa if p_b_pa is None else p_b_pa
     s[..., P_A] = p_a
-    s[..., S_A] = check_valve_static_opening(s[..., P_A], s[..., P_B], s[..., P_L], p.pocv)[0]
-    s[..., S_B] = check_valve_static_opening(s[..., P_B], s[..., P_A], s[..., P_L], p.pocv)[0]
+    # both valves in one bisection: line and pilot pressures swap between A and B
+    line = np.stack([s[..., P_A], s[..., P_B]])
+    pistons = check_valve_static_opening(line, line[::-1], s[..., P_L], p.pocv)[0]
+    s[..., S_A], s[..., S_B] = pistons
     return s
 
 
