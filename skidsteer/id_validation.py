@@ -343,15 +343,46 @@ def report(results: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+#: The worked example's machine (docs/examples): plant P4, its logs as a logger writes them.
+EXAMPLE_PLANT = PLANTS[3]
+EXAMPLE_LOGS = {
+    "machine.csv": (ID_SCENARIO, EXAMPLE_PLANT.payload_kg),
+    "lowering.csv": (
+        HELD_OUT_SCENARIO,
+        0.0,
+    ),
+}
+
+
+def write_example(directory: Path) -> list[Path]:
+    """The worked example's files: ``map.toml`` and the "measured" logs of
+    :data:`EXAMPLE_PLANT` (realistic sensors; a loaded lift and lower to identify on, an empty
+    raise and fast lowering to observe)."""
+    directory.mkdir(parents=True, exist_ok=True)
+    written = [directory / "map.toml"]
+    written[0].write_text(MAP_TOML)
+    for seed, (name, (scenario, payload_kg)) in enumerate(EXAMPLE_LOGS.items(), start=1):
+        write_machine_csv(
+            simulate_plant(EXAMPLE_PLANT, scenario, payload_kg, seed), directory / name
+        )
+        written.append(directory / name)
+    return written
+
+
 def main(argv: list[str] | None = None) -> None:
-    """``python -m skidsteer.id_validation [--random N [--seed S]]``: the report's tables for
-    the five plants of the tests, or for N plants drawn from the validation's ranges."""
+    """``python -m skidsteer.id_validation [--random N [--seed S]] [--example DIR]``: the
+    report's tables for the five plants of the tests, or for N plants drawn from the
+    validation's ranges; ``--example`` writes the worked example's files instead."""
     import argparse
 
     ap = argparse.ArgumentParser(prog="python -m skidsteer.id_validation")
     ap.add_argument("--random", type=int, default=0, help="N plants drawn from the ranges")
     ap.add_argument("--seed", type=int, default=2027, help="seed of the draw")
+    ap.add_argument("--example", metavar="DIR", help="write the worked example's map and logs")
     args = ap.parse_args(argv)
+    if args.example:
+        print("\n".join(str(p) for p in write_example(Path(args.example))))
+        return
     plants = random_plants(args.random, args.seed) if args.random > 0 else list(PLANTS)
     print(report([validate_plant(p) for p in plants]))
 

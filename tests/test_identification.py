@@ -369,3 +369,35 @@ def test_a_boom_angle_log_uses_the_maps_kinematics_or_warns(tmp_path, capsys):
     assert ANGLE_WARNING in read_model(tmp_path / "m.toml").warnings
     assert main(["identify", str(tmp_path / "own.mcap"), "--out", str(tmp_path / "n.toml")]) == 0
     assert "kinematics" not in capsys.readouterr().err
+
+
+def test_the_readmes_worked_example_runs_on_the_example_logs(tmp_path, capsys, monkeypatch):
+    """The README's commands, as written, on docs/examples: the model identified from the
+    loaded log predicts the empty lowering's first crossings >= 40 ms ahead (the paper's
+    requirement). The example files are what ``--example`` writes from the present code."""
+    import json
+    import re
+    import shlex
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    examples = root / "docs" / "examples"
+    iv.write_example(tmp_path / "fresh")
+    for name in ("map.toml", *iv.EXAMPLE_LOGS):
+        assert (tmp_path / "fresh" / name).read_bytes() == (examples / name).read_bytes(), (
+            f"docs/examples/{name} is stale: python -m skidsteer.id_validation --example "
+            "docs/examples"
+        )
+    readme = (root / "README.md").read_text()
+    block = re.search(r"```\nE=docs/examples\n(.*?)```", readme, re.S)
+    assert block, "the README's worked example block"
+    monkeypatch.chdir(tmp_path)
+    commands = [line.split("#")[0] for line in block.group(1).splitlines()]
+    for line in filter(str.strip, commands):
+        argv = shlex.split(line.replace("$E", str(examples)))
+        assert argv[0] == "skidsteer"
+        assert main(argv[1:]) == 0, line
+    capsys.readouterr()
+    assert main(["score", "obs.mcap", "--json"]) == 0
+    observer = json.loads(capsys.readouterr().out)["observer"]
+    assert observer["missed"] == 0 and min(observer["first_lead_s"]) >= 0.040
