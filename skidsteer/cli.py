@@ -519,8 +519,12 @@ def _format_score(s: dict[str, Any]) -> str:
         f"first {'/'.join(f'{1e3 * x:.0f}' for x in first) or '-'} ms, "
         f"median {'-' if med is None else f'{1e3 * med:.0f}'} ms, "
         f"min {'-' if mn is None else f'{1e3 * mn:.0f}'} ms, missed {s['missed']}, "
-        f"false alarms {s['false_alarms']}, RMS {s['rms_error_pa'] / 1e5:.1f} bar, "
-        f"max {s['max_error_pa'] / 1e5:.1f} bar"
+        f"false alarms {s['false_alarms']}, "
+        + (
+            "no prediction"
+            if s["rms_error_pa"] is None
+            else f"RMS {s['rms_error_pa'] / 1e5:.1f} bar, max {s['max_error_pa'] / 1e5:.1f} bar"
+        )
     )
 
 

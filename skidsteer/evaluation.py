@@ -123,7 +123,7 @@ def score_arrays(
     }
 
     def one(pred: np.ndarray, alarm: np.ndarray, h: float) -> dict[str, Any]:
-        return scoring.score(
+        result = scoring.score(
             boom["t_s"],
             boom["dp_pa"],
             obs["t_s"],
@@ -135,6 +135,9 @@ def score_arrays(
             crossings=crossings,
             graze_s=horizon,
         )
+        if h == 0.0:  # an alarm on the present dp predicts nothing: no prediction error
+            result["rms_error_pa"] = result["max_error_pa"] = None
+        return result
 
     out["observer"] = one(obs["dp_pred_pa"], obs["alarm"], horizon)
     out["practitioner"] = {
@@ -230,6 +233,11 @@ def sweep(
     return results
 
 
+def _bar(pa: float | None) -> float | None:
+    """Pa as bar, rounded for a table; None (no prediction) stays None."""
+    return None if pa is None else round(pa / 1e5, 2)
+
+
 def sweep_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     rows = []
     for r in results:
@@ -256,10 +264,10 @@ def sweep_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
             row[f"{name}_missed"] = s["missed"]
             row[f"{name}_missed_grazes"] = s["missed_grazes"]
             row[f"{name}_false_alarms"] = s["false_alarms"]
-            row[f"{name}_rms_error_bar"] = round(s["rms_error_pa"] / 1e5, 2)
-            row[f"{name}_max_error_bar"] = round(s["max_error_pa"] / 1e5, 2)
+            row[f"{name}_rms_error_bar"] = _bar(s["rms_error_pa"])
+            row[f"{name}_max_error_bar"] = _bar(s["max_error_pa"])
         for name, s in score.get("rms_baselines", {}).items():
-            row[f"{name}_rms_error_bar"] = round(s["rms_error_pa"] / 1e5, 2)
+            row[f"{name}_rms_error_bar"] = _bar(s["rms_error_pa"])
         rows.append(row)
     return rows
 
