@@ -124,11 +124,35 @@ def coupled(payload_kg: float, repeat: int, native: float = 1.0):
     best = min(runs, key=lambda r: r.wall_s)
     n = best.boom["t_s"].size
     wall = best.wall_s
-    return wall / n * 1e6, best.scenario.duration_s / wall, best.extra["stepping_s"] / n * 1e6
+    stepping = best.extra.get("stepping_s", float("nan"))  # absent before the split was logged
+    return wall / n * 1e6, best.scenario.duration_s / wall, stepping / n * 1e6
+
+
+def compiled_circuit_step_us(repeat: int) -> float:
+    """One circuit step alone as the native callback runs it (numba, in a compiled loop)."""
+    from numba import njit
+
+    from hydraulics.native import step_kernel_native
+
+    c = np.array(step_constants(HydraulicParams()))
+
+    @njit
+    def loop(n, c):
+        acc = 0.0
+        for i in range(n):  # the state moves a little, so nothing is hoisted out of the loop
+            r = step_kernel_native(
+                2e-5, 9e6 + i * 1e-3, 2.3e6, 2.2e6, 0.01, 0.9, 1.5e-5, 0.3, -0.1, 1e-3, c
+            )
+            acc += r[1]
+        return acc
+
+    loop(10, c)
+    n = 100_000
+    return best_of(lambda: loop(n, c), repeat) / n * 1e6
 
 
 def circuit_step_us(repeat: int) -> tuple[float, float]:
-    """One circuit step alone: the fast path (floats) and the reference (FD Jacobian, numpy)."""
+    """One circuit step alone: on Python floats and the reference (FD Jacobian, numpy)."""
     p = HydraulicParams()
     c = step_constants(p)
     s = [2e-5, 9e6, 2.3e6, 2.2e6, 0.01, 0.9]
@@ -255,7 +279,9 @@ def sweep_figures(n_payloads: int, workers: int):
             t_one = time.perf_counter() - t0
             if t_one < out["batch_1_thread_s"]:
                 out["batch_1_thread_s"] = t_one
-                out["batch_1_thread_stepping_s"] = sum(r.extra["stepping_s"] for r in one)
+                out["batch_1_thread_stepping_s"] = sum(
+                    r.extra.get("stepping_s", float("nan")) for r in one
+                )
     if hasattr(batch, "default_threads"):
         out["threads"] = batch.default_threads(n_payloads)
         out["fleet_bare_s"] = fleet_bare_s(payloads, int(round(sc.duration_s / 1e-3)))
@@ -383,7 +409,14 @@ def main(argv: list[str] | None = None) -> int:
     rows.append(("   real-time factor, Python callbacks", f"{py_rtf:.1f} x real time", ""))
     if step_kernel is not None:
         fast_us, ref_us = circuit_step_us(args.repeat)
-        rows.append(("   circuit step alone: fast path", f"{fast_us:.2f} us", ""))
+        rows.append(
+            (
+                "   circuit step alone, compiled",
+                f"{compiled_circuit_step_us(args.repeat):.2f} us",
+                "",
+            )
+        )
+        rows.append(("   circuit step alone, Python floats", f"{fast_us:.2f} us", ""))
         rows.append(("   circuit step alone: FD-Jacobian reference", f"{ref_us:.1f} us", ""))
     if not args.skip_accuracy:
         rows.append(
@@ -422,7 +455,7 @@ def main(argv: list[str] | None = None) -> int:
                 stepping = s["batch_1_thread_stepping_s"]
                 rows.append(
                     (
-                        "   of the batch in mj_step (MuJoCo + 64 compiled circuits)",
+                        f"   of the batch in mj_step (MuJoCo + {n} compiled circuits)",
                         f"{stepping:.2f} s = {stepping / bare_fleet:.1f} x the floor",
                         "",
                     )

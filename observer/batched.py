@@ -8,8 +8,7 @@ sample advances all machines with the kernels the streaming
 :class:`~observer.predictive.PredictiveObserver` runs on Python floats
 (:func:`~observer.predictive.make_observer_kernels`), so each machine's estimate, load and
 prediction are bit-identical to its own streaming observer's. The model pick of the
-scheduled observer is compiled here (:func:`pick_design`: ``np.interp`` and ``log`` as the
-streaming pick computes them).
+scheduled observer is compiled here (:func:`pick_design`, the streaming pick's functions).
 """
 
 from __future__ import annotations
@@ -19,27 +18,24 @@ import math
 import numpy as np
 from numba import njit
 
-from observer.predictive import PredictiveObserver
+from observer.predictive import PredictiveObserver, make_schedule_kernels
+
+_interp, _m_eq, _nearest = make_schedule_kernels(njit(cache=False))
 
 
 @njit(cache=False, nogil=True)
 def pick_design(x_m, load_n, schedule, grid):
-    """The scheduled observer's design for one machine: m_eq at the measured extension
-    ``x_m`` and the payload the load estimate implies, the bank's nearest in log m_eq.
-    ``schedule`` (6, n): extension, F_L0, dF_L/dkg, m_eq0, dm_eq/dkg over the extension, and
-    the largest payload (row 5, every entry); ``grid`` the bank's log m_eq."""
+    """The scheduled observer's design for one machine (``PredictiveObserver._pick``'s
+    functions): m_eq at the measured extension ``x_m`` and the payload the load estimate
+    implies, the bank's nearest in log m_eq. ``schedule`` (6, n): extension, F_L0, dF_L/dkg,
+    m_eq0, dm_eq/dkg over the extension, and the largest payload (row 5, every entry);
+    ``grid`` the bank's log m_eq."""
     x = schedule[0]
-    f0 = np.interp(x_m, x, schedule[1])
-    f1 = np.interp(x_m, x, schedule[2])
-    payload = min(max((load_n - f0) / f1, 0.0), schedule[5, 0])
-    m_eq = np.interp(x_m, x, schedule[3]) + payload * np.interp(x_m, x, schedule[4])
-    lm = math.log(m_eq)
-    best, i = abs(grid[0] - lm), 0
-    for j in range(1, grid.shape[0]):
-        dist = abs(grid[j] - lm)
-        if dist < best:
-            best, i = dist, j
-    return i
+    j = np.searchsorted(x, x_m, side="right") - 1  # bisect_right's, NaN past the end too
+    m_eq = _m_eq(
+        x_m, load_n, j, x, schedule[1], schedule[2], schedule[3], schedule[4], schedule[5, 0]
+    )
+    return _nearest(grid, math.log(m_eq))
 
 
 class BatchedObserver:
@@ -82,7 +78,3 @@ class BatchedObserver:
         ki = t.params.load_ki_per_s
         self.integral[:] = self.load / (ki * t.T) if ki > 0 else 0.0
         self.started = True
-
-    @property
-    def dp_hat(self) -> np.ndarray:
-        return self.x[2] - self.x[3]

@@ -35,6 +35,7 @@ from __future__ import annotations
 import math
 from bisect import bisect_right
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -177,21 +178,49 @@ class KinematicSchedule:
             object.__setattr__(self, "_tables", tables)
         x, l0, l1, m0, m1 = tables
         j = bisect_right(x, x_m) - 1
-        f0 = interp_scalar(x_m, x, l0, j)
-        f1 = interp_scalar(x_m, x, l1, j)
-        payload = min(max((load_force_n - f0) / f1, 0.0), self.payload_max_kg)
-        return interp_scalar(x_m, x, m0, j) + payload * interp_scalar(x_m, x, m1, j)
+        return scheduled_m_eq(x_m, load_force_n, j, x, l0, l1, m0, m1, self.payload_max_kg)
 
 
-def interp_scalar(x: float, xp: list[float], fp: list[float], j: int) -> float:
-    """``np.interp(x, xp, fp)`` for one float, given ``j = bisect_right(xp, x) - 1``; the
-    same branches and expressions as numpy's compiled loop, hence the same bits."""
-    if j < 0:
-        return fp[0]
-    if j >= len(xp) - 1 or xp[j] == x:
-        return fp[j]
-    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
-    return slope * (x - xp[j]) + fp[j]
+def make_schedule_kernels(jit: Any = None) -> tuple[Any, Any, Any]:
+    """The scheduled observer's pick on floats, compiled by ``jit`` when given: one source for
+    the streaming observer and the run loop's compiled sample (:func:`observer.batched.
+    pick_design`). Returns (interp, m_eq, nearest)."""
+    wrap = jit if jit is not None else (lambda f: f)
+
+    @wrap
+    def interp(x, xp, fp, j):
+        """``np.interp(x, xp, fp)`` for one float, given ``j = bisect_right(xp, x) - 1``; the
+        same branches and expressions as numpy's compiled loop, hence the same bits."""
+        if j < 0:
+            return fp[0]
+        if j >= len(xp) - 1 or xp[j] == x:
+            return fp[j]
+        slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+        return slope * (x - xp[j]) + fp[j]
+
+    @wrap
+    def m_eq(x_m, load_n, j, x, l0, l1, m0, m1, payload_max_kg):
+        """m_eq at extension ``x_m`` with the payload the load estimate implies (the tables
+        of :class:`KinematicSchedule`; ``j`` as for ``interp``)."""
+        f0 = interp(x_m, x, l0, j)
+        f1 = interp(x_m, x, l1, j)
+        payload = min(max((load_n - f0) / f1, 0.0), payload_max_kg)
+        return interp(x_m, x, m0, j) + payload * interp(x_m, x, m1, j)
+
+    @wrap
+    def nearest(grid, value):
+        """Index of the grid point nearest ``value`` (the first of a tie)."""
+        best, i = abs(grid[0] - value), 0
+        for j in range(1, len(grid)):
+            dist = abs(grid[j] - value)
+            if dist < best:
+                best, i = dist, j
+        return i
+
+    return interp, m_eq, nearest
+
+
+interp_scalar, scheduled_m_eq, nearest_index = make_schedule_kernels()
 
 
 @dataclass(frozen=True)
@@ -344,9 +373,17 @@ def rejected_futures(u_now, u_prev, held, ramped):
 
 
 def make_observer_kernels(tanh, jit=None):
-    """Eq. 19-23 as (observer_step, observer_predict) over ``tanh``, compiled by ``jit`` when
-    given: one source for the streaming observer (Python floats) and the batch's compiled
-    loop over machines (:mod:`observer.batched`), so both give the same bits."""
+    """Eq. 19-23 as (observer_step, observer_predict, seal_load) over ``tanh``, compiled by
+    ``jit`` when given: one source for the streaming observer (Python floats) and the run
+    loop's compiled control sample over machines (:mod:`skidsteer.control_sample`), so both
+    give the same bits."""
+    wrap = jit if jit is not None else (lambda f: f)
+
+    @wrap
+    def seal_load(x1, load, g):
+        """F_hat and the seal's Coulomb force at the estimated velocity x1 (when the model
+        carries it, ``g[7]``): the load the step and the prediction see."""
+        return load + g[5] * tanh(x1 / g[6]) if g[7] else load + 0.0
 
     def observer_step(x0, x1, x2, x3, integral, y0, y1, y2, u_now, k, g):
         """Eq. 19, 21-23 on plain floats. ``k``: :func:`design_coefficients` (a sequence of
@@ -360,7 +397,7 @@ def make_observer_kernels(tanh, jit=None):
         f_err = cd1 * r1 + cd2 * r2  # Eq. 21
         integral = integral + f_err
         load = kp * f_err + ki * (T * integral - 0.5 * T * f_err)  # Eq. 23
-        u1 = load + f_c * tanh(x1 / v_c) if coulomb else load + 0.0
+        u1 = seal_load(x1, load, g)
         # Eq. 19, row by row: (A - LC) x + L y + B (u, F)
         n0 = (
             (k[a] * x0 + k[a + 1] * x1 + k[a + 2] * x2 + k[a + 3] * x3)
@@ -394,12 +431,10 @@ def make_observer_kernels(tanh, jit=None):
             j += 1
         return acc + k[j] * load_total
 
-    if jit is None:
-        return observer_step, observer_predict
-    return jit(observer_step), jit(observer_predict)
+    return wrap(observer_step), wrap(observer_predict), seal_load
 
 
-observer_step, observer_predict = make_observer_kernels(math.tanh)
+observer_step, observer_predict, seal_load = make_observer_kernels(math.tanh)
 
 
 class PredictiveObserver:
@@ -439,7 +474,6 @@ class PredictiveObserver:
         self._coefs = [[design_coefficients(d) for d in bank] for bank in self.banks]
         self._k = self._coefs[0][len(self.bank) // 2]
         self._gains = observer_gains(hydraulics, self.params)
-        self._coulomb = self.params.coulomb_friction
         self._x = [0.0, 0.0, 0.0, 0.0]
         self.load_hat_n = 0.0
         self._integral = 0.0
@@ -475,13 +509,7 @@ class PredictiveObserver:
         i = 0
         if self.schedule is not None and x_m is not None:
             m_eq = self.schedule.m_eq_kg_fast(float(x_m), self.load_hat_n)
-            lm = math.log(m_eq)
-            grid = self._bank_log_list
-            best = abs(grid[0] - lm)
-            for j in range(1, len(grid)):
-                dist = abs(grid[j] - lm)
-                if dist < best:
-                    best, i = dist, j
+            i = nearest_index(self._bank_log_list, math.log(m_eq))
         self.design = self.bank[i]
         self._k = self._coefs[side][i]
         return i
@@ -527,15 +555,12 @@ class PredictiveObserver:
     def coulomb_force_n(self) -> float:
         """The seal's Coulomb part at the estimated velocity (0 for the paper's viscous-only
         Eq. 3). Known from the machine like c_v, so the PI estimator need not chase it."""
-        if not self._coulomb:
-            return 0.0
-        g = self._gains
-        return g[5] * math.tanh(self._x[1] / g[6])
+        return seal_load(self._x[1], 0.0, self._gains)
 
     def _predict(self, x0: float, x1: float, x2: float, x3: float, future: list[float]) -> float:
-        g = self._gains
-        coul = g[5] * math.tanh(x1 / g[6]) if self._coulomb else 0.0
-        return observer_predict(x0, x1, x2, x3, future, self.load_hat_n + coul, self._k)
+        return observer_predict(
+            x0, x1, x2, x3, future, seal_load(x1, self.load_hat_n, self._gains), self._k
+        )
 
     def predict(self, u_future: np.ndarray) -> float:
         """dp at k+n from x_hat(k+1) and the inputs u(k+1..k+n-1) (Eq. 20)."""

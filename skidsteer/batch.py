@@ -3,7 +3,7 @@ seeds, plants, scenarios), as fleets of machines in one MuJoCo model each.
 
 :func:`simulate_batch` hands the machines to the one run loop
 (:func:`skidsteer.simulation.simulate_machines`), cut into fleets run side by side on threads
-(the stepping and the compiled observer release the GIL), or, with ``executor``, into chunks
+(the stepping and the compiled control sample release the GIL), or, with ``executor``, into chunks
 spread over processes (or a Dask cluster). Each run is the one ``simulate()`` returns, bit for
 bit, except while a machine sits on an end stop
 (:class:`~skidsteer.simulation.BatchEndStopWarning`). :func:`sweep` runs and scores a payload
@@ -112,8 +112,8 @@ def simulate_batch(
     ``wall_s`` of each run is its share of the batch loop. With ``executor`` the payloads are
     cut into ``chunks`` (default 2) contiguous batches, each run in one task (results in
     order). Without one, the machines are cut into ``threads`` fleets run side by side on
-    threads (MuJoCo and the compiled callbacks and observer loops release the GIL; default:
-    one per CPU, at least 16 machines each, see :func:`default_threads`; one with
+    threads (MuJoCo, the compiled callbacks and the compiled control sample release the GIL;
+    default: one per CPU, at least 16 machines each, see :func:`default_threads`; one with
     ``simulation.native=0``, whose Python callbacks stop MuJoCo compiling models on other
     threads). The results do not depend on either.
     """

@@ -14,7 +14,6 @@ predictive controller know the next inputs in advance (paper, "delay the present
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,25 +48,6 @@ class ControlParams(Parameters):
 def samples(duration_s: float, period_s: float) -> int:
     """Whole number of samples in ``duration_s`` (rounded, so 0.030 / 0.005 gives 6)."""
     return int(math.floor(duration_s / period_s + 0.5))
-
-
-class DelayLine:
-    """A fixed delay of n samples (n = 0 passes through)."""
-
-    def __init__(self, n: int, initial: float = 0.0) -> None:
-        self.n = n
-        self._buf: deque[float] = deque([initial] * n, maxlen=n if n > 0 else None)
-
-    def push(self, value: float) -> float:
-        if self.n == 0:
-            return value
-        out = self._buf[0]
-        self._buf.append(value)
-        return out
-
-    def contents(self) -> list[float]:
-        """Values queued, oldest first: the inputs the plant will see over the next n samples."""
-        return list(self._buf)
 
 
 class BaselineVelocityController:
@@ -352,16 +332,6 @@ class PredictiveVelocityController(BaselineVelocityController):
         self.state[PC_SCALE] = 1.0
         self._hist = np.zeros(self.shaper_samples)
         self._hist_pos = 0
-
-    @property
-    def mode_iii(self) -> bool:
-        return bool(self.state[PC_MODE_III])
-
-    def planned_command_m3(self, joystick_delayed: float) -> float:
-        base = super().displacement_command_m3(joystick_delayed)
-        if base < 0.0 and self.mode_iii:
-            return self.alpha * base
-        return base
 
     def plan_m3(
         self,

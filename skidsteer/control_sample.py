@@ -88,7 +88,7 @@ def _source_hash() -> str:
     return h.hexdigest()
 
 
-_step, _predict = make_observer_kernels(math.tanh, jit=njit(cache=False))
+_step, _predict, _seal_load = make_observer_kernels(math.tanh, jit=njit(cache=False))
 _reading = njit(cache=False)(sensor_reading)
 _plan = njit(cache=False)(predictive_plan)
 _govern = njit(cache=False)(predictive_govern)
@@ -127,12 +127,13 @@ def _make_sample(source_hash: str) -> Any:
         grid,
         u_prev,
         cmd,
+        cmd_col,
         ob,
         rows,
     ):
         """Sample ``i`` (at ``t_s``) of every machine; see the module docstring. ``act``,
         ``length``: MjData's act and actuator_length, read at ``act_index`` (state, machine)
-        and ``lift``; ``cmd`` (N,) receives the command to apply; ``ob[rows[c], i]`` each
+        and ``lift``; ``cmd[:, cmd_col]`` receives the command to apply; ``ob[rows[c], i]`` each
         recorded column c of :data:`SAMPLE_COLUMNS`."""
         if len(source_hash) == 0:  # never: the hash is in the closure for the cache key
             return
@@ -150,7 +151,6 @@ def _make_sample(source_hash: str) -> Any:
         future = np.empty(n_future)
         held = np.empty(n_future)
         ramp = np.empty(n_future)
-        f_c, v_c, coulomb = gains[5], gains[6], gains[7]
         for m in range(n_machines):
             # -- the sensors
             n0 = n1 = n2 = n3 = 0.0
@@ -213,8 +213,7 @@ def _make_sample(source_hash: str) -> Any:
             x0, x1, x2, x3, integral[m], load[m] = _step(
                 x[0, m], x[1, m], x[2, m], x[3, m], integral[m], y0, y1, y2, planned, kk, gains
             )
-            coul = f_c * math.tanh(x1 / v_c) if coulomb else 0.0
-            pred = _predict(x0, x1, x2, x3, future, load[m] + coul, kk)
+            pred = _predict(x0, x1, x2, x3, future, _seal_load(x1, load[m], gains), kk)
             # -- the command: governed on the prediction, the observer told what is applied
             dp_meas = y1 - y2
             applied = planned
@@ -228,12 +227,11 @@ def _make_sample(source_hash: str) -> Any:
             x[3, m] = x3
             # -- the rejected futures, from the estimate as the next sample starts from it
             _rejected(applied, u_prev[m], held, ramp)
-            coul = f_c * math.tanh(x1 / v_c) if coulomb else 0.0
-            total = load[m] + coul
+            total = _seal_load(x1, load[m], gains)
             ob[rows[_HELD], i, m] = _predict(x0, x1, x2, x3, held, total, kk)
             ob[rows[_RAMPED], i, m] = _predict(x0, x1, x2, x3, ramp, total, kk)
             u_prev[m] = applied
-            cmd[m] = applied
+            cmd[m, cmd_col] = applied
             ob[rows[_T], i, m] = t_s
             ob[rows[_PRED], i, m] = pred
             ob[rows[_DP_HAT], i, m] = x2 - x3
@@ -261,7 +259,8 @@ class ControlSample:
     ``signals.names("observer")``). ``act`` and ``length`` are MjData's act and
     actuator_length (views, read in place at every sample); machine i's circuit state j is
     ``act[act_index[j, i]]`` and its cylinder length ``length[lift[i]]``. The commands go
-    to ``command_out`` (N,) if given (the compiled actuators' command slots: no copy)."""
+    to column ``col`` of ``slots`` (N, width) if ``command_out = (slots, col)`` is given
+    (the compiled actuators' command slots: no copy)."""
 
     def __init__(
         self,
@@ -272,13 +271,20 @@ class ControlSample:
         n_ref: int,
         ob: np.ndarray,
         plant: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float],
-        command_out: np.ndarray | None = None,
+        command_out: tuple[np.ndarray, int] | None = None,
     ) -> None:
         n_machines, n_future = observer.n_machines, observer.n - 1
         self.observer = observer
         self.sensors = sensors
         self.plant = plant
-        self.predictive = isinstance(controller, PredictiveVelocityController)
+        if type(controller) not in (BaselineVelocityController, PredictiveVelocityController):
+            # the sample runs these two compiled; a subclass's Python would be ignored
+            raise TypeError(
+                f"{type(controller).__name__}: the control sample runs the baseline and the "
+                "predictive controller; a new controller needs its plan and governor added "
+                "to skidsteer/control_sample.py"
+            )
+        self.predictive = type(controller) is PredictiveVelocityController
         # the joystick as the controller reads it at each sample: (1 or N, n_samples)
         joy = np.atleast_2d(sensors.joystick(slice(None), joystick))
         if self.predictive:
@@ -293,7 +299,9 @@ class ControlSample:
         ctl[:, PC_SCALE] = 1.0
         draws = sensors.draws if sensors.draws.shape[2] >= 4 else np.zeros((1, 1, 4))
         # the command applied from this sample on: where the actuators read it, if given
-        self.cmd = np.zeros(n_machines) if command_out is None else command_out
+        # (one array layout for a machine or many: the sample compiles once)
+        slots, col = (np.zeros((n_machines, 1)), 0) if command_out is None else command_out
+        self.cmd = slots[:, col]
         names = signals.names("observer")
         rows = np.array([names.index(c) for c in SAMPLE_COLUMNS], dtype=np.intp)
         act, act_index, length, lift, retracted_m = plant
@@ -305,7 +313,7 @@ class ControlSample:
             *(np.zeros((n_machines, n_ref)), np.zeros((n_machines, d)), ctl, np.array(ctl_c)),
             *(o.x, o.integral, o.load, o.side, o.design, o.table, o.gains),
             *(o.schedule_table, o.grid),
-            *(np.zeros(n_machines), self.cmd, ob, rows),
+            *(np.zeros(n_machines), slots, col, ob, rows),
         )
 
     def run(self, i: int, t_s: float) -> np.ndarray:

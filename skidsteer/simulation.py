@@ -420,7 +420,7 @@ def simulate_machines(
         n_ref,
         ob_rows,
         plant=(d.act, fleet.act_index, d.actuator_length, fleet.lift_ids[0], retracted),
-        command_out=float_slots[:, nat.F_CMD] if direct else None,
+        command_out=(float_slots, nat.F_CMD) if direct else None,
     )
     issued = ob["disp_applied_m3"]  # (n_obs, N): the command of each sample
     events = event_steps(n_steps, ctl_every, tf_every, n_transport)

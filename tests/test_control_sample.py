@@ -3,12 +3,14 @@
 The loop runs sensors, controller, observer, governor and baselines of every machine in one
 numba call (skidsteer/control_sample.py). Here the same run is replayed sample by sample with
 the single-machine Python objects: the streaming PredictiveObserver, the controllers, the
-reference DelayLine and the sensor model, on the measurements the run recorded. Every
+reference delay line (a deque) and the sensor model, on the measurements the run recorded. Every
 recorded observer column must come out with the same bits, and the measurements must be the
 sensor model applied to the plant's truth at that sample.
 """
 
 from __future__ import annotations
+
+from collections import deque
 
 import numpy as np
 import pytest
@@ -16,7 +18,6 @@ import pytest
 from observer.predictive import PredictiveObserver
 from skidsteer.control import (
     BaselineVelocityController,
-    DelayLine,
     PredictiveVelocityController,
     samples,
 )
@@ -64,7 +65,7 @@ def _replay(run):
     scheduled = rp.observer.scheduled
     obs = PredictiveObserver(hp, rp.observer, kinematic_schedule() if scheduled else None)
     n_ref = samples(rp.control.reference_delay_s, rp.control.period_s)
-    ref = DelayLine(n_ref)
+    ref = deque([0.0] * n_ref)  # the reference delay line, oldest first
     ctl_every = samples(rp.control.period_s, rp.simulation.timestep_s)
     n_obs = len(o["t_s"])
     sensors = SensorArray(rp.sensors, [run.seed], n_obs)
@@ -76,8 +77,9 @@ def _replay(run):
         y0, y1, y2 = (float(o[k][i]) for k in ("disp_meas_m3", "p_a_meas_pa", "p_b_meas_pa"))
         if i == 0:
             obs.reset(np.array([y0, y1, y2]))
-        u_delayed = ref.push(float(np.ravel(sensors.joystick(i, joystick[i]))[0]))
-        planned, queued = ctl.plan_m3(u_delayed, ref.contents(), obs.load_hat_n, y2)
+        ref.append(float(np.ravel(sensors.joystick(i, joystick[i]))[0]))
+        u_delayed = ref.popleft()
+        planned, queued = ctl.plan_m3(u_delayed, list(ref), obs.load_hat_n, y2)
         future = (queued + [queued[-1] if queued else planned] * n)[: n - 1]
         x_m = float(o["x_meas_m"][i]) if scheduled else None
         pred = obs.update_floats(y0, y1, y2, planned, future, x_m)
@@ -153,3 +155,65 @@ def test_the_loop_stops_at_every_event_and_only_there(n_transport):
     if n_transport:
         wanted |= set(range(n_transport, n_steps, 5))
     assert events == sorted(wanted)
+
+
+def test_a_controller_the_sample_does_not_compile_is_refused():
+    """A subclass's Python plan would be silently replaced by the baseline's compiled one."""
+    from hydraulics.circuit import HydraulicParams
+    from observer.batched import BatchedObserver
+    from skidsteer.control import ControlParams
+    from skidsteer.control_sample import ControlSample
+    from skidsteer.sensors import SensorParams
+
+    class Mine(BaselineVelocityController):
+        def plan_m3(self, *args):  # pragma: no cover - never called
+            return 0.0, []
+
+    hp = HydraulicParams()
+    obs = BatchedObserver(PredictiveObserver(hp), 1)
+    plant = (np.zeros(6), np.zeros((6, 1), dtype=np.intp), np.zeros(1), np.zeros(1, np.intp), 0.0)
+    with pytest.raises(TypeError, match="Mine: the control sample runs the baseline"):
+        ControlSample(
+            Mine(hp, ControlParams()),
+            obs,
+            SensorArray(SensorParams(), [0], 4),
+            np.zeros(4),
+            0,
+            np.zeros((20, 4, 1)),
+            plant,
+        )
+
+
+def test_cached_sample_follows_an_edit_of_a_function_it_compiles(tmp_path):
+    """numba caches the sample by its own code; the hash of the sources it compiles in makes
+    an edit of the controller (another file) recompile it instead of running the old law."""
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    for name in ("hydraulics", "skidsteer", "observer", "models"):
+        shutil.copytree(root / name, tmp_path / name, ignore=shutil.ignore_patterns("__pycache__"))
+    check = (
+        "from skidsteer.simulation import simulate\n"
+        "r = simulate('lower-fast', controller='predictive')\n"
+        "print(float(r.observer['disp_applied_m3'].sum()))\n"
+    )
+
+    def run() -> str:
+        env = {"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin"}
+        out = subprocess.run(
+            [sys.executable, "-c", check], cwd=tmp_path, env=env, capture_output=True, text=True
+        )
+        assert out.returncode == 0, out.stderr
+        return out.stdout.strip()
+
+    before = run()
+    assert run() == before  # loaded from the cache: the same
+    control = tmp_path / "skidsteer" / "control.py"
+    text = control.read_text()
+    edited = text.replace("damping * vmax * dp_ac / 1e5", "damping * vmax * dp_ac / 2e5")
+    assert edited != text
+    control.write_text(edited)
+    assert run() != before

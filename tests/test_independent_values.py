@@ -128,7 +128,7 @@ def test_pi_load_estimator_response_to_a_known_force_error():
     obs = ObserverParams()
     kp, ki, T = 0.5, 10.0, 0.005  # DESIGN section 6, and the paper's 5 ms sample
     assert (obs.load_kp, obs.load_ki_per_s, obs.sample_time_s) == (kp, ki, T)
-    step, _ = make_observer_kernels(math.tanh)
+    step, *_ = make_observer_kernels(math.tanh)
     k = [0.0] * 64  # no model: C x_hat = 0, so the error is the measurement itself
     gains = (A_P, -ALPHA * A_P, kp, ki, T, 0.0, 1e-3, False)
     e_a, e_b = 3e5, 1e5
