@@ -72,9 +72,10 @@ class BatchedObserver:
         """Start every machine's estimate at the first measurement (as the streaming
         observer's ``reset``): x_hat = (V, 0, p_A, p_B), F_hat = C_d y. In place: compiled
         callers hold these arrays."""
-        t = self.t
-        self.x[:] = np.array([y0, np.zeros(self.n_machines), y1, y2], dtype=float)
-        self.load[:] = [float(t.C_d @ np.array([a, b, c])) for a, b, c in zip(y0, y1, y2)]
-        ki = t.params.load_ki_per_s
-        self.integral[:] = self.load / (ki * t.T) if ki > 0 else 0.0
+        t = self.t  # its reset, machine by machine (once a run)
+        for i, y in enumerate(np.column_stack([y0, y1, y2]).astype(float)):
+            t.reset(y)
+            self.x[:, i] = t.x_hat
+            self.load[i] = t.load_hat_n
+            self.integral[i] = t._integral
         self.started = True
