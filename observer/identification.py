@@ -32,7 +32,8 @@ Standard errors come from the Jacobian at the optimum: the cluster-robust ("sand
 (J^T J)^{-1} (\sum_w J_w^T r_w r_w^T J_w) (J^T J)^{-1}, with one cluster per window, because the
 residuals within a window are correlated (model error); the plain s^2 (J^T J)^{-1} is returned
 beside it. A parameter whose relative standard error exceeds ``excited_rel_se`` is reported as
-not excited by the log (a warning), and its value stays near the prior guess it started from.
+not excited by the log (a warning): it is held at its specification, the others are fitted
+again beside it, and it has no standard error (NaN).
 
 This module sees only measured signals and known inputs (never the truth) and imports neither
 the machine nor the simulation.
@@ -203,7 +204,7 @@ class IdentifiedModel:
         lines += ["", "[fit]", f"windows = {self.windows}", f"samples = {self.samples}"]
         lines += [f"rms_residual_{k} = {_num(v)}" for k, v in sorted(self.rms_residual.items())]
         lines.append("warnings = [" + ", ".join(_toml_str(w) for w in self.warnings) + "]")
-        lines += ["", "[overrides]  # the same model as run parameters"]
+        lines += ["", "[overrides]  # [model] as run parameters, to read; [model] is used"]
         lines += [f'"{k}" = {_num(v)}' for k, v in self.overrides().items()]
         return "\n".join(lines) + "\n"
 
@@ -391,8 +392,9 @@ class _Problem:
         alpha = base.cylinder.area_ratio
         self.a_p, self.alpha, self.n = a_p, alpha, base.pump.speed_rev_s
         # C_HA, C_HB of Eq. 7-8 at each window's measured piston position, not at mid-stroke:
-        # a log that moves over part of the stroke then gives the oil's K, which the
-        # observer's mid-stroke capacitances (and any other position) take over unchanged.
+        # a log that moves over part of the stroke then gives a K that holds at any position
+        # (the effective one on the specified line volume: a line volume the specification
+        # gets wrong is absorbed into it).
         cyl = base.cylinder
         x_w = np.clip(np.mean(self.y[:, :, 3], axis=1), 0.0, cyl.stroke_m)
         vol_a = cyl.line_volume_m3 + a_p * x_w
@@ -404,7 +406,6 @@ class _Problem:
             self.volumes.append(
                 (vol_a, vol_b, lm.c_ha_m3_pa - lm0.c_ha_m3_pa, lm.c_hb_m3_pa - lm0.c_hb_m3_pa)
             )
-        v_max = base.pump.displacement_max_m3
         self.expm_scale = np.array([v_max, 0.2, 1e7, 1e7, 0.1, v_max, 1e4])
         self.f_template = np.zeros((7, 7))
         self.f_template[4, 1] = 1.0  # x' = v
@@ -492,6 +493,45 @@ class _Problem:
         return m
 
 
+HELD_PRIOR_SD = 1e-6  # a held parameter's prior: its specification to a millionth
+
+
+def _fit(prob: _Problem, z_start: np.ndarray) -> tuple[Any, dict[str, float], Any, Any, Any]:
+    """One least-squares fit from ``z_start``: (result, values, nuisance parameters, and the
+    cluster-robust and plain relative standard errors of the five parameters)."""
+    from scipy.optimize import least_squares
+
+    res = least_squares(
+        prob.residuals,
+        z_start,
+        jac_sparsity=prob.sparsity(),
+        method="trf",
+        x_scale="jac",
+        xtol=1e-8,
+        ftol=1e-8,
+        max_nfev=100,
+    )
+    values, nuis = prob.unpack(res.x)
+    J = res.jac.toarray() if hasattr(res.jac, "toarray") else np.asarray(res.jac)
+    r = res.fun
+    n_res, n_par = J.shape
+    jtj_inv = np.linalg.pinv(J.T @ J, rcond=1e-13)
+    s2 = float(r @ r) / max(n_res - n_par, 1)
+    cov_iid = s2 * jtj_inv[:5, :5]
+    rows_per = prob.W * 4  # the prior's 5 rows come last and belong to no window
+    g = np.stack(
+        [
+            J[w * rows_per : (w + 1) * rows_per].T @ r[w * rows_per : (w + 1) * rows_per]
+            for w in range(prob.nw)
+        ]
+    )
+    meat = g.T @ g * prob.nw / max(prob.nw - 1, 1)
+    cov = (jtj_inv @ meat @ jtj_inv)[:5, :5]
+    se_log = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    se_log_iid = np.sqrt(np.maximum(np.diag(cov_iid), 0.0))
+    return res, values, nuis, se_log, se_log_iid
+
+
 def identify(
     log: MeasuredLog,
     base: HydraulicParams,
@@ -510,8 +550,6 @@ def identify(
     (what the caller knows is doubtful about the log, e.g. a position derived through another
     machine's kinematics) come first in the result's warnings.
     """
-    from scipy.optimize import least_squares
-
     from observer.linear_model import TABLE1_M_EQ_KG
 
     settings = settings or IdentificationSettings()
@@ -531,38 +569,9 @@ def identify(
     starts = spread_windows(usable, int(settings.max_windows))
     prob = _Problem(log, base, settings, starts)
     z0 = prob.pack(start, prob.nuis0)
-    prob.prior, prob.prior_sd = z0[:5].copy(), settings.prior_rel_sd
-    res = least_squares(
-        prob.residuals,
-        z0,
-        jac_sparsity=prob.sparsity(),
-        method="trf",
-        x_scale="jac",
-        xtol=1e-8,
-        ftol=1e-8,
-        max_nfev=100,
-    )
-    z = res.x
-    values, nuis = prob.unpack(z)
-    J = res.jac.toarray() if hasattr(res.jac, "toarray") else np.asarray(res.jac)
-    r = res.fun
-    n_res, n_par = J.shape
-    jtj_inv = np.linalg.pinv(J.T @ J, rcond=1e-13)
-    s2 = float(r @ r) / max(n_res - n_par, 1)
-    cov_iid = s2 * jtj_inv[:5, :5]
-    rows_per = prob.W * 4  # the prior's 5 rows come last and belong to no window
-    g = np.stack(
-        [
-            J[w * rows_per : (w + 1) * rows_per].T @ r[w * rows_per : (w + 1) * rows_per]
-            for w in range(prob.nw)
-        ]
-    )
-    meat = g.T @ g * prob.nw / max(prob.nw - 1, 1)
-    cov = (jtj_inv @ meat @ jtj_inv)[:5, :5]
-    se_log = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    se_log_iid = np.sqrt(np.maximum(np.diag(cov_iid), 0.0))
-    se = {k: values[k] * se_log[i] for i, k in enumerate(PARAMETER_NAMES)}
-    se_iid = {k: values[k] * se_log_iid[i] for i, k in enumerate(PARAMETER_NAMES)}
+    prob.prior = z0[:5].copy()
+    prob.prior_sd = np.full(5, settings.prior_rel_sd)
+    res, values, nuis, se_log, se_log_iid = _fit(prob, z0)
     why = dict(unidentifiable or {})
     excited = {
         k: bool(se_log[i] <= settings.excited_rel_se) and k not in why
@@ -587,14 +596,29 @@ def identify(
             f"{len(usable) * w_s:.0f} s), spread evenly over the whole log: raise "
             f"max_windows (identify --max-windows, now {settings.max_windows}) to use them all"
         )
+    held = np.array([not excited[k] for k in PARAMETER_NAMES])
+    if held.any() and not held.all():
+        # Fit again with those held at the specification: the others were fitted beside
+        # the values just discarded, and belong with the ones the model will carry.
+        prob.prior_sd = np.where(held, HELD_PRIOR_SD, settings.prior_rel_sd)
+        z1 = res.x.copy()
+        z1[:5] = np.where(held, z0[:5], z1[:5])
+        res, values, nuis, se_log, se_log_iid = _fit(prob, z1)
     if res.status <= 0:  # stopped at max_nfev: not a converged fit
         warnings.append(
             f"the fit stopped after {res.nfev} evaluations without converging ({res.message}); "
             "the values are its last iterate"
         )
-    fitted = dict(values)
     values = {k: values[k] if excited[k] else float(start[k]) for k in PARAMETER_NAMES}
-    resid = (prob.simulate(fitted, nuis) - prob.y).reshape(-1, 4)
+    # an unexcited parameter is not identified: it has no standard error
+    se = {
+        k: values[k] * se_log[i] if excited[k] else math.nan for i, k in enumerate(PARAMETER_NAMES)
+    }
+    se_iid = {
+        k: values[k] * se_log_iid[i] if excited[k] else math.nan
+        for i, k in enumerate(PARAMETER_NAMES)
+    }
+    resid = (prob.simulate(values, nuis) - prob.y).reshape(-1, 4)
     rms = {
         name: float(np.sqrt(np.mean(resid[:, i] ** 2)))
         for i, name in enumerate(("disp_m3", "p_a_pa", "p_b_pa", "x_m"))

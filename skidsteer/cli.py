@@ -1143,10 +1143,13 @@ def cmd_identify(args: argparse.Namespace) -> int:
             )
         )
         return 0
-    print(f"{out}: {model.windows} windows of {args.window_s:g} s")
+    window_s = model.samples / max(model.windows, 1) * model.sample_time_s
+    print(f"{out}: {model.windows} windows of {window_s:g} s")
     for k, v in model.values.items():
-        flag = "" if model.excited[k] else "  (not excited)"
-        print(f"  {k:<16} {v:12.5g} +- {model.standard_errors[k]:.3g}{flag}")
+        if model.excited[k]:
+            print(f"  {k:<16} {v:12.5g} +- {model.standard_errors[k]:.3g}")
+        else:
+            print(f"  {k:<16} {v:12.5g}  (not excited: held at the specification)")
     return 0
 
 

@@ -28,10 +28,9 @@ from observer.identification import (
     model_overrides,
 )
 from observer.predictive import replay
+from skidsteer.logs import PSI_PA
 from skidsteer.params import RunParams
 from skidsteer.sensors import sensor_overrides
-
-PSI_PA = 6894.757293168
 
 
 @dataclass(frozen=True)

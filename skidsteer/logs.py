@@ -82,6 +82,12 @@ TARGETS: dict[str, str] = {
 ZERO_ORDER_HOLD = ("disp_cmd_m3", "operator_cmd")
 #: Most observer samples an import makes (as a run's 1e7 steps): 14 h at 5 ms.
 MAX_SAMPLES = 10_000_000
+#: A log's samples at most this many observer samples apart, typically (its median interval):
+#: coarser, the 6.5 Hz resonance is not in it (and usually the time unit is wrong).
+MAX_MEDIAN_INTERVAL_SAMPLES = 4
+#: A single interval longer than this many observer samples (and than 4 of the log's own
+#: median intervals) is a gap: interpolated across, it would be fitted and observed as data.
+MAX_GAP_SAMPLES = 4
 
 
 class LogError(ValueError):
@@ -375,6 +381,27 @@ def convert(table: dict[str, np.ndarray], log_map: LogMap, v_max_m3: float, wher
     return t, out
 
 
+def check_sampling(t: np.ndarray, sample_time_s: float, where: str, time_unit: str) -> None:
+    """Refuse a log too coarse for the observer, or with a gap (LogError, one line)."""
+    dt = np.diff(t)
+    median = float(np.median(dt))
+    if median > MAX_MEDIAN_INTERVAL_SAMPLES * sample_time_s:
+        raise LogError(
+            f"log {where!r}: its samples are {median:.6g} s apart (median); allowed: at most "
+            f"{MAX_MEDIAN_INTERVAL_SAMPLES * sample_time_s:g} s, {MAX_MEDIAN_INTERVAL_SAMPLES} "
+            f"observer samples (is the map's time_unit {time_unit!r} right?)"
+        )
+    limit = max(MAX_GAP_SAMPLES * sample_time_s, 4.0 * median)
+    gaps = np.flatnonzero(dt > limit)
+    if gaps.size:
+        i = int(gaps[0])
+        raise LogError(
+            f"log {where!r}: no sample from t = {t[i]:.6g} s to {t[i + 1]:.6g} s "
+            f"({gaps.size} gap{'s' if gaps.size > 1 else ''} longer than {limit:g} s); "
+            "allowed: no gaps (cut the log at the gap and import each part)"
+        )
+
+
 def resample(t: np.ndarray, values: dict[str, np.ndarray], sample_time_s: float):
     """Onto t0 + k T (k = 0 .. while inside the log): linear interpolation, commands by
     zero-order hold; a grid point within 1e-6 T of a log sample takes that sample."""
@@ -412,6 +439,7 @@ def import_log(
             f"observer samples of {T:g} s; allowed: up to {MAX_SAMPLES * T / 3600:.3g} h "
             f"(is the map's time_unit {log_map.time_unit!r} right?)"
         )
+    check_sampling(t, T, str(log_path), log_map.time_unit)
     t_s, sig, t0 = resample(t, sig, T)
     notes = []
     if "x_m" not in sig:
@@ -420,8 +448,10 @@ def import_log(
             lo, hi = float(np.min(sig["phi_rad"])), float(np.max(sig["phi_rad"]))
             if lo < phi[0] or hi > phi[-1]:
                 raise LogError(
-                    f"log {str(log_path)!r}: the boom angle spans {lo:.4g} to {hi:.4g} rad, "
-                    f"outside the map's [kinematics] {phi[0]:.4g} to {phi[-1]:.4g} rad"
+                    f"log {str(log_path)!r}: the boom angle spans {lo:.4g} to {hi:.4g} rad "
+                    f"({math.degrees(lo):.4g} to {math.degrees(hi):.4g} deg), outside the map's "
+                    f"[kinematics] {phi[0]:.4g} to {phi[-1]:.4g} rad ({math.degrees(phi[0]):.4g} "
+                    f"to {math.degrees(phi[-1]):.4g} deg)"
                 )
             sig["x_m"] = np.interp(sig["phi_rad"], phi, x)
             notes.append(ANGLE_FROM_MAP_KINEMATICS)

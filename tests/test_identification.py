@@ -401,3 +401,32 @@ def test_the_readmes_worked_example_runs_on_the_example_logs(tmp_path, capsys, m
     assert main(["score", "obs.mcap", "--json"]) == 0
     observer = json.loads(capsys.readouterr().out)["observer"]
     assert observer["missed"] == 0 and min(observer["first_lead_s"]) >= 0.040
+
+
+@pytest.mark.parametrize(
+    "edit, fragment",
+    [
+        ("gap", "no sample from t = 1.995 s to 3.005 s"),
+        ("time_unit", "its samples are 5 s apart (median)"),
+    ],
+)
+def test_a_log_with_a_gap_or_a_wrong_time_unit_is_refused(tmp_path, capsys, edit, fragment):
+    """Interpolated across, a gap (or a log read 1000x too slow) was fitted as data: identify
+    then gave the specification or nonsense with exit 0."""
+    from pathlib import Path
+
+    examples = Path(__file__).resolve().parent.parent / "docs" / "examples"
+    lines = (examples / "machine.csv").read_text().splitlines()
+    map_text = (examples / "map.toml").read_text()
+    if edit == "gap":  # a logger that stopped for a second
+        lines = [lines[0]] + [r for r in lines[1:] if not 2000 <= float(r.split(",")[0]) <= 3000]
+    else:
+        map_text = map_text.replace('time_unit = "ms"', 'time_unit = "s"')
+    (tmp_path / "log.csv").write_text("\n".join(lines) + "\n")
+    (tmp_path / "map.toml").write_text(map_text)
+    out = tmp_path / "run.mcap"
+    argv = ["import", str(tmp_path / "log.csv"), "--map", str(tmp_path / "map.toml")]
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert fragment in err and "\n" not in err, err
+    assert not out.exists()
