@@ -11,7 +11,6 @@ log). Run ``python -m skidsteer.id_validation`` for the tables of the report.
 from __future__ import annotations
 
 import csv
-import math
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -305,10 +304,14 @@ def report(results: list[dict[str, Any]]) -> str:
         m, h = r["model"], r["hidden"]
         for k in PARAMETER_NAMES:
             se = m.standard_errors[k]
-            z = (m.values[k] - h[k]) / se if se > 0 else math.inf
+            if m.excited[k]:
+                fitted = f"{_fmt(k, m.values[k])} +- {_fmt(k, se)}"
+                z = f"{(m.values[k] - h[k]) / se:+.1f}" if se > 0 else "-"
+            else:  # held at the specification: no standard error
+                fitted, z = f"{_fmt(k, m.values[k])} (held)", "-"
             lines.append(
-                f"| {r['plant'].name} | {k} | {_fmt(k, h[k])} | {_fmt(k, m.values[k])} +- "
-                f"{_fmt(k, se)} | {z:+.1f} | {'yes' if m.excited[k] else 'no'} |"
+                f"| {r['plant'].name} | {k} | {_fmt(k, h[k])} | {fitted} | {z} | "
+                f"{'yes' if m.excited[k] else 'no'} |"
             )
     lines += [
         "",
@@ -346,17 +349,15 @@ def report(results: list[dict[str, Any]]) -> str:
 EXAMPLE_PLANT = PLANTS[3]
 EXAMPLE_LOGS = {
     "machine.csv": (ID_SCENARIO, EXAMPLE_PLANT.payload_kg),
-    "lowering.csv": (
-        HELD_OUT_SCENARIO,
-        0.0,
-    ),
+    "lowering.csv": (HELD_OUT_SCENARIO, 0.0),
+    "empty.csv": (ID_SCENARIO, 0.0),
 }
 
 
 def write_example(directory: Path) -> list[Path]:
     """The worked example's files: ``map.toml`` and the "measured" logs of
     :data:`EXAMPLE_PLANT` (realistic sensors; a loaded lift and lower to identify on, an empty
-    raise and fast lowering to observe)."""
+    raise and fast lowering to observe, and the empty bucket's lift and lower)."""
     directory.mkdir(parents=True, exist_ok=True)
     written = [directory / "map.toml"]
     written[0].write_text(MAP_TOML)

@@ -64,6 +64,10 @@ def test_held_out_prediction_errors_against_the_exact_model(results):
 
 
 def test_identified_observer_leads_light_lowerings_by_40_ms(results):
+    """The paper's 40 ms on light lowerings, met here partly for a reason that is not the
+    model's accuracy: the models carry the loaded identification logs' m_eq, heavier than the
+    light machine's, which predicts the drop early (the exact fixed-m_eq model misses most of
+    these first crossings; docs/identification.md). It does not hold on every random plant."""
     crossings = 0
     for r in results:
         for (scenario, payload), d in r["leads"].items():
