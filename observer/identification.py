@@ -268,24 +268,34 @@ def default_guess(base: HydraulicParams, m_eq_kg: float) -> dict[str, float]:
 
 
 def usable_windows(
-    log: MeasuredLog, base: HydraulicParams, settings: IdentificationSettings
+    log: MeasuredLog,
+    base: HydraulicParams,
+    settings: IdentificationSettings,
+    refused: dict[str, int] | None = None,
 ) -> list[int]:
     """Start indices of every usable window: whole windows away from the end stops, the
-    relief setting and cavitation (:func:`spread_windows` picks the fit's from them)."""
+    relief setting and cavitation (:func:`spread_windows` picks the fit's from them). The
+    windows refused are counted by reason into ``refused`` if given."""
     w = _window_samples(log, settings)
     stroke = base.cylinder.stroke_m
     starts = []
+    counts = refused if refused is not None else {}
     for s in range(0, len(log.t_s) - w + 1, w):
         sl = slice(s, s + w)
         x = log.x_m[sl]
         p = np.concatenate([log.p_a_pa[sl], log.p_b_pa[sl]])
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(p))):
+            reason = "not finite"
+        elif x.min() < settings.end_margin_m or x.max() > stroke - settings.end_margin_m:
+            reason = "at an end stop"
+        elif p.min() < settings.pressure_min_pa:
+            reason = "a pressure below the fit's range"
+        elif p.max() > settings.pressure_max_pa:
+            reason = "a pressure above the fit's range"
+        else:
+            starts.append(s)
             continue
-        if x.min() < settings.end_margin_m or x.max() > stroke - settings.end_margin_m:
-            continue
-        if p.min() < settings.pressure_min_pa or p.max() > settings.pressure_max_pa:
-            continue
-        starts.append(s)
+        counts[reason] = counts.get(reason, 0) + 1
     return starts
 
 
@@ -560,10 +570,21 @@ def identify(
     bad = [k for k in PARAMETER_NAMES if not (math.isfinite(start[k]) and start[k] > 0)]
     if bad:
         raise IdentificationError(f"starting values {bad} must be positive and finite")
-    usable = usable_windows(log, base, settings)
+    refused: dict[str, int] = {}
+    usable = usable_windows(log, base, settings, refused)
     if len(usable) < 3:
+        w_s = _window_samples(log, settings) * log.sample_time_s
+        why = ", ".join(f"{n} {reason}" for reason, n in refused.items()) or "the log is too short"
+        with np.errstate(invalid="ignore"):
+            x_lo, x_hi = np.nanmin(log.x_m), np.nanmax(log.x_m)
+            p = np.concatenate([log.p_a_pa, log.p_b_pa])
+            p_lo, p_hi = np.nanmin(p), np.nanmax(p)
         raise IdentificationError(
-            f"the log has {len(usable)} usable windows of {settings.window_s:g} s (need 3): "
+            f"the log has {len(usable)} usable windows of {w_s:g} s (need 3); refused: {why}. "
+            f"The log's x spans {x_lo:.4g} to {x_hi:.4g} m (stroke {base.cylinder.stroke_m:g} m, "
+            f"margin {settings.end_margin_m:g} m), its pressures {p_lo / 1e5:.4g} to "
+            f"{p_hi / 1e5:.4g} bar (allowed {settings.pressure_min_pa / 1e5:g} to "
+            f"{settings.pressure_max_pa / 1e5:g} bar): check the map's units and offsets, or "
             "record a longer log that moves the boom away from the end stops"
         )
     starts = spread_windows(usable, int(settings.max_windows))

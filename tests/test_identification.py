@@ -434,3 +434,25 @@ def test_a_log_with_a_gap_or_a_wrong_time_unit_is_refused(tmp_path, capsys, edit
     err = capsys.readouterr().err.strip()
     assert fragment in err and "\n" not in err, err
     assert not out.exists()
+
+
+def test_a_log_with_no_usable_window_says_why(tmp_path, capsys):
+    """A stroke logged as the cylinder's whole length (+750 mm) sits beyond the end stop in
+    every window: the message counts the windows by reason and gives the log's ranges."""
+    from pathlib import Path
+
+    examples = Path(__file__).resolve().parent.parent / "docs" / "examples"
+    lines = (examples / "machine.csv").read_text().splitlines()
+    shifted = [lines[0]]
+    for row in lines[1:]:
+        cells = row.split(",")
+        cells[5] = f"{float(cells[5]) + 750.0:.5f}"  # stroke_mm
+        shifted.append(",".join(cells))
+    (tmp_path / "log.csv").write_text("\n".join(shifted) + "\n")
+    rec = tmp_path / "run.mcap"
+    argv = ["import", str(tmp_path / "log.csv"), "--map", str(examples / "map.toml")]
+    assert main([*argv, "--out", str(rec)]) == 0
+    assert main(["identify", str(rec), "--out", str(tmp_path / "m.toml")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "refused: 20 at an end stop" in err and "x spans 0.8112 to 1.016 m" in err, err
+    assert "\n" not in err and not (tmp_path / "m.toml").exists()
