@@ -72,7 +72,9 @@ def _per_machine_scenarios(
     return scenarios
 
 
-MIN_MACHINES_PER_THREAD = 16  # below this the Python per sample outweighs what a thread gains
+# Below this a thread's fleet set-up outweighs what it gains (lower-fast on two threads:
+# 4 machines 0.9 x, 8 machines 1.4 x, 16 1.7 x the one-thread batch).
+MIN_MACHINES_PER_THREAD = 4
 
 
 def default_threads(n_machines: int) -> int:
@@ -113,7 +115,7 @@ def simulate_batch(
     cut into ``chunks`` (default 2) contiguous batches, each run in one task (results in
     order). Without one, the machines are cut into ``threads`` fleets run side by side on
     threads (MuJoCo, the compiled callbacks and the compiled control sample release the GIL;
-    default: one per CPU, at least 16 machines each, see :func:`default_threads`; one with
+    default: one per CPU, at least 4 machines each, see :func:`default_threads`; one with
     ``simulation.native=0``, whose Python callbacks stop MuJoCo compiling models on other
     threads). The results do not depend on either.
     """
