@@ -504,6 +504,28 @@ class _Problem:
 
 
 HELD_PRIOR_SD = 1e-6  # a held parameter's prior: its specification to a millionth
+# At rest the low side sits at the charge pressure (its relief's override: about 1 bar above
+# the setting); farther off than this, a transducer's zero is suspect.
+REST_PRESSURE_TOLERANCE_PA = 3e5
+
+
+def rest_pressure_doubt(log: MeasuredLog, base: HydraulicParams) -> str | None:
+    """A warning if the low side's pressure at rest (|V| < 2 % V_max, for 20 samples or more)
+    is farther than ``REST_PRESSURE_TOLERANCE_PA`` from the charge pressure: a zero offset on
+    a transducer goes into the leakage coefficient, unnoticed by the fit."""
+    rest = np.abs(log.disp_m3) < 0.02 * base.pump.displacement_max_m3
+    low = np.where(log.p_a_pa >= log.p_b_pa, log.p_b_pa, log.p_a_pa)[rest]
+    low = low[np.isfinite(low)]
+    if low.size < 20:
+        return None
+    at_rest, charge = float(np.median(low)), base.charge.relief_setting_pa
+    if abs(at_rest - charge) <= REST_PRESSURE_TOLERANCE_PA:
+        return None
+    return (
+        f"the low side reads {at_rest / 1e5:.1f} bar at rest (median of {low.size} samples) "
+        f"where the charge pressure is {charge / 1e5:.1f} bar: a transducer zero offset goes "
+        "into k_li_m3_s_pa; check the zeros, or set hydraulics.charge.relief_setting_pa"
+    )
 
 
 def _fit(prob: _Problem, z_start: np.ndarray) -> tuple[Any, dict[str, float], Any, Any, Any]:
@@ -570,6 +592,9 @@ def identify(
     bad = [k for k in PARAMETER_NAMES if not (math.isfinite(start[k]) and start[k] > 0)]
     if bad:
         raise IdentificationError(f"starting values {bad} must be positive and finite")
+    doubt = rest_pressure_doubt(log, base)
+    if doubt is not None:
+        log_warnings = (*log_warnings, doubt)
     refused: dict[str, int] = {}
     usable = usable_windows(log, base, settings, refused)
     if len(usable) < 3:

@@ -88,6 +88,8 @@ MAX_MEDIAN_INTERVAL_SAMPLES = 4
 #: A single interval longer than this many observer samples (and than 4 of the log's own
 #: median intervals) is a gap: interpolated across, it would be fitted and observed as data.
 MAX_GAP_SAMPLES = 4
+#: A measured position this far outside the stroke is noted (a sensor's own slack is less).
+STROKE_SLACK_M = 0.01
 
 
 class LogError(ValueError):
@@ -458,6 +460,13 @@ def import_log(
         else:
             sig["x_m"] = extension_from_angle(sig["phi_rad"])
             notes.append(ANGLE_FROM_THIS_MACHINE)
+    stroke = params.hydraulics.cylinder.stroke_m
+    x_lo, x_hi = float(np.min(sig["x_m"])), float(np.max(sig["x_m"]))
+    if x_lo < -STROKE_SLACK_M or x_hi > stroke + STROKE_SLACK_M:
+        notes.append(
+            f"x_m spans {x_lo:.4g} to {x_hi:.4g} m, outside the stroke 0 to {stroke:g} m "
+            "(x is the extension from fully retracted: check the position's unit and offset)"
+        )
     if "disp_m3" not in sig:
         sig["disp_m3"] = sig["disp_cmd_m3"]
         notes.append(DISPLACEMENT_SUBSTITUTED)

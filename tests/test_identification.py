@@ -456,3 +456,30 @@ def test_a_log_with_no_usable_window_says_why(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert "refused: 20 at an end stop" in err and "x spans 0.8112 to 1.016 m" in err, err
     assert "\n" not in err and not (tmp_path / "m.toml").exists()
+
+
+def test_a_pressure_zero_offset_is_warned_about(tmp_path, capsys):
+    """+10 bar on p_B: the fit puts it into the leakage, so identify says the low side reads
+    far from the charge pressure at rest; the unshifted log raises no such warning."""
+    from pathlib import Path
+
+    examples = Path(__file__).resolve().parent.parent / "docs" / "examples"
+    lines = (examples / "machine.csv").read_text().splitlines()
+    rows = [lines[0]]
+    for row in lines[1:]:
+        cells = row.split(",")
+        cells[2] = f"{float(cells[2]) + 1e6 / 6894.757293168:.5f}"  # PB_psi + 10 bar
+        rows.append(",".join(cells))
+    (tmp_path / "off.csv").write_text("\n".join(rows) + "\n")
+    for name, log in (("off", tmp_path / "off.csv"), ("plain", examples / "machine.csv")):
+        rec, model = tmp_path / f"{name}.mcap", tmp_path / f"{name}.toml"
+        assert (
+            main(["import", str(log), "--map", str(examples / "map.toml"), "--out", str(rec)]) == 0
+        )
+        assert main(["identify", str(rec), "--out", str(model)]) == 0
+        at_rest = [w for w in read_model(model).warnings if "at rest" in w]
+        if name == "off":
+            assert at_rest and "32.8 bar at rest" in at_rest[0] and "22.0 bar" in at_rest[0]
+        else:
+            assert not at_rest
+    capsys.readouterr()
