@@ -1121,7 +1121,10 @@ def cmd_identify(args: argparse.Namespace) -> int:
             unidentifiable=why,
             log_warnings=doubts,
         )
-    except (LogError, IdentificationError, ValueError) as exc:
+    except IdentificationError as exc:  # about the log's contents: name the log
+        text = str(exc)
+        raise UsageError(text if path.name in text else f"{path}: {text}") from None
+    except (LogError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     from skidsteer.atomic import atomic_target
 

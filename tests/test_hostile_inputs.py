@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import hashlib
 import os
 import shutil
 import struct
@@ -23,7 +24,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from skidsteer import cli
@@ -31,11 +32,14 @@ from skidsteer.recording import read_recording
 
 CLI_EXAMPLES = 150
 RECORDING_EXAMPLES = 150
+# No shrinking: each example runs CLI commands (about a second), and shrinking a failure
+# through them took over 15 minutes; the failing example is reported as drawn.
 FUZZ = settings(
     max_examples=CLI_EXAMPLES,
     deadline=None,
     derandomize=True,
     database=None,
+    phases=(Phase.explicit, Phase.generate),
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )
 
@@ -666,6 +670,10 @@ LOG_COMMANDS = {
 }
 
 
+def _digests(files: dict[str, bytes]) -> dict[str, str]:
+    return {name: hashlib.sha256(data).hexdigest() for name, data in files.items()}
+
+
 def _run_in(d: Path, argv: list[str], capsys: pytest.CaptureFixture[str]):
     """``argv`` in ``d`` with an empty out/: (code, stdout, stderr, {name: bytes} in out/)."""
     out_dir = d / "out"
@@ -939,7 +947,7 @@ def test_damaged_recordings_models_and_mcap_logs_are_refused_in_one_line(
             intact_import = read_recording(ref / "out" / "r.mcap").boom
     foreign = _foreign_files(tiny_recording, tmp_path)
     targets = {"imp.mcap": ("identify", "observe"), "log.mcap": ("import_mcap",)}
-    tally = {"same": 0, "refused": 0, "model read": 0}
+    tally = {"same": 0, "refused": 0, "model read": 0, "foreign read": 0}
 
     @settings(FUZZ, max_examples=LOG_EXAMPLES)
     @given(
@@ -969,13 +977,23 @@ def test_damaged_recordings_models_and_mcap_logs_are_refused_in_one_line(
                     line = _assert_refused(code, err, files, Path(d), (name, damage))
                     assert target in line, (name, damage, line)
                     tally["refused"] += 1
+                elif damage[0] == "foreign":
+                    # another valid recording in its place (ours with another tool's channel
+                    # added): its own result, whole
+                    assert len(files) == 1 and not _leftovers(Path(d)), (name, damage)
+                    if name != "identify":
+                        read_recording(Path(d) / "out" / next(iter(files)))
+                    tally["foreign read"] += 1
                 elif name == "import_mcap":  # the log's sha256 differs: compare the signals
                     boom = read_recording(Path(d) / "out" / "r.mcap").boom
                     for k, v in intact_import.items():
                         np.testing.assert_array_equal(boom[k], v, err_msg=str(damage))
                     tally["same"] += 1
-                else:
-                    assert (out, files) == reference[name][1::2], (name, damage)
+                else:  # digests: a diff of two recordings' bytes takes pytest minutes
+                    assert (out, _digests(files)) == (
+                        reference[name][1],
+                        _digests(reference[name][3]),
+                    ), (name, damage)
                     tally["same"] += 1
 
     check()
