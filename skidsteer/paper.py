@@ -544,9 +544,8 @@ def truth_step_test(
     stepped run minus an unstepped one from the same state (tests/test_linear_model.py's test),
     and the ringing fitted to the change of dp; beside it the paper-form linear model
     (Eq. 7-8 at mid-stroke) at the window's operating point, with the same fit to its step."""
-    from observer.linear_model import LinearisationPoint, LinearModel
-    from skidsteer.machine import Machine
-    from skidsteer.plant import step_window
+    from observer.linear_model import LinearModel
+    from skidsteer.plant import step_window, window_point
 
     params = params or HydraulicParams()
     v_max = params.pump.displacement_max_m3
@@ -560,16 +559,7 @@ def truth_step_test(
     t = 1e-3 * np.arange(1, window_steps + 1)
     d_dp = stepped["dp"] - base["dp"]
     truth = fit_ringing(t, d_dp)
-    mid = window_steps // 2
-    op = Machine(payload_kg).operating_point(float(base["phi"][mid]))
-    point = LinearisationPoint(
-        m_eq_kg=op.m_eq_kg,
-        load_force_n=op.load_force_n,
-        velocity_mps=float(base["v"][mid]),
-        phi_rad=float(base["phi"][mid]),
-        payload_kg=payload_kg,
-        extension_m=float(base["x"][mid]),
-    )
+    point = window_point(base, payload_kg)
     model = LinearModel.from_point(params, point)
     dm = model.discretise(1e-3)
     du = np.array([step_fraction * v_max, 0.0])

@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import mujoco
 import numpy as np
 
 from hydraulics.actuator import HydraulicActuator, hydraulic_actuator_spec
 from hydraulics.circuit import HydraulicParams, holding_pressure_a, initial_state
 from skidsteer.machine import LIFT_TENDONS, Machine, compile_spec, payload_spec
+
+if TYPE_CHECKING:
+    from observer.linear_model import LinearisationPoint
 
 DEFAULT_TIMESTEP_S = 1e-3
 
@@ -135,3 +140,21 @@ def step_window(
             out["x"].append(plant.machine.extension_m())
             out["p_l"].append(s[P_L])
     return {k: np.asarray(v) for k, v in out.items()}
+
+
+def window_point(window: dict[str, np.ndarray], payload_kg: float) -> LinearisationPoint:
+    """The operating point of a :func:`step_window` at its middle sample: the machine's m_eq
+    and load at that boom angle, and the window's velocity and extension there."""
+    from observer.linear_model import LinearisationPoint
+
+    mid = len(window["phi"]) // 2
+    phi = float(window["phi"][mid])
+    op = Machine(payload_kg).operating_point(phi)
+    return LinearisationPoint(
+        m_eq_kg=op.m_eq_kg,
+        load_force_n=op.load_force_n,
+        velocity_mps=float(window["v"][mid]),
+        phi_rad=phi,
+        payload_kg=payload_kg,
+        extension_m=float(window["x"][mid]),
+    )

@@ -35,7 +35,7 @@ from observer.linear_model import (
     pressure_level_pole_estimate_1_s,
 )
 from skidsteer.machine import Machine
-from skidsteer.plant import step_window
+from skidsteer.plant import step_window, window_point
 
 PARAMS = HydraulicParams()
 
@@ -217,16 +217,7 @@ def _truth_run(step_fraction: float) -> dict[str, np.ndarray]:
 def truth_step() -> dict[str, object]:
     base = _truth_run(0.0)
     step = _truth_run(TRUTH_STEP_FRACTION)
-    mid = TRUTH_WINDOW_STEPS // 2
-    op = Machine(TRUTH_PAYLOAD_KG).operating_point(float(base["phi"][mid]))
-    point = LinearisationPoint(
-        m_eq_kg=op.m_eq_kg,
-        load_force_n=op.load_force_n,
-        velocity_mps=float(base["v"][mid]),
-        phi_rad=float(base["phi"][mid]),
-        payload_kg=TRUTH_PAYLOAD_KG,
-        extension_m=float(base["x"][mid]),
-    )
+    point = window_point(base, TRUTH_PAYLOAD_KG)
     return {"base": base, "step": step, "point": point}
 
 
