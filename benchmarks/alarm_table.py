@@ -2,7 +2,7 @@
 
     python benchmarks/alarm_table.py            # ideal (seed 0) and realistic (seeds 1-5)
 
-For every run of ``skidsteer.roc.ROC_RUNS``: true crossings, and per alarm (the observer's,
+For every run of ``skidsteer.studies.roc.ROC_RUNS``: true crossings, and per alarm (the observer's,
 and the practitioner's threshold, slope and paper-form alarms at their default settings) the
 first-crossing / median / shortest lead in ms (over clear crossings, grazes apart), missed
 crossings and false alarms, summed over the seeds. Leads as observer.alarms defines them.
@@ -14,10 +14,10 @@ import sys
 
 import numpy as np
 
-from skidsteer.batch import simulate_batch
-from skidsteer.evaluation import score_arrays
-from skidsteer.roc import ROC_RUNS
-from skidsteer.sensors import sensor_overrides
+from skidsteer.run.batch import simulate_batch
+from skidsteer.run.scoring import score_arrays
+from skidsteer.run.sensors import sensor_overrides
+from skidsteer.studies.roc import ROC_RUNS
 
 ALARMS = ("observer", "paper_observer", "dp_slope", "dp_threshold")
 

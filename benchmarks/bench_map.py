@@ -6,7 +6,8 @@ on a local Dask cluster, against the batch floor.
 
 Rows:
 
-1. the map here: ``skidsteer.design_map.run_map`` on a fresh table (10 batches of 40 payloads,
+1. the map here: ``skidsteer.studies.design_map.run_map`` on a fresh table (10 batches of 40
+   payloads,
    one per speed, each on simulate_batch's threads), wall time and machine-steps/s (runs x
    plant steps / wall);
 2. the floor: MuJoCo alone stepping a fleet of 40 machines for the run's steps, no callbacks,
@@ -33,9 +34,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_speed import fleet_bare_s  # noqa: E402
 
-from skidsteer import design_map as dm  # noqa: E402
-from skidsteer.batch import simulate_batch  # noqa: E402
-from skidsteer.scenarios import resolve  # noqa: E402
+from skidsteer.run.batch import simulate_batch  # noqa: E402
+from skidsteer.run.scenarios import resolve  # noqa: E402
+from skidsteer.studies import design_map as dm  # noqa: E402
 
 SCENARIO = "lower-fast"
 
@@ -56,7 +57,7 @@ def main() -> int:
         controllers=(args.controller,),
     )
     cells = len(spec.cells())
-    from skidsteer.params import RunParams
+    from skidsteer.run.params import RunParams
 
     steps = int(round(sc.duration_s / RunParams().simulation.timestep_s))  # per run
     simulate_batch(SCENARIO, [0.0] * 4)  # compile and cache before timing

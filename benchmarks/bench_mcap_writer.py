@@ -20,10 +20,10 @@ import time
 import mcap.writer
 import numpy as np
 
-from skidsteer import recording as rec
-from skidsteer.run_file import run_metadata
-from skidsteer.scenarios import resolve
-from skidsteer.simulation import simulate
+from skidsteer.records import recording as rec
+from skidsteer.records.run_file import run_metadata
+from skidsteer.run.scenarios import resolve
+from skidsteer.run.simulation import simulate
 
 
 def _best(fn, repeat: int = 3) -> float:

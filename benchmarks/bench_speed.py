@@ -13,7 +13,7 @@ Rows (each a ratio of two timings taken here, so machine speed cancels):
    the real-time factor, and the accuracy that speed is bought at (max |dp| against a dt/8
    reference over the lift-and-lower cycle of tests/test_hydraulics.py).
 2. sweep of N payloads: N ``simulate()`` calls one after another against
-   :func:`skidsteer.batch.simulate_batch` (machines in one MuJoCo model each with its compiled
+   :func:`skidsteer.run.batch.simulate_batch` (machines in one MuJoCo model each with its compiled
    circuit, the observers compiled over machines; by default on one thread per CPU, and on one
    thread) and against the batch split over processes; the floor under it (MuJoCo alone
    stepping the fleet); the results' largest difference from the single runs, relative to each
@@ -41,16 +41,16 @@ import numpy as np
 
 from hydraulics.circuit import HydraulicParams
 from observer.predictive import PredictiveObserver
-from skidsteer.evaluation import replay_recording
-from skidsteer.machine import Machine
-from skidsteer.operator import JoystickProfile
-from skidsteer.run_file import save_run
-from skidsteer.scenarios import Scenario, resolve
-from skidsteer.simulation import simulate
+from skidsteer.machine.multibody import Machine
+from skidsteer.records.run_file import save_run
+from skidsteer.run.operator import JoystickProfile
+from skidsteer.run.scenarios import Scenario, resolve
+from skidsteer.run.simulation import simulate
+from skidsteer.studies.evaluation import replay_recording
 
 try:  # absent before issue 9
     from hydraulics.circuit import linearly_implicit_step_fd, step_constants, step_kernel
-    from skidsteer import batch
+    from skidsteer.run import batch
 except ImportError:  # pragma: no cover - the "before" column
     batch = step_kernel = None
 
@@ -306,7 +306,7 @@ def sweep_figures(n_payloads: int, workers: int):
 def fleet_bare_s(payloads: list[float], steps: int) -> float:
     """The floor under any batch: MuJoCo alone stepping the 64-machine fleet model (each boom
     held by a constant generalised force, no callbacks, no Python between the steps)."""
-    from skidsteer.fleet import Fleet
+    from skidsteer.machine.fleet import Fleet
 
     fleet = Fleet(payloads, 1e-3)
     m, d = fleet.model, fleet.data

@@ -24,8 +24,8 @@ from pathlib import Path
 
 import rerun as rr
 
-from skidsteer.recording import read_recording
-from skidsteer.viewer import build_blueprint, log_recording, recording_to_rerun
+from skidsteer.records.recording import read_recording
+from skidsteer.views.viewer import build_blueprint, log_recording, recording_to_rerun
 
 # Raise from lowered, hold, lower fast twice: 10 s of pump-mode switching (lower-fast style).
 SCENARIO_TOML = """\
@@ -101,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         # What `skidsteer view RUN.mcap --save RUN.rrd` costs from a cold interpreter.
         code = (
-            "import sys; from skidsteer.viewer import recording_to_rerun; "
+            "import sys; from skidsteer.views.viewer import recording_to_rerun; "
             "recording_to_rerun(sys.argv[1], rrd_path=sys.argv[2])"
         )
         t0 = time.perf_counter()

@@ -24,9 +24,9 @@ import numpy as np
 from hydraulics.circuit import P_A, P_B, P_L, S_A, S_B, HydraulicParams, flows
 from hydraulics.fluid import ATMOSPHERE_PA
 from hydraulics.valves import check_lift, check_valve_static_opening, open_fraction, poppet_lift
-from skidsteer.energy import oil_balance
-from skidsteer.scenarios import names
-from skidsteer.simulation import simulate
+from skidsteer.run.energy import oil_balance
+from skidsteer.run.scenarios import names
+from skidsteer.run.simulation import simulate
 
 PAYLOADS = (0.0, 420.0, 840.0)
 OSC_PAYLOADS = (0.0, 45.0, 150.0, 200.0, 400.0, 840.0)

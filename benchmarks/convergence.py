@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from skidsteer.scenarios import Scenario, builtin
-from skidsteer.simulation import simulate
+from skidsteer.run.scenarios import Scenario, builtin
+from skidsteer.run.simulation import simulate
 
 
 def cycle() -> Scenario:

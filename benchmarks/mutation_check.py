@@ -163,7 +163,7 @@ MUTATIONS = (
     ),
     Mutation(
         "energy: check-valve loss x 1.2",
-        "skidsteer/energy.py",
+        "skidsteer/run/energy.py",
         "t_s, q.pocv_l_to_a * (p_l - p_a) + q.pocv_l_to_b * (p_l - p_b)",
         "t_s, 1.2 * (q.pocv_l_to_a * (p_l - p_a) + q.pocv_l_to_b * (p_l - p_b))",
         ("tests/test_independent_values.py",),

@@ -9,7 +9,7 @@ circuit is advanced by one linearly-implicit step and ``act_dot`` is set to
 
 MuJoCo's callbacks are process-global: one dispatcher serves every installed actuator and
 finds it by the ``MjData`` and the actuator id it is called with, so one model may carry
-several circuits (a fleet of machines in :mod:`skidsteer.batch`). MuJoCo refuses to compile a
+several circuits (a fleet of machines in :mod:`skidsteer.run.batch`). MuJoCo refuses to compile a
 model while act callbacks are installed, so compile first, then install.
 
 Two backends run the same step (:func:`hydraulics.actuator_step.make_actuator_step`):

@@ -10,7 +10,7 @@ MuJoCo hands a callback only ``(m, d, actuator_id)``. Each installed actuator th
 two small arrays (its *slot*: addresses into its ``MjData`` and the numbers it needs), and a
 process-global table maps each ``MjData`` address to a *route*, an array over the model's
 actuators holding the slot of each one's hydraulic actuator (several circuits can share one
-model: :mod:`skidsteer.batch` puts a fleet of machines in one). The compiled code reaches that
+model: :mod:`skidsteer.run.batch` puts a fleet of machines in one). The compiled code reaches that
 table through an external symbol resolved by ``llvmlite.binding.add_symbol``, which keeps the
 compiled functions cacheable across processes (numba's cache in ``__pycache__``).
 """

@@ -1,5 +1,5 @@
 """The predictive observer of many machines at once: their estimates as arrays, for the
-run loop's compiled control sample (:mod:`skidsteer.control_sample`).
+run loop's compiled control sample (:mod:`skidsteer.run.control_sample`).
 
 :class:`BatchedObserver` holds one estimate per machine (x_hat, the load estimator's
 integral, F_hat, the last side and design) and the constants every machine shares: the

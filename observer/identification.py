@@ -81,7 +81,10 @@ class IdentificationSettings(Parameters):
         le=5.0,
     )
     pressure_noise_pa: float = param(
-        0.5e5, "Pa", "weight: the realistic pressure sensor (skidsteer.sensors, 0.5 bar)", gt=0.0
+        0.5e5,
+        "Pa",
+        "weight: the realistic pressure sensor (skidsteer.run.sensors, 0.5 bar)",
+        gt=0.0,
     )
     displacement_noise_m3: float = param(
         0.2e-6, "m^3/rev", "weight: the realistic swash sensor (0.2 cm^3/rev)", gt=0.0

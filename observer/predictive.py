@@ -375,7 +375,7 @@ def rejected_futures(u_now, u_prev, held, ramped):
 def make_observer_kernels(tanh, jit=None):
     """Eq. 19-23 as (observer_step, observer_predict, seal_load) over ``tanh``, compiled by
     ``jit`` when given: one source for the streaming observer (Python floats) and the run
-    loop's compiled control sample over machines (:mod:`skidsteer.control_sample`), so both
+    loop's compiled control sample over machines (:mod:`skidsteer.run.control_sample`), so both
     give the same bits."""
     wrap = jit if jit is not None else (lambda f: f)
 
@@ -601,49 +601,3 @@ def alarm(dp_now_pa: float, dp_pred_pa: float, margin_pa: float, arm_pa: float =
     if dp_now_pa >= 0.0:
         return dp_pred_pa < margin_pa
     return dp_pred_pa > -margin_pa
-
-
-def replay(
-    hydraulics: HydraulicParams,
-    params: ObserverParams,
-    t_s: np.ndarray,
-    y: np.ndarray,
-    u: np.ndarray,
-    x_m: np.ndarray | None = None,
-    schedule: KinematicSchedule | None = None,
-    sigma_pa: tuple[float, float] = (0.0, 0.0),
-) -> dict[str, np.ndarray]:
-    """Batch form over a whole recording sampled at T: y (N, 3), u (N,) applied V_d.
-
-    The future inputs are read from ``u`` itself (as the delayed reference makes them known).
-    Returns t_s, dp_hat_pa, dp_pred_pa, load_force_hat_n, alarm (the debounced alarm of
-    :mod:`observer.alarms`, its prediction noise ``sigma_pa``), with the prediction for
-    t_s + horizon at row k.
-    """
-    from observer.alarms import observer_alarm
-
-    obs = PredictiveObserver(hydraulics, params, schedule)
-    n = obs.n
-    N = len(t_s)
-    u_list = np.asarray(u, dtype=float).tolist()
-    u_pad = u_list + [u_list[-1] if N else 0.0] * n
-    rows = np.asarray(y, dtype=float).reshape(N, 3).tolist()
-    xs = [None] * N if x_m is None else np.asarray(x_m, dtype=float).tolist()
-    update = obs.update_floats
-    pred, dp_hat, load = [], [], []
-    # The streaming step itself, on floats: the same numbers as update() sample by sample.
-    for k in range(N):
-        y0, y1, y2 = rows[k]
-        p = update(y0, y1, y2, u_pad[k], u_pad[k + 1 : k + n], xs[k])
-        pred.append(p)
-        dp_hat.append(obs.dp_hat_pa)
-        load.append(obs.load_hat_n)
-    y_arr = np.asarray(y, dtype=float).reshape(N, 3)
-    pred_arr = np.array(pred, dtype=float)
-    return {
-        "t_s": np.asarray(t_s, dtype=float),
-        "dp_hat_pa": np.array(dp_hat, dtype=float),
-        "dp_pred_pa": pred_arr,
-        "load_force_hat_n": np.array(load, dtype=float),
-        "alarm": observer_alarm(params, y_arr[:, 1] - y_arr[:, 2], pred_arr, sigma_pa),
-    }

@@ -6,7 +6,7 @@ this package owns the multibody machine, scenarios, the simulation loop, recordi
 
 from importlib.metadata import PackageNotFoundError, version
 
-from skidsteer.machine import (
+from skidsteer.machine.multibody import (
     PAYLOAD_MAX_KG,
     Machine,
     OperatingPoint,

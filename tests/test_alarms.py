@@ -6,11 +6,11 @@ import pytest
 
 from observer.alarms import debounced_alarm, slope_prediction
 from observer.predictive import alarm
-from skidsteer.batch import simulate_batch
-from skidsteer.evaluation import score_arrays
-from skidsteer.scenarios import load_toml
-from skidsteer.sensors import SENSOR_PRESETS, sensor_overrides
-from skidsteer.simulation import simulate
+from skidsteer.run.batch import simulate_batch
+from skidsteer.run.scenarios import load_toml
+from skidsteer.run.scoring import score_arrays
+from skidsteer.run.sensors import SENSOR_PRESETS, sensor_overrides
+from skidsteer.run.simulation import simulate
 
 REALISTIC = SENSOR_PRESETS["realistic"]
 SEEDS = (1, 2, 3, 4, 5)
@@ -74,8 +74,8 @@ def test_slope_prediction_extrapolates_a_ramp():
 
 def test_sensor_preset_names_and_scenario_key(tmp_path):
     assert sensor_overrides("realistic")["sensors.pressure_noise_pa"] == 0.5e5
-    from skidsteer.params import RunParams
-    from skidsteer.sensors import preset_name
+    from skidsteer.run.params import RunParams
+    from skidsteer.run.sensors import preset_name
 
     for name in SENSOR_PRESETS:
         assert preset_name(RunParams().with_overrides(sensor_overrides(name)).sensors) == name
@@ -184,7 +184,7 @@ def test_roc_observer_leads_every_practitioner_alarm_at_equal_false_alarm_rate()
     Below the observer's lowest rate (the limit cycle's near-crossings, about 3.5 per minute)
     only the threshold at 1-3 bar sits, catching almost nothing: there it is compared with
     the observer's lowest-rate setting, and its lead must be under 10 ms."""
-    from skidsteer.roc import roc_table
+    from skidsteer.studies.roc import roc_table
 
     rows = roc_table(("realistic",), seeds=(1,))
     obs = [r for r in rows if r["alarm"] == "observer"]

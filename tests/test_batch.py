@@ -27,13 +27,13 @@ from hydraulics.circuit import (
     step_kernel_batch,
     stored_oil_m3,
 )
-from skidsteer import batch
-from skidsteer.evaluation import _run_and_score
-from skidsteer.fleet import Fleet, compile_fleet
-from skidsteer.operator import JoystickProfile
-from skidsteer.plant import Plant
-from skidsteer.scenarios import Scenario
-from skidsteer.simulation import simulate
+from skidsteer.machine.fleet import Fleet, compile_fleet
+from skidsteer.machine.plant import Plant
+from skidsteer.run import batch
+from skidsteer.run.operator import JoystickProfile
+from skidsteer.run.scenarios import Scenario
+from skidsteer.run.simulation import simulate
+from skidsteer.studies.evaluation import _run_and_score
 
 SCALE = np.array([28e-6, 1e5, 1e5, 1e5, 1.0, 1.0])  # V_max, 1 bar, 1 bar, 1 bar, full lift
 

@@ -10,9 +10,9 @@ from hydraulics.charge import sized_charge_displacement_m3
 from hydraulics.circuit import P_A, P_B, P_L, S_A, S_B, HydraulicParams, flows
 from hydraulics.fluid import ATMOSPHERE_PA, effective_bulk_modulus
 from hydraulics.valves import check_lift, check_valve_static_opening, open_fraction, poppet_lift
-from skidsteer.energy import oil_balance
-from skidsteer.scenarios import names
-from skidsteer.simulation import simulate
+from skidsteer.run.energy import oil_balance
+from skidsteer.run.scenarios import names
+from skidsteer.run.simulation import simulate
 
 PARAMS = HydraulicParams()
 CV = PARAMS.pocv

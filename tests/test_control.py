@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from skidsteer.evaluation import control_metrics, robustness_cases
-from skidsteer.simulation import simulate
+from skidsteer.run.simulation import simulate
+from skidsteer.studies.evaluation import control_metrics, robustness_cases
 
 
 def _lowering_metrics(run):
@@ -151,7 +151,7 @@ def test_compare_plot(tmp_path, capsys):
 def test_plant_set_cli(tmp_path, capsys):
     """`run --plant-set` reaches the recording's metadata; a non-machine name exits 2."""
     from skidsteer.cli import main
-    from skidsteer.run_file import load_metadata
+    from skidsteer.records.run_file import load_metadata
 
     out = tmp_path / "r.mcap"
     args = ["run", "hold", "--plant-set", "hydraulics.bulk_modulus_pa=1e9", "--out", str(out)]
@@ -166,7 +166,7 @@ def test_plant_set_cli(tmp_path, capsys):
 
 def test_sweep_takes_the_controller():
     """batch.sweep(controller=...) runs the predictive controller, the same run as simulate()."""
-    from skidsteer import batch
+    from skidsteer.run import batch
 
     (row,) = batch.sweep("lower-fast", [0.0], controller="predictive")
     single = simulate("lower-fast", payload_kg=0.0, controller="predictive")
@@ -179,7 +179,7 @@ def test_queued_plan_is_the_plan_of_each_value():
     """The baseline maps the queued joystick values in one comprehension; it must give the
     floats planned_command_m3 gives one by one (the observer's future inputs)."""
     from hydraulics.circuit import HydraulicParams
-    from skidsteer.control import BaselineVelocityController, ControlParams
+    from skidsteer.run.control import BaselineVelocityController, ControlParams
 
     ctl = BaselineVelocityController(HydraulicParams(), ControlParams())
     queue = [-1.2, -1.0, -0.37, 0.0, 0.004, 0.5, 1.0, 1.3]

@@ -1,7 +1,7 @@
 """The run loop's compiled control sample is the Python objects' sample, bit for bit.
 
 The loop runs sensors, controller, observer, governor and baselines of every machine in one
-numba call (skidsteer/control_sample.py). Here the same run is replayed sample by sample with
+numba call (skidsteer/run/control_sample.py). Here the same run is replayed sample by sample with
 the single-machine Python objects: the streaming PredictiveObserver, the controllers, the
 reference delay line (a deque) and the sensor model, on the measurements the run recorded. Every
 recorded observer column must come out with the same bits, and the measurements must be the
@@ -16,13 +16,13 @@ import numpy as np
 import pytest
 
 from observer.predictive import PredictiveObserver
-from skidsteer.control import (
+from skidsteer.run.control import (
     BaselineVelocityController,
     PredictiveVelocityController,
     samples,
 )
-from skidsteer.sensors import SensorArray, sensor_overrides, sensor_reading
-from skidsteer.simulation import kinematic_schedule, simulate
+from skidsteer.run.sensors import SensorArray, sensor_overrides, sensor_reading
+from skidsteer.run.simulation import kinematic_schedule, simulate
 
 REALISTIC = sensor_overrides("realistic")
 
@@ -147,7 +147,7 @@ def test_the_sensors_read_the_plant_at_their_sample(case):
 def test_the_loop_stops_at_every_event_and_only_there(n_transport):
     """Control samples every 5 steps, /tf every 20, the transport delay handing each command
     on n_transport steps after its sample; strictly increasing, ending at the run's end."""
-    from skidsteer.simulation import event_steps
+    from skidsteer.run.simulation import event_steps
 
     n_steps = 1003
     events = list(event_steps(n_steps, 5, 20, n_transport))
@@ -161,9 +161,9 @@ def test_a_controller_the_sample_does_not_compile_is_refused():
     """A subclass's Python plan would be silently replaced by the baseline's compiled one."""
     from hydraulics.circuit import HydraulicParams
     from observer.batched import BatchedObserver
-    from skidsteer.control import ControlParams
-    from skidsteer.control_sample import ControlSample
-    from skidsteer.sensors import SensorParams
+    from skidsteer.run.control import ControlParams
+    from skidsteer.run.control_sample import ControlSample
+    from skidsteer.run.sensors import SensorParams
 
     class Mine(BaselineVelocityController):
         def plan_m3(self, *args):  # pragma: no cover - never called
@@ -196,7 +196,7 @@ def test_cached_sample_follows_an_edit_of_a_function_it_compiles(tmp_path):
     for name in ("hydraulics", "skidsteer", "observer", "models"):
         shutil.copytree(root / name, tmp_path / name, ignore=shutil.ignore_patterns("__pycache__"))
     check = (
-        "from skidsteer.simulation import simulate\n"
+        "from skidsteer.run.simulation import simulate\n"
         "r = simulate('lower-fast', controller='predictive')\n"
         "print(float(r.observer['disp_applied_m3'].sum()))\n"
     )

@@ -14,8 +14,8 @@ pytest.importorskip(
 
 from distributed import Client, LocalCluster  # noqa: E402
 
-from skidsteer import batch  # noqa: E402
-from skidsteer.evaluation import _run_and_score, sweep  # noqa: E402
+from skidsteer.run import batch  # noqa: E402
+from skidsteer.studies.evaluation import _run_and_score, sweep  # noqa: E402
 
 PAYLOADS_KG = [0.0, 400.0]
 WALL_CLOCK = ("wall_s", "real_time_factor")

@@ -15,9 +15,9 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 
-from skidsteer import design_map as dm
 from skidsteer.cli import main
-from skidsteer.scenarios import resolve
+from skidsteer.run.scenarios import resolve
+from skidsteer.studies import design_map as dm
 
 PAYLOADS_KG = tuple(float(p) for p in range(0, 251, 25))
 SPEEDS = (0.6, 0.8, 1.0)

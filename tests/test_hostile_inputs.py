@@ -28,7 +28,7 @@ from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from skidsteer import cli
-from skidsteer.recording import read_recording
+from skidsteer.records.recording import read_recording
 
 CLI_EXAMPLES = 150
 RECORDING_EXAMPLES = 150
@@ -326,7 +326,7 @@ def _commands() -> dict[str, argparse.ArgumentParser]:
 
 
 def _param_names() -> list[str]:
-    from skidsteer.params import RunParams
+    from skidsteer.run.params import RunParams
 
     return [r.name for r in RunParams().rows()]
 
@@ -449,20 +449,20 @@ def test_every_argument_vector_ends_in_exit_0_or_one_line_exit_2(
     tokens: exit 0, or exit 2 with one line and no traceback, and no .partial or probe file
     left. The long work is replaced by a stop (_ReachedError) that counts as accepted."""
     import observer.analysis
-    import skidsteer.batch
-    import skidsteer.design_map
-    import skidsteer.roc
-    import skidsteer.simulation
-    import skidsteer.viewer
+    import skidsteer.run.batch
+    import skidsteer.run.simulation
+    import skidsteer.studies.design_map
+    import skidsteer.studies.roc
+    import skidsteer.views.viewer
 
     for module, name in [
-        (skidsteer.simulation, "simulate"),
-        (skidsteer.batch, "sweep"),
-        (skidsteer.roc, "roc_table"),
-        (skidsteer.design_map, "run_map"),
+        (skidsteer.run.simulation, "simulate"),
+        (skidsteer.run.batch, "sweep"),
+        (skidsteer.studies.roc, "roc_table"),
+        (skidsteer.studies.design_map, "run_map"),
         (observer.analysis, "analysis_report"),
-        (skidsteer.viewer, "recording_to_rerun"),
-        (skidsteer.viewer, "view_recording"),
+        (skidsteer.views.viewer, "recording_to_rerun"),
+        (skidsteer.views.viewer, "view_recording"),
     ]:
         monkeypatch.setattr(module, name, _reached)
     names = sorted(_commands())
@@ -626,9 +626,9 @@ def measured_files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, bytes]
     the model identified from it, and the recording as a foreign MCAP log with its map."""
     import dataclasses as dc
 
-    from skidsteer import id_validation as iv
-    from skidsteer.run_file import save_run
-    from skidsteer.scenarios import resolve
+    from skidsteer.records.run_file import save_run
+    from skidsteer.run.scenarios import resolve
+    from skidsteer.studies import id_validation as iv
 
     d = tmp_path_factory.mktemp("measured")
     run = iv.simulate_plant(
@@ -827,7 +827,7 @@ def test_damaged_logs_and_maps_are_refused_in_one_line(
     a map with unit typos, unknown signals or columns, bad scales, a signal left out,
     truncated, a damaged kinematics table: `import` exits 0 with the intact file's signals or
     2 with one line that names the value and what is allowed, and leaves out/ empty."""
-    from skidsteer.recording import read_recording
+    from skidsteer.records.recording import read_recording
 
     ref = tmp_path / "ref"
     ref.mkdir()
@@ -934,7 +934,7 @@ def test_damaged_recordings_models_and_mcap_logs_are_refused_in_one_line(
     values, another format, a key left out, truncated or written over for `observe`: exit 0
     with the intact input's outputs (a model that still reads: any valid run), or exit 2 with
     one line and out/ empty."""
-    from skidsteer.recording import read_recording
+    from skidsteer.records.recording import read_recording
 
     ref = tmp_path / "ref"
     ref.mkdir()

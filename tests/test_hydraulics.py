@@ -21,9 +21,9 @@ from hydraulics.circuit import (
     quadrant,
 )
 from hydraulics.fluid import density_ratio
-from skidsteer.plant import Plant
-from skidsteer.scenarios import builtin
-from skidsteer.simulation import simulate
+from skidsteer.machine.plant import Plant
+from skidsteer.run.scenarios import builtin
+from skidsteer.run.simulation import simulate
 
 HOLD_PAYLOADS_KG = [0.0, 200.0, 500.0, 840.0]
 

@@ -1,6 +1,6 @@
 """Identification of the linear model from measured logs, and the observer run offline on them.
 
-The "measured" logs are this project's truth with hidden plants (skidsteer.id_validation:
+The "measured" logs are this project's truth with hidden plants (skidsteer.studies.id_validation:
 bulk modulus +-20 %, seal friction +-30 %, tau_p 25-40 ms, line volume +-30 %, an unknown
 payload), realistic sensor noise, written as a machine's CSV in psi, mm, percent and ms and
 read back through ``import``.
@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from observer.identification import PARAMETER_NAMES, read_model
-from skidsteer import id_validation as iv
 from skidsteer.cli import main
+from skidsteer.studies import id_validation as iv
 
 # The observer channel's measured columns as a log map's [signals] (an exported recording, or
 # the recording itself, read as a machine's log).
@@ -102,10 +102,10 @@ def _leaves(d, prefix=""):
 
 
 def test_round_trip_export_import_scores_the_same(tmp_path):
-    from skidsteer.evaluation import score_arrays, score_recording
-    from skidsteer.logs import observe_recording
-    from skidsteer.recording import read_recording
-    from skidsteer.run_file import decode_metadata, save_run
+    from skidsteer.records.logs import observe_recording
+    from skidsteer.records.recording import read_recording
+    from skidsteer.records.run_file import decode_metadata, save_run
+    from skidsteer.studies.evaluation import score_arrays, score_recording
 
     run = iv.simulate_plant(iv.PLANTS[0], "lower-fast", 0.0, 5)
     sim = save_run(run, tmp_path / "sim.mcap")
@@ -113,7 +113,7 @@ def test_round_trip_export_import_scores_the_same(tmp_path):
     rec = read_recording(tmp_path / "a.mcap")
     o = rec.observer
     measured = {"t_s": o["t_s"], "dp_pa": o["dp_meas_pa"]}
-    from skidsteer.evaluation import run_params_of
+    from skidsteer.records.run_file import run_params_of
 
     params = run_params_of(decode_metadata(rec.metadata))
     direct = score_arrays(measured, o, params=params)
@@ -141,7 +141,7 @@ def test_round_trip_export_import_scores_the_same(tmp_path):
 def test_imported_log_cli_end_to_end(tmp_path, capsys):
     run = iv.simulate_plant(iv.PLANTS[2], "lift-lower", 400.0, 7)
     path, _ = iv.import_run(run, tmp_path, "machine")
-    from skidsteer.run_file import load_metadata
+    from skidsteer.records.run_file import load_metadata
 
     meta = load_metadata(path)
     assert meta["truth"] is False and "p_a_pa" in meta["measured_signals"]
@@ -201,10 +201,10 @@ def test_an_mcap_log_imports_every_field_and_refuses_a_damaged_one(tmp_path, cap
     come through, and a damaged file is named as damaged, not read."""
     import dataclasses as dc
 
-    from skidsteer.recording import read_recording
-    from skidsteer.run_file import save_run
-    from skidsteer.scenarios import resolve
-    from skidsteer.simulation import simulate
+    from skidsteer.records.recording import read_recording
+    from skidsteer.records.run_file import save_run
+    from skidsteer.run.scenarios import resolve
+    from skidsteer.run.simulation import simulate
 
     run = simulate(dc.replace(resolve("lower-fast"), duration_s=1.0), 0.0)
     rec = save_run(run, tmp_path / "log.mcap")
@@ -217,7 +217,7 @@ def test_an_mcap_log_imports_every_field_and_refuses_a_damaged_one(tmp_path, cap
     np.testing.assert_allclose(imported.boom["disp_cmd_m3"][:n], o["disp_applied_m3"][:n])
     np.testing.assert_allclose(imported.boom["p_a_pa"][:n], o["p_a_meas_pa"][:n])
     # a foreign machine's specifications travel with its log
-    from skidsteer.run_file import load_metadata
+    from skidsteer.records.run_file import load_metadata
 
     big = tmp_path / "big.mcap"
     bore = ["--set", "hydraulics.cylinder.bore_m=0.07", "--out", str(big)]
@@ -237,7 +237,7 @@ def test_an_mcap_log_imports_every_field_and_refuses_a_damaged_one(tmp_path, cap
 def test_run_with_a_model_keeps_the_machine_the_user_set(tmp_path, capsys):
     """``run --model``: the observer takes the model, the machine keeps its --set values
     (here a softer oil), and a damaged model file is one line, exit 2."""
-    from skidsteer.run_file import load_metadata
+    from skidsteer.records.run_file import load_metadata
 
     model = tmp_path / "m.toml"
     model.write_text(
@@ -264,13 +264,13 @@ def test_observe_computes_the_rms_baselines_as_a_simulated_run(tmp_path):
     the same estimate), and ``score`` then reports their RMS like a simulated run's."""
     import dataclasses as dc
 
-    from skidsteer.evaluation import score_recording
-    from skidsteer.logs import observe_recording
-    from skidsteer.recording import read_recording
-    from skidsteer.run_file import save_run
-    from skidsteer.scenarios import resolve
-    from skidsteer.sensors import sensor_overrides
-    from skidsteer.simulation import simulate
+    from skidsteer.records.logs import observe_recording
+    from skidsteer.records.recording import read_recording
+    from skidsteer.records.run_file import save_run
+    from skidsteer.run.scenarios import resolve
+    from skidsteer.run.sensors import sensor_overrides
+    from skidsteer.run.simulation import simulate
+    from skidsteer.studies.evaluation import score_recording
 
     run = simulate(
         dc.replace(resolve("lower-fast"), duration_s=2.0),
@@ -303,7 +303,7 @@ def test_a_log_longer_than_max_windows_is_fitted_over_its_whole_length(tmp_path,
         spread_windows,
         usable_windows,
     )
-    from skidsteer.params import RunParams
+    from skidsteer.run.params import RunParams
 
     assert spread_windows(list(range(0, 100, 10)), 4) == [0, 30, 60, 90]
     assert spread_windows([5, 7], 4) == [5, 7]
@@ -331,11 +331,11 @@ def test_a_boom_angle_log_uses_the_maps_kinematics_or_warns(tmp_path, capsys):
     table when it gives the logged machine's (here a table that doubles this machine's
     extension, so the table is seen to be used), else through this machine's, with a
     warning in the identified model and on identify's stderr."""
-    from skidsteer.logs import ANGLE_WARNING, extension_from_angle
-    from skidsteer.machine import Machine
-    from skidsteer.recording import read_recording
-    from skidsteer.run_file import load_metadata
-    from skidsteer.simulation import simulate
+    from skidsteer.machine.multibody import Machine
+    from skidsteer.records.logs import ANGLE_WARNING, extension_from_angle
+    from skidsteer.records.recording import read_recording
+    from skidsteer.records.run_file import load_metadata
+    from skidsteer.run.simulation import simulate
 
     run = simulate("lift-lower", payload_kg=400.0)
     o, b = run.observer, run.boom
@@ -389,7 +389,7 @@ def test_the_readmes_worked_example_runs_on_the_example_logs(tmp_path, capsys, m
     iv.write_example(tmp_path / "fresh")
     for name in ("map.toml", *iv.EXAMPLE_LOGS):
         assert (tmp_path / "fresh" / name).read_bytes() == (examples / name).read_bytes(), (
-            f"docs/examples/{name} is stale: python -m skidsteer.id_validation --example "
+            f"docs/examples/{name} is stale: python -m skidsteer.studies.id_validation --example "
             "docs/examples"
         )
     readme = (root / "README.md").read_text()

@@ -11,8 +11,8 @@ import pytest
 from hydraulics.circuit import P_A, P_B, HydraulicParams
 from hydraulics.friction import friction_force
 from observer.predictive import ObserverParams, design, make_observer_kernels, observer_gains
-from skidsteer.energy import energy_balance
-from skidsteer.plant import Plant
+from skidsteer.machine.plant import Plant
+from skidsteer.run.energy import energy_balance
 
 # The machine's data sheet (DESIGN section 5): 2 x 63.5/38.1 mm cylinders, 2800 rpm.
 BORE_M, ROD_M, CYLINDERS = 0.0635, 0.0381, 2

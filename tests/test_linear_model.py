@@ -34,8 +34,8 @@ from observer.linear_model import (
     pressure_level_left_vector,
     pressure_level_pole_estimate_1_s,
 )
-from skidsteer.machine import Machine
-from skidsteer.plant import step_window, window_point
+from skidsteer.machine.multibody import Machine
+from skidsteer.machine.plant import step_window, window_point
 
 PARAMS = HydraulicParams()
 

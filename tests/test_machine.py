@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from skidsteer.machine import MODEL_XML, SCENE_XML, Machine, load_model
+from skidsteer.machine.multibody import MODEL_XML, SCENE_XML, Machine, load_model
 
 PAYLOADS_KG = [0.0, 200.0, 500.0, 840.0]
 

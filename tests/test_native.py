@@ -9,8 +9,8 @@ import pytest
 
 from hydraulics import native
 from hydraulics.circuit import HydraulicParams, cylinder_force_kernel, step_constants, step_kernel
-from skidsteer.plant import Plant
-from skidsteer.simulation import simulate
+from skidsteer.machine.plant import Plant
+from skidsteer.run.simulation import simulate
 
 
 def test_compiled_kernels_equal_the_python_floats():
@@ -116,7 +116,7 @@ def test_a_collected_actuator_leaves_a_newer_one_alone():
     import gc
 
     from hydraulics.actuator import HydraulicActuator
-    from skidsteer.machine import LIFT_TENDONS
+    from skidsteer.machine.multibody import LIFT_TENDONS
 
     plant = Plant(0.0, native=True)
     m, d = plant.model, plant.data
@@ -151,7 +151,7 @@ def test_cached_callback_follows_an_edit_of_the_circuit(tmp_path):
         shutil.copytree(root / name, tmp_path / name, ignore=shutil.ignore_patterns("__pycache__"))
     check = (
         "import numpy as np\n"
-        "from skidsteer.simulation import simulate\n"
+        "from skidsteer.run.simulation import simulate\n"
         "a, b = (simulate('lower-fast', overrides={'simulation.native': f}) for f in (0.0, 1.0))\n"
         "print(np.array_equal(a.boom['p_a_pa'], b.boom['p_a_pa']), float(a.boom['p_a_pa'][-1]))\n"
     )

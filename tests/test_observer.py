@@ -11,13 +11,13 @@ from observer.predictive import (
     ObserverParams,
     PredictiveObserver,
     design,
-    replay,
 )
-from skidsteer.evaluation import replay_recording, score_arrays
-from skidsteer.operator import JoystickProfile
-from skidsteer.params import RunParams
-from skidsteer.scenarios import Scenario
-from skidsteer.simulation import simulate
+from observer.replay import replay
+from skidsteer.run.operator import JoystickProfile
+from skidsteer.run.params import RunParams
+from skidsteer.run.scenarios import Scenario
+from skidsteer.run.simulation import simulate
+from skidsteer.studies.evaluation import replay_recording, score_arrays
 
 LIGHT_KG = [0.0, 100.0]
 
@@ -123,7 +123,7 @@ def test_light_payload_sweep_targets(scenario):
     >= 28 ms, every non-graze crossing >= 18 ms. A graze
     (dp through the band and back within the horizon) cannot be alarmed before the crossing
     it follows; those are reported apart and may be missed."""
-    from skidsteer.batch import sweep
+    from skidsteer.run.batch import sweep
 
     # raise-lower lowers from its raise at part speed: 100 kg and more stay in quadrant IV
     quiet = {("raise-lower", 100.0), ("raise-lower", 150.0)}

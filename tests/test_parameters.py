@@ -5,7 +5,7 @@ import dataclasses
 import pytest
 
 from hydraulics.parameters import Parameters, flag, param, whole
-from skidsteer.params import RunParams
+from skidsteer.run.params import RunParams
 
 
 def test_switches_and_counts_have_their_kinds():

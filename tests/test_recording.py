@@ -1,4 +1,4 @@
-"""Tests of the MCAP recording contract (DESIGN.md section 7) in skidsteer/recording.py."""
+"""Tests of the MCAP recording contract (DESIGN.md section 7) in skidsteer/records/recording.py."""
 
 from __future__ import annotations
 
@@ -17,9 +17,9 @@ from google.protobuf import descriptor_pb2
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from skidsteer import recording as rec
 from skidsteer import signals
-from skidsteer.recording import (
+from skidsteer.records import recording as rec
+from skidsteer.records.recording import (
     BOOM_FIELDS,
     OBSERVER_FIELDS,
     BoomState,
@@ -723,7 +723,7 @@ def test_a_foreign_schema_on_the_boom_channel_is_refused(tmp_path):
 
 
 def test_atomic_target_keeps_the_old_file_on_failure(tmp_path):
-    from skidsteer.atomic import atomic_target
+    from skidsteer.records.atomic import atomic_target
 
     target = tmp_path / "table.csv"
     target.write_text("old")

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from skidsteer.simulation import simulate
+from skidsteer.run.simulation import simulate
 
 REFERENCE = json.loads((Path(__file__).parent / "reference" / "runs.json").read_text())
 TOLERANCE = {"dp_bar": 0.5, "v_mps": 2e-3, "x_m": 1e-3, "dp_pred_bar": 1.0}

@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from skidsteer.params import RunParams
-from skidsteer.recording import BOOM_FIELDS, read_recording
-from skidsteer.run_file import save_run
-from skidsteer.scenarios import builtin, load_toml, names
-from skidsteer.simulation import simulate
+from skidsteer.records.recording import BOOM_FIELDS, read_recording
+from skidsteer.records.run_file import save_run
+from skidsteer.run.params import RunParams
+from skidsteer.run.scenarios import builtin, load_toml, names
+from skidsteer.run.simulation import simulate
 
 PAYLOADS_KG = [0.0, 100.0, 300.0, 600.0, 840.0]
 
@@ -446,7 +446,7 @@ def test_every_option_says_what_it_is():
 def test_a_run_reports_its_progress_once_per_simulated_second():
     import dataclasses as dc
 
-    from skidsteer.scenarios import resolve
+    from skidsteer.run.scenarios import resolve
 
     seen: list[float] = []
     sc = dc.replace(resolve("hold"), duration_s=3.5)
@@ -477,7 +477,7 @@ def test_an_interrupt_during_progress_gets_a_line_of_its_own(capsys, monkeypatch
         cli._run_progress(0.5)
         raise KeyboardInterrupt
 
-    monkeypatch.setattr("skidsteer.simulation.simulate", interrupted)
+    monkeypatch.setattr("skidsteer.run.simulation.simulate", interrupted)
     monkeypatch.setattr(cli, "LONG_RUN_STEPS", 0)
     assert cli.main(["run", "hold", "--out", "/tmp/never.mcap"]) == 130
     err = capsys.readouterr().err

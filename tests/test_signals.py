@@ -5,9 +5,12 @@ import dataclasses
 
 import numpy as np
 
-from skidsteer import evaluation, recording, signals, simulation, viewer
-from skidsteer.scenarios import resolve
+from skidsteer import signals
+from skidsteer.records import recording
+from skidsteer.run import scoring, simulation
+from skidsteer.run.scenarios import resolve
 from skidsteer.signals import SIGNALS, Plot, Signal
+from skidsteer.views import viewer
 
 NEW = Signal(
     "valve_opening_a",
@@ -45,9 +48,9 @@ def test_a_new_signal_appears_in_schema_csv_and_viewer():
 def test_the_modules_take_their_lists_from_the_table():
     assert simulation.BOOM_SIGNALS == recording.BOOM_FIELDS == signals.names("boom")
     assert simulation.OBSERVER_SIGNALS == recording.OBSERVER_FIELDS == signals.names("observer")
-    assert evaluation.PREDICTORS == signals.predictors()
-    assert set(evaluation.PREDICTORS) == {"observer"}
-    assert set(evaluation.RMS_BASELINES.values()) <= set(signals.names("observer"))
+    assert scoring.PREDICTORS == signals.predictors()
+    assert set(scoring.PREDICTORS) == {"observer"}
+    assert set(scoring.RMS_BASELINES.values()) <= set(signals.names("observer"))
     assert {s.field for p in viewer.PLOTS for s in p.series} == {s.name for s in SIGNALS if s.plots}
     kinds = {f.name: f.type for f in recording.BoomState.DESCRIPTOR.fields}
     assert kinds["quadrant"] == recording.descriptor_pb2.FieldDescriptorProto.TYPE_INT32

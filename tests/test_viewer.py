@@ -21,10 +21,10 @@ import pytest
 import rerun as rr
 from rerun_screenshot import rerun_executable, screenshot, virtual_display, vulkan_icd_files
 
-from skidsteer.recording import read_recording
-from skidsteer.run_file import save_run
-from skidsteer.simulation import simulate
-from skidsteer.viewer import (
+from skidsteer.records.recording import read_recording
+from skidsteer.records.run_file import save_run
+from skidsteer.run.simulation import simulate
+from skidsteer.views.viewer import (
     ALARMS,
     NoDisplayError,
     alarm_edges,

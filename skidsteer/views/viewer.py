@@ -1,6 +1,6 @@
 """Rerun viewing of a recording (DESIGN.md section 8).
 
-:func:`recording_to_rerun` turns an MCAP recording (``skidsteer.recording``) into a Rerun
+:func:`recording_to_rerun` turns an MCAP recording (``skidsteer.records.recording``) into a Rerun
 recording, saved to an ``.rrd`` (headless) and/or streamed to a spawned viewer:
 
 - ``world/<body>/<geom>``: static geometry from the MJCF attachment (the model as run, with
@@ -9,7 +9,7 @@ recording, saved to an ``.rrd`` (headless) and/or streamed to a spawned viewer:
   shifted by minus its half length along its axis), cylinder -> ``Cylinders3D``, sphere and
   ellipsoid -> ``Ellipsoids3D``, mesh -> ``Mesh3D``, plane -> a thin box. Colours follow MuJoCo's
   rule: the material's rgba, unless the geom sets its own. The payload heap is not drawn when
-  the payload body holds the 1 g "empty" stand-in (``skidsteer.machine``).
+  the payload body holds the 1 g "empty" stand-in (``skidsteer.machine.multibody``).
 - ``world/<body>``: ``Transform3D`` with the body's world pose; every body is a direct child
   of ``world``. Bodies in ``/tf`` get one row per tf sample (MuJoCo wxyz -> Rerun xyzw), the
   others (the frame) one static pose from the model's keyframe through ``mj_kinematics``.
@@ -60,8 +60,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from skidsteer import signals
-from skidsteer.atomic import atomic_target
-from skidsteer.recording import Recording, read_recording
+from skidsteer.records.atomic import atomic_target
+from skidsteer.records.recording import Recording, read_recording
 
 __all__ = [
     "SIM_TIME",

@@ -72,7 +72,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _payload(text: str) -> float:
-    from skidsteer.machine import validate_payload_kg
+    from skidsteer.machine.multibody import validate_payload_kg
 
     try:
         value = float(text)
@@ -123,7 +123,7 @@ def parse_overrides(
     items: Sequence[str], flag: str = "--set"
 ) -> tuple[dict[str, float], float | None]:
     """``NAME=VALUE`` pairs -> (run-parameter overrides, scenario ramp or None)."""
-    from skidsteer.params import RunParams
+    from skidsteer.run.params import RunParams
 
     base = RunParams()
     overrides: dict[str, float] = {}
@@ -155,7 +155,7 @@ def parse_overrides(
 # -- subcommands ------------------------------------------------------------------------------
 def cmd_info(args: argparse.Namespace) -> int:
     from hydraulics.circuit import HydraulicParams
-    from skidsteer.machine import Machine
+    from skidsteer.machine.multibody import Machine
 
     machine = Machine(args.payload_kg)
     cyl = HydraulicParams().cylinder
@@ -195,7 +195,7 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def cmd_params(args: argparse.Namespace) -> int:
-    from skidsteer.params import RunParams
+    from skidsteer.run.params import RunParams
 
     rows = RunParams().rows()
     if args.json:
@@ -222,7 +222,7 @@ def cmd_params(args: argparse.Namespace) -> int:
 
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
-    from skidsteer import scenarios
+    from skidsteer.run import scenarios
 
     items = []
     for name in scenarios.names():
@@ -243,7 +243,7 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
         ramp = f", ramp {it['ramp_s']:g} s" if it["ramp_s"] is not None else ""
         print(f"{it['name']:<12} {it['duration_s']:5.1f} s{ramp:<14}  {it['description']}")
     print(
-        "\nor a TOML file: see skidsteer/scenarios.py for the keys; "
+        "\nor a TOML file: see skidsteer/run/scenarios.py for the keys; "
         "`--set scenario.ramp_s=0.15` changes a built-in's ramp"
     )
     return 0
@@ -275,7 +275,7 @@ def _check_output(
 
 def _check_recording(path: Path) -> None:
     """Refuse a damaged recording before any work (recording.verify_checksums), one line."""
-    from skidsteer.recording import verify_checksums
+    from skidsteer.records.recording import verify_checksums
 
     try:
         verify_checksums(path)
@@ -314,7 +314,7 @@ def _probe_directory(parent: Path, path: Path, flag: str) -> None:
 
 def _scenario(name_or_path: str, ramp_s: float | None = None):
     """A built-in or TOML scenario, or a UsageError naming what is allowed."""
-    from skidsteer import scenarios
+    from skidsteer.run import scenarios
 
     try:
         return scenarios.resolve(name_or_path, ramp_s)
@@ -323,7 +323,7 @@ def _scenario(name_or_path: str, ramp_s: float | None = None):
 
 
 def _plant_overrides(items: Sequence[str] | None) -> dict[str, float]:
-    from skidsteer.simulation import check_plant_overrides
+    from skidsteer.run.simulation import check_plant_overrides
 
     plant_overrides, _ = parse_overrides(items or [], flag="--plant-set")
     try:
@@ -341,7 +341,7 @@ RECORDING_BYTES_PER_STEP = 170.0  # measured: lower-fast, 3 s at 1 ms, 499 kB
 def _check_run_size(sc, overrides: dict[str, float], allow_large: bool) -> None:
     """Refuse, before it starts, a run that would take hours or fill a disk (a mistyped
     timestep), naming its size and the flag that runs it anyway."""
-    from skidsteer.simulation import run_params
+    from skidsteer.run.simulation import run_params
 
     try:
         rp, _ = run_params(sc, overrides)
@@ -372,14 +372,14 @@ def _run_progress(fraction: float) -> None:
 
 
 def _progress(done: int, total: int) -> None:
-    from skidsteer.evaluation import print_progress
+    from skidsteer.studies.evaluation import print_progress
 
     print_progress(done, total)
     _PROGRESS.open = done < total
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from skidsteer.simulation import run_params, simulate
+    from skidsteer.run.simulation import run_params, simulate
 
     overrides, ramp = parse_overrides(args.set or [])
     overrides = _with_sensors(args, overrides)
@@ -411,12 +411,12 @@ def cmd_run(args: argparse.Namespace) -> int:
             _PROGRESS.open = False
     except (ValueError, KeyError) as exc:
         raise UsageError(str(exc.args[0] if isinstance(exc, KeyError) else exc)) from None
-    from skidsteer.run_file import save_run
+    from skidsteer.records.run_file import save_run
 
     with _naming(out):
         save_run(run, out)
     if args.view:
-        from skidsteer.viewer import NoDisplayError, view_recording
+        from skidsteer.views.viewer import NoDisplayError, view_recording
 
         try:
             view_recording(out)
@@ -436,8 +436,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from skidsteer.atomic import atomic_target
-    from skidsteer.plotting import plot_recording
+    from skidsteer.records.atomic import atomic_target
+    from skidsteer.views.plotting import plot_recording
 
     path = Path(args.path)
     if not path.is_file():
@@ -461,10 +461,10 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         LinearisationPoint,
         LinearModel,
     )
-    from skidsteer.machine import Machine
+    from skidsteer.machine.multibody import Machine
 
     overrides, _ = parse_overrides(args.set or [])
-    from skidsteer.params import RunParams
+    from skidsteer.run.params import RunParams
 
     params = RunParams().with_overrides(overrides).hydraulics
     payload = NOMINAL_PAYLOAD_KG if args.payload_kg is None else args.payload_kg
@@ -474,13 +474,13 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     if not lo <= phi <= hi:
         raise UsageError(f"--phi-rad {phi!r} is outside the lift range [{lo:.4f}, {hi:.4f}] rad")
     point = LinearisationPoint.from_kinematics(machine.operating_point(phi), payload_kg=payload)
-    from skidsteer.evaluation import uncertainty_points
+    from skidsteer.studies.evaluation import uncertainty_points
 
     points = uncertainty_points()
     out = _check_output(Path(args.plot), "--plot", ".png") if args.plot else None
     report = analysis_report(params, point, points)
     if out is not None:
-        from skidsteer.atomic import atomic_target
+        from skidsteer.records.atomic import atomic_target
 
         nominal = LinearModel.from_point(params, point)
         with _naming(out), atomic_target(out) as tmp:  # it writes in place
@@ -529,7 +529,7 @@ def _format_score(s: dict[str, Any]) -> str:
 
 
 def cmd_score(args: argparse.Namespace) -> int:
-    from skidsteer.evaluation import score_recording
+    from skidsteer.studies.evaluation import score_recording
 
     path = Path(args.path)
     if not path.is_file():
@@ -596,9 +596,9 @@ def _payload_range(text: str) -> list[float]:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from skidsteer.batch import sweep
-    from skidsteer.evaluation import plot_sweep, sweep_rows, write_csv
-    from skidsteer.sensors import sensor_overrides
+    from skidsteer.run.batch import sweep
+    from skidsteer.run.sensors import sensor_overrides
+    from skidsteer.studies.evaluation import plot_sweep, sweep_rows, write_csv
 
     overrides, ramp = parse_overrides(args.set or [])
     presets = args.sensors or [None]
@@ -660,7 +660,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    from skidsteer.viewer import NoDisplayError, recording_to_rerun
+    from skidsteer.views.viewer import NoDisplayError, recording_to_rerun
 
     path = Path(args.path)
     if not path.is_file():
@@ -680,7 +680,7 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from skidsteer.recording import read_recording
+    from skidsteer.records.recording import read_recording
 
     path = Path(args.path)
     if not path.is_file():
@@ -700,7 +700,7 @@ def cmd_export(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     from contextlib import ExitStack
 
-    from skidsteer.atomic import atomic_target
+    from skidsteer.records.atomic import atomic_target
 
     written = []
     # Both files to temporary names first, renamed only when both are complete: a full disk
@@ -741,9 +741,9 @@ def _cell(value: float | None) -> str:
 
 
 def cmd_tradeoff(args: argparse.Namespace) -> int:
-    from skidsteer.evaluation import write_csv
-    from skidsteer.roc import plot_roc, roc_table
-    from skidsteer.sensors import sensor_overrides
+    from skidsteer.run.sensors import sensor_overrides
+    from skidsteer.studies.evaluation import write_csv
+    from skidsteer.studies.roc import plot_roc, roc_table
 
     overrides, _ = parse_overrides(args.set or [])
     for preset in args.sensors:
@@ -782,20 +782,20 @@ def cmd_tradeoff(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from skidsteer.simulation import simulate
+    from skidsteer.run.simulation import simulate
 
     overrides, ramp = parse_overrides(args.set or [])
 
     sc = _scenario(args.scenario, ramp)
     if args.plot is not None:
         _check_output(Path(args.plot), "--plot", ".png")
-    from skidsteer.evaluation import compare_controllers
+    from skidsteer.studies.evaluation import compare_controllers
 
     rows, nominal_runs = compare_controllers(
         sc, args.payload_kg, overrides, robustness=args.robustness, progress=_progress
     )
     if args.plot is not None:
-        from skidsteer.plotting import plot_control_comparison
+        from skidsteer.views.plotting import plot_control_comparison
 
         if not nominal_runs:  # the robustness cases hold the nominal machine as "K1.0 f1.0"
             nominal_runs = {
@@ -871,7 +871,7 @@ def _sensors_arg(s: argparse.ArgumentParser) -> None:
 
 def _with_sensors(args: argparse.Namespace, overrides: dict[str, float]) -> dict[str, float]:
     """The --sensors preset under the --set overrides."""
-    from skidsteer.sensors import sensor_overrides
+    from skidsteer.run.sensors import sensor_overrides
 
     preset = getattr(args, "sensors", None)
     return {**sensor_overrides(preset), **overrides} if preset else overrides
@@ -888,7 +888,7 @@ def _plant_set_arg(s: argparse.ArgumentParser) -> None:
 
 
 def cmd_map(args: argparse.Namespace) -> int:
-    from skidsteer import design_map as dm
+    from skidsteer.studies import design_map as dm
 
     overrides, ramp = parse_overrides(args.set or [])
     sc = _scenario(args.scenario, ramp)
@@ -997,7 +997,7 @@ def _add_map_parser(sub: Any) -> None:
 
 
 def cmd_paper(args: argparse.Namespace) -> int:
-    from skidsteer import paper
+    from skidsteer.studies import paper
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -1045,7 +1045,7 @@ def _model_overrides(
     """``run --model``: the model's parameters for the observer and the controller (--set
     wins), the machine's own (the scenario's and --set's, or --plant-set) kept by pinning them
     as plant overrides."""
-    from skidsteer.simulation import run_params
+    from skidsteer.run.simulation import run_params
 
     try:
         nominal = run_params(sc, overrides)[0].as_flat_dict()
@@ -1057,8 +1057,8 @@ def _model_overrides(
 
 
 def cmd_import(args: argparse.Namespace) -> int:
-    from skidsteer.logs import LogError, import_log
-    from skidsteer.params import RunParams
+    from skidsteer.records.logs import LogError, import_log
+    from skidsteer.run.params import RunParams
 
     log = _existing(args.log, "log")
     _existing(args.map, "--map")
@@ -1087,8 +1087,7 @@ def cmd_import(args: argparse.Namespace) -> int:
 
 def cmd_identify(args: argparse.Namespace) -> int:
     from observer.identification import IdentificationError, IdentificationSettings, identify
-    from skidsteer.evaluation import run_params_of
-    from skidsteer.logs import (
+    from skidsteer.records.logs import (
         ANGLE_FROM_THIS_MACHINE,
         ANGLE_WARNING,
         COMMAND_SUBSTITUTED,
@@ -1096,8 +1095,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
         LogError,
         measured_log,
     )
-    from skidsteer.recording import read_recording
-    from skidsteer.run_file import decode_metadata
+    from skidsteer.records.recording import read_recording
+    from skidsteer.records.run_file import decode_metadata, run_params_of
 
     path = _existing(args.path, "recording")
     out = _check_output(Path(args.out), "--out", ".toml")
@@ -1126,7 +1125,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         raise UsageError(text if path.name in text else f"{path}: {text}") from None
     except (LogError, ValueError) as exc:
         raise UsageError(str(exc)) from None
-    from skidsteer.atomic import atomic_target
+    from skidsteer.records.atomic import atomic_target
 
     with _naming(out), atomic_target(out) as tmp:
         tmp.write_text(model.to_toml(), encoding="utf-8")
@@ -1158,7 +1157,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
 def cmd_observe(args: argparse.Namespace) -> int:
     from observer.identification import IdentificationError
-    from skidsteer.logs import LogError, observe_recording
+    from skidsteer.records.logs import LogError, observe_recording
 
     path = _existing(args.path, "recording")
     model = _read_model(args.model) if args.model else None

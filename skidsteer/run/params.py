@@ -17,8 +17,8 @@ from hydraulics.parameters import (
 )
 from observer.alarms import PractitionerParams
 from observer.predictive import ObserverParams
-from skidsteer.control import ControlParams, PredictiveControlParams
-from skidsteer.sensors import SensorParams
+from skidsteer.run.control import ControlParams, PredictiveControlParams
+from skidsteer.run.sensors import SensorParams
 
 
 @dataclass(frozen=True)

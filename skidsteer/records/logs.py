@@ -297,7 +297,7 @@ def _read_mcap_table(p: Path, log_map: LogMap) -> dict[str, np.ndarray]:
 
     if log_map.topic is None:
         raise LogError(f'map: an MCAP log needs [log] topic = "/TOPIC" ({str(p)!r})')
-    from skidsteer.recording import verify_checksums
+    from skidsteer.records.recording import verify_checksums
 
     try:
         verify_checksums(p)  # mcap's reader does not check the summary's CRC
@@ -424,9 +424,9 @@ def import_log(
 ) -> dict[str, Any]:
     """Map, convert and resample a log and write it as a recording; return its summary."""
     from hydraulics.circuit import quadrant
-    from skidsteer.params import RunParams
-    from skidsteer.recording import write_recording
-    from skidsteer.run_file import package_versions
+    from skidsteer.records.recording import write_recording
+    from skidsteer.records.run_file import package_versions
+    from skidsteer.run.params import RunParams
 
     params = params or RunParams()
     log_map = read_map(map_path)
@@ -507,7 +507,7 @@ def import_log(
 
 def extension_from_angle(phi_rad: np.ndarray) -> np.ndarray:
     """Cylinder extension of this machine's boom at ``phi_rad`` (its MJCF kinematics)."""
-    from skidsteer.machine import Machine
+    from skidsteer.machine.multibody import Machine
 
     m = Machine(0.0)
     lo, hi = m.lift_range_rad()
@@ -526,7 +526,7 @@ def measured_log(rec: Any, metadata: dict[str, Any]):
     imported log's own (measured) boom channel, or a simulated run's observer channel (what
     its sensors measured)."""
     from observer.identification import MeasuredLog
-    from skidsteer.evaluation import run_params_of
+    from skidsteer.records.run_file import run_params_of
 
     T = run_params_of(metadata).observer.sample_time_s
     if is_measured_only(metadata):
@@ -566,7 +566,7 @@ COMMAND_SUBSTITUTED = "command not logged: the measured displacement stands in f
 def observer_run_params(metadata: dict[str, Any], model: Any, horizon_steps: int | None):
     """The run parameters an offline observer uses: the recording's, with the model's
     overrides (see :meth:`observer.identification.IdentifiedModel.overrides`) and the horizon."""
-    from skidsteer.evaluation import run_params_of
+    from skidsteer.records.run_file import run_params_of
 
     rp = run_params_of(metadata)
     ov = dict(model.overrides()) if model is not None else {}
@@ -583,9 +583,9 @@ def observe_recording(
     own parameters) and write ``out``: the recording with a new ``/observer/state``."""
     from observer.alarms import measurement_noise_std, observer_prediction_sigma_pa
     from observer.predictive import PredictiveObserver
-    from skidsteer.recording import read_recording, write_recording
-    from skidsteer.run_file import decode_metadata, package_versions
-    from skidsteer.sensors import SENSOR_PRESETS
+    from skidsteer.records.recording import read_recording, write_recording
+    from skidsteer.records.run_file import decode_metadata, package_versions
+    from skidsteer.run.sensors import SENSOR_PRESETS
 
     rec = read_recording(path)
     meta = decode_metadata(rec.metadata)
@@ -668,7 +668,7 @@ def replay_with_baselines(
     x_m: np.ndarray | None = None,
     sigma_pa: tuple[float, float] = (0.0, 0.0),
 ) -> dict[str, np.ndarray]:
-    """:func:`observer.predictive.replay` (Eq. 19-23 over a log, the future inputs read from
+    """:func:`observer.replay.replay` (Eq. 19-23 over a log, the future inputs read from
     ``u`` itself) with the scoring's RMS baselines beside the prediction, as a simulated run's
     observer computes them (:meth:`~observer.predictive.PredictiveObserver.baselines`: Eq. 20
     from the same x_hat(k+1) and load estimate with the present input held over the horizon,

@@ -3,9 +3,9 @@
 Each hidden plant is this project's truth with parameters the identification does not know
 (bulk modulus, seal friction, tau_p, line volume, payload). Its "measured" log is a simulated
 run with the realistic sensors, written as a machine's CSV with foreign column names and units
-(psi, mm, percent of V_max, ms), read back through :func:`skidsteer.logs.import_log`, and
+(psi, mm, percent of V_max, ms), read back through :func:`skidsteer.records.logs.import_log`, and
 identified. The exact model is the plant's own parameters (m_eq: the truth's mean over the
-log). Run ``python -m skidsteer.id_validation`` for the tables of the report.
+log). Run ``python -m skidsteer.studies.id_validation`` for the tables of the report.
 """
 
 from __future__ import annotations
@@ -26,10 +26,10 @@ from observer.identification import (
     identify,
     model_overrides,
 )
-from observer.predictive import replay
-from skidsteer.logs import PSI_PA
-from skidsteer.params import RunParams
-from skidsteer.sensors import sensor_overrides
+from observer.replay import replay
+from skidsteer.records.logs import PSI_PA
+from skidsteer.run.params import RunParams
+from skidsteer.run.sensors import sensor_overrides
 
 
 @dataclass(frozen=True)
@@ -88,7 +88,7 @@ HELD_OUT_SCENARIO = "raise-lower"
 
 
 def simulate_plant(plant: HiddenPlant, scenario: str, payload_kg: float, seed: int):
-    from skidsteer.simulation import simulate
+    from skidsteer.run.simulation import simulate
 
     return simulate(
         scenario,
@@ -164,9 +164,9 @@ def write_machine_csv(run: Any, path: Path) -> None:
 
 def import_run(run: Any, workdir: Path, name: str):
     """(recording path, MeasuredLog) of ``run`` through CSV and ``import``."""
-    from skidsteer.logs import import_log, measured_log
-    from skidsteer.recording import read_recording
-    from skidsteer.run_file import decode_metadata
+    from skidsteer.records.logs import import_log, measured_log
+    from skidsteer.records.recording import read_recording
+    from skidsteer.records.run_file import decode_metadata
 
     log_csv = workdir / f"{name}.csv"
     map_path = workdir / "map.toml"
@@ -217,7 +217,7 @@ def observer_score(run: Any, hydraulics: Any, values: dict[str, float]) -> dict[
     scored against the run's truth."""
     from observer.alarms import measurement_noise_std, observer_prediction_sigma_pa
     from observer.predictive import PredictiveObserver
-    from skidsteer.evaluation import score_arrays
+    from skidsteer.run.scoring import score_arrays
 
     rp = run.params.with_overrides({})
     rp = RunParams(hydraulics=hydraulics, sensors=rp.sensors, observer=rp.observer).with_overrides(
@@ -370,12 +370,12 @@ def write_example(directory: Path) -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """``python -m skidsteer.id_validation [--random N [--seed S]] [--example DIR]``: the
+    """``python -m skidsteer.studies.id_validation [--random N [--seed S]] [--example DIR]``: the
     report's tables for the five plants of the tests, or for N plants drawn from the
     validation's ranges; ``--example`` writes the worked example's files instead."""
     import argparse
 
-    ap = argparse.ArgumentParser(prog="python -m skidsteer.id_validation")
+    ap = argparse.ArgumentParser(prog="python -m skidsteer.studies.id_validation")
     ap.add_argument("--random", type=int, default=0, help="N plants drawn from the ranges")
     ap.add_argument("--seed", type=int, default=2027, help="seed of the draw")
     ap.add_argument("--example", metavar="DIR", help="write the worked example's map and logs")

@@ -17,7 +17,7 @@ re-designed machine is commissioned with its own data). ``skidsteer compare --ro
 and ``--plant-set`` are the place for model error.
 
 Each cell is one run, scored by :func:`score_run`. The cells of one (controller, panel, speed)
-row of payloads run as one :func:`skidsteer.batch.simulate_batch`, in this process or as
+row of payloads run as one :func:`skidsteer.run.batch.simulate_batch`, in this process or as
 tasks of any ``concurrent.futures.Executor`` (a process pool, a Dask client's executor). The
 rows are appended to the table as their batch completes (one write, flushed), so a killed map
 re-run with the same table skips the cells it holds; when all cells are done the table is
@@ -44,11 +44,11 @@ from typing import Any
 
 import numpy as np
 
-from skidsteer.atomic import atomic_target
-from skidsteer.machine import validate_payload_kg
-from skidsteer.operator import JoystickProfile
-from skidsteer.params import RunParams
-from skidsteer.scenarios import CONTROLLERS, Scenario
+from skidsteer.machine.multibody import validate_payload_kg
+from skidsteer.records.atomic import atomic_target
+from skidsteer.run.operator import JoystickProfile
+from skidsteer.run.params import RunParams
+from skidsteer.run.scenarios import CONTROLLERS, Scenario
 
 #: A cell oscillates with at least this many III<->IV switches (two round trips): a single
 #: dip into III and back is 2. On the default machine an oscillating lowering switches
@@ -252,7 +252,7 @@ def parse_vary(text: str) -> tuple[str, tuple[float, ...]]:
 def score_run(run: Any) -> dict[str, float]:
     """The figures of one cell, from the run's boom signals.
 
-    ``quadrant_switches``: :meth:`~skidsteer.simulation.Run.quadrant_switches` (III<->IV while
+    ``quadrant_switches``: :meth:`~skidsteer.run.simulation.Run.quadrant_switches` (III<->IV while
     lowering); ``oscillating``: 1 with at least :data:`MIN_SWITCHES` of them; ``v_swing_mps``:
     peak-to-peak cylinder velocity over the samples where the joystick command, delayed by
     ``control.reference_delay_s``, has been on its lowering plateau (within 0.1 % of its most
@@ -292,7 +292,7 @@ def run_cells(
 ) -> list[dict[str, float]]:
     """One batch: ``scenario`` at ``speed`` for each payload; the scored figures per payload
     (small dicts, cheap to send back from a worker process)."""
-    from skidsteer.batch import simulate_batch
+    from skidsteer.run.batch import simulate_batch
 
     runs = simulate_batch(
         scaled_scenario(scenario, speed),
@@ -402,7 +402,7 @@ def run_map(
     appending each batch's rows as it completes; then rewrite ``table`` in grid order (the
     grid's cells first, any other cells of the same inputs after, sorted). With ``executor``
     each batch is one task (one thread each: the workers are the parallelism); without one the
-    batches run here, one after another, each on :func:`skidsteer.batch.simulate_batch`'s
+    batches run here, one after another, each on :func:`skidsteer.run.batch.simulate_batch`'s
     threads. ``progress(done, total)`` counts cells, the skipped ones included."""
     table = Path(table)
     inputs = spec.inputs_id()

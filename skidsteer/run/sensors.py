@@ -79,7 +79,7 @@ def sensor_reading(disp_m3, p_a_pa, p_b_pa, x_m, n0, n1, n2, n3, c):
     """What the sensors read from the true values: white noise (standard normal draws n0..n3
     scaled by the noise levels) and the pressures quantised. ``c``:
     :meth:`SensorArray.constants`. Arrays or floats alike: numpy over machines here, compiled
-    on floats by :mod:`skidsteer.control_sample` (the same operations, the same bits)."""
+    on floats by :mod:`skidsteer.run.control_sample` (the same operations, the same bits)."""
     noisy, disp_noise, p_noise, x_noise, quantum = c
     if noisy:
         disp_m3 = disp_m3 + disp_noise * n0

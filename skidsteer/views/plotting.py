@@ -6,13 +6,13 @@ from pathlib import Path
 
 import matplotlib
 
-from skidsteer.atomic import atomic_target
+from skidsteer.records.atomic import atomic_target
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from skidsteer.recording import read_recording  # noqa: E402
+from skidsteer.records.recording import read_recording  # noqa: E402
 
 
 def plot_recording(path: str | Path, out: str | Path, title: str | None = None) -> Path:

@@ -4,7 +4,7 @@ The machines are copies of the Plant's loader, hydraulic actuators included (pre
 ``m<i>/``), non-interacting: the loader has no contacts. Each machine's rows of the combined
 model are computed by the same code as its own model (tree-local dynamics), so a machine of a
 fleet of many steps bit for bit as a fleet of one, except while machines sit on an end stop
-(see :class:`skidsteer.simulation.BatchEndStopWarning`).
+(see :class:`skidsteer.run.simulation.BatchEndStopWarning`).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import numpy as np
 
 from hydraulics.actuator import hydraulic_actuator_spec
 from hydraulics.circuit import N_STATES
-from skidsteer.machine import (
+from skidsteer.machine.multibody import (
     BOOM_JOINT,
     LIFT_TENDONS,
     TILT_ACTUATOR,

@@ -27,8 +27,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from skidsteer.machine import validate_payload_kg
-from skidsteer.operator import JoystickProfile
+from skidsteer.machine.multibody import validate_payload_kg
+from skidsteer.run.operator import JoystickProfile
 
 CONTROLLERS = ("baseline", "predictive")
 
@@ -265,7 +265,7 @@ def load_toml(path: str | Path) -> Scenario:
     }
     values = {f"overrides.{k}": number(f"overrides.{k}", v) for k, v in overrides.items()}
     if "sensors" in raw:
-        from skidsteer.sensors import sensor_overrides
+        from skidsteer.run.sensors import sensor_overrides
 
         try:
             preset = sensor_overrides(raw["sensors"])

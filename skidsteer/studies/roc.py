@@ -17,10 +17,10 @@ from typing import Any
 import numpy as np
 
 from observer import alarms, scoring
-from skidsteer.atomic import atomic_target
-from skidsteer.evaluation import debounce_settings, practitioner_alarms
-from skidsteer.params import RunParams
-from skidsteer.sensors import sensor_overrides
+from skidsteer.records.atomic import atomic_target
+from skidsteer.run.params import RunParams
+from skidsteer.run.scoring import debounce_settings, practitioner_alarms
+from skidsteer.run.sensors import sensor_overrides
 
 #: (scenario, payload kg): runs that cross (empty and light bucket, fast lowering) and runs
 #: that must stay quiet (heavy payloads, slow lowering).
@@ -122,7 +122,7 @@ def roc_table(
     median, shortest and shortest first-crossing lead (a missed crossing a lead of 0), and
     the missed crossings (grazes apart: they cannot be alarmed, see observer.scoring).
     The ideal preset is noise-free, so it runs one seed."""
-    from skidsteer.batch import simulate_batch
+    from skidsteer.run.batch import simulate_batch
 
     by_scenario: dict[str, list[float]] = {}
     for sc, p in ROC_RUNS:

@@ -9,7 +9,7 @@ import numpy as np
 
 from hydraulics.actuator import HydraulicActuator, hydraulic_actuator_spec
 from hydraulics.circuit import HydraulicParams, holding_pressure_a, initial_state
-from skidsteer.machine import LIFT_TENDONS, Machine, compile_spec, payload_spec
+from skidsteer.machine.multibody import LIFT_TENDONS, Machine, compile_spec, payload_spec
 
 if TYPE_CHECKING:
     from observer.linear_model import LinearisationPoint

@@ -2,15 +2,15 @@
 with sensors, the observer and logging.
 
 One plant step per ``simulation.timestep_s`` (1 ms); the digital controller (and the observer)
-every ``control.period_s`` (5 ms), holding V_d in between (zero-order hold). The machines are a
-:class:`~skidsteer.fleet.Fleet` (one MjModel, one circuit per machine, served by the compiled
-actuator callback), so one ``mj_step(nstep=...)`` advances every machine between two events
+every ``control.period_s`` (5 ms), holding V_d in between (zero-order hold). The machines are
+a :class:`~skidsteer.machine.fleet.Fleet` (one MjModel, one circuit per machine, served by the
+compiled actuator callback), so one ``mj_step(nstep=...)`` advances every machine between two events
 (a control sample, a /tf sample, the transport delay handing on a command). :func:`simulate`
-is the fleet of one; :func:`skidsteer.batch.simulate_batch` runs many, and each of its runs is
+is the fleet of one; :func:`skidsteer.run.batch.simulate_batch` runs many, and each of its runs is
 the one :func:`simulate` returns, bit for bit (see :class:`BatchEndStopWarning` for the one
 exception).
 
-The control sample of every machine is one compiled call (:mod:`skidsteer.control_sample`:
+The control sample of every machine is one compiled call (:mod:`skidsteer.run.control_sample`:
 sensors, controller, observer, governor, baselines), so no Python runs per machine.
 """
 
@@ -49,19 +49,19 @@ from observer.alarms import measurement_noise_std, observer_alarm, observer_pred
 from observer.batched import BatchedObserver
 from observer.predictive import KinematicSchedule, PredictiveObserver
 from skidsteer import signals
-from skidsteer.control import (
+from skidsteer.machine.fleet import Fleet
+from skidsteer.machine.multibody import PAYLOAD_MAX_KG, Machine
+from skidsteer.machine.plant import holding_state
+from skidsteer.run.control import (
     BaselineVelocityController,
     PredictiveVelocityController,
     samples,
 )
-from skidsteer.control_sample import ControlSample
-from skidsteer.energy import energy_balance
-from skidsteer.fleet import Fleet
-from skidsteer.machine import PAYLOAD_MAX_KG, Machine
-from skidsteer.params import RunParams
-from skidsteer.plant import holding_state
-from skidsteer.scenarios import Scenario, resolve, with_payload
-from skidsteer.sensors import SensorArray
+from skidsteer.run.control_sample import ControlSample
+from skidsteer.run.energy import energy_balance
+from skidsteer.run.params import RunParams
+from skidsteer.run.scenarios import Scenario, resolve, with_payload
+from skidsteer.run.sensors import SensorArray
 from skidsteer.signals import TF_BODIES
 
 BOOM_SIGNALS = signals.names("boom")
@@ -94,7 +94,7 @@ class Run:
         costs about a millisecond and only a recording needs it."""
         xml = self.extra.get("mjcf_xml")
         if xml is None:
-            from skidsteer.plant import plant_mjcf_xml
+            from skidsteer.machine.plant import plant_mjcf_xml
 
             xml = plant_mjcf_xml(self.payload_kg, self.params.simulation.timestep_s)
             self.extra["mjcf_xml"] = xml
@@ -301,7 +301,7 @@ def simulate_machines(
     """The run loop: one run per machine, machine i carrying ``payloads[i]``, ``seeds[i]``
     (its sensor noise) and ``plants[i]`` (its ``hydraulics.*`` overrides) and following
     ``scenarios[i]``'s joystick. The scenarios share duration, start, controller and overrides
-    (one clock, one observer design); see :func:`skidsteer.batch.simulate_batch` for the
+    (one clock, one observer design); see :func:`skidsteer.run.batch.simulate_batch` for the
     argument checks of the public entry. ``progress`` is called with the fraction done about
     once per simulated second."""
     # -- the set-up, once ----------------------------------------------------------------------

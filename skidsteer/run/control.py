@@ -224,7 +224,7 @@ def predictive_plan(u_delayed, queued, load_n, p_low_pa, st, hist, hist_pos, c, 
     first; ``st`` the machine's state row (``PC_*``); ``hist`` its ring of the last d limited
     commands, oldest at ``hist_pos``; ``c``: :func:`predictive_constants`; ``base`` (m + 1,),
     ``seq`` (m + 2 + 2 d,) scratch; ``out`` (m + 1,) the command now, then the queued ones.
-    Plain Python on floats, compiled as it is by :mod:`skidsteer.control_sample`."""
+    Plain Python on floats, compiled as it is by :mod:`skidsteer.run.control_sample`."""
     per_v, v_max, vmax, alpha, f_c, c_v, g, a_p, acc_min, T, a, d_f = c[:12]
     floor, d = c[12], int(d_f)
     m = queued.shape[0]

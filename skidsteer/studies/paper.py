@@ -5,7 +5,7 @@ and the two results beyond it (the predictive controller, the oscillation map) b
 four things: the paper's number (or its description of the figure), this project's, the
 difference, and one sentence on why. Every number and figure comes from the library functions
 the other commands use (``analyze``: observer.analysis; ``run``/``plot``/``score``:
-simulation, plotting, evaluation.score_arrays; ``compare``: evaluation.control_metrics;
+simulation, plotting, scoring.score_arrays; ``compare``: evaluation.control_metrics;
 ``map``: design_map). Two helpers are this module's own because no command makes them: the
 steady runs of Eq. 1 (the approach of tests/test_hydraulics.py) and a V_d step test on the
 multibody truth, whose ringing gives the truth's own pressure resonance.
@@ -32,8 +32,8 @@ from typing import Any
 import numpy as np
 
 from hydraulics.circuit import P_A, P_B, HydraulicParams
-from skidsteer.atomic import atomic_target
-from skidsteer.params import RunParams
+from skidsteer.records.atomic import atomic_target
+from skidsteer.run.params import RunParams
 
 PAPER = "Williamson & Ivantysynova, Pump mode prediction for four-quadrant velocity control"
 
@@ -140,8 +140,8 @@ def params_hash(params: RunParams) -> str:
 
 
 def report_versions() -> dict[str, str]:
-    """skidsteer.run_file.package_versions() and matplotlib (it draws the figures)."""
-    from skidsteer.run_file import package_versions
+    """skidsteer.records.run_file.package_versions() and matplotlib (it draws the figures)."""
+    from skidsteer.records.run_file import package_versions
 
     out = dict(package_versions())
     try:
@@ -203,7 +203,7 @@ def steady_velocity(
     steps on the multibody truth). Returns the mean velocity, displacement, dp and the share of
     the window spent in the case's quadrant."""
     from hydraulics.circuit import DISP, quadrant
-    from skidsteer.plant import Plant
+    from skidsteer.machine.plant import Plant
 
     v_max = params.pump.displacement_max_m3
     target = case.disp_fraction * v_max
@@ -245,7 +245,9 @@ def section_eq1(progress: Callable[[str], None]) -> Section:
         "overrunning load) does not occur on this boom: gravity always loads the cap side, so "
         "no steady run can hold it."
     )
-    cmd = "skidsteer paper (skidsteer.paper.steady_velocity: tests/test_hydraulics.py's runs)"
+    cmd = (
+        "skidsteer paper (skidsteer.studies.paper.steady_velocity: tests/test_hydraulics.py's runs)"
+    )
     results = {}
     hashes = {}
     for case in STEADY_CASES:
@@ -302,7 +304,7 @@ def oscillation_figures(run: Any) -> dict[str, float]:
     """Frequency (from the truth's dp crossings), switches, dp range and velocity swing of a
     run (design_map.score_run's swing: on the lowering plateau)."""
     from observer.scoring import true_crossings
-    from skidsteer.design_map import score_run
+    from skidsteer.studies.design_map import score_run
 
     b = run.boom
     crossings = true_crossings(b["t_s"], b["dp_pa"])
@@ -324,8 +326,8 @@ def oscillation_figures(run: Any) -> dict[str, float]:
 
 def _plot_run(run: Any, out: Path, tmp: Path, title: str) -> None:
     """Record ``run`` (run_file.save_run) and draw it as `skidsteer plot` does."""
-    from skidsteer.plotting import plot_recording
-    from skidsteer.run_file import save_run
+    from skidsteer.records.run_file import save_run
+    from skidsteer.views.plotting import plot_recording
 
     mcap = tmp / f"{out.stem}.mcap"
     save_run(run, mcap)
@@ -333,7 +335,7 @@ def _plot_run(run: Any, out: Path, tmp: Path, title: str) -> None:
 
 
 def section_fig3(out: Path, tmp: Path, progress: Callable[[str], None]) -> Section:
-    from skidsteer.simulation import simulate
+    from skidsteer.run.simulation import simulate
 
     progress("Fig. 3: lower-fast, empty bucket")
     run = simulate("lower-fast", payload_kg=0.0)
@@ -407,7 +409,7 @@ def _points(angles: int) -> tuple[Any, Any]:
     """The nominal point and the uncertainty points exactly as ``skidsteer analyze`` builds
     them (0, 300 and 840 kg over the lift range)."""
     from observer.linear_model import NOMINAL_PAYLOAD_KG, NOMINAL_PHI_RAD, LinearisationPoint
-    from skidsteer.machine import Machine
+    from skidsteer.machine.multibody import Machine
 
     machine = Machine(NOMINAL_PAYLOAD_KG)
     lo, hi = machine.lift_range_rad()
@@ -545,7 +547,7 @@ def truth_step_test(
     and the ringing fitted to the change of dp; beside it the paper-form linear model
     (Eq. 7-8 at mid-stroke) at the window's operating point, with the same fit to its step."""
     from observer.linear_model import LinearModel
-    from skidsteer.plant import step_window, window_point
+    from skidsteer.machine.plant import step_window, window_point
 
     params = params or HydraulicParams()
     v_max = params.pump.displacement_max_m3
@@ -672,7 +674,9 @@ def section_fig5(
     z_truth = [t["truth"].damping for t in tests]
     z_lin = [t["linear_pole_damping"] for t in tests]
     near = min(tests, key=lambda t: (abs(t["payload_kg"] - 300.0), abs(t["phi_rad"] - 0.24)))
-    step_cmd = "skidsteer paper (skidsteer.paper.truth_step_test: 5 % V_max step lifting at 0.4)"
+    step_cmd = (
+        "skidsteer paper (skidsteer.studies.paper.truth_step_test: 5 % V_max step lifting at 0.4)"
+    )
     sec.rows += [
         Row(
             f"pressure resonance of the truth, {near['payload_kg']:g} kg at "
@@ -815,8 +819,8 @@ def _ms(x: float | None) -> str:
 
 
 def section_fig6(out: Path, tmp: Path, progress: Callable[[str], None]) -> Section:
-    from skidsteer.evaluation import score_arrays
-    from skidsteer.simulation import simulate
+    from skidsteer.run.scoring import score_arrays
+    from skidsteer.run.simulation import simulate
 
     progress("Fig. 6: raise-lower, empty bucket")
     run = simulate("raise-lower", payload_kg=0.0)
@@ -925,9 +929,9 @@ def section_fig6(out: Path, tmp: Path, progress: Callable[[str], None]) -> Secti
 
 # -- beyond the paper ---------------------------------------------------------------------------
 def section_control(out: Path, res: Resolution, progress: Callable[[str], None]) -> Section:
-    from skidsteer.evaluation import control_metrics
-    from skidsteer.plotting import plot_control_comparison
-    from skidsteer.simulation import simulate
+    from skidsteer.run.simulation import simulate
+    from skidsteer.studies.evaluation import control_metrics
+    from skidsteer.views.plotting import plot_control_comparison
 
     sec = Section("Beyond the paper: the predictive controller")
     sec.intro.append(
@@ -993,8 +997,8 @@ def section_control(out: Path, res: Resolution, progress: Callable[[str], None])
 
 
 def section_map(out: Path, tmp: Path, res: Resolution, progress: Callable[[str], None]) -> Section:
-    from skidsteer import design_map as dm
-    from skidsteer.scenarios import builtin
+    from skidsteer.run.scenarios import builtin
+    from skidsteer.studies import design_map as dm
 
     spec = dm.MapSpec(builtin("lower-fast"), res.map_payloads_kg, res.map_speeds)
     progress(f"oscillation map: {len(spec.cells())} cells")

@@ -1,13 +1,13 @@
 """The 5 ms control sample of every machine in one compiled call.
 
 Per machine, in order: the sensors read the circuit and the cylinder
-(:func:`~skidsteer.sensors.sensor_reading`); the controller plans the command for now and for
+(:func:`~skidsteer.run.sensors.sensor_reading`); the controller plans the command for now and for
 the known future (the baseline's plan comes precomputed, :meth:`BaselineVelocityController.
-planned_rows`; the predictive one plans here, :func:`~skidsteer.control.predictive_plan`);
+planned_rows`; the predictive one plans here, :func:`~skidsteer.run.control.predictive_plan`);
 the observer picks its model and advances (Eq. 19-23, the kernels of
 :func:`~observer.predictive.make_observer_kernels`) and predicts dp(k+n) of the plan
 (Eq. 20); the predictive controller governs the command on that prediction
-(:func:`~skidsteer.control.predictive_govern`) and the observer is told what is applied; the
+(:func:`~skidsteer.run.control.predictive_govern`) and the observer is told what is applied; the
 rejected futures (held and ramped input) are predicted for the score. Every function is the
 one the single-machine Python objects run, compiled by numba here: the same operations in the
 same order, so the same bits.
@@ -30,7 +30,7 @@ from hydraulics.circuit import DISP, P_A, P_B
 from observer.batched import BatchedObserver, pick_design
 from observer.predictive import input_correction, make_observer_kernels, rejected_futures
 from skidsteer import signals
-from skidsteer.control import (
+from skidsteer.run.control import (
     PC_SCALE,
     PC_STATE,
     BaselineVelocityController,
@@ -38,7 +38,7 @@ from skidsteer.control import (
     predictive_govern,
     predictive_plan,
 )
-from skidsteer.sensors import SensorArray, sensor_reading
+from skidsteer.run.sensors import SensorArray, sensor_reading
 
 #: The observer-channel columns the sample writes, in the order of its ``rows`` argument.
 SAMPLE_COLUMNS = (
@@ -77,9 +77,9 @@ def _source_hash() -> str:
     root = Path(__file__).resolve().parent.parent
     h = hashlib.sha256()
     for name in (
-        "skidsteer/control_sample.py",
-        "skidsteer/control.py",
-        "skidsteer/sensors.py",
+        "skidsteer/run/control_sample.py",
+        "skidsteer/run/control.py",
+        "skidsteer/run/sensors.py",
         "observer/predictive.py",
         "observer/batched.py",
         "hydraulics/circuit.py",  # the state indices it reads
@@ -282,7 +282,7 @@ class ControlSample:
             raise TypeError(
                 f"{type(controller).__name__}: the control sample runs the baseline and the "
                 "predictive controller; a new controller needs its plan and governor added "
-                "to skidsteer/control_sample.py"
+                "to skidsteer/run/control_sample.py"
             )
         self.predictive = type(controller) is PredictiveVelocityController
         # the joystick as the controller reads it at each sample: (1 or N, n_samples)

@@ -1,4 +1,4 @@
-"""From a :class:`~skidsteer.simulation.Run` to its MCAP recording, and back to arrays."""
+"""From a :class:`~skidsteer.run.simulation.Run` to its MCAP recording, and back to arrays."""
 
 from __future__ import annotations
 
@@ -8,8 +8,9 @@ from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any
 
-from skidsteer.recording import read_recording, write_recording
-from skidsteer.simulation import Run
+from skidsteer.records.recording import read_recording, write_recording
+from skidsteer.run.params import RunParams
+from skidsteer.run.simulation import Run
 
 VERSIONED_PACKAGES = ("skidsteer-dc", "mujoco", "numpy", "scipy", "mcap", "protobuf")
 
@@ -79,4 +80,26 @@ def decode_metadata(raw: dict[str, str]) -> dict[str, Any]:
             out[k] = json.loads(v)
         except (json.JSONDecodeError, TypeError):
             out[k] = v
+    return out
+
+
+def run_params_of(metadata: dict[str, Any]) -> RunParams:
+    """The parameters a recording was made with (its metadata), as far as this version knows
+    them; defaults for the rest."""
+    import warnings
+
+    known = RunParams().as_flat_dict()
+    values = metadata.get("parameters") or {}
+    if not isinstance(values, dict):
+        warnings.warn("the recording's parameters are unreadable: defaults used", stacklevel=2)
+        values = {}
+    out = RunParams()
+    for k in sorted(values):
+        v = values[k]
+        if k not in known or isinstance(v, bool) or not isinstance(v, int | float):
+            continue  # a newer or older version's parameter
+        try:
+            out = out.with_override(k, float(v))
+        except (KeyError, ValueError) as exc:
+            warnings.warn(f"recording parameter {k}={v!r} ignored: {exc}", stacklevel=2)
     return out

@@ -1,12 +1,12 @@
-"""Many runs at once: :func:`~skidsteer.simulation.simulate` for a list of payloads (and
+"""Many runs at once: :func:`~skidsteer.run.simulation.simulate` for a list of payloads (and
 seeds, plants, scenarios), as fleets of machines in one MuJoCo model each.
 
 :func:`simulate_batch` hands the machines to the one run loop
-(:func:`skidsteer.simulation.simulate_machines`), cut into fleets run side by side on threads
+(:func:`skidsteer.run.simulation.simulate_machines`), cut into fleets run side by side on threads
 (the stepping and the compiled control sample release the GIL), or, with ``executor``, into chunks
 spread over processes (or a Dask cluster). Each run is the one ``simulate()`` returns, bit for
 bit, except while a machine sits on an end stop
-(:class:`~skidsteer.simulation.BatchEndStopWarning`). :func:`sweep` runs and scores a payload
+(:class:`~skidsteer.run.simulation.BatchEndStopWarning`). :func:`sweep` runs and scores a payload
 sweep this way.
 """
 
@@ -20,9 +20,9 @@ from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor, ThreadPoolExecutor
 from typing import Any
 
-from skidsteer.params import RunParams
-from skidsteer.scenarios import Scenario, resolve
-from skidsteer.simulation import BatchEndStopWarning, Run, run_params, simulate_machines
+from skidsteer.run.params import RunParams
+from skidsteer.run.scenarios import Scenario, resolve
+from skidsteer.run.simulation import BatchEndStopWarning, Run, run_params, simulate_machines
 
 __all__ = [
     "BatchEndStopWarning",
@@ -102,9 +102,9 @@ def simulate_batch(
     plant_overrides: PlantOverrides = None,
     threads: int | None = None,
 ) -> list[Run]:
-    """:func:`~skidsteer.simulation.simulate` of ``scenario`` at every payload, all at once.
+    """:func:`~skidsteer.run.simulation.simulate` of ``scenario`` at every payload, all at once.
 
-    Returns one :class:`~skidsteer.simulation.Run` per payload, in order, equal to what
+    Returns one :class:`~skidsteer.run.simulation.Run` per payload, in order, equal to what
     ``simulate(scenario, payload_kg=p, overrides=..., seed=s, params=..., controller=...,
     plant_overrides=...)`` returns (see the module docstring); ``seed`` is one seed for all or
     one per payload, ``plant_overrides`` (``hydraulics.*``: the machine, not the observer or
@@ -172,8 +172,9 @@ def run_and_score(
     plant_overrides: dict[str, float] | None = None,
     threads: int | None = None,
 ) -> list[dict[str, Any]]:
-    """``skidsteer.evaluation``'s run-and-score job for a chunk of payloads, as one batch."""
-    from skidsteer.evaluation import score_arrays
+    """``skidsteer.studies.evaluation``'s run-and-score job for a chunk of payloads, as one
+    batch."""
+    from skidsteer.run.scoring import score_arrays
 
     runs = simulate_batch(
         scenario,
@@ -205,7 +206,7 @@ def sweep(
     controller: str | None = None,
     plant_overrides: dict[str, float] | None = None,
 ) -> list[dict[str, Any]]:
-    """:func:`skidsteer.evaluation.sweep` with the runs batched: the same results (the runs
+    """:func:`skidsteer.studies.evaluation.sweep` with the runs batched: the same results (the runs
     are the single runs, bit for bit), ``chunks`` batches (default: 1 without an executor, 2
     with one) spread over ``executor`` (a process pool, a Dask client's executor, ...);
     ``controller`` replaces the scenario's (``baseline`` or ``predictive``);
