@@ -15,7 +15,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
 MODEL_XML = MODELS_DIR / "skidsteer.xml"
 SCENE_XML = MODELS_DIR / "scene.xml"
 

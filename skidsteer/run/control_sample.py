@@ -74,7 +74,7 @@ SAMPLE_COLUMNS = (
 def _source_hash() -> str:
     """numba keys a cached function on its own code only; the functions it compiles live in
     these files, so the cached sample carries their hash and recompiles when one changes."""
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     h = hashlib.sha256()
     for name in (
         "skidsteer/run/control_sample.py",
