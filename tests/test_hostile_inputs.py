@@ -593,7 +593,10 @@ def test_analyze_states_its_default_design_point() -> None:
     says so, and analyze's help names the point the model actually uses."""
     from observer.linear_model import NOMINAL_PAYLOAD_KG, NOMINAL_PHI_RAD
 
-    assert (cli.ANALYZE_PAYLOAD_KG, cli.ANALYZE_PHI_RAD) == (NOMINAL_PAYLOAD_KG, NOMINAL_PHI_RAD)
+    assert (cli.machine.ANALYZE_PAYLOAD_KG, cli.machine.ANALYZE_PHI_RAD) == (
+        NOMINAL_PAYLOAD_KG,
+        NOMINAL_PHI_RAD,
+    )
     commands = _commands()
     helps = {
         (name, a.dest): a.help

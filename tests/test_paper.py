@@ -7,8 +7,9 @@ import re
 
 import pytest
 
-from skidsteer import cli, paper
+from skidsteer import cli
 from skidsteer.run.params import RunParams
+from skidsteer.studies import paper
 
 RESULTS = ("Eq. 1", "Fig. 3", "Table 1", "Fig. 5", "Eq. 24-25", "Fig. 6", "controller", "map")
 

@@ -472,14 +472,15 @@ def test_every_command_prints_its_help_and_the_version(capsys):
 
 def test_an_interrupt_during_progress_gets_a_line_of_its_own(capsys, monkeypatch):
     from skidsteer import cli
+    from skidsteer.cli import common, runs
 
     def interrupted(*args, **kwargs):
-        cli._run_progress(0.5)
+        runs._run_progress(0.5)
         raise KeyboardInterrupt
 
     monkeypatch.setattr("skidsteer.run.simulation.simulate", interrupted)
-    monkeypatch.setattr(cli, "LONG_RUN_STEPS", 0)
+    monkeypatch.setattr(runs, "LONG_RUN_STEPS", 0)
     assert cli.main(["run", "hold", "--out", "/tmp/never.mcap"]) == 130
     err = capsys.readouterr().err
     assert err.endswith("\nskidsteer: interrupted\n"), err
-    cli._PROGRESS.open = False
+    common._PROGRESS.open = False
