@@ -531,47 +531,34 @@ def _first_seen(ids: np.ndarray) -> list[int]:
     return [int(v) for v in values[np.argsort(first)]]
 
 
-def _write_mcap(
-    fh: Any,
-    streams: list[tuple[str, str, bytes, np.ndarray, Payloads]],
-    meta: dict[str, str],
-    atts: dict[str, bytes],
-    t_all: np.ndarray,
-    ch_all: np.ndarray,
-    order: np.ndarray,
-    chunk_size: int,
-) -> None:
-    """Write the file in exactly the layout (and bytes) of ``mcap.writer.Writer`` with its
-    defaults and ``enable_data_crcs=True``, messages added one by one in ``order``: header,
-    metadata, attachments, chunks (the first also holds the schema and channel records) each
-    followed by its MessageIndex records, DataEnd with the data section's CRC, then the
-    summary (schemas, channels, statistics, chunk / attachment / metadata indexes, summary
-    offsets), footer with summary CRC.
+class _Emitter:
+    """Writes records one after the other, keeping the file offset and the CRC of the data
+    section (magic included, up to DataEnd)."""
 
-    Only the Message records are framed here, in bulk from numpy (the library's per-message
-    path costs ~6 us a message); the few other records use the library's record classes. A
-    chunk is closed after the first message that takes its records past ``chunk_size`` bytes,
-    as the Writer does.
-    """
-    pos = 0
-    data_crc = 0  # over the data section, magic included, up to DataEnd
+    def __init__(self, fh: Any) -> None:
+        self.fh = fh
+        self.pos = 0
+        self.crc = 0
 
-    def emit(data: bytes) -> int:
-        nonlocal pos, data_crc
-        start = pos
-        fh.write(data)
-        pos += len(data)
-        data_crc = zlib.crc32(data, data_crc)
+    def __call__(self, data: bytes) -> int:
+        """Write ``data``; returns the offset it starts at."""
+        start = self.pos
+        self.fh.write(data)
+        self.pos += len(data)
+        self.crc = zlib.crc32(data, self.crc)
         return start
 
-    emit(_MAGIC)
-    emit(_records(Header(profile="", library=LIBRARY)))
 
+def _schemas_and_channels(
+    streams: list[tuple[str, str, bytes, np.ndarray, Payloads]],
+) -> tuple[dict[str, Schema], list[Channel], list[Any]]:
+    """One schema record per message type, one channel per stream, and the records that
+    ``Writer.register_*`` puts into the first chunk, in its order."""
     schemas: dict[str, Schema] = {}
     channels: list[Channel] = []
-    chunk_prefix: list[Any] = []  # Writer.register_* puts these records into the open chunk
+    chunk_prefix: list[Any] = []
     for topic, schema_name, schema_data, _, _ in streams:
-        if schema_name not in schemas:  # one schema record per message type
+        if schema_name not in schemas:
             schema = Schema(
                 id=len(schemas) + 1, name=schema_name, encoding="protobuf", data=schema_data
             )
@@ -586,7 +573,12 @@ def _write_mcap(
         )
         channels.append(channel)
         chunk_prefix.append(channel)
+    return schemas, channels, chunk_prefix
 
+
+def _write_metadata_and_attachments(
+    emit: _Emitter, meta: dict[str, str], atts: dict[str, bytes]
+) -> tuple[list[MetadataIndex], list[AttachmentIndex]]:
     data = _records(Metadata(name=METADATA_NAME, metadata=meta))
     metadata_indexes = [MetadataIndex(offset=emit(data), length=len(data), name=METADATA_NAME)]
     attachment_indexes: list[AttachmentIndex] = []
@@ -606,29 +598,27 @@ def _write_mcap(
                 media_type=media_type,
             )
         )
+    return metadata_indexes, attachment_indexes
 
-    # Message records of each channel in row order, one after the other (stream-major); the
-    # file order interleaves runs of consecutive records of one channel.
-    built = [_message_records(ch.id, st[3], st[4]) for ch, st in zip(channels, streams)]
-    stream_major = memoryview(b"".join([b for b, _ in built]))
-    stream_sizes = np.concatenate([z for _, z in built])
-    n = len(order)
-    sizes = stream_sizes[order]
-    src = (np.cumsum(stream_sizes) - stream_sizes)[order]  # start of each record in stream_major
-    ends = np.cumsum(sizes)  # end of each record in the file-order concatenation
-    channel_of = np.array([c.id for c in channels], np.uint16)[ch_all[order]]
-    log_times = t_all[order].astype(np.uint64)
 
-    prefix = _records(*chunk_prefix)
-    # Chunk boundaries and bodies first, so that the chunks compress in parallel (zstd and
-    # lz4 release the GIL; the output does not depend on it).
-    bounds: list[tuple[int, int, int, int]] = []  # start, stop, head, base
+def _chunk_bodies(
+    prefix: bytes,
+    stream_major: memoryview,
+    src: np.ndarray,
+    sizes: np.ndarray,
+    ends: np.ndarray,
+    chunk_size: int,
+) -> tuple[list[tuple[int, int, int, int]], list[bytes]]:
+    """Chunk boundaries (start, stop, head, base) and uncompressed bodies of the file-order
+    records: a chunk is closed after the first message whose end takes its records past
+    ``chunk_size``, as the Writer does."""
+    n = len(sizes)
+    bounds: list[tuple[int, int, int, int]] = []
     bodies: list[bytes] = []
     start = 0
     while start < n:
         head = len(prefix) if start == 0 else 0
         base = int(ends[start - 1]) if start else 0
-        # First message whose end takes the chunk's records past chunk_size closes the chunk.
         last = int(np.searchsorted(ends, base + chunk_size - head, side="right"))
         stop = min(max(last + 1, start + 1), n)
         # Copy runs of records that are consecutive in stream_major in one slice each.
@@ -641,12 +631,25 @@ def _write_mcap(
         bodies.append(prefix + body if head else body)
         bounds.append((start, stop, head, base))
         start = stop
+    return bounds, bodies
+
+
+def _write_chunks(
+    emit: _Emitter,
+    bounds: list[tuple[int, int, int, int]],
+    bodies: list[bytes],
+    sizes: np.ndarray,
+    ends: np.ndarray,
+    channel_of: np.ndarray,
+    log_times: np.ndarray,
+) -> list[ChunkIndex]:
+    """Compress the chunks (in parallel: zstd and lz4 release the GIL, and the output does not
+    depend on it) and write each followed by its MessageIndex records."""
     if len(bodies) > 1:
         with ThreadPoolExecutor(min(len(bodies), os.cpu_count() or 1)) as pool:
             packed = list(pool.map(_compress, bodies))
     else:
         packed = [_compress(b) for b in bodies]
-
     chunk_indexes: list[ChunkIndex] = []
     for (start, stop, head, base), chunk_data, (compression, compressed) in zip(
         bounds, bodies, packed
@@ -672,7 +675,7 @@ def _write_mcap(
         index_length = 0
         for cid in _first_seen(ch_chunk):
             sel = ch_chunk == cid
-            index_offsets[cid] = pos + index_length
+            index_offsets[cid] = emit.pos + index_length
             index_parts.append(_message_index(cid, t_chunk[sel], offsets[sel]))
             index_length += len(index_parts[-1])
         emit(b"".join(index_parts))
@@ -689,31 +692,13 @@ def _write_mcap(
                 uncompressed_size=len(chunk_data),
             )
         )
+    return chunk_indexes
 
-    emit(_records(DataEnd(data_section_crc=data_crc)))
 
-    statistics = Statistics(
-        message_count=n,
-        schema_count=len(schemas),
-        channel_count=len(channels),
-        attachment_count=len(attachment_indexes),
-        metadata_count=len(metadata_indexes),
-        chunk_count=len(chunk_indexes),
-        message_start_time=int(log_times.min()) if n else 0,
-        message_end_time=int(log_times.max()) if n else 0,
-        channel_message_counts={
-            cid: int(np.count_nonzero(channel_of == cid)) for cid in _first_seen(channel_of)
-        },
-    )
-    summary_start = pos
-    groups: list[tuple[int, list[Any]]] = [
-        (Opcode.SCHEMA, list(schemas.values())),
-        (Opcode.CHANNEL, list(channels)),
-        (Opcode.STATISTICS, [statistics]),
-        (Opcode.CHUNK_INDEX, list(chunk_indexes)),
-        (Opcode.ATTACHMENT_INDEX, list(attachment_indexes)),
-        (Opcode.METADATA_INDEX, list(metadata_indexes)),
-    ]
+def _write_summary(emit: _Emitter, groups: list[tuple[int, list[Any]]]) -> None:
+    """The summary section (the record groups and their offsets), the footer with the
+    summary's CRC, and the closing magic."""
+    summary_start = emit.pos
     summary_parts: list[bytes] = []
     summary_offsets: list[SummaryOffset] = []
     length = 0
@@ -744,6 +729,76 @@ def _write_mcap(
         )
     )
     emit(_MAGIC)
+
+
+def _write_mcap(
+    fh: Any,
+    streams: list[tuple[str, str, bytes, np.ndarray, Payloads]],
+    meta: dict[str, str],
+    atts: dict[str, bytes],
+    t_all: np.ndarray,
+    ch_all: np.ndarray,
+    order: np.ndarray,
+    chunk_size: int,
+) -> None:
+    """Write the file in exactly the layout (and bytes) of ``mcap.writer.Writer`` with its
+    defaults and ``enable_data_crcs=True``, messages added one by one in ``order``: header,
+    metadata, attachments, chunks (the first also holds the schema and channel records) each
+    followed by its MessageIndex records, DataEnd with the data section's CRC, then the
+    summary (schemas, channels, statistics, chunk / attachment / metadata indexes, summary
+    offsets), footer with summary CRC.
+
+    Only the Message records are framed here, in bulk from numpy (the library's per-message
+    path costs ~6 us a message); the few other records use the library's record classes.
+    """
+    emit = _Emitter(fh)
+    emit(_MAGIC)
+    emit(_records(Header(profile="", library=LIBRARY)))
+    schemas, channels, chunk_prefix = _schemas_and_channels(streams)
+    metadata_indexes, attachment_indexes = _write_metadata_and_attachments(emit, meta, atts)
+
+    # Message records of each channel in row order, one after the other (stream-major); the
+    # file order interleaves runs of consecutive records of one channel.
+    built = [_message_records(ch.id, st[3], st[4]) for ch, st in zip(channels, streams)]
+    stream_major = memoryview(b"".join([b for b, _ in built]))
+    stream_sizes = np.concatenate([z for _, z in built])
+    n = len(order)
+    sizes = stream_sizes[order]
+    src = (np.cumsum(stream_sizes) - stream_sizes)[order]  # start of each record in stream_major
+    ends = np.cumsum(sizes)  # end of each record in the file-order concatenation
+    channel_of = np.array([c.id for c in channels], np.uint16)[ch_all[order]]
+    log_times = t_all[order].astype(np.uint64)
+
+    bounds, bodies = _chunk_bodies(
+        _records(*chunk_prefix), stream_major, src, sizes, ends, chunk_size
+    )
+    chunk_indexes = _write_chunks(emit, bounds, bodies, sizes, ends, channel_of, log_times)
+    emit(_records(DataEnd(data_section_crc=emit.crc)))
+
+    statistics = Statistics(
+        message_count=n,
+        schema_count=len(schemas),
+        channel_count=len(channels),
+        attachment_count=len(attachment_indexes),
+        metadata_count=len(metadata_indexes),
+        chunk_count=len(chunk_indexes),
+        message_start_time=int(log_times.min()) if n else 0,
+        message_end_time=int(log_times.max()) if n else 0,
+        channel_message_counts={
+            cid: int(np.count_nonzero(channel_of == cid)) for cid in _first_seen(channel_of)
+        },
+    )
+    _write_summary(
+        emit,
+        [
+            (Opcode.SCHEMA, list(schemas.values())),
+            (Opcode.CHANNEL, list(channels)),
+            (Opcode.STATISTICS, [statistics]),
+            (Opcode.CHUNK_INDEX, list(chunk_indexes)),
+            (Opcode.ATTACHMENT_INDEX, list(attachment_indexes)),
+            (Opcode.METADATA_INDEX, list(metadata_indexes)),
+        ],
+    )
 
 
 def write_recording(
