@@ -211,7 +211,7 @@ def test_cached_sample_follows_an_edit_of_a_function_it_compiles(tmp_path):
 
     before = run()
     assert run() == before  # loaded from the cache: the same
-    control = tmp_path / "skidsteer" / "control.py"
+    control = tmp_path / "skidsteer" / "run" / "control.py"
     text = control.read_text()
     edited = text.replace("damping * vmax * dp_ac / 1e5", "damping * vmax * dp_ac / 2e5")
     assert edited != text

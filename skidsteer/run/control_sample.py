@@ -97,6 +97,106 @@ _correct = njit(cache=False)(input_correction)
 _rejected = njit(cache=False)(rejected_futures)
 
 
+@njit(cache=False)
+def _sense(m, i, act, act_index, length, lift, retracted, draws, sensor_c):
+    """Machine ``m``'s reading at sample ``i``: V, p_A, p_B and the position, with its noise
+    draws where the sensors are noisy (``sensor_c[0]``)."""
+    n0 = n1 = n2 = n3 = 0.0
+    if sensor_c[0] != 0.0:
+        n0, n1, n2, n3 = draws[m, i, 0], draws[m, i, 1], draws[m, i, 2], draws[m, i, 3]
+    return _reading(
+        act[act_index[DISP, m]],
+        act[act_index[P_A, m]],
+        act[act_index[P_B, m]],
+        length[lift[m]] - retracted,
+        n0,
+        n1,
+        n2,
+        n3,
+        sensor_c,
+    )
+
+
+@njit(cache=False)
+def _plan_sample(
+    m,
+    i,
+    predictive,
+    joy,
+    plan_now,
+    plan_future,
+    ref,
+    hist,
+    ctl,
+    ctl_c,
+    load,
+    y2,
+    queued,
+    base,
+    seq,
+    planned_all,
+    future,
+):
+    """Machine ``m``'s planned command at sample ``i``, and in ``future`` the known future the
+    observer is told: the predictive controller plans here (its reference delay line in
+    ``ref``), the baseline's plan comes precomputed."""
+    n_future = plan_future.shape[2]
+    n_ref = ref.shape[1]
+    d = hist.shape[1]
+    if predictive:
+        u_read = joy[0 if joy.shape[0] == 1 else m, i]
+        if n_ref:  # the reference delay line, all machines in step
+            pos = i % n_ref
+            u_delayed = ref[m, pos]
+            ref[m, pos] = u_read
+            for j in range(n_ref):
+                queued[j] = ref[m, (pos + 1 + j) % n_ref]
+        else:
+            u_delayed = u_read
+        _plan(
+            u_delayed,
+            queued,
+            load[m],
+            y2,
+            ctl[m],
+            hist[m],
+            i % d if d else 0,
+            ctl_c,
+            base,
+            seq,
+            planned_all,
+        )
+        planned = planned_all[0]
+        for j in range(n_future):  # the queued plan, its last value held beyond it
+            if j < n_ref:
+                future[j] = planned_all[1 + j]
+            elif n_ref:
+                future[j] = planned_all[n_ref]
+            else:
+                future[j] = planned
+    else:
+        col = 0 if plan_now.shape[1] == 1 else m
+        planned = plan_now[i, col]
+        for j in range(n_future):
+            future[j] = plan_future[i, col, j]
+    return planned
+
+
+@njit(cache=False)
+def _record(ob, rows, i, m, t_s, pred, dp_hat, load, y0, y1, y2, y_x, applied):
+    """The recorded observer columns of machine ``m`` at sample ``i``."""
+    ob[rows[_T], i, m] = t_s
+    ob[rows[_PRED], i, m] = pred
+    ob[rows[_DP_HAT], i, m] = dp_hat
+    ob[rows[_LOAD], i, m] = load
+    ob[rows[_DISP], i, m] = y0
+    ob[rows[_P_A], i, m] = y1
+    ob[rows[_P_B], i, m] = y2
+    ob[rows[_DP], i, m] = y1 - y2
+    ob[rows[_X], i, m] = y_x
+    ob[rows[_APPLIED], i, m] = applied
+
+
 def _make_sample(source_hash: str) -> Any:
     def control_sample(
         i,
@@ -139,11 +239,8 @@ def _make_sample(source_hash: str) -> Any:
             return
         n_machines = x.shape[1]
         n_future = plan_future.shape[2]
-        noisy = sensor_c[0] != 0.0
-        n_ref = ref.shape[1]
         d = hist.shape[1]
-        shared_plan = plan_now.shape[1] == 1
-        shared_joy = joy.shape[0] == 1
+        n_ref = ref.shape[1]
         queued = np.empty(n_ref)
         base = np.empty(n_ref + 1)
         seq = np.empty(n_ref + 2 + 2 * d)
@@ -152,58 +249,27 @@ def _make_sample(source_hash: str) -> Any:
         held = np.empty(n_future)
         ramp = np.empty(n_future)
         for m in range(n_machines):
-            # -- the sensors
-            n0 = n1 = n2 = n3 = 0.0
-            if noisy:
-                n0, n1, n2, n3 = draws[m, i, 0], draws[m, i, 1], draws[m, i, 2], draws[m, i, 3]
-            y0, y1, y2, y_x = _reading(
-                act[act_index[DISP, m]],
-                act[act_index[P_A, m]],
-                act[act_index[P_B, m]],
-                length[lift[m]] - retracted,
-                n0,
-                n1,
-                n2,
-                n3,
-                sensor_c,
-            )
+            y0, y1, y2, y_x = _sense(m, i, act, act_index, length, lift, retracted, draws, sensor_c)
             # -- the plan: now, and the known future the observer is told
-            if predictive:
-                u_read = joy[0 if shared_joy else m, i]
-                if n_ref:  # the reference delay line, all machines in step
-                    pos = i % n_ref
-                    u_delayed = ref[m, pos]
-                    ref[m, pos] = u_read
-                    for j in range(n_ref):
-                        queued[j] = ref[m, (pos + 1 + j) % n_ref]
-                else:
-                    u_delayed = u_read
-                _plan(
-                    u_delayed,
-                    queued,
-                    load[m],
-                    y2,
-                    ctl[m],
-                    hist[m],
-                    i % d if d else 0,
-                    ctl_c,
-                    base,
-                    seq,
-                    planned_all,
-                )
-                planned = planned_all[0]
-                for j in range(n_future):  # the queued plan, its last value held beyond it
-                    if j < n_ref:
-                        future[j] = planned_all[1 + j]
-                    elif n_ref:
-                        future[j] = planned_all[n_ref]
-                    else:
-                        future[j] = planned
-            else:
-                col = 0 if shared_plan else m
-                planned = plan_now[i, col]
-                for j in range(n_future):
-                    future[j] = plan_future[i, col, j]
+            planned = _plan_sample(
+                m,
+                i,
+                predictive,
+                joy,
+                plan_now,
+                plan_future,
+                ref,
+                hist,
+                ctl,
+                ctl_c,
+                load,
+                y2,
+                queued,
+                base,
+                seq,
+                planned_all,
+                future,
+            )
             # -- the observer: its model, one step, the prediction of the plan
             if schedule.shape[0]:
                 design[m] = _pick(y_x, load[m], schedule, grid)
@@ -232,16 +298,7 @@ def _make_sample(source_hash: str) -> Any:
             ob[rows[_RAMPED], i, m] = _predict(x0, x1, x2, x3, ramp, total, kk)
             u_prev[m] = applied
             cmd[m, cmd_col] = applied
-            ob[rows[_T], i, m] = t_s
-            ob[rows[_PRED], i, m] = pred
-            ob[rows[_DP_HAT], i, m] = x2 - x3
-            ob[rows[_LOAD], i, m] = load[m]
-            ob[rows[_DISP], i, m] = y0
-            ob[rows[_P_A], i, m] = y1
-            ob[rows[_P_B], i, m] = y2
-            ob[rows[_DP], i, m] = dp_meas
-            ob[rows[_X], i, m] = y_x
-            ob[rows[_APPLIED], i, m] = applied
+            _record(ob, rows, i, m, t_s, pred, x2 - x3, load[m], y0, y1, y2, y_x, applied)
 
     try:
         # nogil: fleets on threads run their samples side by side

@@ -579,22 +579,10 @@ def truth_step_test(
     }
 
 
-def section_fig5(
-    out: Path, res: Resolution, progress: Callable[[str], None]
-) -> tuple[Section, Section, dict[str, Any]]:
-    """Fig. 5 (and, from the same analysis_report, Table 1 and Eq. 24-25)."""
-    from observer.analysis import UncertaintySet, analysis_report, plot_frequency_response
-    from observer.linear_model import LinearModel
+def _plot_bands(out: Path, params: Any, points: Any, factors: Any, nominal: Any) -> dict[str, str]:
+    """Fig. 5's band over the landed and the hardware uncertainty sets, one PNG each."""
+    from observer.analysis import UncertaintySet, plot_frequency_response
 
-    progress("Table 1, Fig. 5, Eq. 24-25: observer.analysis")
-    rp = RunParams()
-    params = rp.hydraulics
-    h = params_hash(rp)
-    point, points = _points(res.band_angles)
-    report = analysis_report(params, point, points)
-    factors = hardware_bulk_modulus_factors(params)
-    hardware = analysis_report(params, point, points, bulk_modulus_factors=factors)
-    nominal = LinearModel.from_point(params, point)
     names = {"landed": "fig5-band.png", "hardware": "fig5-band-hardware.png"}
     for key, fac in (("landed", None), ("hardware", factors)):
         u = (
@@ -609,63 +597,14 @@ def section_fig5(
                 str(tmp),
                 title=f"G_p per pump flow over the {key} uncertainty set (paper Fig. 5)",
             )
-    un = report["uncertainty"]
-    sec = Section("Fig. 5: the frequency-response band over the uncertainty set")
-    sec.intro.append(
-        f"Uncertainty set of `skidsteer analyze`: m_eq {un['m_eq_kg'][0] / 1e3:.1f}-"
-        f"{un['m_eq_kg'][1] / 1e3:.1f} t ({un['points']} operating points: 0, 300, 840 kg over "
-        f"the lift range) x K_oil factors {un['bulk_modulus_factors']} x c_v factors "
-        f"{un['friction_factors']} ({un['models']} models); the 5 ms sample delay counted; "
-        "magnitude per pump flow against 1 bar/(L/min) (observer/analysis.py)."
-    )
-    sec.intro.append(
-        "Hardware set: the same points and c_v factors, with the effective bulk modulus "
-        + ", ".join(f"{f * params.bulk_modulus_pa / 1e9:.2f} GPa" for f in factors)
-        + ". Sources: "
-        + "; ".join(HARDWARE_SOURCES)
-        + ". Nothing else is changed."
-    )
-    cmd = "skidsteer analyze --plot fig5.png --json"
-    why_landed = {
-        "crossover_rad_s": "above the resonance |M| ~ K_oil / w^2: the +-20 % K_oil and the "
-        "lightest m_eq (empty bucket) raise the top above the paper's",
-        "phase_lag_deg": "the lag at crossover is the resonance's 180 deg less the pump's and "
-        "plus the sample's; higher crossovers add sample lag",
-        "delay_s": "lag / crossover: the faster crossovers give the shorter delays",
-    }
-    sec.rows += _band_rows(report, "landed set", cmd, h, why_landed)
-    why_hw = {
-        "crossover_rad_s": "the lower end follows sqrt(K_eff); the top stays above 73 rad/s: "
-        "it is set by the empty bucket's light m_eq at the oil's own modulus, not by K",
-        "phase_lag_deg": "the softer oil moves the crossovers down where the sample delay adds "
-        "less lag",
-        "delay_s": "slower crossovers at the soft end lengthen the longest delay",
-    }
-    hw_cmd = (
-        "skidsteer paper (observer.analysis.analysis_report, bulk-modulus factors "
-        + ", ".join(f"{f:.3f}" for f in factors)
-        + ")"
-    )
-    sec.rows += _band_rows(hardware, "hardware set", hw_cmd, h, why_hw)
-    p_lo, p_hi = report["paper"]["crossover_rad_s"]
-    hw_lo, hw_hi = hardware["crossover_rad_s"]
-    # the landed set's softest K (factor 0.8) scaled by the sqrt(K) rule to the paper's low end
-    k_needed = (p_lo / report["crossover_rad_s"][0]) ** 2 * 0.8 * params.bulk_modulus_pa
-    sec.notes.append(
-        f"Where the gap stays: the hardware set moves the lower crossover from "
-        f"{report['crossover_rad_s'][0]:.1f} to {hw_lo:.1f} rad/s (paper {p_lo:g}) and the "
-        f"upper from {report['crossover_rad_s'][1]:.1f} to {hw_hi:.1f} rad/s (paper {p_hi:g}). "
-        "The nominal point alone gives the paper's upper end (73 rad/s); the operating points "
-        "with the empty bucket, whose m_eq is about half the nominal point's, "
-        "lie above it at any bulk modulus hardware supports. Reaching 41 rad/s would need "
-        f"K_eff near {k_needed / 1e9:.2f} GPa "
-        "by the sqrt(K) rule, below the sources above; no value was tuned to close either gap."
-    )
-    sec.figures += [
-        (names["landed"], "landed uncertainty set (grey: the paper's crossover band)"),
-        (names["hardware"], "hardware uncertainty set"),
-    ]
-    # the truth's own pressure resonance
+    return names
+
+
+def _truth_resonance(
+    sec: Section, res: Resolution, params: Any, h: str, progress: Callable[[str], None]
+) -> None:
+    """The truth's own pressure resonance from step tests, beside the linear model's pole:
+    three rows and the table of the step tests, added to ``sec``."""
     tests = []
     for payload, phi0 in res.step_points:
         progress(f"Fig. 5: truth step test, {payload:g} kg at {phi0:g} rad")
@@ -749,6 +688,82 @@ def section_fig5(
             ],
         )
     )
+
+
+def section_fig5(
+    out: Path, res: Resolution, progress: Callable[[str], None]
+) -> tuple[Section, Section, dict[str, Any]]:
+    """Fig. 5 (and, from the same analysis_report, Table 1 and Eq. 24-25)."""
+    from observer.analysis import analysis_report
+    from observer.linear_model import LinearModel
+
+    progress("Table 1, Fig. 5, Eq. 24-25: observer.analysis")
+    rp = RunParams()
+    params = rp.hydraulics
+    h = params_hash(rp)
+    point, points = _points(res.band_angles)
+    report = analysis_report(params, point, points)
+    factors = hardware_bulk_modulus_factors(params)
+    hardware = analysis_report(params, point, points, bulk_modulus_factors=factors)
+    nominal = LinearModel.from_point(params, point)
+    names = _plot_bands(out, params, points, factors, nominal)
+    un = report["uncertainty"]
+    sec = Section("Fig. 5: the frequency-response band over the uncertainty set")
+    sec.intro.append(
+        f"Uncertainty set of `skidsteer analyze`: m_eq {un['m_eq_kg'][0] / 1e3:.1f}-"
+        f"{un['m_eq_kg'][1] / 1e3:.1f} t ({un['points']} operating points: 0, 300, 840 kg over "
+        f"the lift range) x K_oil factors {un['bulk_modulus_factors']} x c_v factors "
+        f"{un['friction_factors']} ({un['models']} models); the 5 ms sample delay counted; "
+        "magnitude per pump flow against 1 bar/(L/min) (observer/analysis.py)."
+    )
+    sec.intro.append(
+        "Hardware set: the same points and c_v factors, with the effective bulk modulus "
+        + ", ".join(f"{f * params.bulk_modulus_pa / 1e9:.2f} GPa" for f in factors)
+        + ". Sources: "
+        + "; ".join(HARDWARE_SOURCES)
+        + ". Nothing else is changed."
+    )
+    cmd = "skidsteer analyze --plot fig5.png --json"
+    why_landed = {
+        "crossover_rad_s": "above the resonance |M| ~ K_oil / w^2: the +-20 % K_oil and the "
+        "lightest m_eq (empty bucket) raise the top above the paper's",
+        "phase_lag_deg": "the lag at crossover is the resonance's 180 deg less the pump's and "
+        "plus the sample's; higher crossovers add sample lag",
+        "delay_s": "lag / crossover: the faster crossovers give the shorter delays",
+    }
+    sec.rows += _band_rows(report, "landed set", cmd, h, why_landed)
+    why_hw = {
+        "crossover_rad_s": "the lower end follows sqrt(K_eff); the top stays above 73 rad/s: "
+        "it is set by the empty bucket's light m_eq at the oil's own modulus, not by K",
+        "phase_lag_deg": "the softer oil moves the crossovers down where the sample delay adds "
+        "less lag",
+        "delay_s": "slower crossovers at the soft end lengthen the longest delay",
+    }
+    hw_cmd = (
+        "skidsteer paper (observer.analysis.analysis_report, bulk-modulus factors "
+        + ", ".join(f"{f:.3f}" for f in factors)
+        + ")"
+    )
+    sec.rows += _band_rows(hardware, "hardware set", hw_cmd, h, why_hw)
+    p_lo, p_hi = report["paper"]["crossover_rad_s"]
+    hw_lo, hw_hi = hardware["crossover_rad_s"]
+    # the landed set's softest K (factor 0.8) scaled by the sqrt(K) rule to the paper's low end
+    k_needed = (p_lo / report["crossover_rad_s"][0]) ** 2 * 0.8 * params.bulk_modulus_pa
+    sec.notes.append(
+        f"Where the gap stays: the hardware set moves the lower crossover from "
+        f"{report['crossover_rad_s'][0]:.1f} to {hw_lo:.1f} rad/s (paper {p_lo:g}) and the "
+        f"upper from {report['crossover_rad_s'][1]:.1f} to {hw_hi:.1f} rad/s (paper {p_hi:g}). "
+        "The nominal point alone gives the paper's upper end (73 rad/s); the operating points "
+        "with the empty bucket, whose m_eq is about half the nominal point's, "
+        "lie above it at any bulk modulus hardware supports. Reaching 41 rad/s would need "
+        f"K_eff near {k_needed / 1e9:.2f} GPa "
+        "by the sqrt(K) rule, below the sources above; no value was tuned to close either gap."
+    )
+    sec.figures += [
+        (names["landed"], "landed uncertainty set (grey: the paper's crossover band)"),
+        (names["hardware"], "hardware uncertainty set"),
+    ]
+    _truth_resonance(sec, res, params, h, progress)
     return section_table1(report), sec, report
 
 
