@@ -75,6 +75,7 @@ def register(name: str) -> Callable[[Callable[..., Scenario]], Callable[..., Sce
 
 
 def names() -> list[str]:
+    """The built-in scenarios' names, sorted (``skidsteer scenarios`` lists them)."""
     return sorted(_BUILDERS)
 
 

@@ -1,0 +1,2 @@
+"""Views of a recording: the Rerun timeline (``viewer``) and matplotlib figures
+(``plotting``)."""
