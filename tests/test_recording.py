@@ -274,15 +274,15 @@ def test_bad_tf_shape_rejected(tmp_path: Path) -> None:
 class _FailingCompress:
     """Chunk compressor that fails at the second chunk, like a full disk would mid-write."""
 
-    def __init__(self, path: Path) -> None:
-        self._path = path
+    def __init__(self, directory: Path) -> None:
+        self._directory = directory
         self._count = 0
-        self.seen_partial = False
+        self.seen_partial: list[str] = []
 
     def __call__(self, data: bytes) -> tuple[str, bytes]:
         self._count += 1
         if self._count == 2:
-            self.seen_partial = self._path.exists()
+            self.seen_partial = [p.name for p in self._directory.glob(".run.mcap.*.partial")]
             raise OSError("simulated failure mid-write")
         return _REAL_COMPRESS(data)
 
@@ -292,29 +292,92 @@ SMALL_CHUNKS = 64 * 1024  # several chunks for a 2 s run
 
 
 def test_exception_mid_write_leaves_no_file(tmp_path: Path, monkeypatch: Any) -> None:
-    failing = _FailingCompress(tmp_path / "run.mcap.partial")
+    failing = _FailingCompress(tmp_path)
     monkeypatch.setattr(rec, "_compress", failing)
     with pytest.raises(OSError, match="simulated failure mid-write"):
         write(tmp_path / "run.mcap", chunk_size=SMALL_CHUNKS)
-    assert failing.seen_partial, "the failure should happen while run.mcap.partial exists"
+    assert len(failing.seen_partial) == 1, "the failure should happen while a partial exists"
     assert leftovers(tmp_path) == []
 
 
 def test_failed_overwrite_keeps_previous_file(tmp_path: Path, monkeypatch: Any) -> None:
     old = write(tmp_path / "run.mcap")
     before = old.read_bytes()
-    monkeypatch.setattr(rec, "_compress", _FailingCompress(tmp_path / "run.mcap.partial"))
+    monkeypatch.setattr(rec, "_compress", _FailingCompress(tmp_path))
     with pytest.raises(OSError):
         write(tmp_path / "run.mcap", chunk_size=SMALL_CHUNKS)
     assert leftovers(tmp_path) == ["run.mcap"]
     assert old.read_bytes() == before
 
 
-def test_stale_partial_is_replaced(tmp_path: Path) -> None:
-    (tmp_path / "run.mcap.partial").write_bytes(b"left over from a killed run")
+def test_a_partial_of_another_writer_is_left_alone(tmp_path: Path) -> None:
+    """A partial file that is not this writer's (a killed run's, or a live writer's) neither
+    stops the write nor is touched by it."""
+    other = tmp_path / ".run.mcap.abcdefgh.partial"
+    other.write_bytes(b"another writer's bytes")
     write(tmp_path / "run.mcap")
-    assert leftovers(tmp_path) == ["run.mcap"]
+    assert leftovers(tmp_path) == [".run.mcap.abcdefgh.partial", "run.mcap"]
+    assert other.read_bytes() == b"another writer's bytes"
     read_recording(tmp_path / "run.mcap")
+
+
+def test_the_partial_names_are_unique_and_the_mode_is_a_plain_files(tmp_path: Path) -> None:
+    import stat
+
+    from skidsteer.records.atomic import FILE_MODE, partial_name
+
+    names = {partial_name(tmp_path / "run.mcap", keep_suffix=False) for _ in range(50)}
+    assert len(names) == 50 and all(n.name.startswith(".run.mcap.") for n in names)
+    assert all(n.name.endswith(".partial") for n in names)
+    kept = partial_name(tmp_path / "fig.png")
+    assert kept.suffix == ".png" and kept.name.startswith(".fig.")  # matplotlib reads the suffix
+    assert stat.S_IMODE(write(tmp_path / "run.mcap").stat().st_mode) == FILE_MODE
+
+
+_WRITER = """
+import sys
+import numpy as np
+sys.path[:0] = [{root!r}, {tests!r}]
+from test_recording import make_run, METADATA
+from skidsteer.records.recording import write_recording
+boom, obs, tf = make_run()
+boom = {{k: np.tile(v, 8) if k != "t_s" else np.arange(8 * len(v)) * 1e-3 for k, v in boom.items()}}
+meta = dict(METADATA, writer=sys.argv[2])
+write_recording(sys.argv[1], boom=boom, metadata=meta, chunk_size=64 * 1024)
+print("wrote", sys.argv[2])
+"""
+
+
+def test_two_writers_to_one_path_leave_one_complete_recording(tmp_path: Path) -> None:
+    """Twenty times, two processes write the same path at once: the file is always one
+    writer's complete recording (mcap's reader, every CRC checked), both report success
+    truthfully (each did write a complete file; the later rename wins), nothing is left."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "writer.py"
+    root = str(Path(__file__).resolve().parents[1])
+    script.write_text(_WRITER.format(root=root, tests=str(Path(__file__).resolve().parent)))
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    target = out_dir / "same.mcap"
+    for attempt in range(20):
+        procs = [
+            subprocess.Popen(
+                [sys.executable, str(script), str(target), f"{attempt}-{w}"],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
+            for w in range(2)
+        ]
+        results = [p.communicate(timeout=120) + (p.returncode,) for p in procs]
+        for out, err, code in results:
+            assert code == 0 and out.startswith("wrote"), err[-2000:]
+        got = read_recording(target)
+        assert got.metadata["writer"] in (f"{attempt}-0", f"{attempt}-1")
+        assert len(got.boom["t_s"]) == 8 * len(make_run()[0]["t_s"])
+        assert leftovers(out_dir) == ["same.mcap"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -736,3 +799,30 @@ def test_atomic_target_keeps_the_old_file_on_failure(tmp_path):
         assert tmp.suffix == ".csv"  # writers that pick the format by the suffix still can
         tmp.write_text("new")
     assert target.read_text() == "new" and sorted(tmp_path.iterdir()) == [target]
+
+
+def test_sigterm_ends_a_run_like_ctrl_c(tmp_path: Path) -> None:
+    """SIGTERM once the run has started (its first progress figure on stderr): exit 143, one
+    last line, no traceback, no recording and no partial file."""
+    import signal
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "skidsteer.cli", "run", "lower-fast"]
+        + ["--set", "simulation.timestep_s=2e-5", "--out", str(tmp_path / "x.mcap")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    seen = b""
+    deadline = time.monotonic() + 300
+    while b"%" not in seen and time.monotonic() < deadline:
+        chunk = os.read(proc.stderr.fileno(), 64)
+        if not chunk:
+            break
+        seen += chunk
+    assert b"%" in seen, seen
+    proc.send_signal(signal.SIGTERM)
+    _, err_rest = proc.communicate(timeout=120)
+    err = (seen + err_rest).decode()
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert "Traceback" not in err and err.strip().splitlines()[-1] == "skidsteer: terminated"
+    assert list(tmp_path.iterdir()) == []

@@ -11,8 +11,11 @@ argument types and output checks they share.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 from collections.abc import Sequence
+from typing import Any
 
 from skidsteer.cli import logs, machine, runs, studies
 from skidsteer.cli.common import _PROGRESS, UsageError, _one_line, _Parser
@@ -29,11 +32,26 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the program is, so that it ends like Ctrl-C: every writer removes
+    its partial file on the way out."""
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    raise Terminated
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
+    # SIGTERM as Ctrl-C (signals can only be set from the main thread)
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
     try:
         args = parser.parse_args(argv)
         return int(args.func(args) or 0)
+    except Terminated:
+        print(("\n" if _PROGRESS.open else "") + "skidsteer: terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except UsageError as exc:
         print(_one_line(f"skidsteer: error: {exc}"), file=sys.stderr)
         return 2
@@ -47,6 +65,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
         print(_one_line(f"skidsteer: error: {exc.strerror or exc}{where}"), file=sys.stderr)
         return 2
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

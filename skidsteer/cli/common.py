@@ -269,8 +269,8 @@ class _PROGRESS:
 def _progress(done: int, total: int) -> None:
     from skidsteer.studies.evaluation import print_progress
 
+    _PROGRESS.open = done < total  # first: a signal may arrive as soon as the line is out
     print_progress(done, total)
-    _PROGRESS.open = done < total
 
 
 MAX_PAYLOADS = 1000  # a sweep of 1000 payloads is some 10 minutes on two cores

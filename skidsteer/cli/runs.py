@@ -37,8 +37,8 @@ LONG_RUN_STEPS = 1e5  # a run longer than this (about 2 s of wall time) shows it
 
 
 def _run_progress(fraction: float) -> None:
+    _PROGRESS.open = True  # first: a signal may arrive as soon as the figure is out
     print(f"\r  {100 * fraction:3.0f} %", end="", file=sys.stderr, flush=True)
-    _PROGRESS.open = True
 
 
 def cmd_run(args: argparse.Namespace) -> int:

@@ -10,8 +10,10 @@ A recording holds three protobuf channels, a ``scenario`` metadata record and at
 log_time = publish_time = simulation time in integer nanoseconds, ``round(t_s * 1e9)``; the
 ``sequence`` field is the row index within the channel. Files are deterministic (no wall-clock
 time or random value is written; the header's library string is fixed), so the same inputs give
-the same bytes. Writing is crash-safe: ``NAME.partial`` is written, finished, fsynced and then
-renamed over ``NAME``; on any error the partial file is removed and nothing else is touched.
+the same bytes. Writing is crash-safe: a partial file of this writer's own beside ``NAME``
+(:func:`skidsteer.records.atomic.partial_name`) is written, finished, fsynced and then renamed
+over ``NAME``; on any error it is removed and nothing else is touched, and two writers to one
+``NAME`` leave the complete file of the one that finished last.
 The file is framed here in bulk (``_write_mcap``: Message records built with numpy, chunks
 joined from whole runs of records, the few other records through ``mcap.records``) in exactly
 the bytes ``mcap.writer.Writer`` produces with its defaults when the messages are added one by
@@ -92,6 +94,7 @@ from mcap_protobuf.decoder import DecoderFactory
 from mcap_protobuf.schema import build_file_descriptor_set
 
 from skidsteer import signals
+from skidsteer.records.atomic import partial_name
 from skidsteer.signals import FieldKind
 
 __all__ = [
@@ -820,7 +823,6 @@ def write_recording(
     Raises ValueError naming the offending field; on any error no file is left behind.
     """
     final = Path(path)
-    partial = final.with_name(final.name + ".partial")
 
     # Validate and encode everything before touching the file system.
     boom_cols = _validate_columns("boom", _BOOM_SPEC, boom)
@@ -868,6 +870,7 @@ def write_recording(
     row_all = np.concatenate([np.arange(len(s[3]), dtype=np.int64) for s in streams])
     order = np.lexsort((row_all, ch_all, t_all))
 
+    partial = partial_name(final, keep_suffix=False)
     try:
         with open(partial, "wb") as fh:
             _write_mcap(fh, streams, meta, atts, t_all, ch_all, order, chunk_size)
