@@ -14,6 +14,7 @@ import argparse
 import signal
 import sys
 import threading
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -41,11 +42,20 @@ def _terminate(signum: int, frame: Any) -> None:
     raise Terminated
 
 
+def _one_line_warning(
+    message: Warning | str, category: type[Warning], *args: Any, **kwargs: Any
+) -> None:
+    """A Python warning (ours, scipy's, numpy's) as one line, without the source line."""
+    print(_one_line(f"skidsteer: warning: {message}"), file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     # SIGTERM as Ctrl-C (signals can only be set from the main thread)
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
+    shown = warnings.showwarning
+    warnings.showwarning = _one_line_warning
     try:
         args = parser.parse_args(argv)
         return int(args.func(args) or 0)
@@ -66,6 +76,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(_one_line(f"skidsteer: error: {exc.strerror or exc}{where}"), file=sys.stderr)
         return 2
     finally:
+        warnings.showwarning = shown
         if main_thread:
             signal.signal(signal.SIGTERM, previous)
 

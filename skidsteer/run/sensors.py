@@ -21,13 +21,28 @@ class SensorParams(Parameters):
         "Pa",
         "0 = ideal; realistic 0.5 bar (0.1 % of a 400 bar transducer, 1 sigma plus ripple)",
         ge=0.0,
+        le=100e5,  # beyond it the transducer's 400 bar range holds noise only
     )
     displacement_noise_m3: float = param(
-        0.0, "m^3/rev", "0 = ideal; realistic 0.2 cm^3/rev (0.7 % of V_max swash sensor)", ge=0.0
+        0.0,
+        "m^3/rev",
+        "0 = ideal; realistic 0.2 cm^3/rev (0.7 % of V_max swash sensor)",
+        ge=0.0,
+        le=28e-6,  # the pump's whole displacement range: beyond it no reading is left
     )
-    position_noise_m: float = param(0.0, "m", "0 = ideal; realistic 0.5 mm", ge=0.0)
+    position_noise_m: float = param(
+        0.0,
+        "m",
+        "0 = ideal; realistic 0.5 mm",
+        ge=0.0,
+        le=0.63,  # the cylinder's stroke
+    )
     pressure_quantum_pa: float = param(
-        0.0, "Pa", "0 = none; a 12-bit ADC on 400 bar gives 0.1 bar", ge=0.0
+        0.0,
+        "Pa",
+        "0 = none; a 12-bit ADC on 400 bar gives 0.1 bar",
+        ge=0.0,
+        le=100e5,  # a 2-bit ADC on 400 bar
     )
     command_noise: float = param(
         0.0,

@@ -59,6 +59,7 @@ from skidsteer.run.control import (
 )
 from skidsteer.run.control_sample import ControlSample
 from skidsteer.run.energy import energy_balance
+from skidsteer.run.guard import PhysicsGuard, check_finite
 from skidsteer.run.params import RunParams
 from skidsteer.run.scenarios import Scenario, resolve, with_payload
 from skidsteer.run.sensors import SensorArray
@@ -427,11 +428,14 @@ def simulate_machines(
     report_every = max(1, samples(1.0, dt) // ctl_every) * ctl_every  # a control sample
 
     installed: list[HydraulicActuator] = []
+    guard = PhysicsGuard(sc0.name, dt)
     wall0 = time.perf_counter()
     try:
+        guard.start()
         for act in actuators:
             installed.append(act.install())
         mujoco.mj_forward(m, d)  # the callbacks' first evaluation, as Plant.install
+        guard.check(0.0)
         # (N, T, columns): machines lead, as boom_signals takes them; each logs its block.
         logged = np.empty((N, n_steps, N_STATES + len(probes[0])))
         for act, pr, block in zip(actuators, probes, logged):
@@ -462,11 +466,13 @@ def simulate_machines(
             t_step = time.perf_counter()
             mujoco.mj_step(m, d, nstep=nxt - k)
             stepping += time.perf_counter() - t_step
+            guard.check(nxt * dt)
             at_stop = at_stop or d.nefc > 0
         rows = [act.stop_log() for act in actuators]
     finally:
         for act in installed:
             act.uninstall()
+        guard.stop()
     wall = time.perf_counter() - wall0
     # V_d as issued at each step: the sample's command, held until the next
     o_cmd = np.repeat(issued.T, ctl_every, axis=1)[:, :n_steps]
@@ -539,6 +545,7 @@ def simulate_machines(
             wall / N,
             observer=o,
         )
+        check_finite(f"{scs[i].name} at {payloads[i]:g} kg", {"boom": out, "observer": o})
         run.extra["controller"] = controller.name
         run.extra["energy_j"] = energy
         run.extra["stepping_s"] = stepping / N  # this run's share, as wall_s

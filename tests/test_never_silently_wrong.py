@@ -1,0 +1,98 @@
+"""A run whose physics fails, or whose numbers are not finite, is refused in one line: exit 2,
+nothing written, no MUJOCO_LOG.TXT in the user's directory, no traceback."""
+
+from __future__ import annotations
+
+import gc
+import subprocess
+import sys
+
+import mujoco
+import numpy as np
+import pytest
+
+from skidsteer.run.guard import PhysicsGuard, RunError, check_finite
+
+FAILING = [
+    # (the --set arguments, what the one line names)
+    (["hydraulics.pocv.spring_span_pa=1e-300"], "MuJoCo: Nan, Inf or huge value in QACC"),
+    (["hydraulics.pocv.stop_span_pa=1e100"], "MuJoCo: Nan, Inf or huge value in QACC"),
+    (["hydraulics.pump.displacement_max_m3=1e-300"], "observer signal dp_hat_pa is nan"),
+    (["simulation.timestep_s=5e-3"], "the circuit callback raised ZeroDivisionError"),
+    (["hydraulics.relief.conductance_m3_s_pa=1e300"], "the circuit callback raised"),
+    (["hydraulics.pocv.laminar_pa=1e-300"], "the circuit callback raised"),
+]
+
+
+@pytest.mark.parametrize("sets, named", FAILING, ids=[s[0] for s, _ in FAILING])
+def test_a_failing_run_is_refused_in_one_line(tmp_path, sets, named):
+    cmd = [sys.executable, "-m", "skidsteer.cli", "run", "lower-fast", "--out", "x.mcap"]
+    for s in sets:
+        cmd += ["--set", s]
+    res = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 2, res.stderr[-2000:]
+    errors = [line for line in res.stderr.splitlines() if line.startswith("skidsteer: error:")]
+    assert len(errors) == 1 and named in errors[0], res.stderr[-2000:]
+    assert "Traceback" not in res.stderr and "Exception ignored" not in res.stderr
+    assert list(tmp_path.iterdir()) == []  # no recording, no partial, no MUJOCO_LOG.TXT
+
+
+def test_noise_beyond_the_sensor_is_refused_before_the_run(tmp_path):
+    res = subprocess.run(
+        [sys.executable, "-m", "skidsteer.cli", "run", "lower-fast", "--sensors", "realistic"]
+        + ["--set", "sensors.displacement_noise_m3=1e300", "--out", "x.mcap"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert res.returncode == 2
+    assert res.stderr.strip().splitlines() == [
+        "skidsteer: error: --set 'sensors.displacement_noise_m3=1e300': "
+        "SensorParams.displacement_noise_m3=1e+300 is outside the allowed range "
+        "[0, 2.8e-05] [m^3/rev]"
+    ]
+
+
+def test_check_finite_names_the_first_bad_signal_and_its_time():
+    t = np.arange(5) * 0.1
+    boom = {"t_s": t, "dp_pa": np.array([1.0, 2.0, 3.0, 4.0, 5.0])}
+    obs = {"t_s": t[:3], "alarm": np.array([True, False, True]), "x": np.array([0.0, np.inf, 1])}
+    check_finite("run", {"boom": boom})  # finite: no error
+    with pytest.raises(RunError, match=r"run: observer signal x is inf at t = 0.1 s \(1 of 3"):
+        check_finite("run", {"boom": boom, "observer": obs})
+    boom["dp_pa"][3:] = np.nan
+    with pytest.raises(RunError, match=r"boom signal dp_pa is nan at t = 0.3 s \(2 of 5"):
+        check_finite("run", {"boom": boom, "observer": obs})
+
+
+class _RaisesWhenCollected:
+    def __del__(self) -> None:
+        raise ZeroDivisionError("in a callback")
+
+
+def test_the_guard_catches_an_exception_python_could_only_print():
+    before = sys.unraisablehook
+    with PhysicsGuard("hold", 1e-3) as guard:
+        guard.check(0.0)  # nothing yet
+        _RaisesWhenCollected()
+        gc.collect()
+        with pytest.raises(RunError, match=r"hold: .* by t = 0.5 s .*ZeroDivisionError: in a"):
+            guard.check(0.5)
+    assert sys.unraisablehook is before
+
+
+def test_the_guard_takes_mujocos_warnings_and_no_log_file_is_written(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    m = mujoco.MjModel.from_xml_string(
+        '<mujoco><worldbody><body><joint/><geom size="1"/></body></worldbody></mujoco>'
+    )
+    d = mujoco.MjData(m)
+    d.qvel[0] = np.nan
+    previous = mujoco.get_mju_user_warning()
+    with PhysicsGuard("toy", 2e-3) as guard:
+        mujoco.mj_step(m, d)
+        with pytest.raises(RunError, match=r"MuJoCo: Nan, Inf or huge value in QVEL"):
+            guard.check(d.time)
+    assert mujoco.get_mju_user_warning() is previous
+    assert list(tmp_path.iterdir()) == []
