@@ -96,3 +96,56 @@ def test_the_guard_takes_mujocos_warnings_and_no_log_file_is_written(tmp_path, m
             guard.check(d.time)
     assert mujoco.get_mju_user_warning() is previous
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_budget_refuses_by_each_limit_and_names_the_figures():
+    from skidsteer.run import budget as b
+    from skidsteer.run.budget import BudgetError, check_budget
+
+    check_budget("ok", 3000, runs=841, at_once=841)  # the default sweep of every kilogram
+    with pytest.raises(BudgetError, match=r"2e\+09 steps a run \(limit 1e\+07\)"):
+        check_budget("x", 2e9)
+    steps = b.MAX_MEMORY_BYTES / b.STEP_MEMORY_BYTES / 10 * 1.01  # ten runs just past memory
+    with pytest.raises(BudgetError, match=r"GB of memory for 10 runs at once"):
+        check_budget("x", steps, runs=10, at_once=10)
+    check_budget("x", steps, runs=10, at_once=9)  # nine at once fit
+    disk = b.MAX_RECORDING_BYTES / b.RECORDING_BYTES_PER_STEP * 1.01
+    with pytest.raises(BudgetError, match="GB of recording"):
+        check_budget("x", disk, recorded=1)
+    with pytest.raises(BudgetError) as unrecorded:  # too long a run, but nothing is written
+        check_budget("x", disk, recorded=0)
+    assert "recording" not in str(unrecorded.value)
+    runs = int(b.MAX_TOTAL_STEPS / 3000) + 1
+    with pytest.raises(BudgetError, match=rf"{runs} runs, .* steps in all"):
+        check_budget("x", 3000, runs=runs)
+    check_budget("x", 2e9, runs=10**9, at_once=10**9, recorded=10**9, allow_large=True)
+
+
+@pytest.mark.parametrize(
+    "args, named",
+    [
+        (["map", "lower-fast", "--speed", "0.01:1:0.0001", "--payload-kg", "0:840:1"], "h "),
+        (["map", "lower-fast", "--vary", "hydraulics.pump.tau_s=0.001:1:0.001"], "1000 panels"),
+        (
+            [
+                "sweep",
+                "lower-fast",
+                "--payload-kg",
+                "0:840:1",
+                "--set",
+                "simulation.timestep_s=1e-4",
+            ],
+            "GB of memory for 841 runs",
+        ),
+        (["tradeoff", "--seeds", "1,1,2"], "each seed at most once"),
+    ],
+)
+def test_work_beyond_the_budget_is_refused_before_it_starts(tmp_path, args, named):
+    res = subprocess.run(
+        [sys.executable, "-m", "skidsteer.cli", *args, "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert res.returncode == 2 and named in res.stderr, res.stderr[-2000:]
+    assert len(res.stderr.strip().splitlines()) == 1 and list(tmp_path.iterdir()) == []

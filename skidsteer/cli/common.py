@@ -15,6 +15,13 @@ from typing import Any, NoReturn
 
 import numpy as np
 
+from skidsteer.run.budget import (  # noqa: F401 (the limits, for the commands' help)
+    MAX_RECORDING_BYTES,
+    MAX_RUN_STEPS,
+    BudgetError,
+    check_budget,
+)
+
 
 class UsageError(Exception):
     """A bad argument: reported in one line, exit status 2."""
@@ -232,32 +239,35 @@ def _plant_overrides(items: Sequence[str] | None) -> dict[str, float]:
     return plant_overrides
 
 
-MAX_RUN_STEPS = 10_000_000  # some 2 minutes of stepping and 1.7 GB of recording
-
-
-MAX_RECORDING_BYTES = 2e9
-
-
-RECORDING_BYTES_PER_STEP = 170.0  # measured: lower-fast, 3 s at 1 ms, 499 kB
-
-
-def _check_run_size(sc, overrides: dict[str, float], allow_large: bool) -> None:
-    """Refuse, before it starts, a run that would take hours or fill a disk (a mistyped
-    timestep), naming its size and the flag that runs it anyway."""
+def _check_run_size(
+    sc,
+    overrides: dict[str, float],
+    allow_large: bool,
+    runs: int = 1,
+    at_once: int = 1,
+    recorded: int = 1,
+) -> None:
+    """Refuse, before it starts, a command whose runs would take hours or fill the memory or
+    a disk (a mistyped timestep or grid): :func:`skidsteer.run.budget.check_budget` for
+    ``runs`` runs of ``sc``, ``at_once`` of them in memory together, ``recorded`` written."""
     from skidsteer.run.simulation import run_params
 
     try:
         rp, _ = run_params(sc, overrides)
     except (ValueError, KeyError) as exc:
         raise UsageError(str(exc.args[0] if isinstance(exc, KeyError) else exc)) from None
-    steps = sc.duration_s / rp.simulation.timestep_s
-    size = steps * RECORDING_BYTES_PER_STEP
-    if not allow_large and (steps > MAX_RUN_STEPS or size > MAX_RECORDING_BYTES):
-        raise UsageError(
-            f"{sc.name}: {sc.duration_s:g} s at timestep {rp.simulation.timestep_s:g} s is "
-            f"{steps:.3g} steps and about {size / 1e9:.2g} GB of recording (limits "
-            f"{MAX_RUN_STEPS:.0e} steps, {MAX_RECORDING_BYTES / 1e9:g} GB); --allow-large runs it"
+    dt = rp.simulation.timestep_s
+    try:
+        check_budget(
+            f"{sc.name}: {sc.duration_s:g} s at timestep {dt:g} s",
+            sc.duration_s / dt,
+            runs=runs,
+            at_once=at_once,
+            recorded=recorded,
+            allow_large=allow_large,
         )
+    except BudgetError as exc:
+        raise UsageError(str(exc)) from None
 
 
 class _PROGRESS:

@@ -12,6 +12,7 @@ from skidsteer.cli.common import (
     CTL,
     UsageError,
     _check_output,
+    _check_run_size,
     _controller_arg,
     _json_text,
     _naming,
@@ -42,7 +43,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if ramp is not None:
         raise UsageError("sweep takes no scenario.ramp_s; write a TOML scenario instead")
     plant_overrides = _plant_overrides(args.plant_set)
-    _scenario(args.scenario)
+    sc = _scenario(args.scenario)
+    n = len(args.payload_kg)
+    _check_run_size(sc, overrides, args.allow_large, n * len(presets), n, recorded=0)
     out = Path(args.out) if args.out else Path("recordings") / f"sweep_{Path(args.scenario).stem}"
     if not args.out:
         out.parent.mkdir(parents=True, exist_ok=True)  # the default place, as `run` makes it
@@ -109,6 +112,8 @@ def cmd_tradeoff(args: argparse.Namespace) -> int:
     seeds = [int(v) for v in args.seeds]
     if any(v != w for v, w in zip(seeds, args.seeds)):
         raise UsageError(f"--seeds {args.seeds}: whole numbers")
+    if len(set(seeds)) != len(seeds):  # a repeated seed repeats a run and inflates the counts
+        raise UsageError(f"--seeds {','.join(map(str, seeds))}: each seed at most once")
     out = Path(args.out)
     if args.out == DEFAULT_TRADEOFF_OUT:
         out.parent.mkdir(parents=True, exist_ok=True)  # the default place, as `run` makes it
@@ -142,9 +147,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
     overrides, ramp = parse_overrides(args.set or [])
 
     sc = _scenario(args.scenario, ramp)
+    from skidsteer.studies.evaluation import compare_controllers, robustness_cases
+
+    runs = len(args.payload_kg) * len(CTL) * (len(robustness_cases()) if args.robustness else 1)
+    _check_run_size(sc, overrides, args.allow_large, runs, runs, recorded=0)
     if args.plot is not None:
         _check_output(Path(args.plot), "--plot", ".png")
-    from skidsteer.studies.evaluation import compare_controllers
 
     rows, nominal_runs = compare_controllers(
         sc, args.payload_kg, overrides, robustness=args.robustness, progress=_progress
@@ -217,6 +225,15 @@ def cmd_map(args: argparse.Namespace) -> int:
         )
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    panels = sum(len(values) for _, values in spec.vary) or 1
+    if panels > dm.MAX_PANELS:
+        raise UsageError(
+            f"--vary: {panels} panels; at most {dm.MAX_PANELS} (a figure of more is unreadable: "
+            "split the values over several maps, each its own table)"
+        )
+    per_speed = len(spec.payloads_kg)  # one batch: a speed's payloads
+    cells = per_speed * len(spec.speeds) * panels * len(spec.controllers)
+    _check_run_size(sc, overrides, args.allow_large, cells, per_speed, recorded=0)
     out = Path(args.out) if args.out else Path("recordings") / f"map_{Path(args.scenario).stem}"
     if not args.out:
         out.parent.mkdir(parents=True, exist_ok=True)  # the default place, as `run` makes it
@@ -306,6 +323,11 @@ def _add_map_parser(sub: Any) -> None:
         "(default: recordings/map_SCENARIO)",
     )
     s.add_argument("--json", action="store_true", help="print the boundary as JSON")
+    s.add_argument(
+        "--allow-large",
+        action="store_true",
+        help="run beyond the work and memory limits (skidsteer/run/budget.py)",
+    )
     s.set_defaults(func=cmd_map)
 
 
@@ -349,6 +371,11 @@ def add_parsers(sub: Any) -> None:
         "only (the observer and controller keep the nominal model); worst case last",
     )
     s.add_argument("--json", action="store_true")
+    s.add_argument(
+        "--allow-large",
+        action="store_true",
+        help="run beyond the work and memory limits (skidsteer/run/budget.py)",
+    )
     s.set_defaults(func=cmd_compare)
     s = sub.add_parser(
         "tradeoff",
@@ -391,6 +418,11 @@ def add_parsers(sub: Any) -> None:
         default=None,
         help="sensor presets to sweep, a comma list of ideal, realistic (each gets its rows; "
         "default: the scenario's sensors)",
+    )
+    s.add_argument(
+        "--allow-large",
+        action="store_true",
+        help="run beyond the work and memory limits (skidsteer/run/budget.py)",
     )
     s.set_defaults(func=cmd_sweep)
     _add_map_parser(sub)

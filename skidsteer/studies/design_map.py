@@ -210,6 +210,11 @@ def scaled_scenario(sc: Scenario, speed: float) -> Scenario:
     )
 
 
+#: The most panels (values of the varied parameters) a map draws: one heat map each per
+#: controller, 2.6 inches wide; beyond some forty the figure is no longer readable.
+MAX_PANELS = 40
+
+
 def parse_grid(text: str, flag: str) -> list[float]:
     """``START:STOP:STEP`` (STOP included) or ``V1,V2,...`` or ``V``; values rounded to 12
     significant digits (``0.2:1:0.1`` gives 0.3, not 0.30000000000000004)."""
@@ -592,6 +597,18 @@ def plot_map(
     pays = sorted(spec.payloads_kg)
     speeds = sorted(spec.speeds)
     by_cell = {(_key(r)): r for r in result.rows}
+    bounds_of: dict[tuple[str, str], list[tuple[float, float]]] = {}  # one pass: linear in panels
+    for r in bounds:
+        if r["oscillating_cells"] > 0 and math.isfinite(r["boundary_kg"]):
+            bounds_of.setdefault((r["controller"], r["panel"]), []).append(
+                (r["boundary_kg"], r["speed"])
+            )
+    bounds_of: dict[tuple[str, str], list[tuple[float, float]]] = {}  # one pass: linear in panels
+    for r in bounds:
+        if r["oscillating_cells"] > 0 and math.isfinite(r["boundary_kg"]):
+            bounds_of.setdefault((r["controller"], r["panel"]), []).append(
+                (r["boundary_kg"], r["speed"])
+            )
     vmax = max([r["quadrant_switches"] for r in result.rows] + [MIN_SWITCHES])
     mesh = None
     for row_i, (_, panels) in enumerate(groups):
@@ -614,14 +631,7 @@ def plot_map(
                 osc = (z >= MIN_SWITCHES).astype(float)
                 if len(pays) > 1 and len(speeds) > 1 and 0 < osc.sum() < osc.size:
                     ax.contour(pays, speeds, osc, levels=[0.5], colors="k", linewidths=1.2)
-                b = [
-                    (r["boundary_kg"], r["speed"])
-                    for r in bounds
-                    if r["controller"] == c
-                    and r["panel"] == panel.label
-                    and r["oscillating_cells"] > 0
-                    and math.isfinite(r["boundary_kg"])
-                ]
+                b = bounds_of.get((c, panel.label), [])
                 if b:
                     bx, by = zip(*sorted(b, key=lambda t: t[1]))
                     ax.plot(bx, by, "o-", color="tab:blue", ms=3.5, lw=0.8)

@@ -295,7 +295,7 @@ def compare_controllers(
 
 
 def robustness_cases(h: HydraulicParams | None = None) -> list[tuple[str, dict[str, float]]]:
-    """Issue 8's sweep around ``h`` (default: the defaults): bulk modulus +-20 %, seal friction
+    """The robustness sweep around ``h`` (default: the defaults): bulk modulus +-20 %, seal friction
     +-30 %, as changes of the machine only (the observer and controller keep ``h``)."""
     if h is None:
         h = HydraulicParams()
