@@ -9,8 +9,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import tomllib
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 Kind = str  # "float", "int" (a whole number) or "bool" (a switch)
@@ -168,3 +171,32 @@ def replace_dotted(params: Parameters, path: list[str], value: float, full_name:
     if len(path) != 1:
         raise KeyError(f"unknown parameter {full_name!r}")
     return dataclasses.replace(params, **{head: coerce(names[head].metadata, value, full_name)})
+
+
+#: A parameter file (a scenario, a log map, an identified model) is a few kB; a larger one is
+#: not one.
+MAX_TOML_BYTES = 1_000_000
+
+
+class ParameterFileError(ValueError):
+    """A parameter file that cannot be one: not a regular file, too large, nested too deeply."""
+
+
+def read_toml(path: str | os.PathLike[str], what: str) -> dict[str, Any]:
+    """The tables of the TOML file at ``path`` (``what`` names it in errors). Refused with a
+    :class:`ParameterFileError` before reading: a FIFO or a device (reading would block), a
+    directory, a file over :data:`MAX_TOML_BYTES`; after: nesting too deep for the parser.
+    OSError, UnicodeDecodeError and ``tomllib.TOMLDecodeError`` pass to the caller."""
+    p = Path(path)
+    if p.exists() and not p.is_file():
+        raise ParameterFileError(f"{what} {str(p)!r} is not a regular file")
+    if p.exists() and p.stat().st_size > MAX_TOML_BYTES:
+        raise ParameterFileError(
+            f"{what} {str(p)!r} is {p.stat().st_size} bytes; a parameter file is at most "
+            f"{MAX_TOML_BYTES} bytes"
+        )
+    text = p.read_text(encoding="utf-8")
+    try:
+        return tomllib.loads(text)
+    except RecursionError:
+        raise ParameterFileError(f"{what} {str(p)!r} is nested too deeply") from None

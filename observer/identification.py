@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 
 from hydraulics.circuit import HydraulicParams
-from hydraulics.parameters import Parameters, param, whole
+from hydraulics.parameters import ParameterFileError, Parameters, param, read_toml, whole
 from observer.linear_model import LinearModel
 
 #: The fitted parameters, in the order of the parameter vector (all fitted as logarithms).
@@ -690,7 +690,9 @@ def read_model(path: str | Path) -> IdentifiedModel:
     """A MODEL.toml written by :meth:`IdentifiedModel.to_toml`; IdentificationError naming
     the file and what is wrong (one line)."""
     try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        data = read_toml(path, "model")
+    except ParameterFileError as exc:
+        raise IdentificationError(str(exc)) from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise IdentificationError(
             f"model {str(path)!r} is not a readable TOML file ({exc})"

@@ -149,3 +149,78 @@ def test_work_beyond_the_budget_is_refused_before_it_starts(tmp_path, args, name
     )
     assert res.returncode == 2 and named in res.stderr, res.stderr[-2000:]
     assert len(res.stderr.strip().splitlines()) == 1 and list(tmp_path.iterdir()) == []
+
+
+def test_parameter_files_that_cannot_be_one_are_refused(tmp_path):
+    """A FIFO (reading it would block), a directory, a huge file and a deeply nested one."""
+    import os
+
+    from hydraulics.parameters import MAX_TOML_BYTES, ParameterFileError, read_toml
+
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)
+    (tmp_path / "dir.toml").mkdir()
+    (tmp_path / "big.toml").write_text("# " + "x" * MAX_TOML_BYTES + "\n")
+    (tmp_path / "deep.toml").write_text("a = " + "[" * 100_000 + "]" * 100_000 + "\n")
+    (tmp_path / "ok.toml").write_text("a = [[1]]\n")
+    for name, named in [
+        ("fifo.toml", "not a regular file"),
+        ("dir.toml", "not a regular file"),
+        ("big.toml", f"at most {MAX_TOML_BYTES} bytes"),
+        ("deep.toml", "nested too deeply"),
+    ]:
+        with pytest.raises(ParameterFileError, match=named):
+            read_toml(tmp_path / name, "scenario file")
+    assert read_toml(tmp_path / "ok.toml", "scenario file") == {"a": [[1]]}
+    for args in (["run", str(fifo)], ["run", str(tmp_path / "deep.toml")]):
+        res = subprocess.run(
+            [sys.executable, "-m", "skidsteer.cli", *args],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            cwd=tmp_path,
+        )
+        assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
+
+
+@pytest.mark.parametrize("reader", ["scenario", "map", "model"])
+def test_toml_readers_fuzzed_with_nesting_and_size_extremes(tmp_path, reader):
+    """Every reader, on nesting from 1 to 50,000 levels (arrays or inline tables), keys of up to
+    a megabyte and garbage: a value or its own one-line error, never a RecursionError."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from hydraulics.parameters import ParameterFileError
+    from observer.identification import IdentificationError, read_model
+    from skidsteer.records.logs import LogError, read_map
+    from skidsteer.run.scenarios import load_toml
+
+    read, errors = {
+        "scenario": (load_toml, (ValueError,)),
+        "map": (read_map, (LogError,)),
+        "model": (read_model, (IdentificationError,)),
+    }[reader]
+    path = tmp_path / "f.toml"
+
+    def nested(depth: int, kind: str) -> str:
+        if kind == "array":
+            return "[" * depth + "1" + "]" * depth
+        return "{a = " * depth + "1" + "}" * depth
+
+    @settings(max_examples=25, deadline=None)
+    @given(
+        depth=st.sampled_from([1, 10, 100, 1000, 5000, 50_000]),
+        kind=st.sampled_from(["array", "table"]),
+        key_len=st.sampled_from([1, 1000, 999_990]),
+        junk=st.text(max_size=50),
+    )
+    def one(depth, kind, key_len, junk):
+        path.write_text(f"{'k' * key_len} = {nested(depth, kind)}\n{junk}\n")
+        try:
+            read(path)
+        except errors as exc:
+            assert "\n" not in str(exc) and not isinstance(exc, RecursionError)
+        except ParameterFileError:
+            pass
+
+    one()

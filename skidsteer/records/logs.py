@@ -49,6 +49,7 @@ from typing import Any
 
 import numpy as np
 
+from hydraulics.parameters import ParameterFileError, read_toml
 from skidsteer import signals
 
 PSI_PA = 6894.757293168  # NIST: 1 psi = 6.894757293168e3 Pa
@@ -119,8 +120,10 @@ def read_map(path: str | Path) -> LogMap:
     """Parse and check a map file (one-line LogError naming what is wrong)."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
-        data = tomllib.loads(text)
+        data = read_toml(p, "map")
+        text = p.read_text(encoding="utf-8")  # kept with the recording
+    except ParameterFileError as exc:
+        raise LogError(str(exc)) from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise LogError(f"map {str(p)!r} is not a readable TOML file ({exc})") from None
     log = data.get("log", {})

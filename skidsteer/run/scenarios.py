@@ -27,6 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from hydraulics.parameters import ParameterFileError, read_toml
 from skidsteer.machine.multibody import validate_payload_kg
 from skidsteer.run.operator import JoystickProfile
 
@@ -229,7 +230,9 @@ def load_toml(path: str | Path) -> Scenario:
     """Read a scenario file; any problem raises ValueError naming the file and the key."""
     path = Path(path)
     try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+        raw = read_toml(path, "scenario file")
+    except ParameterFileError:
+        raise
     except FileNotFoundError:
         raise ValueError(f"scenario file {str(path)!r} does not exist") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
