@@ -224,3 +224,49 @@ def test_toml_readers_fuzzed_with_nesting_and_size_extremes(tmp_path, reader):
             pass
 
     one()
+
+
+def test_a_log_with_a_column_twice_is_refused(tmp_path):
+    from skidsteer.records.logs import LogError, read_table
+
+    log = tmp_path / "log.csv"
+    log.write_text("t_s,PA_psi,PA_psi\n0.0,100,0\n0.005,101,0\n")
+    with pytest.raises(LogError, match=r"column\(s\) \['PA_psi'\] appear more than once"):
+        read_table(log, None)  # a CSV needs no map to be read
+
+
+def test_a_hand_edited_map_table_is_refused(tmp_path):
+    from skidsteer.studies import design_map as dm
+
+    row = dict.fromkeys(dm.COLUMNS, 0.0)
+    row.update(inputs="x", scenario="lower-fast", controller="baseline", panel="nominal")
+    row.update(vary_name="", speed=1.0, payload_kg=0.0, quadrant_switches=12, oscillating=1)
+    table = tmp_path / "map.csv"
+    dm._write_table([row], table)
+    assert dm.read_table(table)[0][0]["oscillating"] == 1
+    for edit, named in [
+        ({"oscillating": 7}, "oscillating=7 does not follow from quadrant_switches=12"),
+        ({"quadrant_switches": 1}, "oscillating=1 does not follow from quadrant_switches=1"),
+        ({"quadrant_switches": -3, "oscillating": 0}, "quadrant_switches=-3 is negative"),
+        ({"controller": "pid"}, "controller='pid' is neither"),
+        ({"speed": 3.0}, "speed=3 or payload_kg=0 is out of range"),
+    ]:
+        dm._write_table([{**row, **edit}], table)
+        with pytest.raises(dm.MapTableError, match=named):
+            dm.read_table(table)
+
+
+def test_run_view_without_a_display_is_refused_before_the_run(tmp_path):
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    res = subprocess.run(
+        [sys.executable, "-m", "skidsteer.cli", "run", "hold", "--view", "--out", "v.mcap"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert res.returncode == 2 and "--view: no display" in res.stderr
+    assert list(tmp_path.iterdir()) == []  # refused before the run: nothing recorded

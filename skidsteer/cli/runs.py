@@ -58,6 +58,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         out = Path(args.out)
     _check_output(out, "--out", ".mcap")
+    if args.view:  # before the run, not after it
+        from skidsteer.views.viewer import display_available
+
+        if not display_available():
+            raise UsageError(
+                "--view: no display (DISPLAY/WAYLAND_DISPLAY unset); run without --view and "
+                "save an .rrd (skidsteer view RUN.mcap --save RUN.rrd)"
+            )
     steps = sc.duration_s / run_params(sc, overrides)[0].simulation.timestep_s
     try:
         run = simulate(

@@ -265,6 +265,9 @@ def read_table(path: str | Path, log_map: LogMap) -> dict[str, np.ndarray]:
     if len(rows) < 3:
         raise LogError(f"log {str(p)!r} needs a header line and at least two rows")
     header = [h.strip() for h in rows[0]]
+    twice = sorted({h for h in header if header.count(h) > 1})
+    if twice:  # the second would replace the first's data silently
+        raise LogError(f"log {str(p)!r}: column(s) {twice} appear more than once in the header")
     data = np.empty((len(rows) - 1, len(header)))
     for i, (r, line) in enumerate(zip(rows[1:], lines[1:])):
         if len(r) != len(header):

@@ -348,6 +348,25 @@ _INT_COLUMNS = ("quadrant_switches", "oscillating")
 _TEXT_COLUMNS = ("inputs", "scenario", "controller", "panel", "vary_name")
 
 
+def _check_row(row: Mapping[str, Any], path: Path, n: int) -> None:
+    """A row whose figures contradict each other was edited by hand (or damaged): refused."""
+    switches = row["quadrant_switches"]
+    bad = None
+    if switches < 0:
+        bad = f"quadrant_switches={switches} is negative"
+    elif row["oscillating"] != int(switches >= MIN_SWITCHES):
+        bad = (
+            f"oscillating={row['oscillating']} does not follow from "
+            f"quadrant_switches={switches} ({MIN_SWITCHES} or more oscillate)"
+        )
+    elif row["controller"] not in ("baseline", "predictive"):
+        bad = f"controller={row['controller']!r} is neither baseline nor predictive"
+    elif not (SPEED_MIN <= row["speed"] <= 1.0 and 0.0 <= row["payload_kg"] <= 1680.0):
+        bad = f"speed={row['speed']:g} or payload_kg={row['payload_kg']:g} is out of range"
+    if bad:
+        raise MapTableError(f"{str(path)!r} line {n}: {bad}; delete the file")
+
+
 def read_table(path: str | os.PathLike[str]) -> tuple[list[dict[str, Any]], bool]:
     """The rows of a map table, and whether its last line was cut short (a killed map's last
     write; that fragment is dropped). A missing file is an empty table."""
@@ -377,6 +396,7 @@ def read_table(path: str | os.PathLike[str]) -> tuple[list[dict[str, Any]], bool
                 row[c] = f if c in _TEXT_COLUMNS else int(f) if c in _INT_COLUMNS else float(f)
         except ValueError:
             raise MapTableError(f"{str(path)!r} line {n} is damaged; delete the file") from None
+        _check_row(row, path, n)
         rows.append(row)
     return rows, cut
 
