@@ -19,13 +19,7 @@ the rooms from the bottom: :mod:`skidsteer.signals` (the signal table), :mod:`.m
 from __future__ import annotations
 
 import importlib
-from importlib.metadata import PackageNotFoundError, version
 from typing import Any
-
-try:
-    __version__ = version("skidsteer-dc")
-except PackageNotFoundError:  # run from a source tree that was not installed
-    __version__ = "0+unknown"
 
 #: Each public name and the module that holds it.
 _FACE = {
@@ -55,7 +49,19 @@ _RENAMED = {"scenario_names": "names", "load_scenario": "resolve"}
 __all__ = sorted([*_FACE, "__version__"])
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("skidsteer-dc")
+    except PackageNotFoundError:  # run from a source tree that was not installed
+        return "0+unknown"
+
+
 def __getattr__(name: str) -> Any:
+    if name == "__version__":  # read on first use: importlib.metadata costs 0.1 s
+        globals()["__version__"] = value = _version()
+        return value
     module = _FACE.get(name)
     if module is None:
         raise AttributeError(f"module 'skidsteer' has no attribute {name!r}")
@@ -65,4 +71,4 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_FACE))
+    return sorted(set(globals()) | set(_FACE) | {"__version__"})

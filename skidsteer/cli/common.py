@@ -9,11 +9,10 @@ import json
 import math
 import os
 import re
+import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
-
-import numpy as np
 
 from skidsteer.run.budget import (  # noqa: F401 (the limits, for the commands' help)
     MAX_RECORDING_BYTES,
@@ -302,6 +301,8 @@ def _payload_range(text: str) -> list[float]:
                 raise argparse.ArgumentTypeError(
                     f"{text!r} is {count:.3g} payloads; at most {MAX_PAYLOADS}"
                 )
+            import numpy as np
+
             values = list(np.arange(start, stop + 1e-9, step))
         else:
             values = [float(text)]
@@ -407,9 +408,10 @@ def _json_ready(value: Any) -> Any:
         return {str(k): _json_ready(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
         return [_json_ready(v) for v in value]
-    if isinstance(value, np.ndarray):
+    np = sys.modules.get("numpy")  # no numpy value exists before numpy is imported
+    if np is not None and isinstance(value, np.ndarray):
         return _json_ready(value.tolist())
-    if isinstance(value, np.generic):
+    if np is not None and isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, float) and not math.isfinite(value):
         return None

@@ -8,8 +8,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from skidsteer.cli.common import (
     _PROGRESS,
     MAX_RECORDING_BYTES,
@@ -233,11 +231,13 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
-def _write_columns_csv(columns: dict[str, np.ndarray], out: Path, channel: str) -> None:
+def _write_columns_csv(columns: dict[str, Any], out: Path, channel: str) -> None:
     """One column per signal (names carry their SI unit), in the signal table's order."""
     from skidsteer.signals import csv_columns
 
     names = csv_columns(columns, channel)  # type: ignore[arg-type]
+    import numpy as np
+
     table = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
     np.savetxt(out, table, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
 
