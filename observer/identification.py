@@ -31,9 +31,13 @@ estimated disturbance, one constant per window (Eq. 15). The fit is
 Standard errors come from the Jacobian at the optimum: the cluster-robust ("sandwich") form
 (J^T J)^{-1} (\sum_w J_w^T r_w r_w^T J_w) (J^T J)^{-1}, with one cluster per window, because the
 residuals within a window are correlated (model error); the plain s^2 (J^T J)^{-1} is returned
-beside it. A parameter whose relative standard error exceeds ``excited_rel_se`` is reported as
-not excited by the log (a warning): it is held at its specification, the others are fitted
-again beside it, and it has no standard error (NaN).
+beside it. Both scale with the residual, and vanish where the model fits the log exactly (ideal
+sensors at rest) whatever the log holds; so excitation is judged also from the log's own
+information at the sensors' noise, sqrt(diag((J^T J)^{-1})) with the residuals weighted by that
+noise and the prior's rows in J (:func:`information_se`): a parameter the log does not move keeps
+the prior's spread. A parameter whose relative standard error, the larger of the two, exceeds
+``excited_rel_se`` is reported as not excited by the log (a warning): it is held at its
+specification, the others are fitted again beside it, and it has no standard error (NaN).
 
 This module sees only measured signals and known inputs (never the truth) and imports neither
 the machine nor the simulation.
@@ -567,6 +571,17 @@ def _fit(prob: _Problem, z_start: np.ndarray) -> tuple[Any, dict[str, float], An
     return res, values, nuis, se_log, se_log_iid
 
 
+def information_se(res: Any) -> np.ndarray:
+    """The relative standard errors the log's own information allows for the five
+    parameters: sqrt(diag((J^T J)^-1)) of the fit's Jacobian, whose rows are the residuals
+    weighted by the sensors' noise and the prior's rows. Unlike the standard errors from the
+    residual, these do not vanish when the residual does (a log the model fits exactly, such as
+    ideal sensors at rest): a parameter the log does not move keeps the prior's spread."""
+    J = res.jac.toarray() if hasattr(res.jac, "toarray") else np.asarray(res.jac)
+    cov = np.linalg.pinv(J.T @ J, rcond=1e-13)  # full rank: the prior's rows are in J
+    return np.sqrt(np.maximum(np.diag(cov)[:5], 0.0))
+
+
 def identify(
     log: MeasuredLog,
     base: HydraulicParams,
@@ -622,8 +637,10 @@ def identify(
     prob.prior_sd = np.full(5, settings.prior_rel_sd)
     res, values, nuis, se_log, se_log_iid = _fit(prob, z0)
     why = dict(unidentifiable or {})
+    # Excited: the residual's standard error and the log's own information both small.
+    se_seen = np.maximum(se_log, information_se(res))
     excited = {
-        k: bool(se_log[i] <= settings.excited_rel_se) and k not in why
+        k: bool(se_seen[i] <= settings.excited_rel_se) and k not in why
         for i, k in enumerate(PARAMETER_NAMES)
     }
     warnings = list(log_warnings) + [
@@ -631,7 +648,8 @@ def identify(
         + (
             why[k]
             if k in why
-            else f"the log does not excite it (standard error {100 * se_log[i]:.0f} % of its value)"
+            else f"the log does not excite it (standard error {100 * se_seen[i]:.0f} % of its "
+            "value, from the residual or from the log's information at the sensors' noise)"
         )
         + f"; kept at the specification's {start[k]:.4g} (the fit gave {values[k]:.4g})"
         for i, k in enumerate(PARAMETER_NAMES)

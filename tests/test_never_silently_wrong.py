@@ -270,3 +270,34 @@ def test_run_view_without_a_display_is_refused_before_the_run(tmp_path):
     )
     assert res.returncode == 2 and "--view: no display" in res.stderr
     assert list(tmp_path.iterdir()) == []  # refused before the run: nothing recorded
+
+
+@pytest.mark.parametrize("sensors", ["ideal", "realistic"])
+def test_identify_on_a_hold_reports_what_the_log_cannot_contain(tmp_path, sensors):
+    """At rest V is held at zero: the log holds nothing of tau_p or m_eq (the boom does not
+    move), so both are reported unexcited and held at the specification, however small the
+    residual (with ideal sensors it is nearly zero). The plant is another than the model's."""
+    import json
+
+    run = [sys.executable, "-m", "skidsteer.cli", "run", "hold", "--out", "hold.mcap"]
+    run += ["--sensors", sensors, "--plant-set", "hydraulics.pump.tau_s=0.08"]
+    run += ["--plant-set", "hydraulics.bulk_modulus_pa=0.8e9"]
+    subprocess.run(run, cwd=tmp_path, check=True, capture_output=True, timeout=600)
+    res = subprocess.run(
+        [sys.executable, "-m", "skidsteer.cli", "identify", "hold.mcap", "--out", "m.toml"]
+        + ["--json"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert res.returncode == 0, res.stderr[-2000:]
+    model = json.loads(res.stdout)
+    from hydraulics.circuit import HydraulicParams
+    from observer.linear_model import TABLE1_M_EQ_KG
+
+    spec = HydraulicParams()
+    for name, held_at in (("tau_p_s", spec.pump.tau_s), ("m_eq_kg", TABLE1_M_EQ_KG)):
+        assert model["excited"][name] is False, model
+        assert model["values"][name] == pytest.approx(held_at, rel=1e-12)
+        assert any(w.startswith(f"{name}: the log does not excite it") for w in model["warnings"])

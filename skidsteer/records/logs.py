@@ -435,9 +435,15 @@ def import_log(
     from skidsteer.run.params import RunParams
 
     params = params or RunParams()
+    T = params.observer.sample_time_s
+    if abs(T - params.control.period_s) > 1e-12:  # as a run: the model is discretised at it
+        raise LogError(
+            f"observer.sample_time_s={T!r} must equal control.period_s="
+            f"{params.control.period_s!r}: the linear model and the observer are designed at "
+            "that sample time, and a log resampled coarser aliases the pressure resonance"
+        )
     log_map = read_map(map_path)
     table = read_table(log_path, log_map)
-    T = params.observer.sample_time_s
     t, sig = convert(table, log_map, params.hydraulics.pump.displacement_max_m3, str(log_path))
     if t[-1] - t[0] < 10 * T:
         raise LogError(f"log {str(log_path)!r} is shorter than 10 observer samples")
