@@ -1,6 +1,7 @@
 <!--
   Radial-lift skid-steer loader, 840 kg rated-operating-capacity class (Bobcat S185-like).
-  Frame parked (welded to the world), boom on one pivot, bucket on the boom tip with its tilt
+  Frame parked on four tyres (planar: surge, heave and pitch joints; each tyre a one-sided
+  spring-damper, a fixed tendon with a force-clamped actuator), boom on one pivot, bucket on the boom tip with its tilt
   held by a stiff position servo, payload welded in the bucket (its mass is set at load time
   through mujoco.MjSpec; see skidsteer/machine.py). The two lift cylinders are spatial tendons
   from frame pins to boom pins, each driven by a `general` actuator with force = ctrl; the tendon
@@ -11,7 +12,8 @@
 <mujoco model="skidsteer">
   <compiler angle="radian" autolimits="true"/>
 
-  <!-- No geom collides (contype 0 everywhere): skip collision detection altogether. -->
+  <!-- No geom collides (contype 0 everywhere; the tyres are tendon springs, not contacts):
+       skip collision detection altogether. -->
   <option timestep="0.001" integrator="implicitfast">
     <flag contact="disable"/>
   </option>
@@ -31,6 +33,13 @@
                 solreflimit="0.004 1"/>
         <general gainprm="1" biasprm="0 0 0"/>
       </default>
+      <!-- Tyre: force = max(0, -k L - c dL/dt) on a tendon L = the tyre's vertical lift off
+           its undeflected contact (negative = deflected); k 600 kN/m, c 4.04 kN s/m, one tyre
+           (models/README.md). forcerange keeps it from pulling: the wheel lifts off. -->
+      <default class="tyre">
+        <general gainprm="0" biastype="affine" biasprm="0 -6.0e5 -4.04e3" forcelimited="true"
+                 forcerange="0 1e7"/>
+      </default>
     </default>
   </default>
 
@@ -42,9 +51,15 @@
   </asset>
 
   <worldbody>
-    <!-- Frame: parked, so welded to the world; its mass does not enter the boom dynamics. -->
+    <!-- Frame: parked on its tyres. Planar joints: surge along x, heave along z, pitch
+         about -y (nose up > 0) at axle height midway between the wheels' y planes, so a tyre's
+         contact below its axle moves x per radian of pitch to second order. The machine is symmetric in y and so are its loads, so sway, roll and yaw are
+         not excited. Surge: the four parked tyres' longitudinal stiffness in parallel. -->
     <body name="frame" childclass="skidsteer">
-      <inertial pos="-0.2 0 0.6" mass="2000" diaginertia="600 900 1000"/>
+      <joint name="frame_surge" type="slide" axis="1 0 0" stiffness="2.4e6" damping="1.62e4"/>
+      <joint name="frame_heave" type="slide" axis="0 0 1"/>
+      <joint name="frame_pitch" type="hinge" axis="0 -1 0" pos="0 0 0.39"/>
+      <inertial pos="-0.5 0 0.6" mass="2260" diaginertia="442 983 1120"/>
       <geom name="chassis" class="visual" type="box" size="1.05 0.62 0.32" pos="-0.15 0 0.62"
             material="paint"/>
       <geom name="cab" class="visual" type="box" size="0.55 0.45 0.55" pos="-0.2 0 1.49"
@@ -53,18 +68,23 @@
             material="paint"/>
       <geom name="tower_right" class="visual" type="box" size="0.28 0.06 0.38" pos="-0.85 -0.58 1.0"
             material="paint"/>
-      <geom name="wheel_fl" class="visual" type="cylinder" size="0.3 0.12" pos="0.5 0.78 0.3"
+      <geom name="wheel_fl" class="visual" type="cylinder" size="0.39 0.12" pos="0.5 0.78 0.39"
             euler="1.5708 0 0" material="dark"/>
-      <geom name="wheel_fr" class="visual" type="cylinder" size="0.3 0.12" pos="0.5 -0.78 0.3"
+      <geom name="wheel_fr" class="visual" type="cylinder" size="0.39 0.12" pos="0.5 -0.78 0.39"
             euler="1.5708 0 0" material="dark"/>
-      <geom name="wheel_rl" class="visual" type="cylinder" size="0.3 0.12" pos="-0.65 0.78 0.3"
+      <geom name="wheel_rl" class="visual" type="cylinder" size="0.39 0.12" pos="-0.65 0.78 0.39"
             euler="1.5708 0 0" material="dark"/>
-      <geom name="wheel_rr" class="visual" type="cylinder" size="0.3 0.12" pos="-0.65 -0.78 0.3"
+      <geom name="wheel_rr" class="visual" type="cylinder" size="0.39 0.12" pos="-0.65 -0.78 0.39"
             euler="1.5708 0 0" material="dark"/>
       <!-- Cylinder base pins: pivot + (0.90, -0.90) in the x-z plane. -->
       <site name="lift_left_base" pos="0.05 0.72 0.40" size="0.03"/>
       <site name="lift_right_base" pos="0.05 -0.72 0.40" size="0.03"/>
       <site name="boom_pivot_site" pos="-0.85 0 1.30" size="0.03"/>
+      <!-- Tyre contact points, undeflected (on the ground below each wheel centre). -->
+      <site name="tyre_fl" pos="0.5 0.78 0" size="0.03"/>
+      <site name="tyre_fr" pos="0.5 -0.78 0" size="0.03"/>
+      <site name="tyre_rl" pos="-0.65 0.78 0" size="0.03"/>
+      <site name="tyre_rr" pos="-0.65 -0.78 0" size="0.03"/>
 
       <!-- Boom: two lift arms and a cross tube; the pivot is at the top of the rear towers.
            phi (the hinge angle) is the pivot-to-bucket-pin line above horizontal. -->
@@ -121,6 +141,13 @@
       <site site="lift_right_base"/>
       <site site="lift_right_rod"/>
     </spatial>
+    <!-- Each tyre's axle height change, linear in the frame's heave and pitch (the pitch
+         hinge is at axle height, so the axle at x rises x sin(pitch), here x pitch: a
+         relative error below 1e-4 at the 0.025 rad of the heaviest payload). -->
+    <fixed name="tyre_fl"><joint joint="frame_heave" coef="1"/><joint joint="frame_pitch" coef="0.5"/></fixed>
+    <fixed name="tyre_fr"><joint joint="frame_heave" coef="1"/><joint joint="frame_pitch" coef="0.5"/></fixed>
+    <fixed name="tyre_rl"><joint joint="frame_heave" coef="1"/><joint joint="frame_pitch" coef="-0.65"/></fixed>
+    <fixed name="tyre_rr"><joint joint="frame_heave" coef="1"/><joint joint="frame_pitch" coef="-0.65"/></fixed>
   </tendon>
 
   <actuator>
@@ -129,9 +156,15 @@
     <!-- Tilt servo: holds the bucket rigid on the boom (15.7 Hz with 1680 kg, boom held;
          models/README.md). -->
     <position name="bucket_tilt" joint="bucket_tilt" kp="2.5e6" kv="2.0e4"/>
+    <general name="tyre_fl" class="tyre" tendon="tyre_fl"/>
+    <general name="tyre_fr" class="tyre" tendon="tyre_fr"/>
+    <general name="tyre_rl" class="tyre" tendon="tyre_rl"/>
+    <general name="tyre_rr" class="tyre" tendon="tyre_rr"/>
   </actuator>
 
   <keyframe>
-    <key name="home" qpos="-0.4975 0"/>
+    <!-- qpos: surge, heave, pitch (the undeflected tyres), boom, tilt; the runs start from the
+         settled frame (skidsteer.machine.rest_pose). -->
+    <key name="home" qpos="0 0 0 -0.4975 0"/>
   </keyframe>
 </mujoco>

@@ -155,7 +155,7 @@ def parse_overrides(
 # -- subcommands ------------------------------------------------------------------------------
 def cmd_info(args: argparse.Namespace) -> int:
     from hydraulics.circuit import HydraulicParams
-    from skidsteer.machine import Machine
+    from skidsteer.machine import Machine, model_parameters
 
     machine = Machine(args.payload_kg)
     cyl = HydraulicParams().cylinder
@@ -168,6 +168,7 @@ def cmd_info(args: argparse.Namespace) -> int:
         "stroke_m": machine.stroke_m,
         "lift_range_rad": [lo, hi],
         "retracted_length_m": machine.retracted_length_m,
+        "tyres": {r.name.removeprefix("model."): r.value for r in model_parameters(machine.model)},
         "operating_points": points,
     }
     if args.json:
@@ -180,6 +181,20 @@ def cmd_info(args: argparse.Namespace) -> int:
         f"stroke {machine.stroke_m:.3f} m"
     )
     print(f"  lift range: {lo:.4f} to {hi:.4f} rad ({math.degrees(hi - lo):.1f} deg)")
+    t = info["tyres"]
+    print(
+        f"  on four tyres: {t['machine_mass_empty_kg']:.0f} kg empty, frame CoM x "
+        f"{t['frame_com_x_m']:.2f} m, axles at {t['front_axle_x_m']:.2f} / "
+        f"{t['rear_axle_x_m']:.2f} m; tyre {t['tyre_stiffness_n_per_m'] / 1e3:.0f} kN/m, "
+        f"{t['tyre_damping_n_s_per_m'] / 1e3:.2f} kN s/m each"
+    )
+    machine.pose(lo)
+    loads = machine.tyre_forces_n()
+    print(
+        f"  parked, boom lowered: front {2 * loads[0] / 1e3:.2f} kN, rear "
+        f"{2 * loads[2] / 1e3:.2f} kN, heave {machine.frame_heave_m() * 1e3:.2f} mm, "
+        f"pitch {math.degrees(machine.frame_pitch_rad()):.3f} deg"
+    )
     print(
         f"  {'phi [rad]':>10} {'x [m]':>8} {'dphi/dx':>13} {'J_D':>11} {'m_eq MuJoCo':>12} "
         f"{'m_eq Eq.4':>10} {'F_L [kN]':>9}\n"
@@ -195,9 +210,10 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def cmd_params(args: argparse.Namespace) -> int:
+    from skidsteer.machine import model_parameters
     from skidsteer.params import RunParams
 
-    rows = RunParams().rows()
+    rows = RunParams().rows() + model_parameters()
     if args.json:
         print(
             _json_text(

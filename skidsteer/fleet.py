@@ -2,7 +2,8 @@
 
 The machines are copies of the Plant's loader, hydraulic actuators included (prefix
 ``m<i>/``), non-interacting: the loader has no contacts. Each machine's rows of the combined
-model are computed by the same code as its own model (tree-local dynamics), so a machine of a
+model are computed by the same code as its own model (tree-local dynamics: the tyres are
+force-clamped actuators, not contacts, so no constraint couples the machines), so a machine of a
 fleet of many steps bit for bit as a fleet of one, except while machines sit on an end stop
 (see :class:`skidsteer.simulation.BatchEndStopWarning`).
 """
@@ -22,15 +23,21 @@ from hydraulics.actuator import hydraulic_actuator_spec
 from hydraulics.circuit import N_STATES
 from skidsteer.machine import (
     BOOM_JOINT,
+    FRAME_HEAVE_JOINT,
+    FRAME_PITCH_JOINT,
+    FRAME_SURGE_JOINT,
     LIFT_TENDONS,
     TILT_ACTUATOR,
     TILT_JOINT,
+    TYRES,
     Machine,
     compile_spec,
     payload_inertial,
     payload_spec,
     rest_pose,
     set_payload,
+    tyre_coefficients,
+    tyre_force_n,
     validate_payload_kg,
 )
 from skidsteer.signals import TF_BODIES
@@ -162,6 +169,12 @@ class Fleet:
         self.boom_dof = ids(lambda s: m.joint(s).dofadr[0], BOOM_JOINT)
         self.tilt_qpos = ids(lambda s: m.joint(s).qposadr[0], TILT_JOINT)
         self.tilt_dof = ids(lambda s: m.joint(s).dofadr[0], TILT_JOINT)
+        self.surge_qpos = ids(lambda s: m.joint(s).qposadr[0], FRAME_SURGE_JOINT)
+        self.heave_qpos = ids(lambda s: m.joint(s).qposadr[0], FRAME_HEAVE_JOINT)
+        self.pitch_qpos = ids(lambda s: m.joint(s).qposadr[0], FRAME_PITCH_JOINT)
+        self.heave_dof = ids(lambda s: m.joint(s).dofadr[0], FRAME_HEAVE_JOINT)
+        self.pitch_dof = ids(lambda s: m.joint(s).dofadr[0], FRAME_PITCH_JOINT)
+        self.tyre_act = np.stack([ids(lambda s: m.actuator(s).id, t) for t in TYRES], axis=1)
         self.boom_body = ids(lambda s: m.body(s).id, "boom")
         self.tf_body = np.stack([ids(lambda s: m.body(s).id, b) for b in TF_BODIES], axis=1)
         # act of machine i's circuit: act[act_index[:, i]] (state j in row j)
@@ -179,6 +192,8 @@ class Fleet:
             self.tilt_dof,
             self.tilt_act,
             self.tilt_kp,
+            self.heave_qpos,
+            self.pitch_qpos,
         )
         # The sparse layout of actuator_moment exists once the transmission was computed.
         self.moment_adr = d.moment_rowadr[self.lift_ids[0]].copy()
@@ -209,13 +224,38 @@ class Fleet:
             total += m.body_mass[body] * float(r_perp @ r_perp) + float(axis @ inertia_world @ axis)
         return total
 
-    def gravity_torque_nm(self, subtree_com: np.ndarray) -> np.ndarray:
-        """Torques of gravity about each boom pivot, from logged subtree centres (N, T, 3)."""
+    def gravity_torque_nm(self, subtree_com: np.ndarray, anchor: np.ndarray) -> np.ndarray:
+        """Torques of gravity about each boom pivot, from logged subtree centres and pivot
+        positions (N, T, 3): the pivot moves with the frame. The pivot's axis is the frame's
+        y axis, which pitch leaves where it is."""
         m, d = self.model, self.data
         out = np.empty(subtree_com.shape[:2])
         for i in range(subtree_com.shape[0]):
             joint = int(self.boom_joint[i])
             weight = m.body_subtreemass[self.boom_body[i]] * m.opt.gravity
-            lever = subtree_com[i] - d.xanchor[joint]
+            lever = subtree_com[i] - anchor[i]
             out[i] = -(np.cross(lever, weight) @ d.xaxis[joint])
+        return out
+
+    def frame_signals(
+        self,
+        heave_m: np.ndarray,
+        pitch_rad: np.ndarray,
+        heave_mps: np.ndarray,
+        pitch_rad_s: np.ndarray,
+    ) -> dict[str, np.ndarray]:
+        """The frame's recorded signals from its logged heave and pitch (N, T) and their
+        rates: heave, pitch and each tyre's ground force, the tyre actuator's law
+        (:func:`skidsteer.machine.tyre_force_n`) on its tendon's length and velocity."""
+        m = self.model
+        out = {"frame_heave_m": heave_m, "frame_pitch_rad": pitch_rad}
+        for k, name in enumerate(TYRES):
+            act = int(self.tyre_act[0, k])
+            heave_coef, pitch_coef = tyre_coefficients(m, int(m.actuator_trnid[act, 0]))
+            out[f"{name}_force_n"] = tyre_force_n(
+                heave_coef * heave_m + pitch_coef * pitch_rad,
+                heave_coef * heave_mps + pitch_coef * pitch_rad_s,
+                m.actuator_biasprm[act],
+                m.actuator_forcerange[act],
+            )
         return out

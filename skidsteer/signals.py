@@ -187,6 +187,54 @@ SIGNALS: tuple[Signal, ...] = (
         display_unit="l/min",
         plots=(Plot("plots/charge_flow", "charge flow", "cyan"),),
     ),
+    _boom(
+        "frame_heave_m",
+        "m",
+        "frame heave at the pitch axis from the undeflected tyres (up > 0)",
+        display_scale=1e3,
+        display_unit="mm",
+        plots=(Plot("plots/frame/heave", "heave", "yellow"),),
+    ),
+    _boom(
+        "frame_pitch_rad",
+        "rad",
+        "frame pitch on the tyres (nose up > 0)",
+        display_scale=180.0 / 3.141592653589793,
+        display_unit="deg",
+        plots=(Plot("plots/frame/pitch", "pitch", "orange"),),
+    ),
+    _boom(
+        "tyre_fl_force_n",
+        "N",
+        "front-left tyre's ground force (0: lifted off)",
+        display_scale=KN,
+        display_unit="kN",
+        plots=(Plot("plots/wheel_loads", "front left", "red"),),
+    ),
+    _boom(
+        "tyre_fr_force_n",
+        "N",
+        "front-right tyre's ground force (0: lifted off)",
+        display_scale=KN,
+        display_unit="kN",
+        plots=(Plot("plots/wheel_loads", "front right", "orange"),),
+    ),
+    _boom(
+        "tyre_rl_force_n",
+        "N",
+        "rear-left tyre's ground force (0: lifted off)",
+        display_scale=KN,
+        display_unit="kN",
+        plots=(Plot("plots/wheel_loads", "rear left", "blue"),),
+    ),
+    _boom(
+        "tyre_rr_force_n",
+        "N",
+        "rear-right tyre's ground force (0: lifted off)",
+        display_scale=KN,
+        display_unit="kN",
+        plots=(Plot("plots/wheel_loads", "rear right", "cyan"),),
+    ),
     _obs("t_s", "s", "time of the control sample"),
     _obs(
         "dp_hat_pa",
@@ -287,7 +335,7 @@ SIGNALS: tuple[Signal, ...] = (
 )
 
 #: The bodies whose poses go to ``/tf`` (foxglove.FrameTransforms, child frame = body name).
-TF_BODIES = ("boom", "bucket", "payload")
+TF_BODIES = ("boom", "bucket", "payload", "frame")
 
 
 def channel(name: Channel, table: Sequence[Signal] = SIGNALS) -> tuple[Signal, ...]:

@@ -180,6 +180,7 @@ def boom_signals(
     load_force_n: np.ndarray,
     m_eq_kg: np.ndarray,
     params: HydraulicParams,
+    frame: dict[str, np.ndarray] | None = None,
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """The ``/boom/state`` columns (in ``BOOM_SIGNALS`` order) and the energy balance of a
     run, from its logged circuit states (T, N_STATES) and motion (T,): the derived signals
@@ -215,6 +216,8 @@ def boom_signals(
     out["cylinder_force_n"] = cylinder_force(state, out["v_mps"], params, out["friction_n"])
     q = flows(state, params)
     out["charge_flow_m3_s"] = q.charge_line_out
+    for key, value in (frame or {}).items():  # the frame on its tyres (frame_signals)
+        out[key] = value
     energy = energy_balance(
         out["t_s"], state, out["v_mps"], out["load_force_n"], params, q, out["friction_n"]
     )
@@ -375,6 +378,7 @@ def simulate_machines(
     loads = fleet.load_force_n()
     j_d = np.array([fleet.j_d_kg_m2(i) for i in range(N)])
     com = d.subtree_com.reshape(-1)
+    anchor = d.xanchor.reshape(-1)
     # the circuits at rest, one vectorised solve per distinct plant
     holding = np.empty((N, N_STATES))
     for key, plant_hp in by_key.items():
@@ -395,6 +399,7 @@ def simulate_machines(
         actuators.append(act)
         lift = int(fleet.lift_ids[0][i])
         c3 = 3 * int(fleet.boom_body[i])
+        j3 = 3 * int(fleet.boom_joint[i])
         # What the actuator logs each step (its probes), for this machine's rows.
         probes.append(
             [
@@ -405,6 +410,14 @@ def simulate_machines(
                 (com, c3),
                 (com, c3 + 1),
                 (com, c3 + 2),
+                # the frame: the pivot moves with it (gravity's lever), heave and pitch
+                (anchor, j3),
+                (anchor, j3 + 1),
+                (anchor, j3 + 2),
+                (d.qpos, int(fleet.heave_qpos[i])),
+                (d.qpos, int(fleet.pitch_qpos[i])),
+                (d.qvel, int(fleet.heave_dof[i])),
+                (d.qvel, int(fleet.pitch_dof[i])),
             ]
         )
     d.time = 0.0
@@ -484,7 +497,8 @@ def simulate_machines(
     # (one call per distinct plant: the derived signals take the parameters as scalars)
     pose = logged[:, :, N_STATES + 1 :]
     arms = pose[:, :, 2]
-    torque = fleet.gravity_torque_nm(pose[:, :, 3:6])
+    torque = fleet.gravity_torque_nm(pose[:, :, 3:6], pose[:, :, 6:9])
+    frames = fleet.frame_signals(*(pose[:, :, 9 + k] for k in range(4)))
     outs: list[dict[str, np.ndarray]] = [{} for _ in range(N)]
     energy_of: list[dict[str, float]] = [{} for _ in range(N)]
     for key, plant_hp in by_key.items():
@@ -505,6 +519,7 @@ def simulate_machines(
             load_force_n=torque[rows_of] / arms[rows_of],
             m_eq_kg=j_d[rows_of, None] / (arms[rows_of] * arms[rows_of]),
             params=plant_hp,
+            frame={k: v[rows_of] for k, v in frames.items()},
         )
         for r, i in enumerate(range(N) if len(by_key) == 1 else rows_of.tolist()):
             # Machine i's row of each (M, T) column (a view: contiguous), the shared copied.

@@ -12,7 +12,7 @@ recording, saved to an ``.rrd`` (headless) and/or streamed to a spawned viewer:
   the payload body holds the 1 g "empty" stand-in (``skidsteer.machine``).
 - ``world/<body>``: ``Transform3D`` with the body's world pose; every body is a direct child
   of ``world``. Bodies in ``/tf`` get one row per tf sample (MuJoCo wxyz -> Rerun xyzw), the
-  others (the frame) one static pose from the model's keyframe through ``mj_kinematics``.
+  others one static pose from the model's keyframe through ``mj_kinematics``.
 - ``world/lift_cylinders/{barrel,rod}``: each spatial tendon drawn between its sites as a
   barrel (from the base site, 90 % of the retracted length) and a thinner rod, per tf sample.
 - ``plots/...``: every BoomState and ObserverState signal as ``Scalars`` sent column-wise
@@ -719,6 +719,8 @@ def build_blueprint(title: str = "skidsteer") -> rrb.Blueprint:
             rrb.TextDocumentView(origin="/run", name="run info"),
             ts("/plots/m_eq", "equivalent mass [kg]"),
             ts("/plots/friction", "seal friction [N]"),
+            ts("/plots/wheel_loads", "tyre ground forces [kN]"),
+            ts("/plots/frame", "frame heave [mm], pitch [deg]"),
         ),
         row_shares=[3, 1],
     )
