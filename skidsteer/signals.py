@@ -193,7 +193,7 @@ SIGNALS: tuple[Signal, ...] = (
         "frame heave at the pitch axis from the undeflected tyres (up > 0)",
         display_scale=1e3,
         display_unit="mm",
-        plots=(Plot("plots/frame/heave", "heave", "yellow"),),
+        plots=(Plot("plots/frame/heave", "heave", "green"),),
     ),
     _boom(
         "frame_pitch_rad",

@@ -17,7 +17,6 @@ from skidsteer.machine import (
     tyre_coefficients,
     tyre_force_n,
 )
-from skidsteer.plant import Plant
 
 
 def _weight_and_cog(machine: Machine) -> tuple[float, float]:
