@@ -516,7 +516,9 @@ class Machine:
         self.pose(phi_rad)
         return OperatingPoint(
             phi_rad=float(phi_rad),
-            extension_m=self.extension_m(),
+            # the tendon length is taken in world coordinates (the frame moves): at a stop it
+            # can land 1e-16 m outside the stroke
+            extension_m=min(max(self.extension_m(), 0.0), self.stroke_m),
             dphi_dx_rad_per_m=self.dphi_dx_rad_per_m(),
             j_d_kg_m2=self.j_d_kg_m2(),
             m_eq_kg=self.m_eq_kg(),

@@ -12,6 +12,7 @@ from skidsteer.params import RunParams
 from skidsteer.recording import BOOM_FIELDS, read_recording
 from skidsteer.run_file import save_run
 from skidsteer.scenarios import builtin, load_toml, names
+from skidsteer.signals import TF_BODIES
 from skidsteer.simulation import simulate
 
 PAYLOADS_KG = [0.0, 100.0, 300.0, 600.0, 840.0]
@@ -22,9 +23,9 @@ def lower_fast_runs():
     return {p: simulate("lower-fast", payload_kg=p) for p in PAYLOADS_KG}
 
 
-# Whether the 0.5 s ramp makes the pump hunt: light loads cycle; 300 kg and more (and 200 kg,
-# docs/pump-mode-oscillation.md) stay in IV.
-CYCLES = {0.0: True, 100.0: True, 300.0: False, 600.0: False, 840.0: False}
+# Whether the 0.5 s ramp makes the pump hunt: the empty bucket cycles; on the tyres 100 kg and
+# more stay in IV (benchmarks/frame_cycle.py: 45 kg cycles, 150 kg does not).
+CYCLES = {0.0: True, 100.0: False, 300.0: False, 600.0: False, 840.0: False}
 
 
 @pytest.mark.parametrize("payload", PAYLOADS_KG)
@@ -95,7 +96,7 @@ def test_recording_round_trip(lower_fast_runs, tmp_path):
     assert rec.metadata["name"] == "lower-fast"
     assert "hydraulics.bulk_modulus_pa" in rec.metadata["parameters"]
     assert b"<mujoco" in rec.attachments["skidsteer.xml"]
-    assert rec.tf is not None and len(rec.tf[1]) == 3
+    assert rec.tf is not None and len(rec.tf[1]) == len(TF_BODIES)
 
 
 def test_same_seed_same_bytes(tmp_path):
@@ -247,7 +248,8 @@ def test_tf_poses_are_at_their_stamps():
     idx = np.searchsorted(b["t_s"], run.tf_t_s)
     q = run.tf_quat_wxyz[:, 0]  # boom: a rotation about the pivot's axis (world -y)
     angle = -2.0 * np.arctan2(q[:, 2], q[:, 0])
-    np.testing.assert_allclose(angle, b["phi_rad"][idx], atol=1e-12)
+    # phi is the boom's angle on the frame, which pitches about the same axis
+    np.testing.assert_allclose(angle, b["phi_rad"][idx] + b["frame_pitch_rad"][idx], atol=1e-12)
 
 
 @pytest.mark.parametrize("command", ["plot", "score", "view"])

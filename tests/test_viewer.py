@@ -116,11 +116,15 @@ def test_rrd_holds_the_entities(converted, entities, payload):
         "/world/boom",
         "/world/bucket",
         "/world/payload",
+        "/world/frame",  # on its tyres: it heaves and pitches
         "/world/lift_cylinders/barrel",
+        "/plots/wheel_loads",
+        "/plots/frame/heave",
+        "/plots/frame/pitch",
         "/events/quadrant",
     ):
         assert path in ents.temporal, f"{path} missing; have {sorted(ents.temporal)}"
-    for path in ("/world/frame", "/world/frame/chassis", "/world/boom/arm_left", "/run/info"):
+    for path in ("/world/frame/chassis", "/world/boom/arm_left", "/run/info"):
         assert path in ents.static, f"{path} missing; have {sorted(ents.static)}"
     # The empty bucket draws no soil; a loaded one does.
     assert ("/world/payload/payload_heap" in ents.static) == (payload > 0)
