@@ -203,6 +203,43 @@ MUTATIONS = (
         "ki * (T * integral + 0.5 * T * f_err)",
         OBSERVER_TESTS,
     ),
+    Mutation(
+        "a tyre that pulls (no lower force clamp)",
+        "models/skidsteer.xml",
+        'forcerange="0 1e7"',
+        'forcerange="-1e7 1e7"',
+        ("tests/test_tyres.py",),
+    ),
+    Mutation(
+        "tyre law's damping with the wrong sign",
+        "skidsteer/machine.py",
+        "biasprm[0] + biasprm[1] * np.asarray(length_m) + biasprm[2] * np.asarray(velocity_mps)",
+        "biasprm[0] + biasprm[1] * np.asarray(length_m) - biasprm[2] * np.asarray(velocity_mps)",
+        ("tests/test_tyres.py",),
+    ),
+    Mutation(
+        "front tyre's moment arm 0.5 -> 0.55 m",
+        "models/skidsteer.xml",
+        '<fixed name="tyre_fl"><joint joint="frame_heave" coef="1"/>'
+        '<joint joint="frame_pitch" coef="0.5"/>',
+        '<fixed name="tyre_fl"><joint joint="frame_heave" coef="1"/>'
+        '<joint joint="frame_pitch" coef="0.55"/>',
+        ("tests/test_tyres.py",),
+    ),
+    Mutation(
+        "a run starts on undeflected tyres (no settle)",
+        "skidsteer/machine.py",
+        "    settle_frame(m, d, heave_qpos, pitch_qpos)",
+        "    mujoco.mj_forward(m, d)",
+        ("tests/test_tyres.py",),
+    ),
+    Mutation(
+        "gravity torque about the welded pivot (the anchor at t = end)",
+        "skidsteer/fleet.py",
+        "lever = subtree_com[i] - anchor[i]",
+        "lever = subtree_com[i] - d.xanchor[joint]",
+        ("tests/test_tyres.py",),
+    ),
 )
 
 

@@ -165,6 +165,10 @@ def test_hold_run_does_not_bounce_and_records_the_frame() -> None:
     # then the boom's sag (its momentum changes) moves them by < 1 %; on average the weight
     assert total.mean() == pytest.approx(weight, rel=1e-3)
     assert np.abs(total / weight - 1.0).max() < 0.01
+    # the recorded load force is gravity about the pivot where the frame holds it now
+    machine = Machine(300.0)
+    machine.pose(float(b["phi_rad"][0]))
+    assert b["load_force_n"][0] == pytest.approx(machine.load_force_n(), rel=1e-9)
     assert "frame" in run.tf_bodies
     j = list(run.tf_bodies).index("frame")
     # the frame's origin (on the ground, 0.39 m below the pitch axis) moves with the heave
