@@ -17,6 +17,7 @@ from skidsteer.machine import (
     tyre_coefficients,
     tyre_force_n,
 )
+from skidsteer.plant import Plant
 
 
 def _weight_and_cog(machine: Machine) -> tuple[float, float]:
@@ -192,3 +193,37 @@ def test_model_parameters_are_the_mjcf_values() -> None:
     assert rows["model.tyre_damping_n_s_per_m"].value == pytest.approx(
         2 * 0.1 * math.sqrt(k * corner), rel=0.01
     )
+
+
+@pytest.mark.parametrize("payload_kg", [45.0, 300.0, 700.0])
+def test_holding_pressure_on_tyres_against_mujocos_inverse_dynamics(payload_kg: float) -> None:
+    """Sealed (no leakage), 1 s at rest on the tyres: A_p (p_A - alpha p_B) is the cylinder
+    force MuJoCo's inverse dynamics needs to hold the boom at its pose, within 1 %. The frame
+    needs no holding for it: at rest its DOFs balance on the tyres, and the boom DOF's
+    qfrc_inverse (qacc = qvel = 0) is the static torque with the frame where it stands."""
+    from hydraulics.circuit import P_A, P_B, HydraulicParams
+
+    params = HydraulicParams()
+    for name in ("pump.cross_port_leakage_m3_s_pa", "cylinder.internal_leakage_m3_s_pa"):
+        params = params.with_override(f"hydraulics.{name}", 0.0)
+    cyl = params.cylinder
+    with Plant(payload_kg, params, phi0_rad=0.3, native=True) as plant:
+        for _ in range(1000):
+            plant.step(0.0)
+        s = np.array(plant.state)
+        m, d, machine = plant.model, plant.data, plant.machine
+        phi = machine.boom_angle_rad()
+        held = mujoco.MjData(m)
+        held.qpos[:] = d.qpos
+        mujoco.mj_inverse(m, held)
+        torque = held.qfrc_inverse[machine.boom_dof_adr]
+        h = 1e-5
+        arm = (machine.cylinder_length_at(phi + h) - machine.cylinder_length_at(phi - h)) / (2 * h)
+        # the frame's DOFs: what the tyres give is what holding it at rest takes
+        frame = machine.frame_dof_adr[1:]
+        weight = float(-m.body_subtreemass[m.body("frame").id] * m.opt.gravity[2])
+        tyres = d.qfrc_actuator[frame]
+        np.testing.assert_allclose(tyres, held.qfrc_inverse[frame], rtol=0, atol=1e-2 * weight)
+    force = torque / arm
+    pressure_force = cyl.piston_area_m2 * (s[P_A] - cyl.area_ratio * s[P_B])
+    assert pressure_force == pytest.approx(force, rel=0.01)
