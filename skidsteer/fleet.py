@@ -174,6 +174,7 @@ class Fleet:
         self.pitch_qpos = ids(lambda s: m.joint(s).qposadr[0], FRAME_PITCH_JOINT)
         self.heave_dof = ids(lambda s: m.joint(s).dofadr[0], FRAME_HEAVE_JOINT)
         self.pitch_dof = ids(lambda s: m.joint(s).dofadr[0], FRAME_PITCH_JOINT)
+        self.surge_dof = ids(lambda s: m.joint(s).dofadr[0], FRAME_SURGE_JOINT)
         self.tyre_act = np.stack([ids(lambda s: m.actuator(s).id, t) for t in TYRES], axis=1)
         self.boom_body = ids(lambda s: m.body(s).id, "boom")
         self.tf_body = np.stack([ids(lambda s: m.body(s).id, b) for b in TF_BODIES], axis=1)
@@ -236,6 +237,28 @@ class Fleet:
             lever = subtree_com[i] - anchor[i]
             out[i] = -(np.cross(lever, weight) @ d.xaxis[joint])
         return out
+
+    def frame_losses_j(
+        self, t_s: np.ndarray, frame_log: np.ndarray, columns: dict[str, np.ndarray]
+    ) -> dict[str, float]:
+        """Energy the frame's dampers dissipate over a run (J): each tyre's damper while it
+        pushes (c (dL/dt)^2; the spring part stores, the clamped tyre carries nothing) and the
+        surge damper (c_x v^2). ``frame_log`` is one machine's logged heave, pitch, their
+        rates and the surge rate (T, 5); ``columns`` its recorded tyre forces."""
+        m = self.model
+        heave_v, pitch_v, surge_v = frame_log[:, 2], frame_log[:, 3], frame_log[:, 4]
+        tyres = np.zeros_like(t_s)
+        for k, name in enumerate(TYRES):
+            act = int(self.tyre_act[0, k])
+            heave_coef, pitch_coef = tyre_coefficients(m, int(m.actuator_trnid[act, 0]))
+            rate = heave_coef * heave_v + pitch_coef * pitch_v
+            pushing = columns[f"{name}_force_n"] > 0.0
+            tyres += np.where(pushing, -m.actuator_biasprm[act, 2] * rate * rate, 0.0)
+        c_x = float(m.dof_damping[self.surge_dof[0]])
+        return {
+            "loss_tyre_damping_j": float(np.trapezoid(tyres, t_s)),
+            "loss_surge_damping_j": float(np.trapezoid(c_x * surge_v * surge_v, t_s)),
+        }
 
     def frame_signals(
         self,

@@ -418,6 +418,7 @@ def simulate_machines(
                 (d.qpos, int(fleet.pitch_qpos[i])),
                 (d.qvel, int(fleet.heave_dof[i])),
                 (d.qvel, int(fleet.pitch_dof[i])),
+                (d.qvel, int(fleet.surge_dof[i])),
             ]
         )
     d.time = 0.0
@@ -525,6 +526,9 @@ def simulate_machines(
             # Machine i's row of each (M, T) column (a view: contiguous), the shared copied.
             outs[i] = {k: v[r] if v.ndim == 2 else v.copy() for k, v in columns.items()}
             energy_of[i] = {k: float(v[r]) for k, v in energies.items()}
+            energy_of[i].update(
+                fleet.frame_losses_j(np.arange(n_steps) * dt, pose[i, :, 9:], outs[i])
+            )
     # The alarm is a causal filter of the measured dp and the prediction: run over the
     # recorded samples, the same flags as sample by sample.
     sigma = observer_prediction_sigma_pa(

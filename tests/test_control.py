@@ -74,8 +74,10 @@ def test_robust_to_bulk_modulus_and_friction(overrides, payload):
 
 
 def test_energy_balance_closes():
-    """Shaft energy in = valve, leakage and friction losses + work against gravity (+ the
-    small change of stored oil and kinetic energy). Measured: 0.6 % open, 100 J of 17.4 kJ.
+    """Shaft energy in = valve, leakage and friction losses + work against gravity + the
+    frame's tyre and surge damping (+ the small change of stored oil, kinetic energy and the
+    frame's spring and potential energy). Measured on the tyres: 0.9 % open, 158 J of 17.6 kJ
+    (the tyres' dampers take 266 J, the surge damper 24 J; 0.6 % on the welded frame).
     Losses are oil flow times pressure drop, which is not the flow work of a compressible
     mixture (its entrained air), and the pilot pistons' work on the poppets has no oil
     displacement of its own, so the balance closes to that, not to the integrator."""
@@ -89,6 +91,8 @@ def test_energy_balance_closes():
         + e["loss_leakage_j"]
         + e["loss_seal_friction_j"]
         + e["work_against_gravity_j"]
+        + e["loss_tyre_damping_j"]
+        + e["loss_surge_damping_j"]
     )
     assert supplied == pytest.approx(spent, rel=0.01)
     assert e["recovered_motoring_j"] > 0.0 and e["pump_shaft_quadrant_I_j"] > 0.0
