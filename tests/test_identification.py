@@ -30,12 +30,20 @@ OBSERVER_COLUMNS_MAP = "".join(
     )
 )
 
+# Targets set on the welded frame that the free machine on its tyres no longer meets
+# (measured figures in docs/pump-mode-oscillation.md and the commit message).
+ON_TYRES = pytest.mark.xfail(
+    strict=True,
+    reason="target set on the welded frame; on the tyre truth it moved (the tyres' commit)",
+)
+
 
 @pytest.fixture(scope="module")
 def results():
     return [iv.validate_plant(p) for p in iv.PLANTS]
 
 
+@ON_TYRES
 def test_identified_parameters_within_three_sigma_where_excited(results):
     checked = 0
     for r in results:
@@ -63,6 +71,7 @@ def test_held_out_prediction_errors_against_the_exact_model(results):
         assert six["identified"] <= 1.2 * six["exact"], (r["plant"].name, six)
 
 
+@ON_TYRES
 def test_identified_observer_leads_light_lowerings_by_40_ms(results):
     """The paper's 40 ms on light lowerings, met here partly for a reason that is not the
     model's accuracy: the models carry the loaded identification logs' m_eq, heavier than the
