@@ -234,6 +234,13 @@ MUTATIONS = (
         ("tests/test_tyres.py",),
     ),
     Mutation(
+        "tyre damping loss not squared in the rate",
+        "skidsteer/fleet.py",
+        "-m.actuator_biasprm[act, 2] * rate * rate",
+        "-m.actuator_biasprm[act, 2] * rate",
+        ("tests/test_control.py::test_energy_balance_closes",),
+    ),
+    Mutation(
         "gravity torque about the welded pivot (the anchor at t = end)",
         "skidsteer/fleet.py",
         "lever = subtree_com[i] - anchor[i]",
