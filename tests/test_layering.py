@@ -176,3 +176,26 @@ def test_each_room_exists_with_a_docstring(layer):
     path = ROOT / Path(*layer.split("."))
     init = path / "__init__.py" if path.is_dir() else path.with_suffix(".py")
     assert ast.get_docstring(ast.parse(init.read_text())), f"{init} says what the room holds"
+
+
+def long_functions(root: Path = ROOT, limit: int = 120) -> list[str]:
+    """Every function of ``skidsteer/`` longer than ``limit`` lines (nested ones too)."""
+    out = []
+    for path in sorted((root / "skidsteer").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                lines = node.end_lineno - node.lineno + 1
+                if lines > limit:
+                    out.append(f"{path.relative_to(root)}:{node.lineno} {node.name}: {lines}")
+    return out
+
+
+def test_no_function_in_skidsteer_over_120_lines():
+    assert long_functions() == []
+
+
+def test_the_length_rule_catches_a_long_function(tmp_path):
+    (tmp_path / "skidsteer").mkdir()
+    body = "".join(f"    x{i} = {i}\n" for i in range(120))
+    (tmp_path / "skidsteer" / "m.py").write_text(f"def short():\n    pass\n\n\ndef f():\n{body}")
+    assert long_functions(tmp_path) == ["skidsteer/m.py:5 f: 121"]

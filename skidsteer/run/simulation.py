@@ -25,7 +25,7 @@ import time
 import warnings
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -293,156 +293,210 @@ class BatchEndStopWarning(UserWarning):
     """
 
 
-def simulate_machines(
-    scenarios: list[Scenario],
-    payloads: list[float],
-    overrides: dict[str, float] | None,
-    seeds: list[int],
-    params: RunParams | None,
-    plants: list[dict[str, float]],
-    progress: Callable[[float], None] | None = None,
-) -> list[Run]:
-    """The run loop: one run per machine, machine i carrying ``payloads[i]``, ``seeds[i]``
-    (its sensor noise) and ``plants[i]`` (its ``hydraulics.*`` overrides) and following
-    ``scenarios[i]``'s joystick. The scenarios share duration, start, controller and overrides
-    (one clock, one observer design); see :func:`skidsteer.run.batch.simulate_batch` for the
-    argument checks of the public entry. ``progress`` is called with the fraction done about
-    once per simulated second."""
-    # -- the set-up, once ----------------------------------------------------------------------
-    sc0 = scenarios[0]
-    scs = [with_payload(sc, p) for sc, p in zip(scenarios, payloads)]
+def _checked_seeds(seeds: list[int]) -> list[int]:
     for s in seeds:
         if isinstance(s, bool) or not isinstance(s, numbers.Integral) or s < 0:
             raise ValueError(f"seed={s!r} must be a non-negative integer")
-    seeds = [int(s) for s in seeds]
-    rp, ctl_every = run_params(sc0, overrides, params)
-    hp = rp.hydraulics  # what the observers and the controllers are designed with
-    # The machines' hydraulics, one parameter object per distinct set of overrides.
-    plant_keys = [tuple(sorted(po.items())) for po in plants]
-    by_key = {key: plant_params(rp, dict(key)) for key in dict.fromkeys(plant_keys)}
-    plant_hps = [by_key[key] for key in plant_keys]
-    dt = rp.simulation.timestep_s
-    N = len(payloads)
-    predictive = sc0.controller == "predictive"
+    return [int(s) for s in seeds]
 
-    if predictive:
-        controller: BaselineVelocityController = PredictiveVelocityController(
-            hp, rp.control, rp.predictive
-        )
-    else:
-        controller = BaselineVelocityController(hp, rp.control)
 
-    sp = rp.sensors
-    n_steps = int(math.floor(sc0.duration_s / dt + 0.5))
-    t_steps = np.arange(n_steps) * dt
-    joysticks = [sc.joystick(t_steps) for sc in scenarios]
-    shared_joystick = all(np.array_equal(j, joysticks[0]) for j in joysticks[1:])
-    joystick = joysticks[0] if shared_joystick else np.stack(joysticks)  # (T,) or (N, T)
-    n_ref = samples(rp.control.reference_delay_s, rp.control.period_s)
+def _controller(sc: Scenario, rp: RunParams) -> BaselineVelocityController:
+    """The scenario's velocity controller, designed on the nominal model."""
+    hp = rp.hydraulics
+    if sc.controller == "predictive":
+        return PredictiveVelocityController(hp, rp.control, rp.predictive)
+    return BaselineVelocityController(hp, rp.control)
 
-    op = rp.observer
-    template = PredictiveObserver(hp, op, kinematic_schedule() if op.scheduled else None)
-    obs = BatchedObserver(template, N)
 
-    n_obs = (n_steps + ctl_every - 1) // ctl_every
-    sensors = SensorArray(sp, seeds, n_obs)
-    ob_rows = np.zeros((len(OBSERVER_SIGNALS), n_obs, N))  # the observer channel, recorded
-    ob = dict(zip(OBSERVER_SIGNALS, ob_rows))
-    tf_every = max(1, samples(1.0 / rp.simulation.tf_rate_hz, dt))
-    n_tf = (n_steps + tf_every - 1) // tf_every
-    tf_t = np.zeros(n_tf)
-    tf_pos = np.zeros((n_tf, N, len(TF_BODIES), 3))
-    tf_quat = np.zeros((n_tf, N, len(TF_BODIES), 4))
+def _machine_probes(fleet: Fleet, i: int) -> list[tuple[np.ndarray, int]]:
+    """What machine ``i``'s actuator logs each step beside its circuit state: the boom angle,
+    the cylinder's length and velocity, its moment arm, the boom's centre of mass, the pivot
+    (it moves with the frame: gravity's lever), the frame's heave and pitch and their rates,
+    and its surge rate."""
+    d = fleet.data
+    com = d.subtree_com.reshape(-1)
+    anchor = d.xanchor.reshape(-1)
+    lift = int(fleet.lift_ids[0][i])
+    c3 = 3 * int(fleet.boom_body[i])
+    j3 = 3 * int(fleet.boom_joint[i])
+    return [
+        (d.qpos, int(fleet.boom_qpos[i])),
+        (d.actuator_length, lift),
+        (d.actuator_velocity, lift),
+        (d.actuator_moment, int(fleet.moment_adr[i])),
+        (com, c3),
+        (com, c3 + 1),
+        (com, c3 + 2),
+        (anchor, j3),
+        (anchor, j3 + 1),
+        (anchor, j3 + 2),
+        (d.qpos, int(fleet.heave_qpos[i])),
+        (d.qpos, int(fleet.pitch_qpos[i])),
+        (d.qvel, int(fleet.heave_dof[i])),
+        (d.qvel, int(fleet.pitch_dof[i])),
+        (d.qvel, int(fleet.surge_dof[i])),
+    ]
 
-    # -- the machines, at rest at phi0 with the circuit holding the load ------------------------
-    fleet = Fleet(payloads, dt)
+
+def _machines_at_rest(
+    fleet: Fleet,
+    by_key: dict[tuple, HydraulicParams],
+    plant_keys: list[tuple],
+    phi0: float,
+    native: bool,
+) -> tuple[list[HydraulicActuator], list[list[tuple[np.ndarray, int]]], Any, np.ndarray]:
+    """The machines posed at ``phi0``, each circuit holding its load (one vectorised solve per
+    distinct plant): their actuators, probes, the compiled actuators' float slots (None in
+    Python) and each boom's inertia J_D about its pivot."""
     m, d = fleet.model, fleet.data
+    N = len(plant_keys)
     for plant_hp in by_key.values():
         if abs(fleet.stroke_m - plant_hp.cylinder.stroke_m) > 1e-3:
             raise ValueError(
                 f"hydraulics.cylinder.stroke_m={plant_hp.cylinder.stroke_m!r} does not match "
                 f"the model's tendon range {fleet.stroke_m:.4f} m (models/skidsteer.xml)"
             )
-    lo, hi = fleet.lift_range_rad
-    end_margin_rad = 0.02  # start clear of the end stops
-    phi0 = lo + end_margin_rad + sc0.start_fraction * (hi - lo - 2 * end_margin_rad)
-    native = rp.simulation.native
-    retracted = fleet.retracted_length_m
+    int_slots = float_slots = None
     if native:
         from hydraulics import native as nat
 
         int_slots = np.zeros((N, nat.I_SIZE), dtype=np.int64)
         float_slots = np.zeros((N, nat.F_SIZE))
-    actuators: list[HydraulicActuator] = []
-    probes: list[list[tuple[np.ndarray, int]]] = []
     fleet.pose(phi0)
     loads = fleet.load_force_n()
     j_d = np.array([fleet.j_d_kg_m2(i) for i in range(N)])
-    com = d.subtree_com.reshape(-1)
-    anchor = d.xanchor.reshape(-1)
-    # the circuits at rest, one vectorised solve per distinct plant
     holding = np.empty((N, N_STATES))
     for key, plant_hp in by_key.items():
         rows_of = [i for i in range(N) if plant_keys[i] == key]
         holding[rows_of] = holding_state(plant_hp, loads[rows_of])
+    actuators: list[HydraulicActuator] = []
     for i in range(N):
-        plant_hp = plant_hps[i]
         act = HydraulicActuator(
             m,
             d,
-            plant_hp,
+            by_key[plant_keys[i]],
             fleet.lift_names[i],
-            retracted,
+            fleet.retracted_length_m,
             native=native,
             slots=(int_slots[i], float_slots[i]) if native else None,
         )
         act.set_state(holding[i])
         actuators.append(act)
-        lift = int(fleet.lift_ids[0][i])
-        c3 = 3 * int(fleet.boom_body[i])
-        j3 = 3 * int(fleet.boom_joint[i])
-        # What the actuator logs each step (its probes), for this machine's rows.
-        probes.append(
-            [
-                (d.qpos, int(fleet.boom_qpos[i])),
-                (d.actuator_length, lift),
-                (d.actuator_velocity, lift),
-                (d.actuator_moment, int(fleet.moment_adr[i])),
-                (com, c3),
-                (com, c3 + 1),
-                (com, c3 + 2),
-                # the frame: the pivot moves with it (gravity's lever), heave and pitch
-                (anchor, j3),
-                (anchor, j3 + 1),
-                (anchor, j3 + 2),
-                (d.qpos, int(fleet.heave_qpos[i])),
-                (d.qpos, int(fleet.pitch_qpos[i])),
-                (d.qvel, int(fleet.heave_dof[i])),
-                (d.qvel, int(fleet.pitch_dof[i])),
-                (d.qvel, int(fleet.surge_dof[i])),
-            ]
-        )
-    d.time = 0.0
-    n_transport = samples(rp.control.transport_delay_s, dt)  # D/A delay in plant steps
-    # Without a transport delay the sample writes the commands where the compiled actuators
-    # read them; otherwise the loop hands each on n_transport steps later.
-    direct = native and n_transport == 0
-    sample = ControlSample(
-        controller,
-        obs,
-        sensors,
-        joystick[..., ::ctl_every],
-        n_ref,
-        ob_rows,
-        plant=(d.act, fleet.act_index, d.actuator_length, fleet.lift_ids[0], retracted),
-        command_out=(float_slots, nat.F_CMD) if direct else None,
-    )
-    issued = ob["disp_applied_m3"]  # (n_obs, N): the command of each sample
-    events = event_steps(n_steps, ctl_every, tf_every, n_transport)
-    report_every = max(1, samples(1.0, dt) // ctl_every) * ctl_every  # a control sample
+    return actuators, [_machine_probes(fleet, i) for i in range(N)], float_slots, j_d
 
+
+def _derived_signals(
+    fleet: Fleet,
+    by_key: dict[tuple, HydraulicParams],
+    plant_keys: list[tuple],
+    logged: np.ndarray,
+    o_cmd: np.ndarray,
+    joystick: np.ndarray,
+    j_d: np.ndarray,
+    dt: float,
+) -> tuple[list[dict[str, np.ndarray]], list[dict[str, float]]]:
+    """Per machine, the derived boom signals and the energy balance from the logged states and
+    pose, for all machines at once: one call per distinct plant (the derived signals take
+    the parameters as scalars)."""
+    N, n_steps = logged.shape[:2]
+    pose = logged[:, :, N_STATES + 1 :]
+    arms = pose[:, :, 2]
+    torque = fleet.gravity_torque_nm(pose[:, :, 3:6], pose[:, :, 6:9])
+    frames = fleet.frame_signals(*(pose[:, :, 9 + k] for k in range(4)))
+    outs: list[dict[str, np.ndarray]] = [{} for _ in range(N)]
+    energy_of: list[dict[str, float]] = [{} for _ in range(N)]
+    for key, plant_hp in by_key.items():
+        # all machines alike (the usual sweep): a view, not a gathered copy of the log
+        rows_of: Any = (
+            slice(None)
+            if len(by_key) == 1
+            else np.array([i for i in range(N) if plant_keys[i] == key])
+        )
+        columns, energies = boom_signals(
+            np.arange(n_steps) * dt,
+            logged[rows_of, :, :N_STATES],
+            phi_rad=logged[rows_of, :, N_STATES],
+            x_m=pose[rows_of, :, 0] - fleet.retracted_length_m,
+            v_mps=pose[rows_of, :, 1],
+            disp_cmd_m3=o_cmd[rows_of],
+            operator_cmd=joystick if joystick.ndim == 1 else joystick[rows_of],
+            load_force_n=torque[rows_of] / arms[rows_of],
+            m_eq_kg=j_d[rows_of, None] / (arms[rows_of] * arms[rows_of]),
+            params=plant_hp,
+            frame={k: v[rows_of] for k, v in frames.items()},
+        )
+        for r, i in enumerate(range(N) if len(by_key) == 1 else rows_of.tolist()):
+            # Machine i's row of each (M, T) column (a view: contiguous), the shared copied.
+            outs[i] = {k: v[r] if v.ndim == 2 else v.copy() for k, v in columns.items()}
+            energy_of[i] = {k: float(v[r]) for k, v in energies.items()}
+            energy_of[i].update(
+                fleet.frame_losses_j(np.arange(n_steps) * dt, pose[i, :, 9:], outs[i])
+            )
+    return outs, energy_of
+
+
+def _observer_channel(
+    ob: dict[str, np.ndarray], i: int, op: Any, sigma: tuple[float, float]
+) -> dict[str, np.ndarray]:
+    """Machine ``i``'s recorded observer columns, with its alarm: a causal filter of the
+    measured dp and the prediction, run over the recorded samples (the same flags as sample
+    by sample)."""
+    o = {key: ob[key][:, i].copy() for key in OBSERVER_SIGNALS}
+    o["horizon_s"][:] = op.horizon_s
+    o["dp_pred_sigma_pa"] = np.where(o["dp_meas_pa"] >= 0.0, sigma[0], sigma[1])
+    o["alarm"] = observer_alarm(op, o["dp_meas_pa"], o["dp_pred_pa"], sigma)
+    for key in _OBSERVER_BOOLS:
+        o[key] = o[key].astype(bool)
+    return o
+
+
+class _Clock(NamedTuple):
+    """When each part of the loop runs, in plant steps of ``dt``."""
+
+    n_steps: int
+    dt: float
+    ctl_every: int  # a control sample
+    tf_every: int  # a /tf sample
+    n_transport: int  # the D/A delay of a command
+
+
+class _TfBuffers(NamedTuple):
+    """The /tf channel being filled: times (T,), positions (T, N, B, 3), quaternions."""
+
+    t: np.ndarray
+    pos: np.ndarray
+    quat: np.ndarray
+
+    @classmethod
+    def zeros(cls, n_tf: int, n_machines: int) -> _TfBuffers:
+        shape = (n_tf, n_machines, len(TF_BODIES))
+        return cls(np.zeros(n_tf), np.zeros((*shape, 3)), np.zeros((*shape, 4)))
+
+
+def _step_fleet(
+    fleet: Fleet,
+    actuators: list[HydraulicActuator],
+    probes: list[list[tuple[np.ndarray, int]]],
+    sample: ControlSample,
+    commands: tuple[np.ndarray, Any] | None,
+    clock: _Clock,
+    tf: _TfBuffers,
+    name: str,
+    progress: Callable[[float], None] | None,
+) -> tuple[np.ndarray, list[int], float, bool, float]:
+    """Step the fleet through the run: between two events (a control sample, a /tf sample, a
+    command handed on) one ``mj_step(nstep=...)``, the circuits in the actuator callbacks.
+    ``commands``: None where the control sample writes the commands where the compiled
+    actuators read them; else (the commands issued per sample, the compiled actuators' float
+    slots or None in Python), handed on ``clock.n_transport`` steps later. Returns the logged
+    states and probes (N, T, columns), the rows each actuator logged, the wall time in
+    ``mj_step``, whether a limit constraint was active at an event, and the wall time."""
+    m, d = fleet.model, fleet.data
+    N, n_steps, dt, ctl_every, tf_every = len(actuators), clock.n_steps, clock.dt, *clock[2:4]
+    events = event_steps(n_steps, ctl_every, tf_every, clock.n_transport)
+    report_every = max(1, samples(1.0, dt) // ctl_every) * ctl_every  # a control sample
     installed: list[HydraulicActuator] = []
-    guard = PhysicsGuard(sc0.name, dt)
+    guard = PhysicsGuard(name, dt)
     wall0 = time.perf_counter()
     try:
         guard.start()
@@ -463,16 +517,19 @@ def simulate_machines(
                 progress(k / n_steps)
             if k % tf_every == 0:
                 i_tf = k // tf_every
-                tf_t[i_tf] = k * dt
+                tf.t[i_tf] = k * dt
                 # The poses MuJoCo holds between steps are from the last step's start: bring
                 # them to t_k (changes nothing the next step uses: it recomputes them).
                 mujoco.mj_kinematics(m, d)
-                tf_pos[i_tf] = d.xpos[fleet.tf_body]
-                tf_quat[i_tf] = d.xquat[fleet.tf_body]
-            if not direct:
-                j = k - n_transport
+                tf.pos[i_tf] = d.xpos[fleet.tf_body]
+                tf.quat[i_tf] = d.xquat[fleet.tf_body]
+            if commands is not None:
+                issued, float_slots = commands
+                j = k - clock.n_transport
                 applied = issued[j // ctl_every] if j >= 0 else np.zeros(N)
-                if native:
+                if float_slots is not None:
+                    from hydraulics import native as nat
+
                     float_slots[:, nat.F_CMD] = applied
                 else:
                     for act, u in zip(actuators, applied.tolist()):
@@ -487,9 +544,81 @@ def simulate_machines(
         for act in installed:
             act.uninstall()
         guard.stop()
-    wall = time.perf_counter() - wall0
-    # V_d as issued at each step: the sample's command, held until the next
-    o_cmd = np.repeat(issued.T, ctl_every, axis=1)[:, :n_steps]
+    return logged, rows, stepping, at_stop, time.perf_counter() - wall0
+
+
+def simulate_machines(
+    scenarios: list[Scenario],
+    payloads: list[float],
+    overrides: dict[str, float] | None,
+    seeds: list[int],
+    params: RunParams | None,
+    plants: list[dict[str, float]],
+    progress: Callable[[float], None] | None = None,
+) -> list[Run]:
+    """The run loop: one run per machine, machine i carrying ``payloads[i]``, ``seeds[i]``
+    (its sensor noise) and ``plants[i]`` (its ``hydraulics.*`` overrides) and following
+    ``scenarios[i]``'s joystick. The scenarios share duration, start, controller and overrides
+    (one clock, one observer design); see :func:`skidsteer.run.batch.simulate_batch` for the
+    argument checks of the public entry. ``progress`` is called with the fraction done about
+    once per simulated second."""
+    # -- the set-up, once ----------------------------------------------------------------------
+    sc0 = scenarios[0]
+    seeds = _checked_seeds(seeds)
+    rp, ctl_every = run_params(sc0, overrides, params)
+    hp = rp.hydraulics  # what the observers and the controllers are designed with
+    # The machines' hydraulics, one parameter object per distinct set of overrides.
+    plant_keys = [tuple(sorted(po.items())) for po in plants]
+    by_key = {key: plant_params(rp, dict(key)) for key in dict.fromkeys(plant_keys)}
+    dt = rp.simulation.timestep_s
+    N = len(payloads)
+    controller = _controller(sc0, rp)
+    n_steps = int(math.floor(sc0.duration_s / dt + 0.5))
+    t_steps = np.arange(n_steps) * dt
+    joysticks = [sc.joystick(t_steps) for sc in scenarios]
+    shared_joystick = all(np.array_equal(j, joysticks[0]) for j in joysticks[1:])
+    joystick = joysticks[0] if shared_joystick else np.stack(joysticks)  # (T,) or (N, T)
+    op = rp.observer
+    template = PredictiveObserver(hp, op, kinematic_schedule() if op.scheduled else None)
+    n_obs = (n_steps + ctl_every - 1) // ctl_every
+    ob_rows = np.zeros((len(OBSERVER_SIGNALS), n_obs, N))  # the observer channel, recorded
+    ob = dict(zip(OBSERVER_SIGNALS, ob_rows))
+    tf_every = max(1, samples(1.0 / rp.simulation.tf_rate_hz, dt))
+    tf = _TfBuffers.zeros((n_steps + tf_every - 1) // tf_every, N)
+
+    # -- the machines, at rest at phi0 with the circuit holding the load ------------------------
+    fleet = Fleet(payloads, dt)
+    d = fleet.data
+    lo, hi = fleet.lift_range_rad
+    end_margin_rad = 0.02  # start clear of the end stops
+    phi0 = lo + end_margin_rad + sc0.start_fraction * (hi - lo - 2 * end_margin_rad)
+    native = rp.simulation.native
+    retracted = fleet.retracted_length_m
+    actuators, probes, float_slots, j_d = _machines_at_rest(fleet, by_key, plant_keys, phi0, native)
+    d.time = 0.0
+    n_transport = samples(rp.control.transport_delay_s, dt)  # D/A delay in plant steps
+    # Without a transport delay the sample writes the commands where the compiled actuators
+    # read them; otherwise the loop hands each on n_transport steps later.
+    direct = native and n_transport == 0
+    if native:
+        from hydraulics import native as nat
+    sample = ControlSample(
+        controller,
+        BatchedObserver(template, N),
+        SensorArray(rp.sensors, seeds, n_obs),
+        joystick[..., ::ctl_every],
+        samples(rp.control.reference_delay_s, rp.control.period_s),
+        ob_rows,
+        plant=(d.act, fleet.act_index, d.actuator_length, fleet.lift_ids[0], retracted),
+        command_out=(float_slots, nat.F_CMD) if direct else None,
+    )
+    issued = ob["disp_applied_m3"]  # (n_obs, N): the command of each sample
+
+    clock = _Clock(n_steps, dt, ctl_every, tf_every, n_transport)
+    commands = None if direct else (issued, float_slots if native else None)
+    logged, rows, stepping, at_stop, wall = _step_fleet(
+        fleet, actuators, probes, sample, commands, clock, tf, sc0.name, progress
+    )
     if any(r != n_steps for r in rows):
         raise RuntimeError(f"the actuators logged {min(rows)} of {n_steps} steps")
     if at_stop and N > 1:
@@ -500,43 +629,11 @@ def simulate_machines(
             stacklevel=3,
         )
 
-    # -- per run: the derived signals, for all machines at once -------------------------------
-    # (one call per distinct plant: the derived signals take the parameters as scalars)
-    pose = logged[:, :, N_STATES + 1 :]
-    arms = pose[:, :, 2]
-    torque = fleet.gravity_torque_nm(pose[:, :, 3:6], pose[:, :, 6:9])
-    frames = fleet.frame_signals(*(pose[:, :, 9 + k] for k in range(4)))
-    outs: list[dict[str, np.ndarray]] = [{} for _ in range(N)]
-    energy_of: list[dict[str, float]] = [{} for _ in range(N)]
-    for key, plant_hp in by_key.items():
-        # all machines alike (the usual sweep): a view, not a gathered copy of the log
-        rows_of: Any = (
-            slice(None)
-            if len(by_key) == 1
-            else np.array([i for i in range(N) if plant_keys[i] == key])
-        )
-        columns, energies = boom_signals(
-            np.arange(n_steps) * dt,
-            logged[rows_of, :, :N_STATES],
-            phi_rad=logged[rows_of, :, N_STATES],
-            x_m=pose[rows_of, :, 0] - retracted,
-            v_mps=pose[rows_of, :, 1],
-            disp_cmd_m3=o_cmd[rows_of],
-            operator_cmd=joystick if shared_joystick else joystick[rows_of],
-            load_force_n=torque[rows_of] / arms[rows_of],
-            m_eq_kg=j_d[rows_of, None] / (arms[rows_of] * arms[rows_of]),
-            params=plant_hp,
-            frame={k: v[rows_of] for k, v in frames.items()},
-        )
-        for r, i in enumerate(range(N) if len(by_key) == 1 else rows_of.tolist()):
-            # Machine i's row of each (M, T) column (a view: contiguous), the shared copied.
-            outs[i] = {k: v[r] if v.ndim == 2 else v.copy() for k, v in columns.items()}
-            energy_of[i] = {k: float(v[r]) for k, v in energies.items()}
-            energy_of[i].update(
-                fleet.frame_losses_j(np.arange(n_steps) * dt, pose[i, :, 9:], outs[i])
-            )
-    # The alarm is a causal filter of the measured dp and the prediction: run over the
-    # recorded samples, the same flags as sample by sample.
+    # -- per run: the derived signals, the observer's alarm, the run -----------------------------
+    # V_d as issued at each step: the sample's command, held until the next
+    o_cmd = np.repeat(issued.T, ctl_every, axis=1)[:, :n_steps]
+    outs, energy_of = _derived_signals(fleet, by_key, plant_keys, logged, o_cmd, joystick, j_d, dt)
+    sp = rp.sensors
     sigma = observer_prediction_sigma_pa(
         template,
         measurement_noise_std(
@@ -545,28 +642,23 @@ def simulate_machines(
     )
     runs = []
     for i in range(N):
-        out, energy = outs[i], energy_of[i]
-        o = {key: ob[key][:, i].copy() for key in OBSERVER_SIGNALS}
-        o["horizon_s"][:] = op.horizon_s
-        o["dp_pred_sigma_pa"] = np.where(o["dp_meas_pa"] >= 0.0, sigma[0], sigma[1])
-        o["alarm"] = observer_alarm(op, o["dp_meas_pa"], o["dp_pred_pa"], sigma)
-        for key in _OBSERVER_BOOLS:
-            o[key] = o[key].astype(bool)
+        sc = with_payload(scenarios[i], payloads[i])
+        o = _observer_channel(ob, i, op, sigma)
+        check_finite(f"{sc.name} at {payloads[i]:g} kg", {"boom": outs[i], "observer": o})
         run = Run(
-            scs[i],
+            sc,
             rp,
             seeds[i],
-            out,
-            tf_t.copy(),
+            outs[i],
+            tf.t.copy(),
             TF_BODIES,
-            np.ascontiguousarray(tf_pos[:, i]),
-            np.ascontiguousarray(tf_quat[:, i]),
+            np.ascontiguousarray(tf.pos[:, i]),
+            np.ascontiguousarray(tf.quat[:, i]),
             wall / N,
             observer=o,
         )
-        check_finite(f"{scs[i].name} at {payloads[i]:g} kg", {"boom": out, "observer": o})
         run.extra["controller"] = controller.name
-        run.extra["energy_j"] = energy
+        run.extra["energy_j"] = energy_of[i]
         run.extra["stepping_s"] = stepping / N  # this run's share, as wall_s
         run.extra["circuit_state"] = logged[i, :, :N_STATES].copy()
         if plants[i]:
