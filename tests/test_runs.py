@@ -2,7 +2,6 @@
 
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -339,6 +338,10 @@ def test_json_output_is_valid_json_where_a_figure_is_undefined():
 
 
 def test_ctrl_c_ends_with_130_and_one_line(tmp_path):
+    """SIGINT once the sweep has said it started (its first line, printed when the work
+    begins; 168 runs take some seconds more): exit 130, one line, nothing written. The child
+    gets SIGINT at its default disposition: started from a background job (a shell's ``&``,
+    nohup) it would inherit SIG_IGN, Python would keep it, and the sweep would not stop."""
     import signal
 
     proc = subprocess.Popen(
@@ -348,10 +351,13 @@ def test_ctrl_c_ends_with_130_and_one_line(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
-    time.sleep(4.0)
+    first = proc.stderr.readline()  # blocks until the command's own sign of having started
+    assert first == "sweep lower-fast: 168 payloads\n", first
     proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
+    _, rest = proc.communicate(timeout=120)
+    err = first + rest
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
     assert err.strip().splitlines()[-1] == "skidsteer: interrupted"  # after the progress lines
