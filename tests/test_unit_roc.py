@@ -1,0 +1,47 @@
+"""The ROC replays each alarm from a run's recording: at each alarm's own setting the replay
+must be the alarm the run itself raised (the observer's, recorded by the run) or that the
+evaluation raises on the same signals (the practitioner alarms, the paper's form), sample
+for sample, on a realistic run that crosses (noise on both sides of zero)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from skidsteer import roc
+from skidsteer.evaluation import paper_form, practitioner_alarms
+from skidsteer.sensors import sensor_overrides
+from skidsteer.simulation import simulate
+
+
+@pytest.fixture(scope="module")
+def run():
+    return simulate("lower-fast", 45.0, overrides=sensor_overrides("realistic"), seed=1)
+
+
+def _same(got: np.ndarray, want: np.ndarray, what: str) -> None:
+    bad = int(np.sum(got != want))
+    assert bad == 0, f"{what}: measured {bad} of {want.size} samples differ, limit 0"
+
+
+def test_the_rocs_observer_is_the_runs_own_alarm(run):
+    o = run.observer
+    # a run that tests the replay: alarms, both signs of dp, a noise term that differs by side
+    assert o["alarm"].sum() > 20 and (o["dp_meas_pa"] < 0).sum() > 20
+    rec = roc._record("lower-fast 45 kg", run)
+    assert rec.sigma[0] > 0 and rec.sigma[1] > 0 and rec.sigma[0] != rec.sigma[1]
+    got = roc._alarm("observer", run.params.observer.alarm_margin_pa, rec, run.params)
+    _same(got, o["alarm"], "ROC observer against the run's alarm")
+
+
+def test_the_rocs_other_alarms_are_the_evaluations(run):
+    rec = roc._record("lower-fast 45 kg", run)
+    pp = run.params.practitioner
+    own = practitioner_alarms(run.boom, run.observer, run.params)
+    for name, setting in (
+        ("dp_threshold", pp.threshold_pa),
+        ("dp_slope", pp.slope_margin_pa),
+        ("paper_observer", paper_form(run.params).alarm_margin_pa),
+    ):
+        assert own[name][1].sum() > 20
+        _same(roc._alarm(name, setting, rec, run.params), own[name][1], f"ROC {name}")
