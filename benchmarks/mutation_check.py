@@ -1,16 +1,22 @@
-"""Would the tests notice a wrong coefficient? One-line mutations of the physics, each run
-against the unit and property tests in a temporary copy of the project.
+"""Would the tests notice a wrong coefficient or a wrong line? One-line mutations of the
+physics, the control laws and the studies, each run against the unit and property tests in a
+temporary copy of the project.
 
     python benchmarks/mutation_check.py [--only NAME ...] [--with-reference-runs]
 
-Each mutation replaces one exact piece of one line (it must occur exactly once) in a copy of
+Each mutation replaces one exact piece of one file (it must occur exactly once) in a copy of
 ``hydraulics/``, ``observer/``, ``skidsteer/``, ``models/`` and ``tests/``, then runs the
-listed test files there (``pytest -x``, the copy first on ``PYTHONPATH``), after a control
-run of the unmutated copy. A mutation is *caught* when an assertion fails, *broken* when the
-code only raises (an error, not physics, stopped it), *escaped* when all pass. The reference runs
-(``tests/test_reference_runs.py``) are left out unless asked for: the point is that a unit or
-property test catches each one, not only the system-level regression. Runs on demand (a few
-minutes: numba compiles the circuit afresh in each copy), never inside pytest.
+listed tests there (``pytest -x``, the copy first on ``PYTHONPATH``, numba's cache in the
+copy's own temporary directory, so every mutant compiles afresh), after a control run of the
+unmutated copy on the same tests. A mutation is *caught* when an assertion fails, *broken* when
+the code only raises (an error, not physics, stopped it), *escaped* when all pass; the table
+gives the test that caught it and its assertion's message (the measured value against the
+limit). The reference runs (``tests/test_reference_runs.py``) are left out unless asked for:
+the point is that a unit or property test catches each one, not only the system-level
+regression. The mutated files are named in :data:`FILES`, one place to update when a module
+moves. Runs on demand (numba compiles afresh in each copy: the circuit's mutations take a
+minute or more each, the others seconds), one pytest at a time at low priority, never inside
+pytest.
 """
 
 from __future__ import annotations
@@ -29,6 +35,25 @@ from xml.etree import ElementTree
 ROOT = Path(__file__).resolve().parent.parent
 COPIED = ("hydraulics", "observer", "skidsteer", "models", "tests")
 
+#: Every mutated file, by a short name: the one place to change when a module moves.
+FILES = {
+    "cylinder": "hydraulics/cylinder.py",
+    "valves": "hydraulics/valves.py",
+    "circuit": "hydraulics/circuit.py",
+    "charge": "hydraulics/charge.py",
+    "fluid": "hydraulics/fluid.py",
+    "friction": "hydraulics/friction.py",
+    "energy": "skidsteer/run/energy.py",
+    "control": "skidsteer/run/control.py",
+    "design_map": "skidsteer/studies/design_map.py",
+    "roc": "skidsteer/studies/roc.py",
+    "linear_model": "observer/linear_model.py",
+    "predictive": "observer/predictive.py",
+    "identification": "observer/identification.py",
+    "alarms": "observer/alarms.py",
+    "scoring": "observer/scoring.py",
+}
+
 CIRCUIT_TESTS = (
     "tests/test_independent_values.py",
     "tests/test_circuit_physics.py",
@@ -37,6 +62,16 @@ CIRCUIT_TESTS = (
     "tests/test_batch.py::test_force_kernel_is_cylinder_force",
 )
 OBSERVER_TESTS = ("tests/test_independent_values.py", "tests/test_observer.py")
+IDENTIFICATION_TESTS = ("tests/test_unit_identification.py",)
+DESIGN_MAP_TESTS = ("tests/test_unit_design_map.py",)
+ROC_TESTS = ("tests/test_unit_roc.py",)
+VALVE_TESTS = ("tests/test_unit_valves.py",)
+# the compiled kernel's copy of the valve is held to the components' functions by this one
+VALVE_KERNEL_TESTS = VALVE_TESTS + (
+    "tests/test_batch.py::test_kernel_right_hand_side_is_derivatives",
+)
+CONTROL_TESTS = ("tests/test_unit_control.py",)
+ALARM_TESTS = ("tests/test_unit_alarms.py",)
 
 
 @dataclass(frozen=True)
@@ -51,157 +86,408 @@ class Mutation:
 MUTATIONS = (
     Mutation(
         "alpha x 1.2 (Eq. 2)",
-        "hydraulics/cylinder.py",
+        FILES["cylinder"],
         "return 1.0 - (self.rod_m / self.bore_m) ** 2",
         "return 1.2 * (1.0 - (self.rod_m / self.bore_m) ** 2)",
         CIRCUIT_TESTS,
     ),
     Mutation(
         "pilot ratio 3.5 -> 4.2",
-        "hydraulics/valves.py",
+        FILES["valves"],
         '3.5, "-", "DESIGN section 4: pilot ratio',
         '4.2, "-", "DESIGN section 4: pilot ratio',
         CIRCUIT_TESTS,
     ),
     Mutation(
         "cracking pressure counted twice",
-        "hydraulics/valves.py",
+        FILES["valves"],
         "- p_line_pa - cv.cracking_pa) / cv.spring_span_pa",
         "- p_line_pa - 2.0 * cv.cracking_pa) / cv.spring_span_pa",
         CIRCUIT_TESTS,
     ),
     Mutation(
         "cracking pressure counted twice (compiled kernel)",
-        "hydraulics/circuit.py",
+        FILES["circuit"],
         "y_chk = (pl - p - c[_CRACK]) * c[_INV_SPAN]",
         "y_chk = (pl - p - 2.0 * c[_CRACK]) * c[_INV_SPAN]",
         CIRCUIT_TESTS,
     ),
     Mutation(
         "pilot ratio x 1.2 (compiled kernel)",
-        "hydraulics/circuit.py",
-        "dpx = q - (pl + (contact + stops) * c[_INV_PILOT])",
-        "dpx = q - (pl + (contact + stops) * 1.2 * c[_INV_PILOT])",
+        FILES["circuit"],
+        "pl + (contact + stops) * c[_INV_PILOT]",
+        "pl + (contact + stops) * 1.2 * c[_INV_PILOT]",
         CIRCUIT_TESTS,
     ),
     Mutation(
         "seal friction smoothed over the Stribeck velocity (compiled kernel)",
-        "hydraulics/circuit.py",
+        FILES["circuit"],
         "stribeck * tanh(v / c[_V_C]) + c[_C_V] * v",
         "stribeck * tanh(v / c[_V_ST]) + c[_C_V] * v",
         CIRCUIT_TESTS,
     ),
     Mutation(
         "relief conductance x 2",
-        "hydraulics/valves.py",
+        FILES["valves"],
         "return rv.conductance_m3_s_pa * smooth_positive(over, rv.smoothing_pa)",
         "return 2.0 * rv.conductance_m3_s_pa * smooth_positive(over, rv.smoothing_pa)",
         CIRCUIT_TESTS,
     ),
     Mutation(
         "pilot damping orifice 0.8 -> 1.2 mm",
-        "hydraulics/valves.py",
+        FILES["valves"],
         "        0.8e-3,\n",
         "        1.2e-3,\n",
         CIRCUIT_TESTS,
     ),
     Mutation(
         "accumulator precharge 14 -> 8 bar",
-        "hydraulics/charge.py",
+        FILES["charge"],
         '        14e5, "Pa (gauge)"',
         '        8e5, "Pa (gauge)"',
         CIRCUIT_TESTS,
     ),
     Mutation(
         "cylinder force without alpha (Eq. 3, compiled kernel)",
-        "hydraulics/circuit.py",
+        FILES["circuit"],
         "return c[_AP] * (pa - c[_ALPHA] * pb) - (",
         "return c[_AP] * (pa - pb) - (",
         CIRCUIT_TESTS,
     ),
     Mutation(
         "pump delivers 0.9 n V (Eq. 9, compiled kernel)",
-        "hydraulics/circuit.py",
+        FILES["circuit"],
         "q_pump = c[_N] * V * where(V >= 0.0, rb, ra)",
         "q_pump = 0.9 * c[_N] * V * where(V >= 0.0, rb, ra)",
         CIRCUIT_TESTS + ("tests/test_batch.py",),
     ),
     Mutation(
         "pump draws from its outlet (upstream density swapped, flows())",
-        "hydraulics/circuit.py",
+        FILES["circuit"],
         "disp * np.where(disp >= 0.0, r_b, r_a)",
         "disp * np.where(disp >= 0.0, r_a, r_b)",
         CIRCUIT_TESTS,
     ),
     Mutation(
         "entrained air x 2 (compiled kernel)",
-        "hydraulics/circuit.py",
+        FILES["circuit"],
         "gas = c[_AIR_ATM] / p_abs\n        vol = e + gas",
         "gas = 2.0 * c[_AIR_ATM] / p_abs\n        vol = e + gas",
         ("tests/test_batch.py",),
     ),
     Mutation(
         "entrained air x 2 (fluid.py)",
-        "hydraulics/fluid.py",
+        FILES["fluid"],
         "gas = a * ATMOSPHERE_PA / (p + ATMOSPHERE_PA)",
         "gas = 2.0 * a * ATMOSPHERE_PA / (p + ATMOSPHERE_PA)",
         CIRCUIT_TESTS,
     ),
     Mutation(
         "charge pump back to 8 cm^3/rev",
-        "hydraulics/charge.py",
+        FILES["charge"],
         "        12.6e-6,\n",
         "        8e-6,\n",
         CIRCUIT_TESTS,
     ),
     Mutation(
         "seal friction: viscous term with the wrong sign",
-        "hydraulics/friction.py",
+        FILES["friction"],
         "np.tanh(v / fr.coulomb_velocity_mps) + fr.viscous_n_s_m * v",
         "np.tanh(v / fr.coulomb_velocity_mps) - fr.viscous_n_s_m * v",
         CIRCUIT_TESTS,
     ),
     Mutation(
         "energy: check-valve loss x 1.2",
-        "skidsteer/run/energy.py",
+        FILES["energy"],
         "t_s, q.pocv_l_to_a * (p_l - p_a) + q.pocv_l_to_b * (p_l - p_b)",
         "t_s, 1.2 * (q.pocv_l_to_a * (p_l - p_a) + q.pocv_l_to_b * (p_l - p_b))",
         ("tests/test_independent_values.py",),
     ),
     Mutation(
         "Eq. 13 erratum undone: F[2, 0] = n",
-        "observer/linear_model.py",
+        FILES["linear_model"],
         "[n / c_a, -a_p / c_a, -k_li / c_a, k_li / c_a],",
         "[n, -a_p / c_a, -k_li / c_a, k_li / c_a],",
         ("tests/test_linear_model.py",),
     ),
     Mutation(
         "observer gain L x 1.2 (Eq. 19)",
-        "observer/predictive.py",
+        FILES["predictive"],
         "L = s_x @ l_s @ np.linalg.inv(s_y)",
         "L = 1.2 * (s_x @ l_s @ np.linalg.inv(s_y))",
         OBSERVER_TESTS,
     ),
     Mutation(
         "Eq. 20 predictor one power short",
-        "observer/predictive.py",
+        FILES["predictive"],
         "blocks = [powers[n - 1]]",
         "blocks = [powers[n - 2]]",
         OBSERVER_TESTS,
     ),
     Mutation(
         "Eq. 22 load weighting without alpha",
-        "observer/predictive.py",
+        FILES["predictive"],
         "-hydraulics.cylinder.area_ratio * a_p,",
         "-a_p,",
         OBSERVER_TESTS,
     ),
     Mutation(
         "Eq. 23 half-sample correction with the wrong sign",
-        "observer/predictive.py",
+        FILES["predictive"],
         "ki * (T * integral - 0.5 * T * f_err)",
         "ki * (T * integral + 0.5 * T * f_err)",
         OBSERVER_TESTS,
+    ),
+    # -- identification: the model it fits, its standard errors
+    Mutation(
+        "identification: rod-side chamber without alpha (Eq. 8 at x)",
+        FILES["identification"],
+        "vol_b = cyl.line_volume_m3 + alpha * a_p * (cyl.stroke_m - x_w)",
+        "vol_b = cyl.line_volume_m3 + a_p * (cyl.stroke_m - x_w)",
+        IDENTIFICATION_TESTS,
+    ),
+    Mutation(
+        "identification: cap-side chamber measured from the other end (Eq. 7 at x)",
+        FILES["identification"],
+        "vol_a = cyl.line_volume_m3 + a_p * x_w",
+        "vol_a = cyl.line_volume_m3 + a_p * (cyl.stroke_m - x_w)",
+        IDENTIFICATION_TESTS,
+    ),
+    Mutation(
+        "identification: chambers at mid-stroke, not at the window's position",
+        FILES["identification"],
+        "x_w = np.clip(np.mean(self.y[:, :, 3], axis=1), 0.0, cyl.stroke_m)",
+        "x_w = np.full(len(starts), 0.5 * cyl.stroke_m)",
+        IDENTIFICATION_TESTS,
+    ),
+    Mutation(
+        "identification: s^2 without the degrees of freedom (RSS / n)",
+        FILES["identification"],
+        "s2 = float(r @ r) / max(n_res - n_par, 1)",
+        "s2 = float(r @ r) / max(n_res, 1)",
+        IDENTIFICATION_TESTS,
+    ),
+    Mutation(
+        "identification: sandwich without the G / (G - 1) correction",
+        FILES["identification"],
+        "meat = g.T @ g * prob.nw / max(prob.nw - 1, 1)",
+        "meat = g.T @ g",
+        IDENTIFICATION_TESTS,
+    ),
+    Mutation(
+        "identification: sandwich with the bread on one side",
+        FILES["identification"],
+        "cov = (jtj_inv @ meat @ jtj_inv)[:5, :5]",
+        "cov = (jtj_inv @ jtj_inv @ meat)[:5, :5]",
+        IDENTIFICATION_TESTS,
+    ),
+    # -- the design map's boundary
+    Mutation(
+        "design map: heaviest oscillating payload taken as a prefix's",
+        FILES["design_map"],
+        "last = grid[hits[-1]]",
+        "last = grid[len(hits) - 1]",
+        DESIGN_MAP_TESTS,
+    ),
+    Mutation(
+        "design map: payloads read in the given order, not sorted",
+        FILES["design_map"],
+        '["oscillating"] for i in order]',
+        '["oscillating"] for i in range(len(pays))]',
+        DESIGN_MAP_TESTS,
+    ),
+    Mutation(
+        "design map: boundary at the next payload, not half-way",
+        FILES["design_map"],
+        "edge = 0.5 * (last + grid[hits[-1] + 1])",
+        "edge = grid[hits[-1] + 1]",
+        DESIGN_MAP_TESTS,
+    ),
+    # -- the ROC's replay of the alarms
+    Mutation(
+        "ROC: observer replayed without its noise term",
+        FILES["roc"],
+        "z=op.alarm_noise_z,",
+        "z=0.0,",
+        ROC_TESTS,
+    ),
+    Mutation(
+        "ROC: observer's noise of the two sides swapped",
+        FILES["roc"],
+        "sigma_pa=rec.sigma,",
+        "sigma_pa=rec.sigma[::-1],",
+        ROC_TESTS,
+    ),
+    Mutation(
+        "ROC: noise of dp >= 0 taken over all samples",
+        FILES["roc"],
+        'np.max(np.where(dp >= 0.0, o["dp_pred_sigma_pa"], 0.0), initial=0.0)',
+        'np.max(o["dp_pred_sigma_pa"], initial=0.0)',
+        ROC_TESTS,
+    ),
+    Mutation(
+        "ROC: paper's form replayed with the observer's hysteresis",
+        FILES["roc"],
+        "release_pa=0.0,",
+        "release_pa=op.alarm_release_pa,",
+        ROC_TESTS,
+    ),
+    # -- the check valve's flow law
+    Mutation(
+        "check valve: curtain area without the lift (pi d^2)",
+        FILES["valves"],
+        "curtain = math.pi * self.seat_diameter_m**2 * self.max_lift_fraction",
+        "curtain = math.pi * self.seat_diameter_m**2",
+        VALVE_KERNEL_TESTS,
+    ),
+    Mutation(
+        "check valve: orifice law sqrt(dp / rho), the 2 lost",
+        FILES["valves"],
+        "return self.discharge_coefficient * curtain * math.sqrt(2.0 / density_kg_m3)",
+        "return self.discharge_coefficient * curtain * math.sqrt(1.0 / density_kg_m3)",
+        VALVE_KERNEL_TESTS,
+    ),
+    Mutation(
+        "check valve: flow with the open fraction squared",
+        FILES["valves"],
+        "return open_fraction(lift) * orifice_flow(",
+        "return open_fraction(lift) ** 2 * orifice_flow(",
+        VALVE_KERNEL_TESTS,
+    ),
+    Mutation(
+        "orifice law: laminar rounding over 2 p_lam",
+        FILES["valves"],
+        "return dp / np.sqrt(np.sqrt(dp * dp + laminar_pa * laminar_pa))",
+        "return dp / np.sqrt(np.sqrt(dp * dp + 4.0 * laminar_pa * laminar_pa))",
+        VALVE_KERNEL_TESTS,
+    ),
+    Mutation(
+        "check valve: flow x 0.9 (compiled kernel)",
+        FILES["circuit"],
+        "flow = opening * c[_KV] * d / sqrt(sqrt(d * d + c[_LAM2]))",
+        "flow = 0.9 * opening * c[_KV] * d / sqrt(sqrt(d * d + c[_LAM2]))",
+        VALVE_KERNEL_TESTS,
+    ),
+    # -- the predictive governor
+    Mutation(
+        "governor: III mapping V_d / alpha (Eq. 1 inverted)",
+        FILES["control"],
+        "out = alpha * planned_m3",
+        "out = planned_m3 / alpha",
+        CONTROL_TESTS,
+    ),
+    Mutation(
+        "governor: III mapping left without dividing by alpha",
+        FILES["control"],
+        "out = planned_m3 / alpha",
+        "out = planned_m3",
+        CONTROL_TESTS,
+    ),
+    Mutation(
+        "governor: plan in III divided by alpha",
+        FILES["control"],
+        "out[j] = alpha * cmd if cmd < 0.0 and mode_iii else cmd",
+        "out[j] = cmd / alpha if cmd < 0.0 and mode_iii else cmd",
+        CONTROL_TESTS,
+    ),
+    Mutation(
+        "governor: acceleration limit without the Coulomb friction",
+        FILES["control"],
+        "acc = (load_n - f_c - c_v * speed - hold_n) / mass_kg",
+        "acc = (load_n - c_v * speed - hold_n) / mass_kg",
+        CONTROL_TESTS,
+    ),
+    Mutation(
+        "governor: viscous friction with the wrong sign",
+        FILES["control"],
+        "acc = (load_n - f_c - c_v * speed - hold_n) / mass_kg",
+        "acc = (load_n - f_c + c_v * speed - hold_n) / mass_kg",
+        CONTROL_TESTS,
+    ),
+    Mutation(
+        "governor: hold on the rod side with alpha, not 1 - alpha",
+        FILES["control"],
+        "hold_n = a_p * (floor + (1.0 - alpha) * p_low_pa)",
+        "hold_n = a_p * (floor + alpha * p_low_pa)",
+        CONTROL_TESTS,
+    ),
+    Mutation(
+        "governor: acceleration limit not scaled down",
+        FILES["control"],
+        "acc = max(acc * st[PC_SCALE], acc_min)",
+        "acc = max(acc, acc_min)",
+        CONTROL_TESTS,
+    ),
+    # -- the alarm's episode rules and the scoring
+    Mutation(
+        "alarm: a crossing ends the episode only once the prediction clears",
+        FILES["alarms"],
+        "if armed and sign != side:",
+        "if armed and sign != side and s >= level:",
+        ALARM_TESTS,
+    ),
+    Mutation(
+        "alarm: no one-sample drop after a crossing",
+        FILES["alarms"],
+        "if not on and not crossed and armed and s < level:",
+        "if not on and armed and s < level:",
+        ALARM_TESTS,
+    ),
+    Mutation(
+        "alarm: release without the hysteresis",
+        FILES["alarms"],
+        "elif armed and held >= hold_n and s >= level + release:",
+        "elif armed and held >= hold_n and s >= level:",
+        ALARM_TESTS,
+    ),
+    Mutation(
+        "alarm: held one sample longer",
+        FILES["alarms"],
+        "elif armed and held >= hold_n and s >= level + release:",
+        "elif armed and held > hold_n and s >= level + release:",
+        ALARM_TESTS,
+    ),
+    Mutation(
+        "alarm: armed at any dp",
+        FILES["alarms"],
+        "armed = abs(m) >= arm",
+        "armed = abs(m) >= 0.0",
+        ALARM_TESTS,
+    ),
+    Mutation(
+        "alarm: noise term of the other side",
+        FILES["alarms"],
+        "sigma = sigma_pos if m >= 0.0 else sigma_neg",
+        "sigma = sigma_neg if m >= 0.0 else sigma_pos",
+        ALARM_TESTS,
+    ),
+    Mutation(
+        "scoring: the earliest onset in the window, not the latest",
+        FILES["scoring"],
+        "j = int(cand[-1])",
+        "j = int(cand[0])",
+        ALARM_TESTS,
+    ),
+    Mutation(
+        "scoring: crossing time at the sample past zero, not interpolated",
+        FILES["scoring"],
+        "last_zero = t[i - 1] + (t[i] - t[i - 1]) * a / (a - b) if a != b else t[i]",
+        "last_zero = t[i]",
+        ALARM_TESTS,
+    ),
+    Mutation(
+        "scoring: a crossing without leaving the hysteresis band",
+        FILES["scoring"],
+        "if dp[i] > hysteresis_pa:",
+        "if dp[i] > 0.0:",
+        ALARM_TESTS,
+    ),
+    Mutation(
+        "scoring: first of a lowering after 0.3 s, not 0.5 s",
+        FILES["scoring"],
+        "FIRST_CROSSING_GAP_S = 0.5",
+        "FIRST_CROSSING_GAP_S = 0.3",
+        ALARM_TESTS,
     ),
 )
 
@@ -224,14 +510,22 @@ def _failures(report: Path) -> list[tuple[str, str]]:
     return out
 
 
-def run_one(m: Mutation | None, with_reference: bool) -> tuple[str, list[str], float]:
-    """('caught' | 'escaped' | 'broken', the tests that caught it, seconds). Caught means an
-    assertion failed; a mutation that only makes code raise (NameError, import, typing) is
-    'broken', not caught. ``m`` None runs the unmutated copy (the control)."""
+def _low_priority() -> None:
+    os.nice(10)  # the machine is shared: the mutants wait for everyone else
+
+
+def run_one(
+    m: Mutation | None, with_reference: bool, control_tests: tuple[str, ...] = ()
+) -> tuple[str, list[tuple[str, str]], float]:
+    """('caught' | 'escaped' | 'broken', (test, first line of its message) of each failure,
+    seconds). Caught means an assertion failed; a mutation that only makes code raise
+    (NameError, import, typing) is 'broken', not caught. ``m`` None runs the unmutated copy
+    (the control) on ``control_tests``."""
     with tempfile.TemporaryDirectory(prefix="mutation-") as tmp:
-        dest = Path(tmp)
+        dest = Path(tmp) / "project"
+        dest.mkdir()
         _copy(dest)
-        tests = list(CIRCUIT_TESTS + OBSERVER_TESTS)
+        tests = list(control_tests)
         if m is not None:
             target = dest / m.path
             text = target.read_text()
@@ -242,7 +536,13 @@ def run_one(m: Mutation | None, with_reference: bool) -> tuple[str, list[str], f
             tests = list(m.tests)
         tests += ["tests/test_reference_runs.py"] if with_reference else []
         report = dest / "report.xml"
-        env = dict(os.environ, PYTHONPATH=str(dest), PYTHONDONTWRITEBYTECODE="1")
+        env = dict(
+            os.environ,
+            PYTHONPATH=str(dest),
+            PYTHONDONTWRITEBYTECODE="1",
+            # a fresh compile per mutant: no cache of the unmutated code is ever read
+            NUMBA_CACHE_DIR=str(Path(tmp) / "numba-cache"),
+        )
         t0 = time.perf_counter()
         out = subprocess.run(
             [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider"]
@@ -251,6 +551,7 @@ def run_one(m: Mutation | None, with_reference: bool) -> tuple[str, list[str], f
             env=env,
             capture_output=True,
             text=True,
+            preexec_fn=_low_priority,
         )
         seconds = time.perf_counter() - t0
         if out.returncode not in (0, 1):
@@ -259,7 +560,7 @@ def run_one(m: Mutation | None, with_reference: bool) -> tuple[str, list[str], f
     if not failures:
         return "escaped", [], seconds
     asserted = [n for n, msg in failures if msg.startswith(("assert", "AssertionError"))]
-    return ("caught" if asserted else "broken"), [n for n, _ in failures], seconds
+    return ("caught" if asserted else "broken"), failures, seconds
 
 
 def main() -> None:
@@ -270,7 +571,8 @@ def main() -> None:
     todo = [
         m for m in MUTATIONS if not args.only or any(s.lower() in m.name.lower() for s in args.only)
     ]
-    verdict, failed, seconds = run_one(None, args.with_reference_runs)
+    control_tests = tuple(dict.fromkeys(t for m in todo for t in m.tests))
+    verdict, failed, seconds = run_one(None, args.with_reference_runs, control_tests)
     if verdict != "escaped":
         raise SystemExit(f"the unmutated copy fails its tests ({failed}): nothing to measure")
     print(f"control: the unmutated copy passes ({seconds:.0f} s)")
@@ -280,9 +582,12 @@ def main() -> None:
         verdict, failed, seconds = run_one(m, args.with_reference_runs)
         print(f" {verdict} ({seconds:.0f} s)")
         rows.append((m.name, verdict, failed))
-    print("\n| mutation | verdict | caught by |\n| --- | --- | --- |")
+    print("\n| mutation | verdict | caught by | its message (measured against the limit) |")
+    print("| --- | --- | --- | --- |")
     for name, verdict, failed in rows:
-        print(f"| {name} | {verdict} | {', '.join(failed) or '-'} |")
+        tests = ", ".join(n for n, _ in failed) or "-"
+        msg = failed[0][1].replace("|", "\\|")[:160] if failed else "-"
+        print(f"| {name} | {verdict} | {tests} | {msg} |")
     caught = sum(v == "caught" for _, v, _ in rows)
     print(f"\n{caught} of {len(rows)} caught by an assertion")
     sys.exit(0 if caught == len(rows) else 1)
