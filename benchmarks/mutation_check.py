@@ -326,10 +326,12 @@ MUTATIONS = (
         ROC_TESTS,
     ),
     Mutation(
-        "ROC: paper's form replayed with the observer's hysteresis",
+        # (not its release or hold: on the test's run every episode of the paper's form ends
+        # at a crossing, so its replay is the same with the observer's release or hold)
+        "ROC: paper's form replayed unarmed",
         FILES["roc"],
-        "release_pa=0.0,",
-        "release_pa=op.alarm_release_pa,",
+        "arm_pa=op.alarm_arm_pa,",
+        "arm_pa=0.0,",
         ROC_TESTS,
     ),
     # -- the check valve's flow law
