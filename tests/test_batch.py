@@ -63,7 +63,8 @@ def test_kernel_right_hand_side_is_derivatives(state, cmd, x, v):
     g = np.array(rhs_kernel(*s, x, v, step_constants(p)))
     # (relative to rounding: near a balance the net rate is a difference of large terms)
     scale = np.abs(f) + np.array([10.0, 10.0, 10.0, 1e-2, 1e-2])
-    assert np.all(np.abs(g - f) <= 1e-7 * scale)
+    err = float(np.max(np.abs(g - f) / scale))
+    assert err <= 1e-7, f"kernel rhs against derivatives(): measured {err:.3g}, limit 1e-7"
 
 
 @settings(max_examples=300, deadline=None)

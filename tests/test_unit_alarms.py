@@ -139,3 +139,14 @@ def test_a_crossing_soon_after_the_previous_one_is_a_graze():
     )
     got = (s["grazes"], s["missed_grazes"], s["lead_min_clear_s"])
     assert got == (3, 1, 0.04), f"(grazes, missed grazes, shortest clear lead): measured {got}"
+
+
+def test_a_dip_inside_the_band_is_no_crossing_from_either_side():
+    """dp at -10 bar with a rise to +1 bar (inside the 2 bar band), a step to +10 bar between
+    the samples at 0.499 and 0.500 s (zero half-way), then a dip to -1 bar: one crossing."""
+    t = np.arange(0.0, 1.0, 0.001)
+    dp = np.where(t < 0.5, -10 * BAR, 10 * BAR)
+    dp[np.abs(t - 0.3) < 0.005] = 1 * BAR
+    dp[np.abs(t - 0.8) < 0.005] = -1 * BAR
+    got = [(round(c.t_s, 6), c.direction) for c in scoring.true_crossings(t, dp)]
+    assert got == [(0.4995, 1)], f"crossings: measured {got}, expected [(0.4995, 1)]"

@@ -26,12 +26,13 @@ def _same(got: np.ndarray, want: np.ndarray, what: str) -> None:
 
 def test_the_rocs_observer_is_the_runs_own_alarm(run):
     o = run.observer
-    # a run that tests the replay: alarms, both signs of dp, a noise term that differs by side
-    assert o["alarm"].sum() > 20 and (o["dp_meas_pa"] < 0).sum() > 20
     rec = roc._record("lower-fast 45 kg", run)
-    assert rec.sigma[0] > 0 and rec.sigma[1] > 0 and rec.sigma[0] != rec.sigma[1]
     got = roc._alarm("observer", run.params.observer.alarm_margin_pa, rec, run.params)
     _same(got, o["alarm"], "ROC observer against the run's alarm")
+    # a run that tests the replay: alarms, both signs of dp, a noise term that differs by side
+    assert o["alarm"].sum() > 20 and (o["dp_meas_pa"] < 0).sum() > 20
+    sides = {float(v) for v in o["dp_pred_sigma_pa"]}
+    assert len(sides) == 2 and min(sides) > 0
 
 
 def test_the_rocs_other_alarms_are_the_evaluations(run):
