@@ -1,4 +1,4 @@
-"""The predictive governor's lines on hand-made states (skidsteer.control): the quadrant-III
+"""The predictive governor's lines on hand-made states (skidsteer.run.control): the quadrant-III
 mapping of Eq. 1 taken and left, the acceleration limit with its friction and hold terms,
 its scale and its floor. Expected values are worked out here from the data sheet's numbers
 (bore, rod, pump displacement and speed, seal friction); the shaper, the pump-lag inversion
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from hydraulics.circuit import HydraulicParams
-from skidsteer.control import (
+from skidsteer.run.control import (
     PC_LIMITED,
     PC_MODE_III,
     PC_SCALE,

@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import math
 
-from skidsteer import design_map as dm
-from skidsteer.scenarios import resolve
+from skidsteer.run.scenarios import resolve
+from skidsteer.studies import design_map as dm
 
 # Given out of order on purpose: the boundary reads the payloads sorted.
 PAYLOADS_KG = (200.0, 0.0, 300.0, 50.0, 100.0, 400.0)

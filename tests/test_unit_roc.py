@@ -8,10 +8,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skidsteer import roc
-from skidsteer.evaluation import paper_form, practitioner_alarms
-from skidsteer.sensors import sensor_overrides
-from skidsteer.simulation import simulate
+from skidsteer.run.scoring import paper_form, practitioner_alarms
+from skidsteer.run.sensors import sensor_overrides
+from skidsteer.run.simulation import simulate
+from skidsteer.studies import roc
 
 
 @pytest.fixture(scope="module")
