@@ -19,7 +19,8 @@ Nothing here knows MuJoCo; :mod:`hydraulics.actuator` couples it.
 Every node is an oil balance (:mod:`hydraulics.fluid`): flows are counted as oil, volume at
 atmospheric density (``q = r(p_upstream) Q``), each flow leaves one node and enters another
 with the same value, and the only flows across the circuit's boundary are the charge pump's
-delivery and the charge relief's discharge to tank. The pump moves n V of its inlet's
+delivery, the charge relief's discharge to tank and the pump's case drain (each line's leak
+into the pump case, which drains to tank). The pump moves n V of its inlet's
 mixture, so a cavitating inlet delivers only the oil it holds.
 """
 
@@ -44,7 +45,7 @@ from hydraulics.cylinder import CylinderParams, chamber_volumes
 from hydraulics.fluid import ATMOSPHERE_PA, FluidParams, density_ratio, density_ratio_slope
 from hydraulics.friction import FrictionParams, friction_force
 from hydraulics.parameters import Parameters, iter_parameters, param, replace_dotted
-from hydraulics.pump import PumpParams, displacement_rate
+from hydraulics.pump import LIMITER_ROUNDING, PumpParams, displacement_rate
 from hydraulics.valves import (
     CONTACT_ROUNDING_PA,
     LIFT_ROUNDING,
@@ -117,11 +118,19 @@ class Flows(NamedTuple):
     relief_b_to_l: np.ndarray
     charge_pump: np.ndarray  # from tank: across the boundary
     charge_relief: np.ndarray  # to tank: across the boundary
+    case_drain_a: np.ndarray  # line A to the pump case and tank: across the boundary
+    case_drain_b: np.ndarray  # line B to the pump case and tank: across the boundary
 
     @property
     def charge_supply(self) -> np.ndarray:
         """Net flow the charge circuit brings in from tank (pump less relief)."""
         return self.charge_pump - self.charge_relief
+
+    @property
+    def boundary(self) -> np.ndarray:
+        """Net flow into the circuit across its boundary: the charge supply less the case
+        drain."""
+        return self.charge_supply - self.case_drain_a - self.case_drain_b
 
     @property
     def charge_line_out(self) -> np.ndarray:
@@ -163,6 +172,9 @@ def flows(state: np.ndarray, p: HydraulicParams) -> Flows:
         relief_b_to_l=r_b * relief_flow(p_b, p_l, p.relief),
         charge_pump=zero + charge_pump_flow(p.pump.speed_rev_s, p.charge),
         charge_relief=r_l * charge_relief_flow(p_l, p.charge),
+        # to the case at tank pressure (atmosphere, r = 1, should a line fall below it)
+        case_drain_a=p.pump.case_drain_m3_s_pa * p_a * _upstream(p_a, r_a, 1.0),
+        case_drain_b=p.pump.case_drain_m3_s_pa * p_b * _upstream(p_b, r_b, 1.0),
     )
 
 
@@ -198,13 +210,14 @@ def derivatives(
             np.shape(disp_cmd_m3) + (N_STATES,),
         )
     )
-    out[..., DISP] = displacement_rate(s[..., DISP], disp_cmd_m3, p.pump)
+    out[..., DISP] = displacement_rate(s[..., DISP], disp_cmd_m3, p.pump, p_a, p_b, p_l)
     into_a = (
         q.pump_b_to_a
         - q.internal_leak_a_to_b
         + q.pocv_l_to_a
         - q.relief_a_to_l
         - q.pilot_a_to_l
+        - q.case_drain_a
         - density_ratio(p_a, fl) * a_p * v_mps
     )
     into_b = (
@@ -213,6 +226,7 @@ def derivatives(
         + q.pocv_l_to_b
         - q.relief_b_to_l
         - q.pilot_b_to_l
+        - q.case_drain_b
         + density_ratio(p_b, fl) * alpha * a_p * v_mps
     )
     out[..., P_A] = into_a / (vol_a * density_ratio_slope(p_a, fl))
@@ -228,7 +242,7 @@ def derivatives(
 def stored_oil_m3(state: np.ndarray, x_m: np.ndarray, p: HydraulicParams) -> np.ndarray:
     """Oil held by the circuit [m^3 at atmospheric density]: chambers with their lines, the
     charge line and its accumulator. The pilot chambers hold a fixed amount and are left out.
-    Its rate of change equals ``flows(...).charge_supply`` (the oil balance)."""
+    Its rate of change equals ``flows(...).boundary`` (the oil balance)."""
     s = np.asarray(state)
     vol_a, vol_b = chamber_volumes(x_m, p.cylinder)
     fl = p.fluid
@@ -294,6 +308,11 @@ def holding_pressure_a(load_force_n: float, p_b_pa: float, p: HydraulicParams) -
     a_p = p.cylinder.piston_area_m2
     return (load_force_n + p.cylinder.area_ratio * a_p * p_b_pa) / a_p
 
+
+# A step whose pilot piston passes an end stop by more than this (a few times the stops'
+# rounding LIFT_ROUNDING, in full lifts) is taken again in REFINE_SUBSTEPS steps.
+STOP_OVERRUN = 2.0 * LIFT_ROUNDING
+REFINE_SUBSTEPS = 10
 
 # Finite-difference steps of the Jacobian, per state: absolute, in each state's unit.
 FD_STEP = (1e-12, 1.0, 1.0, 1.0, 1e-7, 1e-7)
@@ -419,6 +438,10 @@ CONSTANT_NAMES = (
     "viscous_n_s_m",
     "friction_pressure_m2",
     "area_ratio",
+    "case_drain_m3_s_pa",
+    "limiter_setting_pa",
+    "inv_limiter_band_pa",
+    "limiter_width_pa",
 )
 N_CONST = len(CONSTANT_NAMES)
 _C = {name: i for i, name in enumerate(CONSTANT_NAMES)}
@@ -487,6 +510,10 @@ def step_constants(p: HydraulicParams) -> StepConstants:
         "viscous_n_s_m": fr.viscous_n_s_m,
         "friction_pressure_m2": fr.pressure_coefficient_m2,
         "area_ratio": alpha,
+        "case_drain_m3_s_pa": pump.case_drain_m3_s_pa,
+        "limiter_setting_pa": pump.limiter_setting_pa,
+        "inv_limiter_band_pa": 1.0 / pump.limiter_band_pa,
+        "limiter_width_pa": LIMITER_ROUNDING * pump.limiter_band_pa,
     }
     c = StepConstants(float(values[name]) for name in CONSTANT_NAMES)
     if len(_CONSTANTS) > 256:
@@ -539,6 +566,10 @@ def step_constants(p: HydraulicParams) -> StepConstants:
     _C_V,
     _F_P,
     _ALPHA,
+    _KCASE,
+    _PL_SET,
+    _PL_INV_BAND,
+    _PL_W,
 ) = range(N_CONST)
 assert _C["area_ratio"] == _ALPHA
 
@@ -571,6 +602,15 @@ def _make_kernels(
     inv_wb = 1.0 / BLADDER_ROUNDING
     p_atm = ATMOSPHERE_PA
     e0, e1, e2, e3, e4, e5 = FD_STEP
+
+    @jit
+    def limiter(over_charge, c):
+        """lambda: one line's pressure limiter's share of the servo (pump.limiter_share)."""
+        wl = c[_PL_W]
+        inv_wl = 1.0 / wl
+        over = over_charge - c[_PL_SET]
+        band = 1.0 / c[_PL_INV_BAND]
+        return wl * (softplus(over * inv_wl) - softplus((over - band) * inv_wl)) * c[_PL_INV_BAND]
 
     @jit
     def density(p, c):
@@ -631,10 +671,12 @@ def _make_kernels(
         rel_a = ra * (c[_R_CW] * softplus((pa - pl - c[_R_SET]) * c[_R_INV_W]))
         rel_b = rb * (c[_R_CW] * softplus((pb - pl - c[_R_SET]) * c[_R_INV_W]))
         rel_c = rl * (c[_C_CW] * softplus((pl - c[_C_SET]) * c[_C_INV_W]))
+        case_a = c[_KCASE] * pa * where(pa >= 0.0, ra, 1.0)
+        case_b = c[_KCASE] * pb * where(pb >= 0.0, rb, 1.0)
         out_l = q_la + q_lb - rel_a - rel_b - pilot_a - pilot_b
         return (
-            q_pump - q_leak + q_la - rel_a - pilot_a,
-            -q_pump + q_leak + q_lb - rel_b - pilot_b,
+            q_pump - q_leak + q_la - rel_a - pilot_a - case_a,
+            -q_pump + q_leak + q_lb - rel_b - pilot_b - case_b,
             c[_Q_CHARGE] - rel_c - out_l,
             rate_a,
             rate_b,
@@ -747,13 +789,20 @@ def _make_kernels(
                 break
         return p
 
-    def step(V, pa, pb, pl, ya, yb, cmd, x, v, h, c):
+    @jit
+    def single_step(V, pa, pb, pl, ya, yb, cmd, x, v, h, c):
         vmax, rate_max, inv_tau_p = c[_VMAX], c[_RATE_MAX], c[_INV_TAU]
         # Pump displacement (displacement_rate): d0 straight from its decoupled row.
         r = (clip(cmd, -vmax, vmax) - V) * inv_tau_p
         d0 = clip(r, -rate_max, rate_max) * where(
             (r > -rate_max) & (r < rate_max), h / (1.0 + h * inv_tau_p), h
         )
+        # The pressure limiters (pump.limiter_share) take their share of the servo's flow at
+        # the step's start pressures: the swash plate is the limiter's integrator.
+        lam_a = limiter(pa - pl, c)
+        lam_b = limiter(pb - pl, c)
+        lam = where(lam_a + lam_b < 1.0, lam_a + lam_b, 1.0)
+        d0 = (1.0 - lam) * d0 + (lam_b - lam_a) * (rate_max * h)
         # The step is taken in the oil each node holds (Delta m), so that what the nodes gain
         # is exactly what the flows bring: Delta m = h g(end of step), g linearised by its
         # forward-difference Jacobian, the chambers' volume change and d0 as known increments.
@@ -857,6 +906,36 @@ def _make_kernels(
             maximum(pl1, fl),
             ya + d_ya,
             yb + d_yb,
+        )
+
+    @jit
+    def crosses(y0, y1, c):
+        """Whether a pilot piston's step passed one of its end stops (from inside the stroke to
+        beyond it by more than the stops' rounding)."""
+        top = (y0 < 1.0) & (y1 > 1.0 + STOP_OVERRUN)
+        bottom = (y0 > -c[_GAP]) & (y1 < -c[_GAP] - STOP_OVERRUN)
+        return top | bottom
+
+    def step(V, pa, pb, pl, ya, yb, cmd, x, v, h, c):
+        one = single_step(V, pa, pb, pl, ya, yb, cmd, x, v, h, c)
+        need = crosses(ya, one[4], c) | crosses(yb, one[5], c)
+        if every(where(need, False, True)):
+            return one
+        # A piston ran into a stop within the step: the linearisation ahead of the stop saw
+        # none of its stiffness. Take the step again as REFINE_SUBSTEPS steps (the piston's
+        # position over them, x and v for the volumes, as the whole step had them).
+        k = h / REFINE_SUBSTEPS
+        sV, sa, sb, sl, sya, syb = V, pa, pb, pl, ya, yb
+        for i in range(REFINE_SUBSTEPS):
+            xi = x + ((i + 0.5) * k - 0.5 * h) * v
+            sV, sa, sb, sl, sya, syb = single_step(sV, sa, sb, sl, sya, syb, cmd, xi, v, k, c)
+        return (
+            where(need, sV, one[0]),
+            where(need, sa, one[1]),
+            where(need, sb, one[2]),
+            where(need, sl, one[3]),
+            where(need, sya, one[4]),
+            where(need, syb, one[5]),
         )
 
     def force(pa, pb, v, c):

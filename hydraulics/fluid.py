@@ -77,3 +77,23 @@ def density_ratio_slope(p_pa: np.ndarray | float, fluid: FluidParams) -> np.ndar
 def effective_bulk_modulus(p_pa: np.ndarray | float, fluid: FluidParams) -> np.ndarray:
     """K_eff(p) = r / (dr/dp): K_l well above atmosphere, towards zero near vacuum."""
     return density_ratio(p_pa, fluid) / density_ratio_slope(p_pa, fluid)
+
+
+def flow_work_pa(p_pa: np.ndarray | float, fluid: FluidParams) -> np.ndarray:
+    """phi(p) = integral from 0 to p of dp' / r(p') [J per m^3 of oil at atmospheric density]:
+    the work a unit of oil carries at p (its enthalpy, isothermal), so that oil q passing from
+    p_1 to p_2 through a throttle dissipates q (phi(p_1) - phi(p_2)), which is q (p_1 - p_2)
+    where the oil is incompressible (r = 1)."""
+    p = np.asarray(p_pa, dtype=float)
+    a = fluid.entrained_air_ratio
+    k = fluid.bulk_modulus_pa
+    liquid = -k * np.expm1(-p / k)
+    gas = a * ATMOSPHERE_PA * np.log1p(p / ATMOSPHERE_PA)
+    return (liquid + gas) / (1.0 + a)
+
+
+def stored_energy_density(p_pa: np.ndarray | float, fluid: FluidParams) -> np.ndarray:
+    """e(p) = phi(p) r(p) - p [J/m^3]: the energy the mixture stores by compression per unit of
+    chamber volume (zero at atmosphere), so that a chamber of volume V at p holds V e(p) and
+    d(V e)/dt = phi (oil in) - p dV/dt."""
+    return flow_work_pa(p_pa, fluid) * density_ratio(p_pa, fluid) - np.asarray(p_pa, dtype=float)

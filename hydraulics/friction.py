@@ -15,7 +15,11 @@ class FrictionParams(Parameters):
     breakaway_n: float = param(2500.0, "N", "assumed, typical: breakaway 1.7 x Coulomb", ge=0.0)
     stribeck_velocity_mps: float = param(0.02, "m/s", "assumed, typical for rod seals", gt=0.0)
     coulomb_velocity_mps: float = param(
-        0.005, "m/s", "assumed: tanh smoothing through zero velocity (Simscape form)", gt=0.0
+        0.0005,
+        "m/s",
+        "assumed: tanh smoothing through zero velocity (Simscape form), below the holding "
+        "creep so that a creeping seal carries its whole Coulomb force",
+        gt=0.0,
     )
     viscous_n_s_m: float = param(
         8000.0, "N s/m", "DESIGN section 5: c_v = 8 kN s/m (with lumped K_Li 4.4e-12)", ge=0.0

@@ -216,7 +216,14 @@ def boom_signals(
     q = flows(state, params)
     out["charge_flow_m3_s"] = q.charge_line_out
     energy = energy_balance(
-        out["t_s"], state, out["v_mps"], out["load_force_n"], params, q, out["friction_n"]
+        out["t_s"],
+        state,
+        out["v_mps"],
+        out["load_force_n"],
+        params,
+        q,
+        out["friction_n"],
+        out["x_m"],
     )
     return out, energy
 
