@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 
 from hydraulics.circuit import P_A, P_B, HydraulicParams, flows
+from hydraulics.friction import friction_force
 from skidsteer.plant import Plant
 from skidsteer.scenarios import names
 from skidsteer.simulation import simulate
@@ -71,7 +72,9 @@ def hold(payload: float) -> dict:
         static = torque / arm
     a_p, alpha = params.cylinder.piston_area_m2, params.cylinder.area_ratio
     pressure_force = a_p * (s[P_A] - alpha * s[P_B])
+    friction = float(friction_force(v, s[P_A], s[P_B], params.friction))
     return {
+        "with_friction_error_pct": round(100 * (pressure_force - static - friction) / static, 3),
         "creep_mm_s": round(-v * 1e3, 4),
         "predicted_creep_mm_s": round(-predicted * 1e3, 4),
         "p_a_bar": round(float(s[P_A]) / 1e5, 2),

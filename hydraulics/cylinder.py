@@ -28,7 +28,12 @@ class CylinderParams(Parameters):
         1.0e-3, "m^3", "DESIGN section 5: V_line 1.0 L per side (hoses and pump ports)", gt=0.0
     )
     internal_leakage_m3_s_pa: float = param(
-        1.0e-12, "m^3/(s Pa)", "DESIGN section 5: piston-seal share of K_Li", ge=0.0, le=1e-9
+        1.0e-15,
+        "m^3/(s Pa)",
+        "assumed, typical: a new PTFE piston seal, 'virtually leak-free' in seal makers' "
+        "catalogues; about 1 mL/min at 200 bar",
+        ge=0.0,
+        le=1e-9,
     )
 
     def __post_init__(self) -> None:

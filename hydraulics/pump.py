@@ -42,11 +42,11 @@ class PumpParams(Parameters):
         le=1e-9,
     )
     case_drain_m3_s_pa: float = param(
-        0.62e-12,
+        1.24e-12,
         "m^3/(s Pa)",
         "assumed, typical: each line's leak to the pump case (pistons, slippers, valve plate); "
-        "case drain 1-3 % of rated flow at full pressure, here 2 % of 78 L/min at 210 bar "
-        "with one line high (1.6 L/min)",
+        "case drain 1-3 % of rated flow at full pressure, here 2 % of 78 L/min with one line "
+        "at 210 bar (1.6 L/min)",
         ge=0.0,
         le=1e-9,
     )

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from hydraulics.charge import accumulator_compliance
 from hydraulics.circuit import (
     DISP,
     P_A,
@@ -27,7 +28,6 @@ from hydraulics.circuit import (
     quadrant,
     stored_oil_m3,
 )
-from hydraulics.charge import accumulator_compliance
 from hydraulics.cylinder import chamber_volumes
 from hydraulics.fluid import flow_work_pa, stored_energy_density
 from hydraulics.friction import friction_force

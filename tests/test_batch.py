@@ -96,7 +96,7 @@ def test_step_conserves_oil(state, cmd, x, v):
     assume(np.all(new[1:4] + atm > 1.001 * circuit.VACUUM_GUARD * (s[1:4] + atm)))
     x0, x1 = x - 0.5 * h * v, x + 0.5 * h * v  # the chambers' volumes over the step
     gained = float(stored_oil_m3(new, x1, p) - stored_oil_m3(s, x0, p))
-    crossed = h * float(flows(new, p).charge_supply)
+    crossed = h * float(flows(new, p).boundary)
     q = flows(s, p)
     moved = h * (abs(float(q.pump_b_to_a)) + abs(float(q.pocv_l_to_a)) + abs(float(q.pocv_l_to_b)))
     assert abs(gained - crossed) <= 1e-6 * (moved + abs(crossed)) + 1e-12  # 1 nL

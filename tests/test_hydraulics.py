@@ -29,9 +29,9 @@ HOLD_PAYLOADS_KG = [0.0, 200.0, 500.0, 840.0]
 
 
 def _sealed(p: HydraulicParams) -> HydraulicParams:
-    return p.with_override("hydraulics.pump.cross_port_leakage_m3_s_pa", 0.0).with_override(
-        "hydraulics.cylinder.internal_leakage_m3_s_pa", 0.0
-    )
+    for name in ("pump.cross_port_leakage_m3_s_pa", "pump.case_drain_m3_s_pa"):
+        p = p.with_override(f"hydraulics.{name}", 0.0)
+    return p.with_override("hydraulics.cylinder.internal_leakage_m3_s_pa", 0.0)
 
 
 @pytest.mark.parametrize("payload", HOLD_PAYLOADS_KG)
@@ -53,14 +53,16 @@ def test_holding_pressure_matches_multibody_load(payload):
 
 @pytest.mark.parametrize("payload", [0.0, 840.0])
 def test_leaky_circuit_creeps_at_leakage_flow(payload):
-    """With leakage the held boom sinks at (k_pump + k_Li) dp / A_p (Eq. 5 at steady state)."""
+    """With leakage the held boom sinks at what line A loses, over A_p (Eq. 5 at steady
+    state): the cross-port and seal leakage k dp and A's case drain k_case p_A."""
     params = HydraulicParams()
     with Plant(payload, params, phi0_rad=0.3) as plant:
         for _ in range(1500):
             plant.step(0.0)
         s = plant.state
         k = params.pump.cross_port_leakage_m3_s_pa + params.cylinder.internal_leakage_m3_s_pa
-        expected = -k * (s[P_A] - s[P_B]) / params.cylinder.piston_area_m2
+        lost = k * (s[P_A] - s[P_B]) + params.pump.case_drain_m3_s_pa * s[P_A]
+        expected = -lost / params.cylinder.piston_area_m2
         v = plant.machine.cylinder_velocity_mps()
         assert v == pytest.approx(expected, rel=0.05)
 
@@ -93,14 +95,16 @@ def _steady(payload, disp_fraction, params, phi0, ramp_steps=800, settle_steps=1
     return v.mean(), disp.mean(), dp.mean(), charge.mean(), quad, p_a.mean(), p_b.mean()
 
 
-def _eq1_velocity(disp, dp, params, quad):
-    """Eq. 1 after volumetric losses: Q_A / A_p in I and IV, Q_B / (alpha A_p) in II and III."""
+def _eq1_velocity(disp, dp, params, quad, p_a=0.0, p_b=0.0):
+    """Eq. 1 after volumetric losses: Q_A / A_p in I and IV, Q_B / (alpha A_p) in II and III,
+    the chamber's case drain (k_case p) apart from the pump's flow."""
     q_pump = params.pump.speed_rev_s * disp - params.pump.cross_port_leakage_m3_s_pa * dp
     leak = params.cylinder.internal_leakage_m3_s_pa * dp
     a_p, alpha = params.cylinder.piston_area_m2, params.cylinder.area_ratio
+    k_case = params.pump.case_drain_m3_s_pa
     if quad in (1, 4):
-        return (q_pump - leak) / a_p
-    return (q_pump - leak) / (alpha * a_p)
+        return (q_pump - leak - k_case * p_a) / a_p
+    return (q_pump - leak + k_case * p_b) / (alpha * a_p)
 
 
 @pytest.mark.parametrize(
@@ -125,7 +129,7 @@ def test_steady_velocity_follows_eq1(case, payload, fraction, phi0, overrides):
     v, disp, dp, charge, quad, p_a, p_b = _steady(payload, fraction, params, phi0)
     expected_quadrant = {"I": 1, "IV": 4, "III": 3}[case.split()[0]]
     assert np.all(quad == expected_quadrant), case
-    expected = _eq1_velocity(disp, dp, params, expected_quadrant)
+    expected = _eq1_velocity(disp, dp, params, expected_quadrant, p_a, p_b)
     assert v == pytest.approx(expected, rel=0.03), case
     # Flow bookkeeping: the charge line makes up (or takes) the area difference, in oil: the
     # chambers' volumes at their own pressures (0.5 % air at atmosphere is compressed away

@@ -47,7 +47,8 @@ def test_area_ratio_and_piston_area_from_the_diameters():
 def test_eq1_velocity_from_the_data_sheet(quadrant, payload, fraction, phi0, overrides):
     """Eq. 1 with n, V and the diameters: v = Q_A / A_p in I and IV, Q_B / (alpha A_p) in III,
     Q the pump's n V of its inlet's mixture as volume in the chamber it fills (r_in / r_out,
-    the closed-form density), less the lumped leakage 4.4e-12 m^3/(s Pa)."""
+    the closed-form density), less the cross-port and seal leakage (0.2e-12 + 1e-15
+    m^3/(s Pa)) and the case drain of the chamber it counts (1.24e-12 m^3/(s Pa) x p)."""
     params = HydraulicParams()
     for k, v in overrides.items():
         params = params.with_override(k, v)
@@ -66,12 +67,13 @@ def test_eq1_velocity_from_the_data_sheet(quadrant, payload, fraction, phi0, ove
     dp = p_a - p_b
     assert {"I": dp > 0, "IV": dp > 0, "III": dp < 0}[quadrant]  # the quadrant reached
     r_a, r_b = density_ratio(p_a), density_ratio(p_b)
+    k, k_case = 0.2e-12 + 1e-15, 1.24e-12
     if quadrant == "I":  # B -> A: the cap side fills, v = Q_A / A_p
-        expected = (N_REV_S * disp * r_b / r_a - 4.4e-12 * dp) / A_P
+        expected = (N_REV_S * disp * r_b / r_a - k * dp - k_case * p_a) / A_P
     elif quadrant == "IV":  # A -> B, the cap side empties into the pump: v = Q_A / A_p
-        expected = (N_REV_S * disp - 4.4e-12 * dp) / A_P
+        expected = (N_REV_S * disp - k * dp - k_case * p_a) / A_P
     else:  # III: the pump fills the rod side from A: v = Q_B / (alpha A_p)
-        expected = (N_REV_S * disp * r_a / r_b - 4.4e-12 * dp) / (ALPHA * A_P)
+        expected = (N_REV_S * disp * r_a / r_b - k * dp + k_case * p_b) / (ALPHA * A_P)
     assert v == pytest.approx(expected, rel=0.005), quadrant
 
 
@@ -81,7 +83,11 @@ def test_holding_pressure_against_mujocos_inverse_dynamics(payload):
     dynamics needs to hold the boom (the boom joint's torque over the cylinder's moment arm,
     the arm by a central difference of the tendon length)."""
     params = HydraulicParams()
-    for name in ("pump.cross_port_leakage_m3_s_pa", "cylinder.internal_leakage_m3_s_pa"):
+    for name in (
+        "pump.cross_port_leakage_m3_s_pa",
+        "pump.case_drain_m3_s_pa",
+        "cylinder.internal_leakage_m3_s_pa",
+    ):
         params = params.with_override(f"hydraulics.{name}", 0.0)
     with Plant(payload, params, phi0_rad=0.3) as plant:
         for _ in range(1000):
@@ -102,10 +108,16 @@ def test_holding_pressure_against_mujocos_inverse_dynamics(payload):
     assert A_P * (s[P_A] - ALPHA * s[P_B]) == pytest.approx(force, rel=0.005)  # measured 0.1 %
 
 
+def _phi(p):
+    """The oil's flow work at p, integral of dp / r (the mixture's closed form)."""
+    return (K_L * -math.expm1(-p / K_L) + AIR * P_ATM * math.log1p(p / P_ATM)) / (1 + AIR)
+
+
 def test_check_valve_flow_and_its_energy_on_a_hand_built_history():
     """One second of the L -> A check valve wide open (p_L 5 bar above p_A): its flow is the
     orifice law of the data (10 mm seat, lift d/4, C_d 0.65, laminar below 0.2 bar) and the
-    energy balance's check-valve loss is that oil times the pressure drop."""
+    energy balance's check-valve loss is that oil times the fall of its flow work
+    phi(p) = [K (1 - exp(-p/K)) + alpha_g p_atm ln(1 + p/p_atm)] / (1 + alpha_g)."""
     params = HydraulicParams()
     t = np.linspace(0.0, 1.0, 1001)
     state = np.zeros((t.size, 6))
@@ -118,7 +130,7 @@ def test_check_valve_flow_and_its_energy_on_a_hand_built_history():
     dp = 5e5
     k = 0.65 * math.pi * 0.010**2 * 0.25 * math.sqrt(2 / RHO)
     q = k * dp / (dp * dp + 0.2e5**2) ** 0.25 * density_ratio(22e5)
-    assert e["loss_check_valves_j"] == pytest.approx(q * dp * 1.0, rel=1e-3)
+    assert e["loss_check_valves_j"] == pytest.approx(q * (_phi(22e5) - _phi(17e5)), rel=1e-3)
     assert abs(e["loss_relief_valves_j"]) < 1e-9  # the reliefs stay shut
 
 
@@ -151,7 +163,7 @@ def test_observer_gains_are_eq22_of_the_data_sheet():
 @pytest.mark.parametrize("v", [-0.3, -0.02, 0.0, 0.004, 0.05, 0.25])
 def test_seal_friction_at_chosen_velocities(v):
     """Coulomb 1.5 kN, breakaway 2.5 kN at Stribeck 0.02 m/s, tanh over 5 mm/s, 8 kN s/m."""
-    expected = (1500 + 1000 * math.exp(-((v / 0.02) ** 2))) * math.tanh(v / 0.005) + 8000 * v
+    expected = (1500 + 1000 * math.exp(-((v / 0.02) ** 2))) * math.tanh(v / 0.0005) + 8000 * v
     fr = HydraulicParams().friction
     assert float(friction_force(v, 50e5, 22e5, fr)) == pytest.approx(expected, abs=1e-9)
 
@@ -175,7 +187,8 @@ def test_eq20_prediction_is_repeated_application_of_a_and_b():
 
 def test_every_energy_term_on_a_hand_built_history():
     """Two seconds, four phases of 0.5 s, each term by hand: shaft n V dp per quadrant, the
-    lumped leakage 4.4e-12 dp^2, the charge pump 12.6 cm^3/rev at p_L and its relief's
+    cross-port and seal leakage 0.2e-12 + 1e-15 m^3/(s Pa) and the case drain 1.24e-12 per
+    line, each its oil times the fall of its flow work phi, the charge pump 12.6 cm^3/rev at p_L and its relief's
     discharge (6.7e-9 m^3/(s Pa) above 22 bar, rounded over 0.3 bar), the A relief in phase I,
     seal friction F v and the work against gravity F_L v (the check valves: the test above)."""
     params = HydraulicParams()
@@ -197,21 +210,27 @@ def test_every_energy_term_on_a_hand_built_history():
     for name, power in zip(("I", "II", "III", "IV"), by_phase, strict=True):
         assert e[f"pump_shaft_quadrant_{name}_j"] == pytest.approx(0.5 * power, rel=2e-3), name
     assert e["recovered_motoring_j"] == pytest.approx(-0.5 * (by_phase[1] + by_phase[3]), 2e-3)
-    leak = 4.4e-12 * np.array([217e5, -20e5, -30e5, 40e5]) ** 2
-    assert e["loss_leakage_j"] == pytest.approx(0.5 * leak.sum(), rel=2e-3)
+    p_bs = (23e5, 43e5, 53e5, 23e5)
+    leak = case = 0.0
+    for d, pb in zip((217e5, -20e5, -30e5, 40e5), p_bs, strict=True):
+        pa = pb + d
+        leak += (0.2e-12 + 1e-15) * d * density_ratio(max(pa, pb)) * (_phi(pa) - _phi(pb))
+        case += 1.24e-12 * sum(p * density_ratio(p) * _phi(p) for p in (pa, pb))
+    assert e["loss_leakage_j"] == pytest.approx(0.5 * leak, rel=2e-3)
+    assert e["loss_case_drain_j"] == pytest.approx(0.5 * case, rel=2e-3)
     assert e["charge_pump_shaft_j"] == pytest.approx(2.0 * n * 12.6e-6 * 23e5, rel=1e-9)
     over = 0.3e5 * math.log1p(math.exp(1e5 / 0.3e5))  # the rounded 1 bar of override
     relief = 6.7e-9 * over * density_ratio(23e5)
-    assert e["loss_charge_relief_j"] == pytest.approx(2.0 * relief * 23e5, rel=1e-3)
+    assert e["loss_charge_relief_j"] == pytest.approx(2.0 * relief * _phi(23e5), rel=1e-3)
     f = [
-        (1500 + 1000 * math.exp(-((s / 0.02) ** 2))) * math.tanh(s / 0.005) + 8000 * s
+        (1500 + 1000 * math.exp(-((s / 0.02) ** 2))) * math.tanh(s / 0.0005) + 8000 * s
         for s in (0.1, -0.2)
     ]
     assert e["loss_seal_friction_j"] == pytest.approx(f[0] * 0.1 * 1.0 + f[1] * -0.2 * 1.0, 2e-3)
     assert e["work_against_gravity_j"] == pytest.approx(15e3 * (0.1 - 0.2) * 1.0, rel=2e-3)
     # the A relief (210 bar, 80 L/min at 10 bar override, rounded over 1 bar) in phase I
     relief_a = 1.3e-9 * 1e5 * math.log1p(math.exp((240e5 - 23e5 - 210e5) / 1e5))
-    expected = 0.5 * relief_a * density_ratio(240e5) * (240e5 - 23e5)
+    expected = 0.5 * relief_a * density_ratio(240e5) * (_phi(240e5) - _phi(23e5))
     assert e["loss_relief_valves_j"] == pytest.approx(expected, rel=2e-3)
 
 
