@@ -172,9 +172,9 @@ def flows(state: np.ndarray, p: HydraulicParams) -> Flows:
         relief_b_to_l=r_b * relief_flow(p_b, p_l, p.relief),
         charge_pump=zero + charge_pump_flow(p.pump.speed_rev_s, p.charge),
         charge_relief=r_l * charge_relief_flow(p_l, p.charge),
-        # to the case at tank pressure (atmosphere, r = 1, should a line fall below it)
-        case_drain_a=p.pump.case_drain_m3_s_pa * p_a * _upstream(p_a, r_a, 1.0),
-        case_drain_b=p.pump.case_drain_m3_s_pa * p_b * _upstream(p_b, r_b, 1.0),
+        # as oil at the line's density (a line below atmosphere draws from the case)
+        case_drain_a=p.pump.case_drain_m3_s_pa * p_a * r_a,
+        case_drain_b=p.pump.case_drain_m3_s_pa * p_b * r_b,
     )
 
 
@@ -671,8 +671,8 @@ def _make_kernels(
         rel_a = ra * (c[_R_CW] * softplus((pa - pl - c[_R_SET]) * c[_R_INV_W]))
         rel_b = rb * (c[_R_CW] * softplus((pb - pl - c[_R_SET]) * c[_R_INV_W]))
         rel_c = rl * (c[_C_CW] * softplus((pl - c[_C_SET]) * c[_C_INV_W]))
-        case_a = c[_KCASE] * pa * where(pa >= 0.0, ra, 1.0)
-        case_b = c[_KCASE] * pb * where(pb >= 0.0, rb, 1.0)
+        case_a = c[_KCASE] * pa * ra
+        case_b = c[_KCASE] * pb * rb
         out_l = q_la + q_lb - rel_a - rel_b - pilot_a - pilot_b
         return (
             q_pump - q_leak + q_la - rel_a - pilot_a - case_a,
@@ -738,22 +738,26 @@ def _make_kernels(
         )
 
     @jit
-    def chamber_pressure(held, vol, p, floor, c):
-        """The pressure at which ``vol`` holds ``held`` oil (Newton from p), solved in the
-        specific volume exp(-p/K) + alpha_g p_atm / p_abs, which is convex and falling in p:
-        from below the root Newton's steps rise to it monotonically; a step from above that
-        would pass the lowest pressure known to lie below the root goes halfway to it."""
+    def chamber_pressure(held, vol, p, floor, drain_h, c):
+        """The pressure at which ``vol`` holds ``held`` oil less the case drain over the step
+        taken at that pressure, h k_case p r(p) (``drain_h`` = h k_case), so that the step's
+        boundary flow is the flow at its end state, as an oil account reads it (Newton from
+        p). Solved in the specific volume exp(-p/K) + alpha_g p_atm / p_abs, which must equal
+        (1 + alpha_g) (vol + drain_h p) / held: convex less linear, falling in p: from below
+        the root Newton's steps rise to it monotonically; a step from above that would pass
+        the lowest pressure known to lie below the root goes halfway to it."""
         inv_k, air = c[_INV_K], c[_AIR_ATM]
-        target = c[_ONE_AIR] * vol / held
+        target0 = c[_ONE_AIR] * vol / held
+        target1 = c[_ONE_AIR] * drain_h / held
         lo = floor
         done = p != p  # False (an array of them for many machines)
         for _ in range(NEWTON_ITERATIONS):
             e = exp(-p * inv_k)
             p_abs = p + p_atm
             gas = air / p_abs
-            residual = e + gas - target  # > 0: p lies below the root
+            residual = e + gas - target0 - target1 * p  # > 0: p lies below the root
             lo = where(residual > 0.0, maximum(lo, p), lo)
-            new = p + residual / (e * inv_k + gas / p_abs)
+            new = p + residual / (e * inv_k + gas / p_abs + target1)
             new = where(new <= lo, 0.5 * (p + lo), new)
             d = new - p
             p = where(done, p, new)
@@ -891,8 +895,19 @@ def _make_kernels(
         fa = guard * (pa + p_atm) - p_atm
         fb = guard * (pb + p_atm) - p_atm
         fl = guard * (pl + p_atm) - p_atm
-        pa1 = chamber_pressure(va0 * ra + d_ma, va1, maximum(pa + da * d_ma + hpv_a, fa), fa, c)
-        pb1 = chamber_pressure(vb0 * rb + d_mb, vb1, maximum(pb + db * d_mb + hpv_b, fb), fb, c)
+        # the case drain as the linear step applied it (its value and slope at the start, at
+        # the linearised end pressure), replaced in the Newton steps by its end-state value
+        k_case = c[_KCASE]
+        pa_lin = pa + da * d_ma + hpv_a
+        pb_lin = pb + db * d_mb + hpv_b
+        case_a = k_case * pa * ra
+        case_b = k_case * pb * rb
+        lin_a = case_a + (k_case * pa_ * ra_ - case_a) / e1 * (pa_lin - pa)
+        lin_b = case_b + (k_case * pb_ * rb_ - case_b) / e2 * (pb_lin - pb)
+        held_a = va0 * ra + d_ma + h * lin_a
+        held_b = vb0 * rb + d_mb + h * lin_b
+        pa1 = chamber_pressure(held_a, va1, maximum(pa_lin, fa), fa, h * k_case, c)
+        pb1 = chamber_pressure(held_b, vb1, maximum(pb_lin, fb), fb, h * k_case, c)
         relief_0 = charge_relief(pl, c)
         relief_slope = (charge_relief(pl_, c) - relief_0) / e3
         relief_lin = relief_0 + relief_slope * (dl * d_ml)
@@ -907,6 +922,14 @@ def _make_kernels(
             ya + d_ya,
             yb + d_yb,
         )
+
+    @jit
+    def boundary(pa, pb, pl, c):
+        """The oil each node drains across the circuit's boundary: A and B their case drain,
+        L its charge relief."""
+        ra, _ = density(pa, c)
+        rb, _ = density(pb, c)
+        return c[_KCASE] * pa * ra, c[_KCASE] * pb * rb, charge_relief(pl, c)
 
     @jit
     def crosses(y0, y1, c):
@@ -926,9 +949,27 @@ def _make_kernels(
         # position over them, x and v for the volumes, as the whole step had them).
         k = h / REFINE_SUBSTEPS
         sV, sa, sb, sl, sya, syb = V, pa, pb, pl, ya, yb
+        b_a = b_b = b_l = 0.0 * pa
         for i in range(REFINE_SUBSTEPS):
             xi = x + ((i + 0.5) * k - 0.5 * h) * v
             sV, sa, sb, sl, sya, syb = single_step(sV, sa, sb, sl, sya, syb, cmd, xi, v, k, c)
+            q_a, q_b, q_l = boundary(sa, sb, sl, c)
+            b_a, b_b, b_l = b_a + k * q_a, b_b + k * q_b, b_l + k * q_l
+        # The substeps drained their case drain and charge relief at each one's end state; an
+        # unrefined step drains h times the flow at its end state, and so does the oil account
+        # of a run: give that back and take it again at the end state (a few 1e-8 m^3).
+        va1, vb1 = volumes(x + 0.5 * h * v, c)
+        guard = VACUUM_GUARD
+        fa = guard * (sa + p_atm) - p_atm
+        fb = guard * (sb + p_atm) - p_atm
+        fl = guard * (sl + p_atm) - p_atm
+        ra1, _ = density(sa, c)
+        rb1, _ = density(sb, c)
+        ml1, _ = charge_oil(sl, c)
+        drain_h = h * c[_KCASE]
+        sa = chamber_pressure(va1 * ra1 + b_a, va1, sa, fa, drain_h, c)
+        sb = chamber_pressure(vb1 * rb1 + b_b, vb1, sb, fb, drain_h, c)
+        sl = charge_pressure(ml1 + b_l, 0.0, 0.0, h, sl, fl, c)
         return (
             where(need, sV, one[0]),
             where(need, sa, one[1]),
