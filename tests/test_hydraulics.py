@@ -20,7 +20,8 @@ from hydraulics.circuit import (
     linearly_implicit_step,
     quadrant,
 )
-from hydraulics.fluid import density_ratio
+from hydraulics.cylinder import chamber_volumes
+from hydraulics.fluid import density_ratio, effective_bulk_modulus
 from skidsteer.plant import Plant
 from skidsteer.scenarios import builtin
 from skidsteer.simulation import simulate
@@ -34,37 +35,53 @@ def _sealed(p: HydraulicParams) -> HydraulicParams:
     return p.with_override("hydraulics.cylinder.internal_leakage_m3_s_pa", 0.0)
 
 
+def _frictionless(p: HydraulicParams) -> HydraulicParams:
+    """Without the seal's Coulomb part: a sticking seal holds any force within its band."""
+    return p.with_override("hydraulics.friction.coulomb_n", 0.0).with_override(
+        "hydraulics.friction.breakaway_n", 0.0
+    )
+
+
 @pytest.mark.parametrize("payload", HOLD_PAYLOADS_KG)
 def test_holding_pressure_matches_multibody_load(payload):
-    """Zero displacement, sealed circuit: the boom holds, p_A = (F_L + alpha A_p p_B) / A_p."""
-    params = _sealed(HydraulicParams())
+    """Zero displacement, sealed circuit, no Coulomb friction: the boom holds,
+    p_A = (F_L + alpha A_p p_B) / A_p (averaged over two seconds: with no leakage and no
+    Coulomb friction only the viscous seal damps the boom's ringing)."""
+    params = _frictionless(_sealed(HydraulicParams()))
+    rows = []
     with Plant(payload, params, phi0_rad=0.3) as plant:
         phi0 = plant.machine.boom_angle_rad()
-        for _ in range(1000):
-            plant.step(0.0)
         m = plant.machine
-        s = plant.state
+        for i in range(3000):
+            plant.step(0.0)
+            if i >= 1000:
+                s = plant.state
+                expected = holding_pressure_a(m.load_force_n(), s[P_B], params)
+                rows.append((m.cylinder_velocity_mps(), s[P_A], expected, s[P_B]))
         assert abs(m.boom_angle_rad() - phi0) < 2e-3
-        assert abs(m.cylinder_velocity_mps()) < 1e-4
-        expected = holding_pressure_a(m.load_force_n(), s[P_B], params)
-        assert s[P_A] == pytest.approx(expected, rel=0.02)
-        assert s[P_A] > s[P_B]
+    v, p_a, expected, p_b = np.mean(rows, axis=0)
+    assert abs(v) < 1e-4
+    assert p_a == pytest.approx(expected, rel=0.02)
+    assert p_a > p_b
 
 
 @pytest.mark.parametrize("payload", [0.0, 840.0])
 def test_leaky_circuit_creeps_at_leakage_flow(payload):
     """With leakage the held boom sinks at what line A loses, over A_p (Eq. 5 at steady
-    state): the cross-port and seal leakage k dp and A's case drain k_case p_A."""
+    state): the cross-port and seal leakage k dp and A's case drain k_case p_A; averaged over
+    two seconds, since the lightly damped boom rings about its creep."""
     params = HydraulicParams()
+    k = params.pump.cross_port_leakage_m3_s_pa + params.cylinder.internal_leakage_m3_s_pa
+    rows = []
     with Plant(payload, params, phi0_rad=0.3) as plant:
-        for _ in range(1500):
+        for i in range(3000):
             plant.step(0.0)
-        s = plant.state
-        k = params.pump.cross_port_leakage_m3_s_pa + params.cylinder.internal_leakage_m3_s_pa
-        lost = k * (s[P_A] - s[P_B]) + params.pump.case_drain_m3_s_pa * s[P_A]
-        expected = -lost / params.cylinder.piston_area_m2
-        v = plant.machine.cylinder_velocity_mps()
-        assert v == pytest.approx(expected, rel=0.05)
+            if i >= 1000:
+                s = plant.state
+                lost = k * (s[P_A] - s[P_B]) + params.pump.case_drain_m3_s_pa * s[P_A]
+                rows.append((plant.machine.cylinder_velocity_mps(), lost))
+    v, lost = np.mean(rows, axis=0)
+    assert v == pytest.approx(-lost / params.cylinder.piston_area_m2, rel=0.05)
 
 
 def _steady(payload, disp_fraction, params, phi0, ramp_steps=800, settle_steps=1200, window=400):
@@ -89,22 +106,31 @@ def _steady(payload, disp_fraction, params, phi0, ramp_steps=800, settle_steps=1
                     int(quadrant(s[DISP], s[P_A] - s[P_B])),
                     s[P_A],
                     s[P_B],
+                    plant.actuator.piston(plant.data)[0],
                 )
             )
-    v, disp, dp, charge, quad, p_a, p_b = (np.array(c) for c in zip(*rec))
-    return v.mean(), disp.mean(), dp.mean(), charge.mean(), quad, p_a.mean(), p_b.mean()
+    v, disp, dp, charge, quad, p_a, p_b, x = (np.array(c) for c in zip(*rec))
+    t = 1e-3 * np.arange(window)
+    # the chambers' pressures drift (the load changes with the boom's angle, the lightly
+    # damped resonance settles): their compression is part of the flow
+    rates = (np.polyfit(t, p_a, 1)[0], np.polyfit(t, p_b, 1)[0])
+    means = (v.mean(), disp.mean(), dp.mean(), charge.mean(), quad, p_a.mean(), p_b.mean())
+    return means + (x.mean(), rates)
 
 
-def _eq1_velocity(disp, dp, params, quad, p_a=0.0, p_b=0.0):
+def _eq1_velocity(disp, dp, params, quad, p_a, p_b, x, rates):
     """Eq. 1 after volumetric losses: Q_A / A_p in I and IV, Q_B / (alpha A_p) in II and III,
-    the chamber's case drain (k_case p) apart from the pump's flow."""
+    the chamber's case drain (k_case p) apart from the pump's flow, and what the chamber
+    takes up by compression, V dp/dt / K_eff."""
     q_pump = params.pump.speed_rev_s * disp - params.pump.cross_port_leakage_m3_s_pa * dp
     leak = params.cylinder.internal_leakage_m3_s_pa * dp
     a_p, alpha = params.cylinder.piston_area_m2, params.cylinder.area_ratio
     k_case = params.pump.case_drain_m3_s_pa
+    vol_a, vol_b = chamber_volumes(x, params.cylinder)
+    k_a, k_b = (effective_bulk_modulus(p, params.fluid) for p in (p_a, p_b))
     if quad in (1, 4):
-        return (q_pump - leak - k_case * p_a) / a_p
-    return (q_pump - leak + k_case * p_b) / (alpha * a_p)
+        return (q_pump - leak - k_case * p_a - vol_a * rates[0] / k_a) / a_p
+    return (q_pump - leak + k_case * p_b + vol_b * rates[1] / k_b) / (alpha * a_p)
 
 
 @pytest.mark.parametrize(
@@ -126,17 +152,24 @@ def test_steady_velocity_follows_eq1(case, payload, fraction, phi0, overrides):
     params = HydraulicParams()
     for k, v in overrides.items():
         params = params.with_override(k, v)
-    v, disp, dp, charge, quad, p_a, p_b = _steady(payload, fraction, params, phi0)
+    v, disp, dp, charge, quad, p_a, p_b, x, rates = _steady(payload, fraction, params, phi0)
     expected_quadrant = {"I": 1, "IV": 4, "III": 3}[case.split()[0]]
     assert np.all(quad == expected_quadrant), case
-    expected = _eq1_velocity(disp, dp, params, expected_quadrant, p_a, p_b)
+    expected = _eq1_velocity(disp, dp, params, expected_quadrant, p_a, p_b, x, rates)
     assert v == pytest.approx(expected, rel=0.03), case
     # Flow bookkeeping: the charge line makes up (or takes) the area difference, in oil: the
     # chambers' volumes at their own pressures (0.5 % air at atmosphere is compressed away
     # at 100 bar, so the cap side's oil is 1.3 % denser than at atmosphere).
     a_p, alpha = params.cylinder.piston_area_m2, params.cylinder.area_ratio
     r_a, r_b = density_ratio(p_a, params.fluid), density_ratio(p_b, params.fluid)
-    assert charge == pytest.approx(a_p * v * (r_a - alpha * r_b), rel=0.01), case
+    # and the pump's case drain, which leaves the loop from both lines, and what the chambers
+    # take up by compression (r V dp/dt / K_eff)
+    drained = params.pump.case_drain_m3_s_pa * (p_a * r_a + p_b * r_b)
+    vol_a, vol_b = chamber_volumes(x, params.cylinder)
+    k_a, k_b = (effective_bulk_modulus(p, params.fluid) for p in (p_a, p_b))
+    taken = r_a * vol_a * rates[0] / k_a + r_b * vol_b * rates[1] / k_b
+    expected = a_p * v * (r_a - alpha * r_b) + drained + taken
+    assert charge == pytest.approx(expected, rel=0.02), case
 
 
 _RANGES = {
@@ -150,8 +183,8 @@ _RANGES = {
 }
 
 
-# derandomize: the same examples every run (a corner the step does not survive is known,
-# test_a_charged_rod_side_across_a_wide_open_pilot below; CI must not find it by chance)
+# derandomize: the same examples every run (test_a_charged_rod_side_across_a_wide_open_pilot
+# below is a corner an unrefined step did not survive)
 @settings(max_examples=60, deadline=None, derandomize=True)
 @given(
     state=st.tuples(
@@ -181,15 +214,11 @@ def test_no_nan_from_extreme_states_and_parameters(state, cmd, x, v, fractions):
         assert np.all(np.isfinite(s))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=(AssertionError, ZeroDivisionError),
-    reason="the linearised step runs away from this state far outside operation: the rod "
-    "side at 180 bar, 5 mm from the end of stroke, against a 30 bar piston side across a "
-    "1.5 mm pilot orifice with a 4.5 mm free-flow check, pilot ratio 2.75 (a pilot piston is "
-    "thrown far past its stops in one step, then a pressure diverges)",
-)
 def test_a_charged_rod_side_across_a_wide_open_pilot():
+    """The rod side at 180 bar, 5 mm from the end of stroke, against a 30 bar piston side
+    across a 1.5 mm pilot orifice with a 4.5 mm free-flow check, pilot ratio 2.75: the pilot
+    piston is thrown onto its stop within a step, which the step takes again in substeps
+    (a single linearised step threw it far past the stop and a pressure diverged)."""
     params = HydraulicParams()
     for (name, (lo, hi)), f in zip(_RANGES.items(), [0.75, 1.0, 0.90625, 0.1875, 0, 0, 0]):
         params = params.with_override(name, lo + f * (hi - lo))

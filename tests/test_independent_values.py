@@ -48,7 +48,8 @@ def test_eq1_velocity_from_the_data_sheet(quadrant, payload, fraction, phi0, ove
     """Eq. 1 with n, V and the diameters: v = Q_A / A_p in I and IV, Q_B / (alpha A_p) in III,
     Q the pump's n V of its inlet's mixture as volume in the chamber it fills (r_in / r_out,
     the closed-form density), less the cross-port and seal leakage (0.2e-12 + 1e-15
-    m^3/(s Pa)) and the case drain of the chamber it counts (1.24e-12 m^3/(s Pa) x p)."""
+    m^3/(s Pa)), the case drain of the chamber it counts (1.24e-12 m^3/(s Pa) x p) and what
+    that chamber takes up by compression."""
     params = HydraulicParams()
     for k, v in overrides.items():
         params = params.with_override(k, v)
@@ -62,37 +63,57 @@ def test_eq1_velocity_from_the_data_sheet(quadrant, payload, fraction, phi0, ove
         for _ in range(400):
             plant.step(disp)
             s = np.array(plant.state)
-            rows.append((plant.machine.cylinder_velocity_mps(), s[P_A], s[P_B]))
-    v, p_a, p_b = (np.mean(c) for c in zip(*rows))
+            x = plant.actuator.piston(plant.data)[0]
+            rows.append((plant.machine.cylinder_velocity_mps(), s[P_A], s[P_B], x))
+    v, p_a, p_b, x = (np.mean(c) for c in zip(*rows))
+    # what a chamber takes up by compression while its pressure drifts (the load changes with
+    # the boom's angle, the lightly damped boom rings): V dp/dt / K_eff, K_eff = r / (dr/dp)
+    t = 1e-3 * np.arange(len(rows))
+    rate_a, rate_b = (np.polyfit(t, [r[i] for r in rows], 1)[0] for i in (1, 2))
+
+    def k_eff(p):
+        return density_ratio(p) * 2.0 / (density_ratio(p + 1.0) - density_ratio(p - 1.0))
+
+    base = 1.0e-3 + 0.05e-3  # line and dead volume per side
+    taken_a = (base + A_P * x) * rate_a / k_eff(p_a)
+    taken_b = (base + ALPHA * A_P * (0.63 - x)) * rate_b / k_eff(p_b)
     dp = p_a - p_b
     assert {"I": dp > 0, "IV": dp > 0, "III": dp < 0}[quadrant]  # the quadrant reached
     r_a, r_b = density_ratio(p_a), density_ratio(p_b)
     k, k_case = 0.2e-12 + 1e-15, 1.24e-12
     if quadrant == "I":  # B -> A: the cap side fills, v = Q_A / A_p
-        expected = (N_REV_S * disp * r_b / r_a - k * dp - k_case * p_a) / A_P
+        expected = (N_REV_S * disp * r_b / r_a - k * dp - k_case * p_a - taken_a) / A_P
     elif quadrant == "IV":  # A -> B, the cap side empties into the pump: v = Q_A / A_p
-        expected = (N_REV_S * disp - k * dp - k_case * p_a) / A_P
+        expected = (N_REV_S * disp - k * dp - k_case * p_a - taken_a) / A_P
     else:  # III: the pump fills the rod side from A: v = Q_B / (alpha A_p)
-        expected = (N_REV_S * disp * r_a / r_b - k * dp + k_case * p_b) / (ALPHA * A_P)
+        expected = (N_REV_S * disp * r_a / r_b - k * dp + k_case * p_b + taken_b) / (ALPHA * A_P)
     assert v == pytest.approx(expected, rel=0.005), quadrant
 
 
 @pytest.mark.parametrize("payload", [0.0, 840.0])
 def test_holding_pressure_against_mujocos_inverse_dynamics(payload):
-    """Sealed, at rest: A_p (p_A - alpha p_B) equals the cylinder force MuJoCo's inverse
-    dynamics needs to hold the boom (the boom joint's torque over the cylinder's moment arm,
-    the arm by a central difference of the tendon length)."""
+    """Sealed, without Coulomb friction, at rest (averaged over its ringing): A_p (p_A -
+    alpha p_B) equals the cylinder force MuJoCo's inverse dynamics needs to hold the boom
+    (the boom joint's torque over the cylinder's moment arm, the arm by a central difference
+    of the tendon length)."""
     params = HydraulicParams()
+    # sealed, and without the seal's Coulomb part: a sticking seal may hold any force within
+    # its breakaway band, the statics alone are checked here
     for name in (
         "pump.cross_port_leakage_m3_s_pa",
         "pump.case_drain_m3_s_pa",
         "cylinder.internal_leakage_m3_s_pa",
+        "friction.coulomb_n",
+        "friction.breakaway_n",
     ):
         params = params.with_override(f"hydraulics.{name}", 0.0)
     with Plant(payload, params, phi0_rad=0.3) as plant:
-        for _ in range(1000):
+        states = []
+        for i in range(3000):  # only the viscous seal damps the boom's ringing: averaged
             plant.step(0.0)
-        s = np.array(plant.state)
+            if i >= 1000:
+                states.append(np.array(plant.state))
+        s = np.mean(states, axis=0)
         m, d = plant.model, plant.data
         machine = plant.machine
         phi = machine.boom_angle_rad()
@@ -188,8 +209,8 @@ def test_eq20_prediction_is_repeated_application_of_a_and_b():
 def test_every_energy_term_on_a_hand_built_history():
     """Two seconds, four phases of 0.5 s, each term by hand: shaft n V dp per quadrant, the
     cross-port and seal leakage 0.2e-12 + 1e-15 m^3/(s Pa) and the case drain 1.24e-12 per
-    line, each its oil times the fall of its flow work phi, the charge pump 12.6 cm^3/rev at p_L and its relief's
-    discharge (6.7e-9 m^3/(s Pa) above 22 bar, rounded over 0.3 bar), the A relief in phase I,
+    line, each its oil times the fall of its flow work phi, the charge pump 12.6 cm^3/rev at
+    p_L and its relief's discharge (6.7e-9 m^3/(s Pa) above 22 bar, rounded over 0.3 bar), the A relief in phase I,
     seal friction F v and the work against gravity F_L v (the check valves: the test above)."""
     params = HydraulicParams()
     t = np.linspace(0.0, 2.0, 2001)

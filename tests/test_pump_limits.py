@@ -104,34 +104,44 @@ def test_oil_balance_closes_with_the_case_drain_as_a_boundary_flow(scenario, pay
 
 @pytest.mark.parametrize("payload", [45.0, 300.0, 700.0])
 def test_hold_creeps_at_its_leakage_and_holds_the_static_balance(payload):
-    """Pump at zero: the boom sinks at what line A loses, (k dp + k_case p_A) / A_p, and
-    A_p (p_A - alpha p_B) is the force MuJoCo's inverse dynamics needs less the creeping
-    seal's friction, within 1 % (the smoothing velocity lies below the creep)."""
+    """Pump at zero: the boom sinks at what line A loses, (k dp + k_case p_A) / A_p (and what
+    its closed check valve and pilot pass), and A_p (p_A - alpha p_B) is the force MuJoCo's
+    inverse dynamics needs less the creeping seal's friction, within 1 % (the smoothing
+    velocity lies below the creep). Averaged over two seconds: the boom rings about its
+    creep, lightly damped."""
     params = HydraulicParams()
+    rows = []
     with Plant(payload, params, phi0_rad=0.3) as plant:
-        for _ in range(1500):
-            plant.step(0.0)
-        s = np.array(plant.state)
         machine = plant.machine
-        v = machine.cylinder_velocity_mps()
         m, d = plant.model, plant.data
-        phi = machine.boom_angle_rad()
-        held = mujoco.MjData(m)
-        held.qpos[:] = d.qpos
-        mujoco.mj_inverse(m, held)
-        torque = held.qfrc_inverse[machine.boom_dof_adr]
-        h = 1e-5
-        arm = (machine.cylinder_length_at(phi + h) - machine.cylinder_length_at(phi - h)) / (2 * h)
-    r_a = density_ratio(s[P_A])
-    lost = ((0.2e-12 + 1e-15) * (s[P_A] - s[P_B]) + 1.24e-12 * s[P_A]) * r_a
-    q = flows(s, params)  # and what the closed check valve and the pilot pass
-    lost += float(q.pilot_a_to_l - q.pocv_l_to_a)
-    assert -v * r_a == pytest.approx(lost / A_P, rel=0.03)
-    # the sinking seal's friction (Stribeck curve at the creep speed) holds part of the load
-    friction = (1500 + 1000 * math.exp(-((v / 0.02) ** 2))) * math.tanh(v / 0.0005) + 8000 * v
+        for i in range(3000):
+            plant.step(0.0)
+            if i < 1000 or i % 10:
+                continue
+            s = np.array(plant.state)
+            v = machine.cylinder_velocity_mps()
+            phi = machine.boom_angle_rad()
+            held = mujoco.MjData(m)
+            held.qpos[:] = d.qpos
+            mujoco.mj_inverse(m, held)
+            torque = held.qfrc_inverse[machine.boom_dof_adr]
+            h = 1e-5
+            arm = (machine.cylinder_length_at(phi + h) - machine.cylinder_length_at(phi - h)) / (
+                2 * h
+            )
+            r_a = density_ratio(s[P_A])
+            lost = ((0.2e-12 + 1e-15) * (s[P_A] - s[P_B]) + 1.24e-12 * s[P_A]) * r_a
+            q = flows(s, params)  # and what the closed check valve and the pilot pass
+            lost += float(q.pilot_a_to_l - q.pocv_l_to_a)
+            # the sinking seal's friction (Stribeck curve at the creep speed)
+            friction = (1500 + 1000 * math.exp(-((v / 0.02) ** 2))) * math.tanh(v / 0.0005)
+            friction += 8000 * v
+            pressure_force = A_P * (s[P_A] - ALPHA * s[P_B])
+            rows.append((-v * r_a, lost / A_P, pressure_force, torque / arm + friction, friction))
+    creep, predicted, pressure_force, balance, friction = np.mean(rows, axis=0)
+    assert creep == pytest.approx(predicted, rel=0.03)
     assert friction < -0.6 * 2500  # the smoothing lies below the creep: most of it
-    static = torque / arm
-    assert A_P * (s[P_A] - ALPHA * s[P_B]) == pytest.approx(static + friction, rel=0.01)
+    assert pressure_force == pytest.approx(balance, rel=0.01)
 
 
 @pytest.mark.parametrize(
