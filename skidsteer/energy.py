@@ -4,8 +4,8 @@ Integrated from the logged circuit state with the same pure flow functions the s
 (trapezoidal rule over the 1 kHz samples). Every flow's loss is its oil times the fall of
 the flow work phi(p) (:func:`hydraulics.fluid.flow_work_pa`), so that the account closes
 for a compressible mixture too (:func:`energy_residual`). Sign convention: shaft power
-n V (p_A - p_B) > 0 means the pump drives the oil (pumping, quadrants I and III); < 0 means the oil drives the
-shaft (motoring, II and IV), energy the engine gets back.
+n V (p_A - p_B) > 0 means the pump drives the oil (pumping, quadrants I and III); < 0 means the oil
+drives the shaft (motoring, II and IV), energy the engine gets back.
 """
 
 from __future__ import annotations
@@ -94,9 +94,9 @@ def energy_balance(
 
     The circuit's account closes (:func:`energy_residual`): the shafts' work equals its losses,
     ``stored_energy_change_j`` and ``work_on_piston_j``. A throttle passing oil q from p_1
-    to p_2 dissipates q (phi(p_1) - phi(p_2)) (:func:`hydraulics.fluid.flow_work_pa`: q dp where the oil is
-    incompressible); a pump moving n V at its inlet's density does n V dp on its shaft but
-    raises the oil's flow work by only q (phi(p_out) - phi(p_in)), the difference
+    to p_2 dissipates q (phi(p_1) - phi(p_2)) (:func:`hydraulics.fluid.flow_work_pa`: q dp where
+    the oil is incompressible); a pump moving n V at its inlet's density does n V dp on its shaft
+    but raises the oil's flow work by only q (phi(p_out) - phi(p_in)), the difference
     (``loss_pump_compression_j``) being the work of compressing the oil in its displacement
     chambers, which the port plate throttles away; flows to tank take their phi with them."""
     s = np.asarray(state)
@@ -174,7 +174,8 @@ def oil_balance(
     """The circuit's oil account over a run [m^3 at atmospheric density]: the change in oil
     held (chambers and lines, charge line and accumulator), what crossed the boundary (charge
     pump in, charge relief and the pump's case drain out), their difference (``error_m3``:
-    positive is oil created) and the oil the pump moved (the integral of |n V|), the scale to judge it by.
+    positive is oil created) and the oil the pump moved (the integral of |n V|), the scale to judge
+    it by.
 
     The boundary flows are taken at the end of each step (the right-hand rule), as the
     linearly-implicit step applies them; ``state`` (T, N_STATES), ``x_m`` (T,)."""

@@ -210,8 +210,9 @@ def test_every_energy_term_on_a_hand_built_history():
     """Two seconds, four phases of 0.5 s, each term by hand: shaft n V dp per quadrant, the
     cross-port and seal leakage 0.2e-12 + 1e-15 m^3/(s Pa) and the case drain 1.24e-12 per
     line, each its oil times the fall of its flow work phi, the charge pump 12.6 cm^3/rev at
-    p_L and its relief's discharge (6.7e-9 m^3/(s Pa) above 22 bar, rounded over 0.3 bar), the A relief in phase I,
-    seal friction F v and the work against gravity F_L v (the check valves: the test above)."""
+    p_L and its relief's discharge (6.7e-9 m^3/(s Pa) above 22 bar, rounded over 0.3 bar), the A
+    relief in phase I, seal friction F v and the work against gravity F_L v (the check valves: the
+    test above)."""
     params = HydraulicParams()
     t = np.linspace(0.0, 2.0, 2001)
     phase = np.minimum((t / 0.5).astype(int), 3)
