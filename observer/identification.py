@@ -52,7 +52,7 @@ import numpy as np
 
 from hydraulics.circuit import HydraulicParams
 from hydraulics.parameters import Parameters, param, whole
-from observer.linear_model import LinearModel
+from observer.linear_model import LinearModel, lumped_leakage_m3_s_pa
 
 #: The fitted parameters, in the order of the parameter vector (all fitted as logarithms).
 PARAMETER_NAMES = ("bulk_modulus_pa", "m_eq_kg", "c_v_n_s_m", "tau_p_s", "k_li_m3_s_pa")
@@ -219,13 +219,14 @@ def _toml_str(s: str) -> str:
 
 def model_overrides(values: Mapping[str, float]) -> dict[str, float]:
     """Run-parameter overrides carrying a model: K, tau_p, c_v and the lumped leakage (all on
-    the pump's cross-port share, the piston seal's set to 0) into ``hydraulics.*``, m_eq and
-    c_v into ``observer.*``."""
+    the pump's cross-port share, the piston seal's and the case drain's set to 0) into
+    ``hydraulics.*``, m_eq and c_v into ``observer.*``."""
     return {
         "hydraulics.bulk_modulus_pa": float(values["bulk_modulus_pa"]),
         "hydraulics.pump.tau_s": float(values["tau_p_s"]),
         "hydraulics.friction.viscous_n_s_m": float(values["c_v_n_s_m"]),
         "hydraulics.cylinder.internal_leakage_m3_s_pa": 0.0,
+        "hydraulics.pump.case_drain_m3_s_pa": 0.0,
         "hydraulics.pump.cross_port_leakage_m3_s_pa": float(values["k_li_m3_s_pa"]),
         "observer.m_eq_kg": float(values["m_eq_kg"]),
         "observer.viscous_n_s_m": float(values["c_v_n_s_m"]),
@@ -262,8 +263,7 @@ def default_guess(base: HydraulicParams, m_eq_kg: float) -> dict[str, float]:
         "m_eq_kg": float(m_eq_kg),
         "c_v_n_s_m": base.friction.viscous_n_s_m,
         "tau_p_s": base.pump.tau_s,
-        "k_li_m3_s_pa": base.cylinder.internal_leakage_m3_s_pa
-        + base.pump.cross_port_leakage_m3_s_pa,
+        "k_li_m3_s_pa": lumped_leakage_m3_s_pa(base),
     }
 
 

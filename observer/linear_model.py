@@ -157,13 +157,21 @@ class PoleRow:
 
 
 def lumped_leakage_m3_s_pa(params: HydraulicParams) -> float:
-    """K_Li of Eq. 5-6 and 13: piston-seal leakage plus the pump's cross-port leakage.
+    """K_Li of Eq. 5-6 and 13: piston-seal leakage, the pump's cross-port leakage and one
+    line's case drain.
 
-    The truth has both as separate dp-driven flows between lines A and B (the pump one in
-    :func:`hydraulics.pump.delivered_flow`); in the linear model they are one conductance
-    (DESIGN section 5: lumped K_Li = 4.4e-12 m^3/(s Pa) by default).
+    The truth has the first two as dp-driven flows between lines A and B (the pump one in
+    :func:`hydraulics.pump.delivered_flow`) and the case drain as each line's own leak to tank,
+    k_case p. At the model's operating point the low side stands on the charge pressure
+    (its check valve holds it there and the charge pump makes up its case drain), so the
+    high side's case drain varies with dp alone, as a cross-port leak would: K_Li = k_seal +
+    k_cross + k_case is the truth's leakage seen by the pressure dynamics.
     """
-    return params.cylinder.internal_leakage_m3_s_pa + params.pump.cross_port_leakage_m3_s_pa
+    return (
+        params.cylinder.internal_leakage_m3_s_pa
+        + params.pump.cross_port_leakage_m3_s_pa
+        + params.pump.case_drain_m3_s_pa
+    )
 
 
 def friction_slope_n_s_m(

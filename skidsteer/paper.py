@@ -256,9 +256,9 @@ def section_eq1(progress: Callable[[str], None]) -> Section:
         r = steady_velocity(case, p)
         results[case.quadrant] = r
         ideal = eq1_velocity(r["disp_m3"], case.quadrant, p)
-        leak = (p.pump.cross_port_leakage_m3_s_pa + p.cylinder.internal_leakage_m3_s_pa) * r[
-            "dp_pa"
-        ]
+        from observer.linear_model import lumped_leakage_m3_s_pa
+
+        leak = lumped_leakage_m3_s_pa(p) * r["dp_pa"]
         area = p.cylinder.piston_area_m2 * (
             1.0 if case.quadrant in (1, 4) else p.cylinder.area_ratio
         )
@@ -271,7 +271,8 @@ def section_eq1(progress: Callable[[str], None]) -> Section:
                 f"{'I II III IV'.split()[case.quadrant - 1]})",
                 f"{abs(r['v_mps']) - abs(ideal):+.4f} m/s in speed "
                 f"({100 * (abs(r['v_mps']) / abs(ideal) - 1):+.1f} %)",
-                f"volumetric losses Eq. 9 neglects: the pump's and the seals' leakage at dp "
+                f"volumetric losses Eq. 9 neglects: the pump's (cross-port, case drain) and the "
+                f"seals' leakage at dp "
                 f"{r['dp_pa'] / 1e5:.0f} bar is worth {abs(leak / area):.4f} m/s",
                 cmd,
                 params_hash(rp),
@@ -425,7 +426,7 @@ def _points(angles: int) -> tuple[Any, Any]:
 
 
 def section_table1(report: dict[str, Any]) -> Section:
-    from observer.linear_model import TABLE1_POLES
+    from observer.linear_model import TABLE1_POLES, lumped_leakage_m3_s_pa
 
     sec = Section("Table 1: poles of G_p(s) at the nominal point")
     op = report["operating_point"]
@@ -436,8 +437,9 @@ def section_table1(report: dict[str, Any]) -> Section:
     cmd = "skidsteer analyze --json"
     h = params_hash(RunParams())
     why = {
-        "integrator": "leakage (4.4e-12 m^3/(s Pa) lumped) moves the paper's pure integrator "
-        "slightly into the left half plane",
+        "integrator": f"leakage ({lumped_leakage_m3_s_pa(RunParams().hydraulics):.3g} "
+        "m^3/(s Pa) lumped: seal, cross-port and one line's case drain) moves the paper's pure "
+        "integrator slightly into the left half plane",
         "pump dynamics": "tau_p = 30 ms is the paper's 5.3 Hz",
         "pressure resonance": "the parameter set was chosen to give 6.5 Hz at damping 0.05 "
         "(docs/DESIGN.md section 5); the m_eq from MuJoCo at this point is not exactly its 14.8 t",

@@ -109,7 +109,8 @@ def test_no_leakage_leaves_an_exact_pressure_level_integrator(
 
 def test_leakage_moves_the_slow_pole_as_predicted(nominal: LinearModel) -> None:
     expected = pressure_level_pole_estimate_1_s(nominal)
-    assert nominal.k_li_m3_s_pa == pytest.approx(4.4e-12)
+    # piston seal, cross-port and one line's case drain (the low side stands on charge)
+    assert nominal.k_li_m3_s_pa == pytest.approx(1e-15 + 0.2e-12 + 1.24e-12)
     assert _rows(nominal)["integrator"].real_1_s == pytest.approx(expected, rel=0.01)
 
 
