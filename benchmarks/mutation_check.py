@@ -37,6 +37,7 @@ CIRCUIT_TESTS = (
     "tests/test_batch.py::test_force_kernel_is_cylinder_force",
 )
 OBSERVER_TESTS = ("tests/test_independent_values.py", "tests/test_observer.py")
+PUMP_TESTS = ("tests/test_pump_limits.py", "tests/test_independent_values.py")
 
 
 @dataclass(frozen=True)
@@ -80,8 +81,8 @@ MUTATIONS = (
     Mutation(
         "pilot ratio x 1.2 (compiled kernel)",
         "hydraulics/circuit.py",
-        "dpx = q - (pl + (contact + stops) * c[_INV_PILOT])",
-        "dpx = q - (pl + (contact + stops) * 1.2 * c[_INV_PILOT])",
+        "pl + (contact + stops) * c[_INV_PILOT]",
+        "pl + (contact + stops) * 1.2 * c[_INV_PILOT]",
         CIRCUIT_TESTS,
     ),
     Mutation(
@@ -164,8 +165,8 @@ MUTATIONS = (
     Mutation(
         "energy: check-valve loss x 1.2",
         "skidsteer/energy.py",
-        "t_s, q.pocv_l_to_a * (p_l - p_a) + q.pocv_l_to_b * (p_l - p_b)",
-        "t_s, 1.2 * (q.pocv_l_to_a * (p_l - p_a) + q.pocv_l_to_b * (p_l - p_b))",
+        "t_s, q.pocv_l_to_a * (w_l - w_a) + q.pocv_l_to_b * (w_l - w_b)",
+        "t_s, 1.2 * (q.pocv_l_to_a * (w_l - w_a) + q.pocv_l_to_b * (w_l - w_b))",
         ("tests/test_independent_values.py",),
     ),
     Mutation(
@@ -202,6 +203,93 @@ MUTATIONS = (
         "ki * (T * integral - 0.5 * T * f_err)",
         "ki * (T * integral + 0.5 * T * f_err)",
         OBSERVER_TESTS,
+    ),
+    Mutation(
+        "pressure limiter off (compiled kernel)",
+        "hydraulics/circuit.py",
+        "lam_a = limiter(pa - pl, c)",
+        "lam_a = 0.0 * limiter(pa - pl, c)",
+        PUMP_TESTS,
+    ),
+    Mutation(
+        "pressure limiter strokes towards the high line (compiled kernel)",
+        "hydraulics/circuit.py",
+        "d0 = (1.0 - lam) * d0 + (lam_b - lam_a) * (rate_max * h)",
+        "d0 = (1.0 - lam) * d0 + (lam_a - lam_b) * (rate_max * h)",
+        PUMP_TESTS,
+    ),
+    Mutation(
+        "pressure limiter off (displacement_rate)",
+        "hydraulics/pump.py",
+        "return (1.0 - lam) * control + (lam_b - lam_a) * rate_max",
+        "return control",
+        PUMP_TESTS,
+    ),
+    Mutation(
+        "case drain off (compiled kernel)",
+        "hydraulics/circuit.py",
+        "        case_a = c[_KCASE] * pa * ra",
+        "        case_a = 0.0 * c[_KCASE] * pa * ra",
+        CIRCUIT_TESTS + PUMP_TESTS,
+    ),
+    Mutation(
+        "case drain off (flows)",
+        "hydraulics/circuit.py",
+        "case_drain_a=p.pump.case_drain_m3_s_pa * p_a * r_a,",
+        "case_drain_a=0.0 * p.pump.case_drain_m3_s_pa * p_a * r_a,",
+        CIRCUIT_TESTS + PUMP_TESTS,
+    ),
+    Mutation(
+        "case drain's end-state Newton dropped",
+        "hydraulics/circuit.py",
+        "target1 = c[_ONE_AIR] * drain_h / held",
+        "target1 = 0.0 * drain_h / held",
+        ("tests/test_batch.py::test_step_conserves_oil",),
+    ),
+    Mutation(
+        "pilot stops not refined",
+        "hydraulics/circuit.py",
+        "REFINE_SUBSTEPS = 10",
+        "REFINE_SUBSTEPS = 1",
+        (
+            "tests/test_hydraulics.py::test_a_charged_rod_side_across_a_wide_open_pilot",
+            "tests/test_pump_limits.py",
+        ),
+    ),
+    Mutation(
+        "Coulomb smoothing 5 mm/s",
+        "hydraulics/friction.py",
+        "        0.0005,",
+        "        0.005,",
+        PUMP_TESTS,
+    ),
+    Mutation(
+        "flow work without the entrained air",
+        "hydraulics/fluid.py",
+        "gas = a * ATMOSPHERE_PA * np.log1p(p / ATMOSPHERE_PA)",
+        "gas = 0.0 * a * ATMOSPHERE_PA * np.log1p(p / ATMOSPHERE_PA)",
+        PUMP_TESTS,
+    ),
+    Mutation(
+        "pump's compression work left out of the energy account",
+        "skidsteer/energy.py",
+        "t_s, shaft - q.pump_b_to_a * (w_a - w_b) + charge_shaft - q.charge_pump * w_l",
+        "t_s, 0.0 * shaft",
+        PUMP_TESTS,
+    ),
+    Mutation(
+        "pilot pistons' work left out of the energy account",
+        "skidsteer/energy.py",
+        'out["loss_pilot_pistons_j"] = _step_sum(',
+        'out["loss_pilot_pistons_j"] = 0.0 * _step_sum(',
+        PUMP_TESTS,
+    ),
+    Mutation(
+        "case drain left out of the linear model's K_Li",
+        "observer/linear_model.py",
+        "        + params.pump.case_drain_m3_s_pa",
+        "        + 0.0",
+        ("tests/test_linear_model.py",),
     ),
 )
 

@@ -180,7 +180,7 @@ def friction_slope_n_s_m(
     """c_v of Eq. 3: the seal-friction slope dF_f/dv linearised at ``velocity_mps``.
 
     At v = 0 the viscous coefficient alone is returned: the truth's Coulomb term is smoothed
-    by tanh(v / v_C) with v_C = 5 mm/s, whose slope at zero (F_brk / v_C, about 500 kN s/m) is
+    by tanh(v / v_C) with v_C = 0.5 mm/s, whose slope at zero (F_brk / v_C, about 5 MN s/m) is
     an artefact of the smoothing, not a damping a linear model should carry; a holding seal
     sticks instead. At v != 0 it is the true slope of
     :func:`hydraulics.friction.friction_force` (central difference), which is the viscous

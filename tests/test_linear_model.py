@@ -83,7 +83,13 @@ def test_nominal_poles_match_table1(nominal: LinearModel) -> None:
     assert pump.frequency_hz == pytest.approx(1 / (2 * math.pi * 0.030), rel=1e-6)  # tau_p 30 ms
     assert pump.damping == pytest.approx(1.0)
     assert res.frequency_hz == pytest.approx(6.5, rel=0.05)
-    assert res.damping == pytest.approx(0.05, abs=0.01)
+    # The damping is what its named sources give, not Table 1's 0.05: the viscous seal alone,
+    # c_v / (2 m_eq omega), and the leakage (seal, cross-port, one line's case drain) on top
+    omega = 2 * math.pi * res.frequency_hz
+    viscous_only = LinearModel.from_point(PARAMS, nominal.point, k_li_m3_s_pa=0.0)
+    zeta_v = 8000.0 / (2 * nominal.point.m_eq_kg * omega)
+    assert _rows(viscous_only)["pressure resonance"].damping == pytest.approx(zeta_v, rel=0.05)
+    assert zeta_v < res.damping < 0.05
     assert slow.frequency_hz < 0.1
     assert slow.damping == pytest.approx(1.0)
     table = pole_table(nominal)
@@ -131,10 +137,10 @@ def test_resonance_scales_with_mass_like_an_oil_spring(nominal_point: Linearisat
 
 def _friction_slope(v: float) -> float:
     """dF_f/dv of the data's seal: Coulomb 1.5 kN, breakaway 2.5 kN at Stribeck 0.02 m/s,
-    tanh over 5 mm/s, viscous 8 kN s/m (the derivative written out)."""
+    tanh over 0.5 mm/s, viscous 8 kN s/m (the derivative written out)."""
     e = math.exp(-((v / 0.02) ** 2))
-    t = math.tanh(v / 0.005)
-    return 1000 * e * (-2 * v / 0.02**2) * t + (1500 + 1000 * e) * (1 - t * t) / 0.005 + 8000
+    t = math.tanh(v / 0.0005)
+    return 1000 * e * (-2 * v / 0.02**2) * t + (1500 + 1000 * e) * (1 - t * t) / 0.0005 + 8000
 
 
 def test_friction_slope_choice() -> None:

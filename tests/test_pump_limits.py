@@ -158,3 +158,24 @@ def test_energy_account_closes(scenario, tolerance):
     scale = max(abs(supplied), abs(e["work_against_gravity_j"]))
     assert abs(energy_residual(e)) < tolerance * scale
     assert e["loss_pilot_pistons_j"] >= -0.01  # the pilots take work from the lines
+
+
+def test_limiter_takes_its_share_of_the_servo():
+    """5 bar over its 180 bar setting (above p_L) the A limiter holds half of its 10 bar band:
+    dV/dt = (1 - 1/2) clip((V_d - V) / tau_p, r_max) - r_max / 2, for both the components'
+    function and the compiled step (its displacement's increment over a short step)."""
+    from hydraulics.circuit import derivatives, step_constants, step_kernel
+
+    params = HydraulicParams()
+    s = np.array([0.5 * V_MAX, 22e5 + 185e5, 22e5, 22e5, -0.05, 1.0])
+    rate_max = 10.0 * V_MAX
+    control = min((0.6 * V_MAX - 0.5 * V_MAX) / 0.030, rate_max)
+    expected = 0.5 * control - 0.5 * rate_max
+    rate = derivatives(s, 0.6 * V_MAX, 0.3, 0.0, params)[DISP]
+    assert rate == pytest.approx(expected, rel=1e-6)
+    h = 1e-6
+    new = step_kernel(*s.tolist(), 0.6 * V_MAX, 0.3, 0.0, h, step_constants(params))
+    assert (new[DISP] - s[DISP]) / h == pytest.approx(expected, rel=1e-3)
+    below = s.copy()
+    below[P_A] = 22e5 + 150e5  # 30 bar under the setting: the control alone
+    assert derivatives(below, 0.6 * V_MAX, 0.3, 0.0, params)[DISP] == pytest.approx(control)
