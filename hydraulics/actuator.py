@@ -302,10 +302,10 @@ class HydraulicActuator:
         i = self.state_actuator_id
         x = float(self._length[i]) - self.retracted_length_m
         v = float(self._velocity[i])
-        s0, s1, s2, s3, s4, s5 = self._act.tolist()
+        s0, s1, s2, s3, s4, s5, s6, s7 = self._act.tolist()
         t = d.time
         force, per_cylinder, *rates = _actuator_step(
-            *(s0, s1, s2, s3, s4, s5),
+            *(s0, s1, s2, s3, s4, s5, s6, s7),
             *(float(self._disp_cmd_m3), x, v, t, self._last_time, self._last_v),
             *(self.dt_s, float(self._n_cyl), step_constants(self.params)),  # cached per params
         )
@@ -315,7 +315,7 @@ class HydraulicActuator:
         log = self._log
         if log is not None and self._log_row < log.shape[0]:
             row = log[self._log_row]
-            row[:N_STATES] = (s0, s1, s2, s3, s4, s5)
+            row[:N_STATES] = (s0, s1, s2, s3, s4, s5, s6, s7)
             for j, (arr, index) in enumerate(self._probes):
                 row[N_STATES + j] = arr[index]
             self._log_row += 1

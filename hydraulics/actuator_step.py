@@ -26,9 +26,9 @@ def make_actuator_step(
     """The actuator's step over ``cylinder_force(p_A, p_B, v, c)`` and
     ``circuit_step(state..., cmd, x, v, h, c)``, compiled by ``jit`` when given."""
 
-    def actuator_step(s0, s1, s2, s3, s4, s5, cmd, x, v, t, last_t, last_v, dt, n_cyl, c):
-        """One step from the state (s0..s5) at time ``t``, the piston at ``x`` moving at
-        ``v``: returns (force, force per cylinder, the six rates act_dot). ``last_t`` and
+    def actuator_step(s0, s1, s2, s3, s4, s5, s6, s7, cmd, x, v, t, last_t, last_v, dt, n_cyl, c):
+        """One step from the state (s0..s7) at time ``t``, the piston at ``x`` moving at
+        ``v``: returns (force, force per cylinder, the eight rates act_dot). ``last_t`` and
         ``last_v`` are the previous step's time (NaN: none) and velocity."""
         force = cylinder_force(s1, s2, v, c)
         # The piston moves during the step: MuJoCo's semi-implicit Euler moves it by
@@ -40,7 +40,9 @@ def make_actuator_step(
         else:
             v_step = v
         x_mid = x + 0.5 * dt * v_step
-        n0, n1, n2, n3, n4, n5 = circuit_step(s0, s1, s2, s3, s4, s5, cmd, x_mid, v_step, dt, c)
+        n0, n1, n2, n3, n4, n5, n6, n7 = circuit_step(
+            s0, s1, s2, s3, s4, s5, s6, s7, cmd, x_mid, v_step, dt, c
+        )
         # MuJoCo's Euler update act + dt * act_dot then lands on the step (to rounding).
         return (
             force,
@@ -51,6 +53,8 @@ def make_actuator_step(
             (n3 - s3) / dt,
             (n4 - s4) / dt,
             (n5 - s5) / dt,
+            (n6 - s6) / dt,
+            (n7 - s7) / dt,
         )
 
     return jit(actuator_step) if jit is not None else actuator_step

@@ -11,6 +11,8 @@ State (last axis of every state array, so that many machines can be stepped at o
   3   p_charge_pa       charge line / accumulator pressure p_L [Pa gauge]
   4   pocv_a_piston     pilot piston of the check valve L -> A (piloted by B) [full lifts]
   5   pocv_b_piston     pilot piston of the check valve L -> B (piloted by A) [full lifts]
+  6   relief_a_pa       opening of the relief A -> L, as the override whose flow it passes [Pa]
+  7   relief_b_pa       opening of the relief B -> L [Pa]
 ====  ================  ===========================================================
 
 Inputs: V_d (displacement command), x (piston position from retracted), v (piston velocity).
@@ -54,12 +56,23 @@ from hydraulics.valves import (
     check_valve_flow,
     check_valve_static_opening,
     pilot_piston_rate,
-    relief_flow,
+    relief_opening_flow,
+    relief_opening_rate,
+    relief_static_opening,
 )
 
-STATE_NAMES = ("disp_m3", "p_a_pa", "p_b_pa", "p_charge_pa", "pocv_a_piston", "pocv_b_piston")
+STATE_NAMES = (
+    "disp_m3",
+    "p_a_pa",
+    "p_b_pa",
+    "p_charge_pa",
+    "pocv_a_piston",
+    "pocv_b_piston",
+    "relief_a_pa",
+    "relief_b_pa",
+)
 N_STATES = len(STATE_NAMES)
-DISP, P_A, P_B, P_L, S_A, S_B = range(N_STATES)
+DISP, P_A, P_B, P_L, S_A, S_B, R_A, R_B = range(N_STATES)
 
 
 @dataclass(frozen=True)
@@ -168,8 +181,8 @@ def flows(state: np.ndarray, p: HydraulicParams) -> Flows:
         pocv_l_to_b=q_lb * _upstream(q_lb, r_l, r_b),
         pilot_b_to_l=vx * pilot_piston_rate(s[..., S_A], p_a, p_b, p_l, p.pocv, rho),
         pilot_a_to_l=vx * pilot_piston_rate(s[..., S_B], p_b, p_a, p_l, p.pocv, rho),
-        relief_a_to_l=r_a * relief_flow(p_a, p_l, p.relief),
-        relief_b_to_l=r_b * relief_flow(p_b, p_l, p.relief),
+        relief_a_to_l=r_a * relief_opening_flow(s[..., R_A], p.relief),
+        relief_b_to_l=r_b * relief_opening_flow(s[..., R_B], p.relief),
         charge_pump=zero + charge_pump_flow(p.pump.speed_rev_s, p.charge),
         charge_relief=r_l * charge_relief_flow(p_l, p.charge),
         # as oil at the line's density (a line below atmosphere draws from the case)
@@ -192,7 +205,8 @@ def derivatives(
         dp_A/dt = [q_pump - r_A A_p v - q_leak + q_LA - q_rA - q_pilot,A] / (V_A(x) r'(p_A))
         dp_B/dt = [-q_pump + r_B alpha A_p v + q_leak + q_LB - q_rB - q_pilot,B] / (V_B r'(p_B))
     which is Eq. 5-6 with K_eff = r / r' wherever r = 1. The pilot pistons follow
-    :func:`hydraulics.valves.pilot_piston_rate`.
+    :func:`hydraulics.valves.pilot_piston_rate`, the reliefs' openings
+    :func:`hydraulics.valves.relief_opening_rate`.
     """
     s = np.asarray(state)
     q = flows(s, p)
@@ -236,6 +250,8 @@ def derivatives(
     vx = p.pocv.pilot_swept_volume_m3
     out[..., S_A] = q.pilot_b_to_l / vx
     out[..., S_B] = q.pilot_a_to_l / vx
+    out[..., R_A] = relief_opening_rate(s[..., R_A], p_a, p_l, p.relief)
+    out[..., R_B] = relief_opening_rate(s[..., R_B], p_b, p_l, p.relief)
     return out
 
 
@@ -289,7 +305,7 @@ def quadrant(disp_m3: np.ndarray, dp_pa: np.ndarray) -> np.ndarray:
 
 def initial_state(p: HydraulicParams, p_a_pa: Any, p_b_pa: Any = None) -> np.ndarray:
     """A state at rest: zero displacement, charge at its relief setting, the pilot pistons
-    where they settle at these pressures. Arrays of pressures (M,) give M states (M,
+    and the reliefs where they settle at these pressures. Arrays of pressures (M,) give M states (M,
     N_STATES), each the bits one of them gives alone."""
     p_a = np.asarray(p_a_pa, dtype=float)
     s = np.zeros(p_a.shape + (N_STATES,))
@@ -300,6 +316,8 @@ def initial_state(p: HydraulicParams, p_a_pa: Any, p_b_pa: Any = None) -> np.nda
     line = np.stack([s[..., P_A], s[..., P_B]])
     pistons = check_valve_static_opening(line, line[::-1], s[..., P_L], p.pocv)[0]
     s[..., S_A], s[..., S_B] = pistons
+    s[..., R_A] = relief_static_opening(s[..., P_A], s[..., P_L], p.relief)
+    s[..., R_B] = relief_static_opening(s[..., P_B], s[..., P_L], p.relief)
     return s
 
 
@@ -315,7 +333,7 @@ STOP_OVERRUN = 2.0 * LIFT_ROUNDING
 REFINE_SUBSTEPS = 10
 
 # Finite-difference steps of the Jacobian, per state: absolute, in each state's unit.
-FD_STEP = (1e-12, 1.0, 1.0, 1.0, 1e-7, 1e-7)
+FD_STEP = (1e-12, 1.0, 1.0, 1.0, 1e-7, 1e-7, 1.0, 1.0)
 # The step may take an absolute pressure at most to this fraction of itself (a guard against
 # a linearised step overshooting vacuum; the mixture's density keeps real steps far from it).
 VACUUM_GUARD = 0.1
@@ -442,6 +460,9 @@ CONSTANT_NAMES = (
     "limiter_setting_pa",
     "inv_limiter_band_pa",
     "limiter_width_pa",
+    "relief_width_pa",
+    "relief_conductance_m3_s_pa",
+    "inv_relief_tau_s",
 )
 N_CONST = len(CONSTANT_NAMES)
 _C = {name: i for i, name in enumerate(CONSTANT_NAMES)}
@@ -514,6 +535,9 @@ def step_constants(p: HydraulicParams) -> StepConstants:
         "limiter_setting_pa": pump.limiter_setting_pa,
         "inv_limiter_band_pa": 1.0 / pump.limiter_band_pa,
         "limiter_width_pa": LIMITER_ROUNDING * pump.limiter_band_pa,
+        "relief_width_pa": rv.smoothing_pa,
+        "relief_conductance_m3_s_pa": rv.conductance_m3_s_pa,
+        "inv_relief_tau_s": 1.0 / rv.opening_tau_s,
     }
     c = StepConstants(float(values[name]) for name in CONSTANT_NAMES)
     if len(_CONSTANTS) > 256:
@@ -570,6 +594,9 @@ def step_constants(p: HydraulicParams) -> StepConstants:
     _PL_SET,
     _PL_INV_BAND,
     _PL_W,
+    _R_W,
+    _R_G,
+    _R_INV_TAU,
 ) = range(N_CONST)
 assert _C["area_ratio"] == _ALPHA
 
@@ -601,7 +628,7 @@ def _make_kernels(
     inv_wc = 1.0 / CONTACT_ROUNDING_PA
     inv_wb = 1.0 / BLADDER_ROUNDING
     p_atm = ATMOSPHERE_PA
-    e0, e1, e2, e3, e4, e5 = FD_STEP
+    e0, e1, e2, e3, e4, e5, e6, e7 = FD_STEP
 
     @jit
     def limiter(over_charge, c):
@@ -659,17 +686,21 @@ def _make_kernels(
         return valve_pilot(valve_body(p, y, pl, r_line, r_l, c), q, c)
 
     @jit
-    def network(V, pa, pb, pl, ra, rb, rl, valve_a, valve_b, c):
+    def network(V, pa, pb, pl, ua, ub, ra, rb, rl, valve_a, valve_b, c):
         """Net oil into A, B and L by the pump, leakage, valves and reliefs (the chambers' own
-        volume changes apart), and the pistons' rates: the network of :func:`flows`, given
-        the densities and the two valves' outputs."""
+        volume changes apart), the pistons' and the reliefs' rates: the network of
+        :func:`flows`, given the densities and the two valves' outputs."""
         q_la, rate_a, pilot_b = valve_a
         q_lb, rate_b, pilot_a = valve_b
         dp = pa - pb
         q_pump = c[_N] * V * where(V >= 0.0, rb, ra)
         q_leak = c[_KLEAK] * dp * where(dp >= 0.0, ra, rb)
-        rel_a = ra * (c[_R_CW] * softplus((pa - pl - c[_R_SET]) * c[_R_INV_W]))
-        rel_b = rb * (c[_R_CW] * softplus((pb - pl - c[_R_SET]) * c[_R_INV_W]))
+        # the reliefs pass G u, their openings u following u* (valves.relief_opening_rate)
+        rel_a = ra * (c[_R_G] * ua)
+        rel_b = rb * (c[_R_G] * ub)
+        w_r = c[_R_W]
+        ask_a = w_r * softplus((pa - pl - c[_R_SET]) * c[_R_INV_W])
+        ask_b = w_r * softplus((pb - pl - c[_R_SET]) * c[_R_INV_W])
         rel_c = rl * (c[_C_CW] * softplus((pl - c[_C_SET]) * c[_C_INV_W]))
         case_a = c[_KCASE] * pa * ra
         case_b = c[_KCASE] * pb * rb
@@ -680,16 +711,20 @@ def _make_kernels(
             c[_Q_CHARGE] - rel_c - out_l,
             rate_a,
             rate_b,
+            (ask_a - ua) * c[_R_INV_TAU],
+            (ask_b - ub) * c[_R_INV_TAU],
         )
 
     @jit
-    def network_at(V, pa, pb, pl, ya, yb, ra, rb, rl, c):
+    def network_at(V, pa, pb, pl, ya, yb, ua, ub, ra, rb, rl, c):
         """:func:`network` with both valves evaluated, given the densities."""
         return network(
             V,
             pa,
             pb,
             pl,
+            ua,
+            ub,
             ra,
             rb,
             rl,
@@ -699,12 +734,12 @@ def _make_kernels(
         )
 
     @jit
-    def oil_flows(V, pa, pb, pl, ya, yb, c):
+    def oil_flows(V, pa, pb, pl, ya, yb, ua, ub, c):
         """:func:`network` at a state (the valves and densities evaluated here)."""
         ra, _ = density(pa, c)
         rb, _ = density(pb, c)
         rl, _ = density(pl, c)
-        return network_at(V, pa, pb, pl, ya, yb, ra, rb, rl, c)
+        return network_at(V, pa, pb, pl, ya, yb, ua, ub, ra, rb, rl, c)
 
     @jit
     def volumes(x, c):
@@ -722,9 +757,12 @@ def _make_kernels(
         return held, c[_V_LINE] * drl + c[_V_GAS] * logistic(u) * p0 / (p_abs * p_abs)
 
     @jit
-    def rhs(V, pa, pb, pl, ya, yb, x, v, c):
-        """d(p_A, p_B, p_L, y_A, y_B)/dt: :func:`derivatives` without the displacement row."""
-        g_a, g_b, g_l, rate_a, rate_b = oil_flows(V, pa, pb, pl, ya, yb, c)
+    def rhs(V, pa, pb, pl, ya, yb, ua, ub, x, v, c):
+        """d(p_A, p_B, p_L, y_A, y_B, u_A, u_B)/dt: :func:`derivatives` without the
+        displacement row."""
+        g_a, g_b, g_l, rate_a, rate_b, rate_ra, rate_rb = oil_flows(
+            V, pa, pb, pl, ya, yb, ua, ub, c
+        )
         ra, dra = density(pa, c)
         rb, drb = density(pb, c)
         _, dml = charge_oil(pl, c)
@@ -735,6 +773,8 @@ def _make_kernels(
             g_l / dml,
             rate_a,
             rate_b,
+            rate_ra,
+            rate_rb,
         )
 
     @jit
@@ -794,7 +834,7 @@ def _make_kernels(
         return p
 
     @jit
-    def single_step(V, pa, pb, pl, ya, yb, cmd, x, v, h, c):
+    def single_step(V, pa, pb, pl, ya, yb, ua, ub, cmd, x, v, h, c):
         vmax, rate_max, inv_tau_p = c[_VMAX], c[_RATE_MAX], c[_INV_TAU]
         # Pump displacement (displacement_rate): d0 straight from its decoupled row.
         r = (clip(cmd, -vmax, vmax) - V) * inv_tau_p
@@ -820,21 +860,29 @@ def _make_kernels(
         body_b = valve_body(pb, yb, pl, rb, rl, c)
         val_a = valve_pilot(body_a, pb, c)
         val_b = valve_pilot(body_b, pa, c)
-        g = network(V, pa, pb, pl, ra, rb, rl, val_a, val_b, c)
-        gv = network(V + e0, pa, pb, pl, ra, rb, rl, val_a, val_b, c)
+        g = network(V, pa, pb, pl, ua, ub, ra, rb, rl, val_a, val_b, c)
+        gv = network(V + e0, pa, pb, pl, ua, ub, ra, rb, rl, val_a, val_b, c)
         pa_, pb_, pl_ = pa + e1, pb + e2, pl + e3
         ra_, _ = density(pa_, c)
         rb_, _ = density(pb_, c)
         rl_, _ = density(pl_, c)
         # a valve's body does not see its pilot pressure: the other side's column reuses it
         cols = (
-            network(V, pa, pb, pl, ra, rb, rl, valve(pa, pb, ya + e4, pl, ra, rl, c), val_b, c),
-            network(V, pa, pb, pl, ra, rb, rl, val_a, valve(pb, pa, yb + e5, pl, rb, rl, c), c),
+            network(
+                V, pa, pb, pl, ua, ub, ra, rb, rl, valve(pa, pb, ya + e4, pl, ra, rl, c), val_b, c
+            ),
+            network(
+                V, pa, pb, pl, ua, ub, ra, rb, rl, val_a, valve(pb, pa, yb + e5, pl, rb, rl, c), c
+            ),
+            network(V, pa, pb, pl, ua + e6, ub, ra, rb, rl, val_a, val_b, c),
+            network(V, pa, pb, pl, ua, ub + e7, ra, rb, rl, val_a, val_b, c),
             network(
                 V,
                 pa_,
                 pb,
                 pl,
+                ua,
+                ub,
                 ra_,
                 rb,
                 rl,
@@ -847,6 +895,8 @@ def _make_kernels(
                 pa,
                 pb_,
                 pl,
+                ua,
+                ub,
                 ra,
                 rb_,
                 rl,
@@ -854,7 +904,7 @@ def _make_kernels(
                 valve(pb_, pa, yb, pl, rb_, rl, c),
                 c,
             ),
-            network_at(V, pa, pb, pl_, ya, yb, ra, rb, rl_, c),
+            network_at(V, pa, pb, pl_, ya, yb, ua, ub, ra, rb, rl_, c),
         )
         vol_a, vol_b = volumes(x, c)
         va0, vb0 = volumes(x - 0.5 * h * v, c)
@@ -864,33 +914,36 @@ def _make_kernels(
         dl = 1.0 / dml
         hpv_a = -(va1 - va0) * ra * da  # the pressure change the volume change alone makes
         hpv_b = -(vb1 - vb0) * rb * db
-        # Unknowns y_A, y_B, m_A, m_B, m_L, the stiff pistons eliminated first, without
-        # pivoting: every branch's flow rises with its pressure difference (the pilot's check
-        # law is written so), which keeps the diagonal of I - hJ positive.
-        steps = (e4, e5, e1, e2, e3)
-        scale = (1.0, 1.0, da, db, dl)
-        order = (3, 4, 0, 1, 2)  # row of oil_flows's output for each unknown
-        a = matrix(5, 6)
-        for i in range(5):
+        # Unknowns y_A, y_B, u_A, u_B, m_A, m_B, m_L, the stiff pistons and the reliefs'
+        # openings eliminated first, without pivoting: every branch's flow rises with its
+        # pressure difference (the pilot's check law is written so), which keeps the diagonal
+        # of I - hJ positive.
+        steps = (e4, e5, e6, e7, e1, e2, e3)
+        scale = (1.0, 1.0, 1.0, 1.0, da, db, dl)
+        order = (3, 4, 5, 6, 0, 1, 2)  # row of oil_flows's output for each unknown
+        n_ = 7
+        a = matrix(n_, n_ + 1)
+        for i in range(n_):
             k = order[i]
             gk = g[k]
             known = ((gv[k] - gk) / e0) * d0
-            known = known + ((cols[2][k] - gk) / e1) * hpv_a + ((cols[3][k] - gk) / e2) * hpv_b
-            for j in range(5):
+            known = known + ((cols[4][k] - gk) / e1) * hpv_a + ((cols[5][k] - gk) / e2) * hpv_b
+            for j in range(n_):
                 a[i][j] = -h * ((cols[j][k] - gk) / steps[j]) * scale[j]
             a[i][i] = a[i][i] + 1.0
-            a[i][5] = h * (gk + known)
-        for i in range(5):
-            for r_ in range(i + 1, 5):
+            a[i][n_] = h * (gk + known)
+        for i in range(n_):
+            for r_ in range(i + 1, n_):
                 m = a[r_][i] / a[i][i]
-                for j in range(i + 1, 6):
+                for j in range(i + 1, n_ + 1):
                     a[r_][j] = a[r_][j] - m * a[i][j]
-        for i in range(4, -1, -1):
-            acc = a[i][5]
-            for j in range(i + 1, 5):
-                acc = acc - a[i][j] * a[j][5]
-            a[i][5] = acc / a[i][i]
-        d_ya, d_yb, d_ma, d_mb, d_ml = a[0][5], a[1][5], a[2][5], a[3][5], a[4][5]
+        for i in range(n_ - 1, -1, -1):
+            acc = a[i][n_]
+            for j in range(i + 1, n_):
+                acc = acc - a[i][j] * a[j][n_]
+            a[i][n_] = acc / a[i][i]
+        d_ya, d_yb, d_ua, d_ub = a[0][n_], a[1][n_], a[2][n_], a[3][n_]
+        d_ma, d_mb, d_ml = a[4][n_], a[5][n_], a[6][n_]
         guard = VACUUM_GUARD
         fa = guard * (pa + p_atm) - p_atm
         fb = guard * (pb + p_atm) - p_atm
@@ -921,6 +974,8 @@ def _make_kernels(
             maximum(pl1, fl),
             ya + d_ya,
             yb + d_yb,
+            ua + d_ua,
+            ub + d_ub,
         )
 
     @jit
@@ -939,8 +994,8 @@ def _make_kernels(
         bottom = (y0 > -c[_GAP]) & (y1 < -c[_GAP] - STOP_OVERRUN)
         return top | bottom
 
-    def step(V, pa, pb, pl, ya, yb, cmd, x, v, h, c):
-        one = single_step(V, pa, pb, pl, ya, yb, cmd, x, v, h, c)
+    def step(V, pa, pb, pl, ya, yb, ua, ub, cmd, x, v, h, c):
+        one = single_step(V, pa, pb, pl, ya, yb, ua, ub, cmd, x, v, h, c)
         need = crosses(ya, one[4], c) | crosses(yb, one[5], c)
         if every(where(need, False, True)):
             return one
@@ -948,11 +1003,13 @@ def _make_kernels(
         # none of its stiffness. Take the step again as REFINE_SUBSTEPS steps (the piston's
         # position over them, x and v for the volumes, as the whole step had them).
         k = h / REFINE_SUBSTEPS
-        sV, sa, sb, sl, sya, syb = V, pa, pb, pl, ya, yb
+        sV, sa, sb, sl, sya, syb, sua, sub = V, pa, pb, pl, ya, yb, ua, ub
         b_a = b_b = b_l = 0.0 * pa
         for i in range(REFINE_SUBSTEPS):
             xi = x + ((i + 0.5) * k - 0.5 * h) * v
-            sV, sa, sb, sl, sya, syb = single_step(sV, sa, sb, sl, sya, syb, cmd, xi, v, k, c)
+            sV, sa, sb, sl, sya, syb, sua, sub = single_step(
+                sV, sa, sb, sl, sya, syb, sua, sub, cmd, xi, v, k, c
+            )
             q_a, q_b, q_l = boundary(sa, sb, sl, c)
             b_a, b_b, b_l = b_a + k * q_a, b_b + k * q_b, b_l + k * q_l
         # The substeps drained their case drain and charge relief at each one's end state; an
@@ -977,6 +1034,8 @@ def _make_kernels(
             where(need, sl, one[3]),
             where(need, sya, one[4]),
             where(need, syb, one[5]),
+            where(need, sua, one[6]),
+            where(need, sub, one[7]),
         )
 
     def force(pa, pb, v, c):
@@ -1049,10 +1108,10 @@ step_kernel, cylinder_force_kernel, rhs_kernel = _make_kernels(
 )
 step_kernel.__doc__ = """One :func:`linearly_implicit_step` on plain floats.
 
-``step_kernel(V, p_A, p_B, p_L, y_A, y_B, V_d, x, v, dt, step_constants(p))`` returns the six
-next states as a tuple. The Jacobian is the forward difference of the oil flows (the network
-that ``rhs_kernel`` divides by the nodes' compliances); the displacement row is decoupled and
-the remaining 5 x 5 is eliminated pistons first, without pivoting.
+``step_kernel(V, p_A, p_B, p_L, y_A, y_B, u_A, u_B, V_d, x, v, dt, step_constants(p))``
+returns the eight next states as a tuple. The Jacobian is the forward difference of the oil flows
+(the network that ``rhs_kernel`` divides by the nodes' compliances); the displacement row is
+decoupled and the remaining 7 x 7 is eliminated pistons and reliefs first, without pivoting.
 """
 cylinder_force_kernel.__doc__ = """:func:`cylinder_force` on plain floats:
 ``cylinder_force_kernel(p_A, p_B, v, step_constants(p))``."""

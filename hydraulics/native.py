@@ -260,14 +260,17 @@ def _advance(ia, fa, actuator_id):
     v = _load(s[I_VELOCITY])
     s0, s1, s2 = _load(act), _load(act + 8), _load(act + 16)
     s3, s4, s5 = _load(act + 24), _load(act + 32), _load(act + 40)
+    s6, s7 = _load(act + 48), _load(act + 56)
     t = _load(s[I_TIME])
-    force, per_cylinder, r0, r1, r2, r3, r4, r5 = _actuator_step(
+    force, per_cylinder, r0, r1, r2, r3, r4, r5, r6, r7 = _actuator_step(
         s0,
         s1,
         s2,
         s3,
         s4,
         s5,
+        s6,
+        s7,
         f[F_CMD],
         x,
         v,
@@ -288,6 +291,8 @@ def _advance(ia, fa, actuator_id):
     _store(act_dot + 24, r3)
     _store(act_dot + 32, r4)
     _store(act_dot + 40, r5)
+    _store(act_dot + 48, r6)
+    _store(act_dot + 56, r7)
     log = s[I_LOG]
     row = s[I_LOG_ROW]
     if log != 0 and row < s[I_LOG_ROWS]:
@@ -298,6 +303,8 @@ def _advance(ia, fa, actuator_id):
         _store(base + 24, s3)
         _store(base + 32, s4)
         _store(base + 40, s5)
+        _store(base + 48, s6)
+        _store(base + 56, s7)
         for j in range(s[I_N_PROBES]):
             _store(base + 8 * (N_STATES + j), _load(s[I_PROBES + j]))
         s[I_LOG_ROW] = row + 1

@@ -143,6 +143,15 @@ class ReliefValveParams(Parameters):
         1.3e-9, "m^3/(s Pa)", "assumed, typical: 80 L/min at 10 bar override", gt=0.0
     )
     smoothing_pa: float = param(1.0e5, "Pa", "assumed: rounding of the cracking corner", gt=0.0)
+    opening_tau_s: float = param(
+        0.003,
+        "s",
+        "assumed, typical: a direct-acting poppet relief (the closed-circuit pump's HPRV) "
+        "opens from crack to full flow in a few ms (2-5 ms); its opening follows the "
+        "pressure first-order with this time constant (poppet mass and damping orifice)",
+        gt=1e-4,
+        le=0.1,
+    )
 
 
 def smooth_positive(x: np.ndarray, width: float) -> np.ndarray:
@@ -258,6 +267,28 @@ def check_valve_static_opening(
 
 
 def relief_flow(p_in_pa: np.ndarray, p_out_pa: np.ndarray, rv: ReliefValveParams) -> np.ndarray:
-    """Flow through a relief valve once p_in - p_out exceeds its setting (smoothed corner)."""
+    """Flow through a relief valve standing open as its pressure asks, once p_in - p_out
+    exceeds its setting (smoothed corner): the static characteristic."""
+    return rv.conductance_m3_s_pa * relief_static_opening(p_in_pa, p_out_pa, rv)
+
+
+def relief_static_opening(
+    p_in_pa: np.ndarray, p_out_pa: np.ndarray, rv: ReliefValveParams
+) -> np.ndarray:
+    """u* [Pa]: the opening a relief's pressure asks for, as the override it passes the flow
+    of (its flow is G u): p_in - p_out - setting, rounded at the corner."""
     over = np.asarray(p_in_pa) - np.asarray(p_out_pa) - rv.setting_pa
-    return rv.conductance_m3_s_pa * smooth_positive(over, rv.smoothing_pa)
+    return smooth_positive(over, rv.smoothing_pa)
+
+
+def relief_opening_rate(
+    opening_pa: np.ndarray, p_in_pa: np.ndarray, p_out_pa: np.ndarray, rv: ReliefValveParams
+) -> np.ndarray:
+    """du/dt = (u* - u) / tau_r: the relief's opening follows its pressure's ask first-order
+    (opening and closing alike); its flow is G u (:func:`relief_opening_flow`)."""
+    return (relief_static_opening(p_in_pa, p_out_pa, rv) - opening_pa) / rv.opening_tau_s
+
+
+def relief_opening_flow(opening_pa: np.ndarray, rv: ReliefValveParams) -> np.ndarray:
+    """Flow through a relief open by u: G u."""
+    return rv.conductance_m3_s_pa * np.asarray(opening_pa)

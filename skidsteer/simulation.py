@@ -37,6 +37,8 @@ from hydraulics.circuit import (
     P_A,
     P_B,
     P_L,
+    R_A,
+    R_B,
     S_A,
     S_B,
     HydraulicParams,
@@ -206,6 +208,8 @@ def boom_signals(
             out["p_charge_pa"],
             states[..., S_A].copy(),
             states[..., S_B].copy(),
+            states[..., R_A].copy(),
+            states[..., R_B].copy(),
         ],
         axis=-1,
     )

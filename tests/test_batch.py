@@ -35,7 +35,8 @@ from skidsteer.plant import Plant
 from skidsteer.scenarios import Scenario
 from skidsteer.simulation import simulate
 
-SCALE = np.array([28e-6, 1e5, 1e5, 1e5, 1.0, 1.0])  # V_max, 1 bar, 1 bar, 1 bar, full lift
+# V_max, 1 bar, 1 bar, 1 bar, full lift, full lift, 1 bar of relief opening, 1 bar
+SCALE = np.array([28e-6, 1e5, 1e5, 1e5, 1.0, 1.0, 1e5, 1e5])
 
 STATES = st.tuples(
     st.floats(-28e-6, 28e-6),
@@ -44,6 +45,8 @@ STATES = st.tuples(
     st.floats(0.5e5, 30e5),
     st.floats(-0.2, 1.2),
     st.floats(-0.2, 1.2),
+    st.floats(0.0, 40e5),
+    st.floats(0.0, 40e5),
 )
 
 
@@ -62,7 +65,7 @@ def test_kernel_right_hand_side_is_derivatives(state, cmd, x, v):
     f = derivatives(s, cmd * p.pump.displacement_max_m3, x, v, p)[1:]
     g = np.array(rhs_kernel(*s, x, v, step_constants(p)))
     # (relative to rounding: near a balance the net rate is a difference of large terms)
-    scale = np.abs(f) + np.array([10.0, 10.0, 10.0, 1e-2, 1e-2])
+    scale = np.abs(f) + np.array([10.0, 10.0, 10.0, 1e-2, 1e-2, 10.0, 10.0])
     assert np.all(np.abs(g - f) <= 1e-7 * scale)
 
 
@@ -75,6 +78,8 @@ def test_kernel_right_hand_side_is_derivatives(state, cmd, x, v):
         st.floats(15e5, 30e5),
         st.floats(-0.2, 1.2),
         st.floats(-0.2, 1.2),
+        st.floats(0.0, 40e5),
+        st.floats(0.0, 40e5),
     ),
     cmd=st.floats(-1.2, 1.2),
     x=st.floats(0.0, 0.63),
@@ -99,6 +104,7 @@ def test_step_conserves_oil(state, cmd, x, v):
     crossed = h * float(flows(new, p).boundary)
     q = flows(s, p)
     moved = h * (abs(float(q.pump_b_to_a)) + abs(float(q.pocv_l_to_a)) + abs(float(q.pocv_l_to_b)))
+    moved += h * (abs(float(q.relief_a_to_l)) + abs(float(q.relief_b_to_l)))
     assert abs(gained - crossed) <= 1e-6 * (moved + abs(crossed)) + 1e-12  # 1 nL
 
 
@@ -109,8 +115,9 @@ def test_fast_step_integrates_the_same_equations_as_the_reference_step():
     rng = np.random.default_rng(2)
     h = 1e-6
     for _ in range(200):
-        s = np.array([2e-5 * rng.uniform(-1, 1), 1e7, 2.2e6, 2.2e6, -0.05, 1.0])
+        s = np.array([2e-5 * rng.uniform(-1, 1), 1e7, 2.2e6, 2.2e6, -0.05, 1.0, 0.0, 0.0])
         s[1:3] *= rng.uniform(0.5, 1.5, 2)
+        s[6:] = rng.uniform(0.0, 5e5, 2)  # reliefs open, closing
         s[3] *= rng.uniform(0.9, 1.2)  # above the accumulator's precharge: its smooth part
         args = (p.pump.displacement_max_m3 * rng.uniform(-1, 1), rng.uniform(0, 0.6), 0.1, h)
         fast = linearly_implicit_step(s, *args, p)
@@ -123,7 +130,7 @@ def test_force_kernel_is_cylinder_force():
     p = HydraulicParams()
     c = step_constants(p)
     for pa, pb, v in [(1e7, 2e6, 0.1), (2e6, 8e6, -0.3), (3e6, 3e6, 0.0), (-9e4, 2e5, 1e-4)]:
-        s = np.array([0.0, pa, pb, 2.2e6, -0.05, -0.05])
+        s = np.array([0.0, pa, pb, 2.2e6, -0.05, -0.05, 0.0, 0.0])
         expected = float(cylinder_force(s, v, p))
         assert cylinder_force_kernel(pa, pb, v, c) == pytest.approx(expected, rel=1e-12, abs=1e-9)
 
@@ -141,6 +148,8 @@ def test_batch_kernels_give_the_scalar_bits():
             rng.uniform(-0.95e5, 30e5, n),
             rng.uniform(-0.2, 1.2, n),
             rng.uniform(-0.2, 1.2, n),
+            rng.uniform(0.0, 40e5, n),
+            rng.uniform(0.0, 40e5, n),
         ]
     )
     cmd = rng.uniform(-30e-6, 30e-6, n)

@@ -194,6 +194,8 @@ _RANGES = {
         st.floats(-0.5e5, 30e5),
         st.floats(-0.1, 1.0),
         st.floats(-0.1, 1.0),
+        st.floats(0.0, 40e5),
+        st.floats(0.0, 40e5),
     ),
     cmd=st.floats(-1.2, 1.2),
     x=st.floats(-0.05, 0.7),
@@ -222,7 +224,7 @@ def test_a_charged_rod_side_across_a_wide_open_pilot():
     params = HydraulicParams()
     for (name, (lo, hi)), f in zip(_RANGES.items(), [0.75, 1.0, 0.90625, 0.1875, 0, 0, 0]):
         params = params.with_override(name, lo + f * (hi - lo))
-    s = np.array((0.0, 3075992.0, 17962965.0, 844551.0, 0.0, 0.875))
+    s = np.array((0.0, 3075992.0, 17962965.0, 844551.0, 0.0, 0.875, 0.0, 0.0))
     for _ in range(200):
         s = linearly_implicit_step(s, 0.0, 0.625, 0.0, 1e-3, params)
         assert np.all(np.isfinite(s))
@@ -239,6 +241,8 @@ def test_derivatives_vectorise_over_machines():
             rng.uniform(2e6, 2.4e6, 16),
             rng.uniform(0, 1, 16),
             rng.uniform(0, 1, 16),
+            rng.uniform(0, 10e5, 16),
+            rng.uniform(0, 10e5, 16),
         ]
     )
     x = rng.uniform(0, 0.6, 16)

@@ -141,11 +141,11 @@ def test_check_valve_flow_and_its_energy_on_a_hand_built_history():
     phi(p) = [K (1 - exp(-p/K)) + alpha_g p_atm ln(1 + p/p_atm)] / (1 + alpha_g)."""
     params = HydraulicParams()
     t = np.linspace(0.0, 1.0, 1001)
-    state = np.zeros((t.size, 6))
+    state = np.zeros((t.size, 8))
     state[:, 1] = 17e5  # p_A
     state[:, 2] = 22e5  # p_B
     state[:, 3] = 22e5  # p_L
-    state[:, 4:] = -0.1  # pilot pistons retracted
+    state[:, 4:6] = -0.1  # pilot pistons retracted, the reliefs shut
     zero = np.zeros(t.size)
     e = energy_balance(t, state, zero, zero, params)
     dp = 5e5
@@ -218,12 +218,16 @@ def test_every_energy_term_on_a_hand_built_history():
     phase = np.minimum((t / 0.5).astype(int), 3)
     V = np.array([14e-6, 14e-6, -14e-6, -14e-6])[phase]  # I, II, III, IV by the dp signs
     dp = np.array([217e5, -20e5, -30e5, 40e5])[phase]  # in I p_A opens its relief (240 bar)
-    state = np.zeros((t.size, 6))
+    state = np.zeros((t.size, 8))
     state[:, 0] = V
     state[:, 2] = np.array([23e5, 43e5, 53e5, 23e5])[phase]  # p_B
     state[:, 1] = state[:, 2] + dp  # p_A
     state[:, 3] = 23e5  # p_L, 1 bar above the charge relief's setting
-    state[:, 4:] = -0.1
+    state[:, 4:6] = -0.1
+    # the reliefs open where their pressure asks (210 bar over p_L, rounded over 1 bar)
+    for col, line in ((6, 1), (7, 2)):
+        over = (state[:, line] - 23e5 - 210e5) / 1e5
+        state[:, col] = 1e5 * np.logaddexp(0.0, over)
     v = np.array([0.1, 0.1, -0.2, -0.2])[phase]
     load = np.full(t.size, 15e3)
     e = energy_balance(t, state, v, load, params)

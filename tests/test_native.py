@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 
 from hydraulics import native
-from hydraulics.circuit import HydraulicParams, cylinder_force_kernel, step_constants, step_kernel
+from hydraulics.circuit import (
+    N_STATES,
+    HydraulicParams,
+    cylinder_force_kernel,
+    step_constants,
+    step_kernel,
+)
 from skidsteer.plant import Plant
 from skidsteer.simulation import simulate
 
@@ -26,10 +32,12 @@ def test_compiled_kernels_equal_the_python_floats():
             rng.uniform(0.0, 30e5),
             rng.uniform(-0.1, 1.1),
             rng.uniform(-0.1, 1.1),
+            rng.uniform(0.0, 30e5),
+            rng.uniform(0.0, 30e5),
         )
         args = (*s, rng.uniform(-3e-5, 3e-5), rng.uniform(-0.1, 0.7), rng.uniform(-1, 1), 1e-3)
         assert native.step_kernel_native(*args, ca) == step_kernel(*args, c)
-        f = (s[1], s[2], args[8])
+        f = (s[1], s[2], args[10])
         assert native.cylinder_force_kernel_native(*f, ca) == cylinder_force_kernel(*f, c)
 
 
@@ -73,10 +81,10 @@ def test_callback_log_holds_each_step():
             plant.step(-1e-5)
         assert plant.actuator.stop_log() == 30
         mujoco.mj_step(plant.model, d)  # not logged any more
-    np.testing.assert_array_equal(log[:30, :6], np.array(states))
-    np.testing.assert_array_equal(log[:30, 6], qpos)
+    np.testing.assert_array_equal(log[:30, :N_STATES], np.array(states))
+    np.testing.assert_array_equal(log[:30, N_STATES], qpos)
     assert not log[30:].any()
-    assert np.all(log[5:30, 7] < 0.0)  # lowering
+    assert np.all(log[5:30, N_STATES + 1] < 0.0)  # lowering
 
 
 def test_backends_do_not_mix():
@@ -106,7 +114,7 @@ def test_bad_probe_rejected():
     plant = Plant(0.0, native=True)
     with pytest.raises(ValueError, match="probe index 99"):
         plant.actuator.start_log(3, [(plant.data.qpos, 99)])
-    with pytest.raises(ValueError, match=r"shape \(3, 7\), got float64\(3, 6\)"):
+    with pytest.raises(ValueError, match=r"shape \(3, 9\), got float64\(3, 6\)"):
         plant.actuator.start_log(3, [(plant.data.qpos, 0)], out=np.zeros((3, 6)))
 
 

@@ -77,7 +77,7 @@ def test_case_drain_is_each_lines_leak_to_tank():
     """1.24e-12 m^3/(s Pa) per line, as oil at the line's density: 2 % of the rated flow
     (28 cm^3/rev at 2800 rpm) with one line at 210 bar."""
     params = HydraulicParams()
-    s = np.array([0.0, 210e5, 22e5, 22e5, 0.0, 0.0])
+    s = np.array([0.0, 210e5, 22e5, 22e5, 0.0, 0.0, 0.0, 0.0])
     q = flows(s, params)
     assert float(q.case_drain_a) == pytest.approx(1.24e-12 * 210e5 * density_ratio(210e5))
     assert float(q.case_drain_b) == pytest.approx(1.24e-12 * 22e5 * density_ratio(22e5))
@@ -167,7 +167,7 @@ def test_limiter_takes_its_share_of_the_servo():
     from hydraulics.circuit import derivatives, step_constants, step_kernel
 
     params = HydraulicParams()
-    s = np.array([0.5 * V_MAX, 22e5 + 185e5, 22e5, 22e5, -0.05, 1.0])
+    s = np.array([0.5 * V_MAX, 22e5 + 185e5, 22e5, 22e5, -0.05, 1.0, 0.0, 0.0])
     rate_max = 10.0 * V_MAX
     control = min((0.6 * V_MAX - 0.5 * V_MAX) / 0.030, rate_max)
     expected = 0.5 * control - 0.5 * rate_max
