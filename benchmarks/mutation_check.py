@@ -95,8 +95,8 @@ MUTATIONS = (
     Mutation(
         "relief conductance x 2",
         "hydraulics/valves.py",
-        "return rv.conductance_m3_s_pa * smooth_positive(over, rv.smoothing_pa)",
-        "return 2.0 * rv.conductance_m3_s_pa * smooth_positive(over, rv.smoothing_pa)",
+        "return rv.conductance_m3_s_pa * np.asarray(opening_pa)",
+        "return 2.0 * rv.conductance_m3_s_pa * np.asarray(opening_pa)",
         CIRCUIT_TESTS,
     ),
     Mutation(
@@ -290,6 +290,20 @@ MUTATIONS = (
         "        + params.pump.case_drain_m3_s_pa",
         "        + 0.0",
         ("tests/test_linear_model.py",),
+    ),
+    Mutation(
+        "relief opens 10x faster (compiled kernel)",
+        "hydraulics/circuit.py",
+        "(ask_a - ua) * c[_R_INV_TAU],",
+        "(ask_a - ua) * 10.0 * c[_R_INV_TAU],",
+        CIRCUIT_TESTS,
+    ),
+    Mutation(
+        "relief opening time constant halved",
+        "hydraulics/valves.py",
+        "- opening_pa) / rv.opening_tau_s",
+        "- opening_pa) / (0.5 * rv.opening_tau_s)",
+        PUMP_TESTS,
     ),
 )
 

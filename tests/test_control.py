@@ -74,23 +74,17 @@ def test_robust_to_bulk_modulus_and_friction(overrides, payload):
 
 
 def test_energy_balance_closes():
-    """Shaft energy in = valve, leakage and friction losses + work against gravity (+ the
-    small change of stored oil and kinetic energy). Measured: 0.6 % open, 100 J of 17.4 kJ.
-    Losses are oil flow times pressure drop, which is not the flow work of a compressible
-    mixture (its entrained air), and the pilot pistons' work on the poppets has no oil
-    displacement of its own, so the balance closes to that, not to the integrator."""
+    """Shaft energy in = the circuit's losses (valves, leakage, case drain, pilot pistons,
+    the pump's compression of the oil, each oil times the fall of its flow work) + the change
+    of the energy stored by compression + the chambers' work on the piston; and that work =
+    seal friction + work against gravity, but for the boom's kinetic energy."""
+    from skidsteer.energy import energy_residual, mechanical_residual
+
     run = simulate("raise-lower", payload_kg=400.0)
     e = run.summary()["energy_j"]
     supplied = e["pump_shaft_net_j"] + e["charge_pump_shaft_j"]
-    spent = (
-        e["loss_charge_relief_j"]
-        + e["loss_check_valves_j"]
-        + e["loss_relief_valves_j"]
-        + e["loss_leakage_j"]
-        + e["loss_seal_friction_j"]
-        + e["work_against_gravity_j"]
-    )
-    assert supplied == pytest.approx(spent, rel=0.01)
+    assert abs(energy_residual(e)) < 5e-3 * supplied
+    assert abs(mechanical_residual(e)) < 0.02 * e["work_on_piston_j"]
     assert e["recovered_motoring_j"] > 0.0 and e["pump_shaft_quadrant_I_j"] > 0.0
 
 

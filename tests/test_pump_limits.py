@@ -179,3 +179,28 @@ def test_limiter_takes_its_share_of_the_servo():
     below = s.copy()
     below[P_A] = 22e5 + 150e5  # 30 bar under the setting: the control alone
     assert derivatives(below, 0.6 * V_MAX, 0.3, 0.0, params)[DISP] == pytest.approx(control)
+
+
+def test_relief_opens_first_order_with_its_time_constant():
+    """A line held 5 bar over the relief's 210 bar (above p_L): the opening u, shut at the
+    start, follows u* = 5 bar (rounded over 1 bar: ln(1 + e^5) bar) as
+    u* (1 - exp(-t / tau)), tau 3 ms, so the relief passes 63 % of its static flow G u*
+    after one tau; the flow is G u (1.3e-9 m^3/(s Pa), 80 L/min at 10 bar override)."""
+    from hydraulics.circuit import R_A, derivatives
+
+    params = HydraulicParams()
+    u_star = 1e5 * math.log1p(math.exp(5.0))
+    s = np.array([0.0, 22e5 + 215e5, 22e5, 22e5, -0.05, 1.0, 0.0, 0.0])
+    # integrate the opening alone (pressures held) by small explicit steps
+    h, u = 1e-6, 0.0
+    for _ in range(3000):  # 3 ms
+        s[R_A] = u
+        u += h * derivatives(s, 0.0, 0.3, 0.0, params)[R_A]
+    assert u == pytest.approx(u_star * (1 - math.exp(-1.0)), rel=1e-3)
+    s[R_A] = u
+    q = flows(s, params)
+    assert float(q.relief_a_to_l) == pytest.approx(1.3e-9 * u * density_ratio(s[P_A]), rel=1e-9)
+    # shut again once the pressure falls below the setting: it closes with the same tau
+    s[P_A] = 22e5 + 150e5
+    rate = derivatives(s, 0.0, 0.3, 0.0, params)[R_A]
+    assert rate == pytest.approx(-u / 0.003, rel=1e-6)

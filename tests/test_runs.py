@@ -113,6 +113,7 @@ def test_overrides_reach_the_physics():
         "hold",
         overrides={
             "hydraulics.pump.cross_port_leakage_m3_s_pa": 0.0,
+            "hydraulics.pump.case_drain_m3_s_pa": 0.0,
             "hydraulics.cylinder.internal_leakage_m3_s_pa": 0.0,
         },
     )
