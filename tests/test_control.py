@@ -21,7 +21,7 @@ def _lowering_metrics(run):
 @pytest.fixture(scope="module")
 def pairs():
     out = {}
-    for payload in (0.0, 100.0, 150.0, 400.0, 840.0):
+    for payload in (0.0, 50.0, 100.0, 400.0, 840.0):
         out[payload] = {
             c: simulate("lower-fast", payload_kg=payload, controller=c)
             for c in ("baseline", "predictive")
@@ -29,7 +29,8 @@ def pairs():
     return out
 
 
-@pytest.mark.parametrize("payload", [0.0, 100.0, 150.0])
+# (150 kg no longer oscillates in lower-fast since the leakage went to catalogue values)
+@pytest.mark.parametrize("payload", [0.0, 50.0, 100.0])
 def test_predictive_control_removes_the_oscillation(pairs, payload):
     base = _lowering_metrics(pairs[payload]["baseline"])
     pred = _lowering_metrics(pairs[payload]["predictive"])

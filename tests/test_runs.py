@@ -117,8 +117,11 @@ def test_overrides_reach_the_physics():
             "hydraulics.cylinder.internal_leakage_m3_s_pa": 0.0,
         },
     )
-    # leakage lets the held boom creep; sealed it does not
-    assert abs(np.ptp(base.boom["x_m"])) > 5 * abs(np.ptp(stiff.boom["x_m"]))
+    # leakage lets the held boom creep; sealed it does not (over the second half, once the
+    # boom has settled onto its seal's friction)
+    half = len(base.boom["x_m"]) // 2
+    creep = abs(base.boom["x_m"][-1] - base.boom["x_m"][half])
+    assert creep > 5 * abs(stiff.boom["x_m"][-1] - stiff.boom["x_m"][half])
 
 
 def test_every_builtin_runs_and_params_are_listed():
