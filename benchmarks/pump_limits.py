@@ -5,9 +5,10 @@ the energy balance.
 
 1. lower-fast at 0/45/150/200/400 kg: the III<->IV cycle's dp range, frequency, switches;
 2. lower-fast at 0 kg with the relief at 210 and at 250 bar: the dp range of each;
-3. holding at 45/300/700 kg, pump at zero displacement: the creep against the leakage's own
-   prediction (the oil line A loses, over A_p) and the holding pressure against MuJoCo's
-   inverse dynamics (A_p (p_A - alpha p_B) against the force that holds the boom still);
+3. holding at 45/300/700 kg, pump at zero displacement, averaged over 1-3 s: the creep
+   against the leakage's own prediction (the oil line A loses, over A_p) and the holding
+   pressure against MuJoCo's inverse dynamics (A_p (p_A - alpha p_B) against the force that
+   holds the boom still), without and with the creeping seal's friction;
 4. the energy balance of every built-in scenario at 0, 420 and 840 kg: what the shafts gave
    less everything the account names, over the larger of what the shafts gave and the work
    against gravity.
@@ -22,6 +23,7 @@ import mujoco
 import numpy as np
 
 from hydraulics.circuit import P_A, P_B, HydraulicParams, flows
+from hydraulics.fluid import density_ratio
 from hydraulics.friction import friction_force
 from skidsteer.plant import Plant
 from skidsteer.scenarios import names
@@ -49,36 +51,44 @@ def cycle(run) -> dict:
 
 
 def hold(payload: float) -> dict:
+    """Averaged over 1-3 s (every 10th step): the boom rings about its creep, lightly damped."""
     params = HydraulicParams()
-    with Plant(payload, params, phi0_rad=0.3) as plant:
-        for _ in range(1500):
-            plant.step(0.0)
-        s = np.array(plant.state)
-        machine = plant.machine
-        v = machine.cylinder_velocity_mps()
-        q = flows(s, params)
-        lost = q.internal_leak_a_to_b + getattr(q, "case_drain_a", 0.0)
-        predicted = -float(lost) / params.cylinder.piston_area_m2
-        m, d = plant.model, plant.data
-        phi = machine.boom_angle_rad()
-        held = mujoco.MjData(m)
-        held.qpos[:] = d.qpos
-        held.qvel[:] = 0.0
-        held.qacc[:] = 0.0
-        mujoco.mj_inverse(m, held)
-        torque = held.qfrc_inverse[machine.boom_dof_adr]
-        h = 1e-5
-        arm = (machine.cylinder_length_at(phi + h) - machine.cylinder_length_at(phi - h)) / (2 * h)
-        static = torque / arm
     a_p, alpha = params.cylinder.piston_area_m2, params.cylinder.area_ratio
-    pressure_force = a_p * (s[P_A] - alpha * s[P_B])
-    friction = float(friction_force(v, s[P_A], s[P_B], params.friction))
+    rows = []
+    with Plant(payload, params, phi0_rad=0.3) as plant:
+        machine = plant.machine
+        m, d = plant.model, plant.data
+        for i in range(3000):
+            plant.step(0.0)
+            if i < 1000 or i % 10:
+                continue
+            s = np.array(plant.state)
+            v = machine.cylinder_velocity_mps()
+            q = flows(s, params)
+            lost = q.internal_leak_a_to_b + getattr(q, "case_drain_a", 0.0)
+            lost = lost + q.pilot_a_to_l - q.pocv_l_to_a
+            phi = machine.boom_angle_rad()
+            held = mujoco.MjData(m)
+            held.qpos[:] = d.qpos
+            mujoco.mj_inverse(m, held)
+            torque = held.qfrc_inverse[machine.boom_dof_adr]
+            h = 1e-5
+            arm = (machine.cylinder_length_at(phi + h) - machine.cylinder_length_at(phi - h)) / (
+                2 * h
+            )
+            static = torque / arm
+            friction = float(friction_force(v, s[P_A], s[P_B], params.friction))
+            r_a = float(density_ratio(s[P_A], params.fluid))
+            force = a_p * (s[P_A] - alpha * s[P_B])
+            rows.append((-v, float(lost) / r_a / a_p, s[P_A], force, static, friction))
+    creep, predicted, p_a, force, static, friction = np.mean(rows, axis=0)
     return {
-        "with_friction_error_pct": round(100 * (pressure_force - static - friction) / static, 3),
-        "creep_mm_s": round(-v * 1e3, 4),
-        "predicted_creep_mm_s": round(-predicted * 1e3, 4),
-        "p_a_bar": round(float(s[P_A]) / 1e5, 2),
-        "holding_error_pct": round(100 * (pressure_force - static) / static, 3),
+        "creep_mm_s": round(creep * 1e3, 4),
+        "predicted_creep_mm_s": round(predicted * 1e3, 4),
+        "p_a_bar": round(p_a / 1e5, 2),
+        "holding_error_pct": round(100 * (force - static) / static, 3),
+        "with_friction_error_pct": round(100 * (force - static - friction) / static, 3),
+        "seal_friction_n": round(friction, 1),
     }
 
 

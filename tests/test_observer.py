@@ -122,9 +122,9 @@ def test_100_kg_lowering_predicted_with_lead(runs):
 
 @pytest.mark.parametrize("scenario", ["lower-fast", "raise-lower"])
 def test_light_payload_sweep_targets(scenario):
-    """0-150 kg (batched runs): every crossing that is not a graze predicted but at most one, the first of each lowering >= 40 ms ahead, the median
-    >= 28 ms, every non-graze crossing >= 18 ms. A graze
-    (dp through the band and back within the horizon) cannot be alarmed before the crossing
+    """0-150 kg (batched runs): every crossing that is not a graze predicted but at most one, the
+    first of each lowering >= 40 ms ahead, the median >= 28 ms, every non-graze crossing >= 18 ms.
+    A graze (dp through the band and back within the horizon) cannot be alarmed before the crossing
     it follows; those are reported apart and may be missed."""
     from skidsteer.batch import sweep
 

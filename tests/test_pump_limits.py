@@ -144,19 +144,15 @@ def test_hold_creeps_at_its_leakage_and_holds_the_static_balance(payload):
     assert pressure_force == pytest.approx(balance, rel=0.01)
 
 
-@pytest.mark.parametrize(
-    "scenario, tolerance",
-    # the limit cycle at 1 ms: 0.56 % (its fast swings against the trapezoid; < 0.01 % at dt/4)
-    [("lower-fast", 0.01), ("raise-lower", 5e-3), ("hold", 5e-3), ("lift-slow", 5e-3)],
-)
-def test_energy_account_closes(scenario, tolerance):
+@pytest.mark.parametrize("scenario", ["lower-fast", "raise-lower", "hold", "lift-slow"])
+def test_energy_account_closes(scenario):
     """The shafts' work equals the circuit's losses, stored energy and work on the piston,
-    within 0.5 % of the larger of the shafts' work and the work against gravity (1 % in the
-    limit cycle)."""
+    within 0.5 % of the larger of the shafts' work and the work against gravity (the limit
+    cycles included: lower-fast and raise-lower at 0 kg)."""
     e = simulate(scenario, payload_kg=0.0).summary()["energy_j"]
     supplied = e["pump_shaft_net_j"] + e["charge_pump_shaft_j"]
     scale = max(abs(supplied), abs(e["work_against_gravity_j"]))
-    assert abs(energy_residual(e)) < tolerance * scale
+    assert abs(energy_residual(e)) < 5e-3 * scale
     assert e["loss_pilot_pistons_j"] >= -0.01  # the pilots take work from the lines
 
 
