@@ -19,7 +19,7 @@ from hydraulics.valves import smooth_positive
 BLADDER_ROUNDING = 0.01
 
 # DC sizing rule: the charge pump covers the rod-side make-up (1 - alpha) Q_max with a margin
-# for the pump's case-drain leakage and wear (not modelled separately).
+# for the pump's case drain (hydraulics.pump, 1.6 L/min at 210 bar) and its wear.
 CHARGE_MARGIN = 1.25
 
 

@@ -21,9 +21,7 @@ class FrictionParams(Parameters):
         "creep so that a creeping seal carries its whole Coulomb force",
         gt=0.0,
     )
-    viscous_n_s_m: float = param(
-        8000.0, "N s/m", "DESIGN section 5: c_v = 8 kN s/m (with lumped K_Li 4.4e-12)", ge=0.0
-    )
+    viscous_n_s_m: float = param(8000.0, "N s/m", "DESIGN section 5: c_v = 8 kN s/m", ge=0.0)
     pressure_coefficient_m2: float = param(
         0.0,
         "N/Pa",

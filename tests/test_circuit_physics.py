@@ -56,11 +56,12 @@ def test_a_pump_at_vacuum_delivers_only_what_its_inlet_holds():
     for p_b in [22e5, 0.0, -0.9e5, -1.0e5, -1.0125e5]:
         p_abs = p_b + 1.013e5
         r = 1.005 / (np.exp(-p_b / 1.2e9) + 0.005 * 1.013e5 / p_abs)
-        s = np.array([28e-6, 50e5, p_b, P_L0, -0.05, -0.05])
+        s = np.array([28e-6, 50e5, p_b, P_L0, -0.05, -0.05, 0.0, 0.0])
         assert float(flows(s, PARAMS).pump_b_to_a) == pytest.approx(r * n_v, rel=1e-9)
     # at 0.013 bar absolute the air is 39 % of the inlet's volume, at 50 Pa 83 %
     assert (
-        float(flows(np.array([28e-6, 50e5, -1.0e5, P_L0, 0, 0]), PARAMS).pump_b_to_a) < 0.75 * n_v
+        float(flows(np.array([28e-6, 50e5, -1.0e5, P_L0, 0, 0, 0, 0]), PARAMS).pump_b_to_a)
+        < 0.75 * n_v
     )
 
 
