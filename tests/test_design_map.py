@@ -52,15 +52,16 @@ NOMINAL = dm.Panel(COULOMB, 1500.0)  # the default machine (its friction is the 
 
 
 def test_the_default_machine_oscillates_empty_and_fast_only(remedies):
-    """Known figures on lower-fast: the empty bucket switches 32 times, 150 kg 26 times,
-    200 kg not at all; at 60 % joystick nothing oscillates."""
+    """Known figures on lower-fast: the empty bucket switches 32 times, 150 kg not at all
+    (26 times before the pump's case drain and catalogue leakage), nor 200 kg; at 60 %
+    joystick nothing oscillates."""
     cells = {
         (r["speed"], r["payload_kg"]): r
         for r in remedies.rows
         if r["controller"] == "baseline" and r["panel"] == NOMINAL.label
     }
     assert cells[(1.0, 0.0)]["quadrant_switches"] == 32
-    assert cells[(1.0, 150.0)]["quadrant_switches"] == 26
+    assert cells[(1.0, 150.0)]["quadrant_switches"] == 0
     assert cells[(1.0, 200.0)]["quadrant_switches"] == 0
     assert not _oscillating(remedies, NOMINAL)[0].any()
     # the scores say the same thing the switches do: an oscillating cell spends time in III,
@@ -145,7 +146,8 @@ def test_the_boundary_is_where_the_region_ends(remedies):
     bounds = dm.boundary(remedies)
     by = {(b["controller"], b["panel"], b["speed"]): b for b in bounds}
     b = by[("baseline", NOMINAL.label, 1.0)]
-    assert (b["last_oscillating_kg"], b["boundary_kg"], b["oscillating_cells"]) == (150, 162.5, 7)
+    # (150, 162.5, 7) before the pump's case drain and catalogue leakage
+    assert (b["last_oscillating_kg"], b["boundary_kg"], b["oscillating_cells"]) == (100, 112.5, 5)
     quiet = by[("baseline", NOMINAL.label, 0.6)]
     assert quiet["oscillating_cells"] == 0 and quiet["boundary_kg"] == 0.0
     assert math.isnan(quiet["last_oscillating_kg"])
