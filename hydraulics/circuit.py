@@ -11,6 +11,8 @@ State (last axis of every state array, so that many machines can be stepped at o
   3   p_charge_pa       charge line / accumulator pressure p_L [Pa gauge]
   4   pocv_a_piston     pilot piston of the check valve L -> A (piloted by B) [full lifts]
   5   pocv_b_piston     pilot piston of the check valve L -> B (piloted by A) [full lifts]
+  6   relief_a_pa       opening of the relief A -> L, as the override whose flow it passes [Pa]
+  7   relief_b_pa       opening of the relief B -> L [Pa]
 ====  ================  ===========================================================
 
 Inputs: V_d (displacement command), x (piston position from retracted), v (piston velocity).
@@ -19,7 +21,8 @@ Nothing here knows MuJoCo; :mod:`hydraulics.actuator` couples it.
 Every node is an oil balance (:mod:`hydraulics.fluid`): flows are counted as oil, volume at
 atmospheric density (``q = r(p_upstream) Q``), each flow leaves one node and enters another
 with the same value, and the only flows across the circuit's boundary are the charge pump's
-delivery and the charge relief's discharge to tank. The pump moves n V of its inlet's
+delivery, the charge relief's discharge to tank and the pump's case drain (each line's leak
+into the pump case, which drains to tank). The pump moves n V of its inlet's
 mixture, so a cavitating inlet delivers only the oil it holds.
 """
 
@@ -44,7 +47,7 @@ from hydraulics.cylinder import CylinderParams, chamber_volumes
 from hydraulics.fluid import ATMOSPHERE_PA, FluidParams, density_ratio, density_ratio_slope
 from hydraulics.friction import FrictionParams, friction_force
 from hydraulics.parameters import Parameters, iter_parameters, param, replace_dotted
-from hydraulics.pump import PumpParams, displacement_rate
+from hydraulics.pump import LIMITER_ROUNDING, PumpParams, displacement_rate
 from hydraulics.valves import (
     CONTACT_ROUNDING_PA,
     LIFT_ROUNDING,
@@ -53,12 +56,23 @@ from hydraulics.valves import (
     check_valve_flow,
     check_valve_static_opening,
     pilot_piston_rate,
-    relief_flow,
+    relief_opening_flow,
+    relief_opening_rate,
+    relief_static_opening,
 )
 
-STATE_NAMES = ("disp_m3", "p_a_pa", "p_b_pa", "p_charge_pa", "pocv_a_piston", "pocv_b_piston")
+STATE_NAMES = (
+    "disp_m3",
+    "p_a_pa",
+    "p_b_pa",
+    "p_charge_pa",
+    "pocv_a_piston",
+    "pocv_b_piston",
+    "relief_a_pa",
+    "relief_b_pa",
+)
 N_STATES = len(STATE_NAMES)
-DISP, P_A, P_B, P_L, S_A, S_B = range(N_STATES)
+DISP, P_A, P_B, P_L, S_A, S_B, R_A, R_B = range(N_STATES)
 
 
 @dataclass(frozen=True)
@@ -117,11 +131,19 @@ class Flows(NamedTuple):
     relief_b_to_l: np.ndarray
     charge_pump: np.ndarray  # from tank: across the boundary
     charge_relief: np.ndarray  # to tank: across the boundary
+    case_drain_a: np.ndarray  # line A to the pump case and tank: across the boundary
+    case_drain_b: np.ndarray  # line B to the pump case and tank: across the boundary
 
     @property
     def charge_supply(self) -> np.ndarray:
         """Net flow the charge circuit brings in from tank (pump less relief)."""
         return self.charge_pump - self.charge_relief
+
+    @property
+    def boundary(self) -> np.ndarray:
+        """Net flow into the circuit across its boundary: the charge supply less the case
+        drain."""
+        return self.charge_supply - self.case_drain_a - self.case_drain_b
 
     @property
     def charge_line_out(self) -> np.ndarray:
@@ -159,10 +181,13 @@ def flows(state: np.ndarray, p: HydraulicParams) -> Flows:
         pocv_l_to_b=q_lb * _upstream(q_lb, r_l, r_b),
         pilot_b_to_l=vx * pilot_piston_rate(s[..., S_A], p_a, p_b, p_l, p.pocv, rho),
         pilot_a_to_l=vx * pilot_piston_rate(s[..., S_B], p_b, p_a, p_l, p.pocv, rho),
-        relief_a_to_l=r_a * relief_flow(p_a, p_l, p.relief),
-        relief_b_to_l=r_b * relief_flow(p_b, p_l, p.relief),
+        relief_a_to_l=r_a * relief_opening_flow(s[..., R_A], p.relief),
+        relief_b_to_l=r_b * relief_opening_flow(s[..., R_B], p.relief),
         charge_pump=zero + charge_pump_flow(p.pump.speed_rev_s, p.charge),
         charge_relief=r_l * charge_relief_flow(p_l, p.charge),
+        # as oil at the line's density (a line below atmosphere draws from the case)
+        case_drain_a=p.pump.case_drain_m3_s_pa * p_a * r_a,
+        case_drain_b=p.pump.case_drain_m3_s_pa * p_b * r_b,
     )
 
 
@@ -180,7 +205,8 @@ def derivatives(
         dp_A/dt = [q_pump - r_A A_p v - q_leak + q_LA - q_rA - q_pilot,A] / (V_A(x) r'(p_A))
         dp_B/dt = [-q_pump + r_B alpha A_p v + q_leak + q_LB - q_rB - q_pilot,B] / (V_B r'(p_B))
     which is Eq. 5-6 with K_eff = r / r' wherever r = 1. The pilot pistons follow
-    :func:`hydraulics.valves.pilot_piston_rate`.
+    :func:`hydraulics.valves.pilot_piston_rate`, the reliefs' openings
+    :func:`hydraulics.valves.relief_opening_rate`.
     """
     s = np.asarray(state)
     q = flows(s, p)
@@ -198,13 +224,14 @@ def derivatives(
             np.shape(disp_cmd_m3) + (N_STATES,),
         )
     )
-    out[..., DISP] = displacement_rate(s[..., DISP], disp_cmd_m3, p.pump)
+    out[..., DISP] = displacement_rate(s[..., DISP], disp_cmd_m3, p.pump, p_a, p_b, p_l)
     into_a = (
         q.pump_b_to_a
         - q.internal_leak_a_to_b
         + q.pocv_l_to_a
         - q.relief_a_to_l
         - q.pilot_a_to_l
+        - q.case_drain_a
         - density_ratio(p_a, fl) * a_p * v_mps
     )
     into_b = (
@@ -213,6 +240,7 @@ def derivatives(
         + q.pocv_l_to_b
         - q.relief_b_to_l
         - q.pilot_b_to_l
+        - q.case_drain_b
         + density_ratio(p_b, fl) * alpha * a_p * v_mps
     )
     out[..., P_A] = into_a / (vol_a * density_ratio_slope(p_a, fl))
@@ -222,13 +250,15 @@ def derivatives(
     vx = p.pocv.pilot_swept_volume_m3
     out[..., S_A] = q.pilot_b_to_l / vx
     out[..., S_B] = q.pilot_a_to_l / vx
+    out[..., R_A] = relief_opening_rate(s[..., R_A], p_a, p_l, p.relief)
+    out[..., R_B] = relief_opening_rate(s[..., R_B], p_b, p_l, p.relief)
     return out
 
 
 def stored_oil_m3(state: np.ndarray, x_m: np.ndarray, p: HydraulicParams) -> np.ndarray:
     """Oil held by the circuit [m^3 at atmospheric density]: chambers with their lines, the
     charge line and its accumulator. The pilot chambers hold a fixed amount and are left out.
-    Its rate of change equals ``flows(...).charge_supply`` (the oil balance)."""
+    Its rate of change equals ``flows(...).boundary`` (the oil balance)."""
     s = np.asarray(state)
     vol_a, vol_b = chamber_volumes(x_m, p.cylinder)
     fl = p.fluid
@@ -275,7 +305,7 @@ def quadrant(disp_m3: np.ndarray, dp_pa: np.ndarray) -> np.ndarray:
 
 def initial_state(p: HydraulicParams, p_a_pa: Any, p_b_pa: Any = None) -> np.ndarray:
     """A state at rest: zero displacement, charge at its relief setting, the pilot pistons
-    where they settle at these pressures. Arrays of pressures (M,) give M states (M,
+    and the reliefs where they settle at these pressures. Arrays of pressures (M,) give M states (M,
     N_STATES), each the bits one of them gives alone."""
     p_a = np.asarray(p_a_pa, dtype=float)
     s = np.zeros(p_a.shape + (N_STATES,))
@@ -286,6 +316,8 @@ def initial_state(p: HydraulicParams, p_a_pa: Any, p_b_pa: Any = None) -> np.nda
     line = np.stack([s[..., P_A], s[..., P_B]])
     pistons = check_valve_static_opening(line, line[::-1], s[..., P_L], p.pocv)[0]
     s[..., S_A], s[..., S_B] = pistons
+    s[..., R_A] = relief_static_opening(s[..., P_A], s[..., P_L], p.relief)
+    s[..., R_B] = relief_static_opening(s[..., P_B], s[..., P_L], p.relief)
     return s
 
 
@@ -295,8 +327,13 @@ def holding_pressure_a(load_force_n: float, p_b_pa: float, p: HydraulicParams) -
     return (load_force_n + p.cylinder.area_ratio * a_p * p_b_pa) / a_p
 
 
+# A step whose pilot piston passes an end stop by more than this (a few times the stops'
+# rounding LIFT_ROUNDING, in full lifts) is taken again in REFINE_SUBSTEPS steps.
+STOP_OVERRUN = 2.0 * LIFT_ROUNDING
+REFINE_SUBSTEPS = 10
+
 # Finite-difference steps of the Jacobian, per state: absolute, in each state's unit.
-FD_STEP = (1e-12, 1.0, 1.0, 1.0, 1e-7, 1e-7)
+FD_STEP = (1e-12, 1.0, 1.0, 1.0, 1e-7, 1e-7, 1.0, 1.0)
 # The step may take an absolute pressure at most to this fraction of itself (a guard against
 # a linearised step overshooting vacuum; the mixture's density keeps real steps far from it).
 VACUUM_GUARD = 0.1
@@ -419,6 +456,13 @@ CONSTANT_NAMES = (
     "viscous_n_s_m",
     "friction_pressure_m2",
     "area_ratio",
+    "case_drain_m3_s_pa",
+    "limiter_setting_pa",
+    "inv_limiter_band_pa",
+    "limiter_width_pa",
+    "relief_width_pa",
+    "relief_conductance_m3_s_pa",
+    "inv_relief_tau_s",
 )
 N_CONST = len(CONSTANT_NAMES)
 _C = {name: i for i, name in enumerate(CONSTANT_NAMES)}
@@ -487,6 +531,13 @@ def step_constants(p: HydraulicParams) -> StepConstants:
         "viscous_n_s_m": fr.viscous_n_s_m,
         "friction_pressure_m2": fr.pressure_coefficient_m2,
         "area_ratio": alpha,
+        "case_drain_m3_s_pa": pump.case_drain_m3_s_pa,
+        "limiter_setting_pa": pump.limiter_setting_pa,
+        "inv_limiter_band_pa": 1.0 / pump.limiter_band_pa,
+        "limiter_width_pa": LIMITER_ROUNDING * pump.limiter_band_pa,
+        "relief_width_pa": rv.smoothing_pa,
+        "relief_conductance_m3_s_pa": rv.conductance_m3_s_pa,
+        "inv_relief_tau_s": 1.0 / rv.opening_tau_s,
     }
     c = StepConstants(float(values[name]) for name in CONSTANT_NAMES)
     if len(_CONSTANTS) > 256:
@@ -539,6 +590,13 @@ def step_constants(p: HydraulicParams) -> StepConstants:
     _C_V,
     _F_P,
     _ALPHA,
+    _KCASE,
+    _PL_SET,
+    _PL_INV_BAND,
+    _PL_W,
+    _R_W,
+    _R_G,
+    _R_INV_TAU,
 ) = range(N_CONST)
 assert _C["area_ratio"] == _ALPHA
 
@@ -570,7 +628,16 @@ def _make_kernels(
     inv_wc = 1.0 / CONTACT_ROUNDING_PA
     inv_wb = 1.0 / BLADDER_ROUNDING
     p_atm = ATMOSPHERE_PA
-    e0, e1, e2, e3, e4, e5 = FD_STEP
+    e0, e1, e2, e3, e4, e5, e6, e7 = FD_STEP
+
+    @jit
+    def limiter(over_charge, c):
+        """lambda: one line's pressure limiter's share of the servo (pump.limiter_share)."""
+        wl = c[_PL_W]
+        inv_wl = 1.0 / wl
+        over = over_charge - c[_PL_SET]
+        band = 1.0 / c[_PL_INV_BAND]
+        return wl * (softplus(over * inv_wl) - softplus((over - band) * inv_wl)) * c[_PL_INV_BAND]
 
     @jit
     def density(p, c):
@@ -619,35 +686,45 @@ def _make_kernels(
         return valve_pilot(valve_body(p, y, pl, r_line, r_l, c), q, c)
 
     @jit
-    def network(V, pa, pb, pl, ra, rb, rl, valve_a, valve_b, c):
+    def network(V, pa, pb, pl, ua, ub, ra, rb, rl, valve_a, valve_b, c):
         """Net oil into A, B and L by the pump, leakage, valves and reliefs (the chambers' own
-        volume changes apart), and the pistons' rates: the network of :func:`flows`, given
-        the densities and the two valves' outputs."""
+        volume changes apart), the pistons' and the reliefs' rates: the network of
+        :func:`flows`, given the densities and the two valves' outputs."""
         q_la, rate_a, pilot_b = valve_a
         q_lb, rate_b, pilot_a = valve_b
         dp = pa - pb
         q_pump = c[_N] * V * where(V >= 0.0, rb, ra)
         q_leak = c[_KLEAK] * dp * where(dp >= 0.0, ra, rb)
-        rel_a = ra * (c[_R_CW] * softplus((pa - pl - c[_R_SET]) * c[_R_INV_W]))
-        rel_b = rb * (c[_R_CW] * softplus((pb - pl - c[_R_SET]) * c[_R_INV_W]))
+        # the reliefs pass G u, their openings u following u* (valves.relief_opening_rate)
+        rel_a = ra * (c[_R_G] * ua)
+        rel_b = rb * (c[_R_G] * ub)
+        w_r = c[_R_W]
+        ask_a = w_r * softplus((pa - pl - c[_R_SET]) * c[_R_INV_W])
+        ask_b = w_r * softplus((pb - pl - c[_R_SET]) * c[_R_INV_W])
         rel_c = rl * (c[_C_CW] * softplus((pl - c[_C_SET]) * c[_C_INV_W]))
+        case_a = c[_KCASE] * pa * ra
+        case_b = c[_KCASE] * pb * rb
         out_l = q_la + q_lb - rel_a - rel_b - pilot_a - pilot_b
         return (
-            q_pump - q_leak + q_la - rel_a - pilot_a,
-            -q_pump + q_leak + q_lb - rel_b - pilot_b,
+            q_pump - q_leak + q_la - rel_a - pilot_a - case_a,
+            -q_pump + q_leak + q_lb - rel_b - pilot_b - case_b,
             c[_Q_CHARGE] - rel_c - out_l,
             rate_a,
             rate_b,
+            (ask_a - ua) * c[_R_INV_TAU],
+            (ask_b - ub) * c[_R_INV_TAU],
         )
 
     @jit
-    def network_at(V, pa, pb, pl, ya, yb, ra, rb, rl, c):
+    def network_at(V, pa, pb, pl, ya, yb, ua, ub, ra, rb, rl, c):
         """:func:`network` with both valves evaluated, given the densities."""
         return network(
             V,
             pa,
             pb,
             pl,
+            ua,
+            ub,
             ra,
             rb,
             rl,
@@ -657,12 +734,12 @@ def _make_kernels(
         )
 
     @jit
-    def oil_flows(V, pa, pb, pl, ya, yb, c):
+    def oil_flows(V, pa, pb, pl, ya, yb, ua, ub, c):
         """:func:`network` at a state (the valves and densities evaluated here)."""
         ra, _ = density(pa, c)
         rb, _ = density(pb, c)
         rl, _ = density(pl, c)
-        return network_at(V, pa, pb, pl, ya, yb, ra, rb, rl, c)
+        return network_at(V, pa, pb, pl, ya, yb, ua, ub, ra, rb, rl, c)
 
     @jit
     def volumes(x, c):
@@ -680,9 +757,12 @@ def _make_kernels(
         return held, c[_V_LINE] * drl + c[_V_GAS] * logistic(u) * p0 / (p_abs * p_abs)
 
     @jit
-    def rhs(V, pa, pb, pl, ya, yb, x, v, c):
-        """d(p_A, p_B, p_L, y_A, y_B)/dt: :func:`derivatives` without the displacement row."""
-        g_a, g_b, g_l, rate_a, rate_b = oil_flows(V, pa, pb, pl, ya, yb, c)
+    def rhs(V, pa, pb, pl, ya, yb, ua, ub, x, v, c):
+        """d(p_A, p_B, p_L, y_A, y_B, u_A, u_B)/dt: :func:`derivatives` without the
+        displacement row."""
+        g_a, g_b, g_l, rate_a, rate_b, rate_ra, rate_rb = oil_flows(
+            V, pa, pb, pl, ya, yb, ua, ub, c
+        )
         ra, dra = density(pa, c)
         rb, drb = density(pb, c)
         _, dml = charge_oil(pl, c)
@@ -693,25 +773,31 @@ def _make_kernels(
             g_l / dml,
             rate_a,
             rate_b,
+            rate_ra,
+            rate_rb,
         )
 
     @jit
-    def chamber_pressure(held, vol, p, floor, c):
-        """The pressure at which ``vol`` holds ``held`` oil (Newton from p), solved in the
-        specific volume exp(-p/K) + alpha_g p_atm / p_abs, which is convex and falling in p:
-        from below the root Newton's steps rise to it monotonically; a step from above that
-        would pass the lowest pressure known to lie below the root goes halfway to it."""
+    def chamber_pressure(held, vol, p, floor, drain_h, c):
+        """The pressure at which ``vol`` holds ``held`` oil less the case drain over the step
+        taken at that pressure, h k_case p r(p) (``drain_h`` = h k_case), so that the step's
+        boundary flow is the flow at its end state, as an oil account reads it (Newton from
+        p). Solved in the specific volume exp(-p/K) + alpha_g p_atm / p_abs, which must equal
+        (1 + alpha_g) (vol + drain_h p) / held: convex less linear, falling in p: from below
+        the root Newton's steps rise to it monotonically; a step from above that would pass
+        the lowest pressure known to lie below the root goes halfway to it."""
         inv_k, air = c[_INV_K], c[_AIR_ATM]
-        target = c[_ONE_AIR] * vol / held
+        target0 = c[_ONE_AIR] * vol / held
+        target1 = c[_ONE_AIR] * drain_h / held
         lo = floor
         done = p != p  # False (an array of them for many machines)
         for _ in range(NEWTON_ITERATIONS):
             e = exp(-p * inv_k)
             p_abs = p + p_atm
             gas = air / p_abs
-            residual = e + gas - target  # > 0: p lies below the root
+            residual = e + gas - target0 - target1 * p  # > 0: p lies below the root
             lo = where(residual > 0.0, maximum(lo, p), lo)
-            new = p + residual / (e * inv_k + gas / p_abs)
+            new = p + residual / (e * inv_k + gas / p_abs + target1)
             new = where(new <= lo, 0.5 * (p + lo), new)
             d = new - p
             p = where(done, p, new)
@@ -747,13 +833,20 @@ def _make_kernels(
                 break
         return p
 
-    def step(V, pa, pb, pl, ya, yb, cmd, x, v, h, c):
+    @jit
+    def single_step(V, pa, pb, pl, ya, yb, ua, ub, cmd, x, v, h, c):
         vmax, rate_max, inv_tau_p = c[_VMAX], c[_RATE_MAX], c[_INV_TAU]
         # Pump displacement (displacement_rate): d0 straight from its decoupled row.
         r = (clip(cmd, -vmax, vmax) - V) * inv_tau_p
         d0 = clip(r, -rate_max, rate_max) * where(
             (r > -rate_max) & (r < rate_max), h / (1.0 + h * inv_tau_p), h
         )
+        # The pressure limiters (pump.limiter_share) take their share of the servo's flow at
+        # the step's start pressures: the swash plate is the limiter's integrator.
+        lam_a = limiter(pa - pl, c)
+        lam_b = limiter(pb - pl, c)
+        lam = where(lam_a + lam_b < 1.0, lam_a + lam_b, 1.0)
+        d0 = (1.0 - lam) * d0 + (lam_b - lam_a) * (rate_max * h)
         # The step is taken in the oil each node holds (Delta m), so that what the nodes gain
         # is exactly what the flows bring: Delta m = h g(end of step), g linearised by its
         # forward-difference Jacobian, the chambers' volume change and d0 as known increments.
@@ -767,21 +860,29 @@ def _make_kernels(
         body_b = valve_body(pb, yb, pl, rb, rl, c)
         val_a = valve_pilot(body_a, pb, c)
         val_b = valve_pilot(body_b, pa, c)
-        g = network(V, pa, pb, pl, ra, rb, rl, val_a, val_b, c)
-        gv = network(V + e0, pa, pb, pl, ra, rb, rl, val_a, val_b, c)
+        g = network(V, pa, pb, pl, ua, ub, ra, rb, rl, val_a, val_b, c)
+        gv = network(V + e0, pa, pb, pl, ua, ub, ra, rb, rl, val_a, val_b, c)
         pa_, pb_, pl_ = pa + e1, pb + e2, pl + e3
         ra_, _ = density(pa_, c)
         rb_, _ = density(pb_, c)
         rl_, _ = density(pl_, c)
         # a valve's body does not see its pilot pressure: the other side's column reuses it
         cols = (
-            network(V, pa, pb, pl, ra, rb, rl, valve(pa, pb, ya + e4, pl, ra, rl, c), val_b, c),
-            network(V, pa, pb, pl, ra, rb, rl, val_a, valve(pb, pa, yb + e5, pl, rb, rl, c), c),
+            network(
+                V, pa, pb, pl, ua, ub, ra, rb, rl, valve(pa, pb, ya + e4, pl, ra, rl, c), val_b, c
+            ),
+            network(
+                V, pa, pb, pl, ua, ub, ra, rb, rl, val_a, valve(pb, pa, yb + e5, pl, rb, rl, c), c
+            ),
+            network(V, pa, pb, pl, ua + e6, ub, ra, rb, rl, val_a, val_b, c),
+            network(V, pa, pb, pl, ua, ub + e7, ra, rb, rl, val_a, val_b, c),
             network(
                 V,
                 pa_,
                 pb,
                 pl,
+                ua,
+                ub,
                 ra_,
                 rb,
                 rl,
@@ -794,6 +895,8 @@ def _make_kernels(
                 pa,
                 pb_,
                 pl,
+                ua,
+                ub,
                 ra,
                 rb_,
                 rl,
@@ -801,7 +904,7 @@ def _make_kernels(
                 valve(pb_, pa, yb, pl, rb_, rl, c),
                 c,
             ),
-            network_at(V, pa, pb, pl_, ya, yb, ra, rb, rl_, c),
+            network_at(V, pa, pb, pl_, ya, yb, ua, ub, ra, rb, rl_, c),
         )
         vol_a, vol_b = volumes(x, c)
         va0, vb0 = volumes(x - 0.5 * h * v, c)
@@ -811,39 +914,53 @@ def _make_kernels(
         dl = 1.0 / dml
         hpv_a = -(va1 - va0) * ra * da  # the pressure change the volume change alone makes
         hpv_b = -(vb1 - vb0) * rb * db
-        # Unknowns y_A, y_B, m_A, m_B, m_L, the stiff pistons eliminated first, without
-        # pivoting: every branch's flow rises with its pressure difference (the pilot's check
-        # law is written so), which keeps the diagonal of I - hJ positive.
-        steps = (e4, e5, e1, e2, e3)
-        scale = (1.0, 1.0, da, db, dl)
-        order = (3, 4, 0, 1, 2)  # row of oil_flows's output for each unknown
-        a = matrix(5, 6)
-        for i in range(5):
+        # Unknowns y_A, y_B, u_A, u_B, m_A, m_B, m_L, the stiff pistons and the reliefs'
+        # openings eliminated first, without pivoting: every branch's flow rises with its
+        # pressure difference (the pilot's check law is written so), which keeps the diagonal
+        # of I - hJ positive.
+        steps = (e4, e5, e6, e7, e1, e2, e3)
+        scale = (1.0, 1.0, 1.0, 1.0, da, db, dl)
+        order = (3, 4, 5, 6, 0, 1, 2)  # row of oil_flows's output for each unknown
+        n_ = 7
+        a = matrix(n_, n_ + 1)
+        for i in range(n_):
             k = order[i]
             gk = g[k]
             known = ((gv[k] - gk) / e0) * d0
-            known = known + ((cols[2][k] - gk) / e1) * hpv_a + ((cols[3][k] - gk) / e2) * hpv_b
-            for j in range(5):
+            known = known + ((cols[4][k] - gk) / e1) * hpv_a + ((cols[5][k] - gk) / e2) * hpv_b
+            for j in range(n_):
                 a[i][j] = -h * ((cols[j][k] - gk) / steps[j]) * scale[j]
             a[i][i] = a[i][i] + 1.0
-            a[i][5] = h * (gk + known)
-        for i in range(5):
-            for r_ in range(i + 1, 5):
+            a[i][n_] = h * (gk + known)
+        for i in range(n_):
+            for r_ in range(i + 1, n_):
                 m = a[r_][i] / a[i][i]
-                for j in range(i + 1, 6):
+                for j in range(i + 1, n_ + 1):
                     a[r_][j] = a[r_][j] - m * a[i][j]
-        for i in range(4, -1, -1):
-            acc = a[i][5]
-            for j in range(i + 1, 5):
-                acc = acc - a[i][j] * a[j][5]
-            a[i][5] = acc / a[i][i]
-        d_ya, d_yb, d_ma, d_mb, d_ml = a[0][5], a[1][5], a[2][5], a[3][5], a[4][5]
+        for i in range(n_ - 1, -1, -1):
+            acc = a[i][n_]
+            for j in range(i + 1, n_):
+                acc = acc - a[i][j] * a[j][n_]
+            a[i][n_] = acc / a[i][i]
+        d_ya, d_yb, d_ua, d_ub = a[0][n_], a[1][n_], a[2][n_], a[3][n_]
+        d_ma, d_mb, d_ml = a[4][n_], a[5][n_], a[6][n_]
         guard = VACUUM_GUARD
         fa = guard * (pa + p_atm) - p_atm
         fb = guard * (pb + p_atm) - p_atm
         fl = guard * (pl + p_atm) - p_atm
-        pa1 = chamber_pressure(va0 * ra + d_ma, va1, maximum(pa + da * d_ma + hpv_a, fa), fa, c)
-        pb1 = chamber_pressure(vb0 * rb + d_mb, vb1, maximum(pb + db * d_mb + hpv_b, fb), fb, c)
+        # the case drain as the linear step applied it (its value and slope at the start, at
+        # the linearised end pressure), replaced in the Newton steps by its end-state value
+        k_case = c[_KCASE]
+        pa_lin = pa + da * d_ma + hpv_a
+        pb_lin = pb + db * d_mb + hpv_b
+        case_a = k_case * pa * ra
+        case_b = k_case * pb * rb
+        lin_a = case_a + (k_case * pa_ * ra_ - case_a) / e1 * (pa_lin - pa)
+        lin_b = case_b + (k_case * pb_ * rb_ - case_b) / e2 * (pb_lin - pb)
+        held_a = va0 * ra + d_ma + h * lin_a
+        held_b = vb0 * rb + d_mb + h * lin_b
+        pa1 = chamber_pressure(held_a, va1, maximum(pa_lin, fa), fa, h * k_case, c)
+        pb1 = chamber_pressure(held_b, vb1, maximum(pb_lin, fb), fb, h * k_case, c)
         relief_0 = charge_relief(pl, c)
         relief_slope = (charge_relief(pl_, c) - relief_0) / e3
         relief_lin = relief_0 + relief_slope * (dl * d_ml)
@@ -857,6 +974,68 @@ def _make_kernels(
             maximum(pl1, fl),
             ya + d_ya,
             yb + d_yb,
+            ua + d_ua,
+            ub + d_ub,
+        )
+
+    @jit
+    def boundary(pa, pb, pl, c):
+        """The oil each node drains across the circuit's boundary: A and B their case drain,
+        L its charge relief."""
+        ra, _ = density(pa, c)
+        rb, _ = density(pb, c)
+        return c[_KCASE] * pa * ra, c[_KCASE] * pb * rb, charge_relief(pl, c)
+
+    @jit
+    def crosses(y0, y1, c):
+        """Whether a pilot piston's step passed one of its end stops (from inside the stroke to
+        beyond it by more than the stops' rounding)."""
+        top = (y0 < 1.0) & (y1 > 1.0 + STOP_OVERRUN)
+        bottom = (y0 > -c[_GAP]) & (y1 < -c[_GAP] - STOP_OVERRUN)
+        return top | bottom
+
+    def step(V, pa, pb, pl, ya, yb, ua, ub, cmd, x, v, h, c):
+        one = single_step(V, pa, pb, pl, ya, yb, ua, ub, cmd, x, v, h, c)
+        need = crosses(ya, one[4], c) | crosses(yb, one[5], c)
+        if every(where(need, False, True)):
+            return one
+        # A piston ran into a stop within the step: the linearisation ahead of the stop saw
+        # none of its stiffness. Take the step again as REFINE_SUBSTEPS steps (the piston's
+        # position over them, x and v for the volumes, as the whole step had them).
+        k = h / REFINE_SUBSTEPS
+        sV, sa, sb, sl, sya, syb, sua, sub = V, pa, pb, pl, ya, yb, ua, ub
+        b_a = b_b = b_l = 0.0 * pa
+        for i in range(REFINE_SUBSTEPS):
+            xi = x + ((i + 0.5) * k - 0.5 * h) * v
+            sV, sa, sb, sl, sya, syb, sua, sub = single_step(
+                sV, sa, sb, sl, sya, syb, sua, sub, cmd, xi, v, k, c
+            )
+            q_a, q_b, q_l = boundary(sa, sb, sl, c)
+            b_a, b_b, b_l = b_a + k * q_a, b_b + k * q_b, b_l + k * q_l
+        # The substeps drained their case drain and charge relief at each one's end state; an
+        # unrefined step drains h times the flow at its end state, and so does the oil account
+        # of a run: give that back and take it again at the end state (a few 1e-8 m^3).
+        va1, vb1 = volumes(x + 0.5 * h * v, c)
+        guard = VACUUM_GUARD
+        fa = guard * (sa + p_atm) - p_atm
+        fb = guard * (sb + p_atm) - p_atm
+        fl = guard * (sl + p_atm) - p_atm
+        ra1, _ = density(sa, c)
+        rb1, _ = density(sb, c)
+        ml1, _ = charge_oil(sl, c)
+        drain_h = h * c[_KCASE]
+        sa = chamber_pressure(va1 * ra1 + b_a, va1, sa, fa, drain_h, c)
+        sb = chamber_pressure(vb1 * rb1 + b_b, vb1, sb, fb, drain_h, c)
+        sl = charge_pressure(ml1 + b_l, 0.0, 0.0, h, sl, fl, c)
+        return (
+            where(need, sV, one[0]),
+            where(need, sa, one[1]),
+            where(need, sb, one[2]),
+            where(need, sl, one[3]),
+            where(need, sya, one[4]),
+            where(need, syb, one[5]),
+            where(need, sua, one[6]),
+            where(need, sub, one[7]),
         )
 
     def force(pa, pb, v, c):
@@ -929,10 +1108,10 @@ step_kernel, cylinder_force_kernel, rhs_kernel = _make_kernels(
 )
 step_kernel.__doc__ = """One :func:`linearly_implicit_step` on plain floats.
 
-``step_kernel(V, p_A, p_B, p_L, y_A, y_B, V_d, x, v, dt, step_constants(p))`` returns the six
-next states as a tuple. The Jacobian is the forward difference of the oil flows (the network
-that ``rhs_kernel`` divides by the nodes' compliances); the displacement row is decoupled and
-the remaining 5 x 5 is eliminated pistons first, without pivoting.
+``step_kernel(V, p_A, p_B, p_L, y_A, y_B, u_A, u_B, V_d, x, v, dt, step_constants(p))``
+returns the eight next states as a tuple. The Jacobian is the forward difference of the oil flows
+(the network that ``rhs_kernel`` divides by the nodes' compliances); the displacement row is
+decoupled and the remaining 7 x 7 is eliminated pistons and reliefs first, without pivoting.
 """
 cylinder_force_kernel.__doc__ = """:func:`cylinder_force` on plain floats:
 ``cylinder_force_kernel(p_A, p_B, v, step_constants(p))``."""

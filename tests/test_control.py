@@ -28,7 +28,7 @@ def _lowering_metrics(run):
 @pytest.fixture(scope="module")
 def pairs():
     out = {}
-    for payload in (0.0, 100.0, 150.0, 400.0, 840.0):
+    for payload in (0.0, 50.0, 100.0, 400.0, 840.0):
         out[payload] = {
             c: simulate("lower-fast", payload_kg=payload, controller=c)
             for c in ("baseline", "predictive")
@@ -36,9 +36,9 @@ def pairs():
     return out
 
 
-@pytest.mark.parametrize("payload", [0.0, 100.0, 150.0])
+@pytest.mark.parametrize("payload", [0.0, 50.0, 100.0])
 def test_predictive_control_removes_the_oscillation(pairs, payload, request):
-    if payload > 0.0:  # on the tyres 100 and 150 kg no longer oscillate: nothing to remove
+    if payload > 0.0:  # on the tyres 50 and 100 kg no longer oscillate: nothing to remove
         request.applymarker(ON_TYRES)
     base = _lowering_metrics(pairs[payload]["baseline"])
     pred = _lowering_metrics(pairs[payload]["predictive"])
@@ -85,27 +85,17 @@ def test_robust_to_bulk_modulus_and_friction(overrides, payload, request):
 
 
 def test_energy_balance_closes():
-    """Shaft energy in = valve, leakage and friction losses + work against gravity + the
-    frame's tyre and surge damping (+ the small change of stored oil, kinetic energy and the
-    frame's spring and potential energy). Measured on the tyres: 0.9 % open, 158 J of 17.6 kJ
-    (the tyres' dampers take 266 J, the surge damper 24 J; 0.6 % on the welded frame).
-    Losses are oil flow times pressure drop, which is not the flow work of a compressible
-    mixture (its entrained air), and the pilot pistons' work on the poppets has no oil
-    displacement of its own, so the balance closes to that, not to the integrator."""
+    """Shaft energy in = the circuit's losses (valves, leakage, case drain, pilot pistons,
+    the pump's compression of the oil, each oil times the fall of its flow work) + the change
+    of the energy stored by compression + the chambers' work on the piston; and that work =
+    seal friction + work against gravity, but for the boom's kinetic energy."""
+    from skidsteer.run.energy import energy_residual, mechanical_residual
+
     run = simulate("raise-lower", payload_kg=400.0)
     e = run.summary()["energy_j"]
     supplied = e["pump_shaft_net_j"] + e["charge_pump_shaft_j"]
-    spent = (
-        e["loss_charge_relief_j"]
-        + e["loss_check_valves_j"]
-        + e["loss_relief_valves_j"]
-        + e["loss_leakage_j"]
-        + e["loss_seal_friction_j"]
-        + e["work_against_gravity_j"]
-        + e["loss_tyre_damping_j"]
-        + e["loss_surge_damping_j"]
-    )
-    assert supplied == pytest.approx(spent, rel=0.01)
+    assert abs(energy_residual(e)) < 5e-3 * supplied
+    assert abs(mechanical_residual(e)) < 0.02 * e["work_on_piston_j"]
     assert e["recovered_motoring_j"] > 0.0 and e["pump_shaft_quadrant_I_j"] > 0.0
 
 

@@ -37,6 +37,8 @@ from hydraulics.circuit import (
     P_A,
     P_B,
     P_L,
+    R_A,
+    R_B,
     S_A,
     S_B,
     HydraulicParams,
@@ -208,6 +210,8 @@ def boom_signals(
             out["p_charge_pa"],
             states[..., S_A].copy(),
             states[..., S_B].copy(),
+            states[..., R_A].copy(),
+            states[..., R_B].copy(),
         ],
         axis=-1,
     )
@@ -220,7 +224,14 @@ def boom_signals(
     for key, value in (frame or {}).items():  # the frame on its tyres (frame_signals)
         out[key] = value
     energy = energy_balance(
-        out["t_s"], state, out["v_mps"], out["load_force_n"], params, q, out["friction_n"]
+        out["t_s"],
+        state,
+        out["v_mps"],
+        out["load_force_n"],
+        params,
+        q,
+        out["friction_n"],
+        out["x_m"],
     )
     return out, energy
 
