@@ -209,6 +209,135 @@ def lower_slow(ramp_s: float = 1.0) -> Scenario:
     )
 
 
+# What operators do beyond the ramps above: a step, a reversal, a wave, a stop and restart,
+# and the top end stop. Full joystick is the pump's full displacement: about 0.2 m/s of the
+# cylinders' 0.63 m stroke, so each lowering below stays clear of the bottom stop.
+
+
+@register("lower-step")
+def lower_step(ramp_s: float = 0.01) -> Scenario:
+    """From raised, the joystick thrown to full lowering (a 10 ms flick: two control samples),
+    held, then let go at once."""
+    t0, hold = 0.3, 1.3
+    pts = [
+        [0.0, 0.0],
+        [t0, 0.0],
+        [t0 + ramp_s, -1.0],
+        [t0 + ramp_s + hold, -1.0],
+        [t0 + 2.0 * ramp_s + hold, 0.0],
+    ]
+    return Scenario(
+        "lower-step",
+        "from raised, joystick thrown to full lowering, held, let go",
+        JoystickProfile.from_points(pts),
+        duration_s=t0 + 2.0 * ramp_s + hold + 0.6,
+        start_fraction=0.95,
+        ramp_s=ramp_s,
+    )
+
+
+@register("lift-reverse")
+def lift_reverse(ramp_s: float = 0.02) -> Scenario:
+    """From mid-lift, full lifting, then the joystick thrown straight through to full lowering
+    (in ``ramp_s``) and held: the pump goes from quadrant I to lowering with no pause."""
+    pts = [
+        [0.0, 0.0],
+        [0.3, 0.0],
+        [0.6, 1.0],
+        [1.1, 1.0],
+        [1.1 + ramp_s, -1.0],
+        [2.4 + ramp_s, -1.0],
+        [2.7 + ramp_s, 0.0],
+    ]
+    return Scenario(
+        "lift-reverse",
+        "from mid-lift, full lift, joystick thrown to full lowering, held",
+        JoystickProfile.from_points(pts),
+        duration_s=3.2 + ramp_s,
+        start_fraction=0.5,
+        ramp_s=ramp_s,
+    )
+
+
+@register("lower-wave")
+def lower_wave() -> Scenario:
+    """From raised, a lowering with the joystick rocked between 20 % and full at 1 Hz for 3 s
+    (breakpoints every 20 ms of -0.6 - 0.4 sin(2 pi t)), as an operator feathering a load down."""
+    t_on, t_end, step = 0.5, 3.5, 0.02
+    pts = [[0.0, 0.0], [0.3, 0.0]]
+    for i in range(int(round((t_end - t_on) / step)) + 1):
+        t = t_on + i * step
+        pts.append([t, -0.6 - 0.4 * math.sin(2.0 * math.pi * (t - t_on))])
+    pts.append([t_end + 0.3, 0.0])
+    return Scenario(
+        "lower-wave",
+        "from raised, lowering with the joystick rocked 20-100 % at 1 Hz",
+        JoystickProfile.from_points(pts),
+        duration_s=t_end + 0.8,
+        start_fraction=0.95,
+    )
+
+
+@register("lower-stop-restart")
+def lower_stop_restart(ramp_s: float = 0.3) -> Scenario:
+    """From raised, full-speed lowering, stopped half-way (0.2 s back to rest), a 0.5 s pause,
+    then full-speed lowering again."""
+    pts = [
+        [0.0, 0.0],
+        [0.3, 0.0],
+        [0.3 + ramp_s, -1.0],
+        [1.3, -1.0],
+        [1.5, 0.0],
+        [2.0, 0.0],
+        [2.0 + ramp_s, -1.0],
+        [3.0, -1.0],
+        [3.3, 0.0],
+    ]
+    return Scenario(
+        "lower-stop-restart",
+        "from raised, lower fast, stop half-way, pause, lower fast again",
+        JoystickProfile.from_points(pts),
+        duration_s=3.8,
+        start_fraction=0.95,
+        ramp_s=ramp_s,
+    )
+
+
+@register("top-stop-lower")
+def top_stop_lower(ramp_s: float = 0.3) -> Scenario:
+    """From high, full lifting into the top end stop (reached at about 1 s), the joystick held
+    there for some 0.6 s, then pulled through to full lowering in ``ramp_s`` and held."""
+    t_rev = 1.6
+    pts = [
+        [0.0, 0.0],
+        [0.3, 0.0],
+        [0.6, 1.0],
+        [t_rev, 1.0],
+        [t_rev + ramp_s, -1.0],
+        [3.2, -1.0],
+        [3.5, 0.0],
+    ]
+    return Scenario(
+        "top-stop-lower",
+        "from high, lift into the top end stop, hold against it, then lower fast",
+        JoystickProfile.from_points(pts),
+        duration_s=4.0,
+        start_fraction=0.85,
+        ramp_s=ramp_s,
+    )
+
+
+#: The operator scenarios (a step, a reversal, a wave, a stop and restart, an end stop):
+#: what tests, ``skidsteer compare`` and the operator tables run over.
+OPERATOR_SCENARIOS = (
+    "lower-step",
+    "lift-reverse",
+    "lower-wave",
+    "lower-stop-restart",
+    "top-stop-lower",
+)
+
+
 _TOML_KEYS = {
     "name",
     "description",
