@@ -37,6 +37,7 @@ CIRCUIT_TESTS = (
     "tests/test_batch.py::test_force_kernel_is_cylinder_force",
 )
 OBSERVER_TESTS = ("tests/test_independent_values.py", "tests/test_observer.py")
+LEAD_TESTS = ("tests/test_lead.py",)
 
 
 @dataclass(frozen=True)
@@ -202,6 +203,34 @@ MUTATIONS = (
         "ki * (T * integral - 0.5 * T * f_err)",
         "ki * (T * integral + 0.5 * T * f_err)",
         OBSERVER_TESTS,
+    ),
+    Mutation(
+        "lead: an alarm off before the crossing still counts",
+        "observer/scoring.py",
+        "& (last_on >= c.t_s - period - 1e-9) ",
+        "",
+        LEAD_TESTS,
+    ),
+    Mutation(
+        "lead: a drop-out splits the episode",
+        "observer/scoring.py",
+        "if gap < dropout_s - 1e-12 and not between:",
+        "if gap < 0.0 and not between:",
+        LEAD_TESTS,
+    ),
+    Mutation(
+        "lead: a 150 ms window on the warning",
+        "observer/scoring.py",
+        "lo = prev if window_s is None else max(prev, c.t_s - window_s)",
+        "lo = max(prev, c.t_s - 0.15)",
+        LEAD_TESTS,
+    ),
+    Mutation(
+        "lead: an alarm before a shallow sign change counted false",
+        "observer/scoring.py",
+        "false = ~used & ~shallow",
+        "false = ~used",
+        LEAD_TESTS,
     ),
 )
 

@@ -98,7 +98,8 @@ def score_arrays(
     *,
     params: RunParams | None = None,
     hysteresis_pa: float = scoring.DEFAULT_HYSTERESIS_PA,
-    window_s: float = scoring.DEFAULT_WINDOW_S,
+    window_s: float | None = scoring.DEFAULT_WINDOW_S,
+    dropout_s: float = scoring.DEFAULT_DROPOUT_S,
 ) -> dict[str, Any]:
     """The observer's alarm and the practitioner's alarms against the truth dp (one set of
     true crossings; leads as :mod:`observer.alarms` defines them), and the RMS errors of the
@@ -113,6 +114,8 @@ def score_arrays(
         "horizon_s": horizon,
         "hysteresis_pa": hysteresis_pa,
         "window_s": window_s,
+        "dropout_s": dropout_s,
+        "duration_s": float(boom["t_s"][-1] - boom["t_s"][0]),
         "true_crossings": len(crossings),
     }
 
@@ -126,6 +129,7 @@ def score_arrays(
             h,
             hysteresis_pa=hysteresis_pa,
             window_s=window_s,
+            dropout_s=dropout_s,
             crossings=crossings,
             graze_s=horizon,
         )
