@@ -219,6 +219,13 @@ MUTATIONS = (
         LEAD_TESTS,
     ),
     Mutation(
+        "lead: a drop-out bridged across the crossing the episode ran into",
+        "observer/scoring.py",
+        "between = np.any((cross > first_on) & (cross < t0))",
+        "between = np.any((cross > last_on) & (cross < t0))",
+        LEAD_TESTS,
+    ),
+    Mutation(
         "lead: a 150 ms window on the warning",
         "observer/scoring.py",
         "lo = prev if window_s is None else max(prev, c.t_s - window_s)",

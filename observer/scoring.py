@@ -7,8 +7,8 @@ and the crossing time is the last zero passage before it left (linear interpolat
 **Lead**, the one definition every table, test and figure here uses (:func:`score`):
 
 1. *Episodes.* An alarm episode is a run of observer samples with the alarm on. Two runs
-   separated by fewer than ``dropout_s`` of alarm-off samples, with no true crossing between
-   them, are one episode: a drop-out inside one approach does not split it (nor cut its lead).
+   separated by fewer than ``dropout_s`` of alarm-off samples, with no true crossing since
+   the first one's onset (an approach ends at its crossing), are one episode: a drop-out inside one approach does not split it (nor cut its lead).
 2. *On at the crossing.* An episode counts for a crossing only if it started at or before the
    crossing and was still on at an observer sample no more than one sample period before it
    (its last on-sample t_last >= t_crossing - T). An alarm that went off before the crossing
@@ -104,7 +104,8 @@ def alarm_episodes(
 ) -> list[tuple[float, float]]:
     """The alarm's episodes as (first on-sample time, last on-sample time), rule 1 of the
     module docstring: runs of on-samples, merged across an off-gap shorter than ``dropout_s``
-    when no crossing time of ``crossing_times_s`` lies between them."""
+    when no crossing time of ``crossing_times_s`` lies between the earlier episode's onset
+    and the later run's first on-sample."""
     t = np.asarray(t_s, dtype=float)
     a = np.asarray(alarm, dtype=bool)
     if a.size == 0:
@@ -118,10 +119,11 @@ def alarm_episodes(
     for i0, i1 in zip(starts, ends, strict=True):
         t0, t1 = float(t[i0]), float(t[i1])
         if out:
-            last_on = out[-1][1]
+            first_on, last_on = out[-1]
             # the gap is the off time between the two runs: (t0 - last_on) less one sample
             gap = t0 - last_on - (t[i0] - t[i0 - 1])
-            between = np.any((cross > last_on) & (cross < t0))
+            # one approach ends at a crossing: a run that already spans one is not extended
+            between = np.any((cross > first_on) & (cross < t0))
             if gap < dropout_s - 1e-12 and not between:
                 out[-1][1] = t1
                 continue

@@ -102,6 +102,10 @@ def test_a_drop_out_across_a_crossing_is_not_bridged():
     two = alarm_episodes(t, on, 0.02, np.array([0.603]))
     assert len(one) == 1 and one[0] == pytest.approx((0.5, 0.7))
     assert len(two) == 2
+    # an alarm on at its crossing, carried past it and back after a one-sample drop: the run
+    # after the drop is the next approach's, not the old episode's
+    after = alarm_episodes(t, on, 0.02, np.array([0.58]))
+    assert len(after) == 2 and after[1][0] == pytest.approx(0.61)
 
 
 def test_a_warning_held_for_the_whole_approach_counts_in_full():
