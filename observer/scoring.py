@@ -8,7 +8,8 @@ and the crossing time is the last zero passage before it left (linear interpolat
 
 1. *Episodes.* An alarm episode is a run of observer samples with the alarm on. Two runs
    separated by fewer than ``dropout_s`` of alarm-off samples, with no true crossing since
-   the first one's onset (an approach ends at its crossing), are one episode: a drop-out inside one approach does not split it (nor cut its lead).
+   the first one's onset (an approach ends at its crossing), are one episode: a drop-out
+   inside one approach does not split it (nor cut its lead).
 2. *On at the crossing.* An episode counts for a crossing only if it started at or before the
    crossing and was still on at an observer sample no more than one sample period before it
    (its last on-sample t_last >= t_crossing - T). An alarm that went off before the crossing

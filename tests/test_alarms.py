@@ -116,8 +116,8 @@ def _alarms(scores, name):
 
 def test_realistic_sensors_first_crossings_keep_their_lead(realistic_scores):
     """First crossing of each lowering at 0-150 kg over 5 seeds: none missed but 150 kg's
-    shallow first dip and one released early, the shortest 30 ms, and at most 15 % under 40 ms (a target of 40 ms
-    in every run is missed, see docs/observer.md)."""
+    shallow first dip and one released early, the shortest 30 ms, and at most 15 % under
+    40 ms (a target of 40 ms in every run is missed, see docs/observer.md)."""
     first, missed = [], []
     for (sc, p, seed), s in realistic_scores.items():
         if sc != "lower-slow" and p in CROSSING_KG:
