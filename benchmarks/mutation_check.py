@@ -38,6 +38,7 @@ CIRCUIT_TESTS = (
 )
 OBSERVER_TESTS = ("tests/test_independent_values.py", "tests/test_observer.py")
 LEAD_TESTS = ("tests/test_lead.py",)
+ANTI_WINDUP_TESTS = ("tests/test_operators.py",)
 
 
 @dataclass(frozen=True)
@@ -238,6 +239,27 @@ MUTATIONS = (
         "false = ~used & ~shallow",
         "false = ~used",
         LEAD_TESTS,
+    ),
+    Mutation(
+        "anti-windup: Eq. 23 integrates on the end stop",
+        "observer/predictive.py",
+        "if x_m <= x_lo or x_m >= x_hi:  # on an end stop",
+        "if False:  # on an end stop",
+        ANTI_WINDUP_TESTS,
+    ),
+    Mutation(
+        "anti-windup: the estimated velocity runs into the top stop",
+        "observer/predictive.py",
+        "if x_m >= x_hi and n1 > 0.0:",
+        "if x_m >= x_hi and n1 > 1e9:",
+        ANTI_WINDUP_TESTS,
+    ),
+    Mutation(
+        "anti-windup: integrating past the load range",
+        "observer/predictive.py",
+        "                integral = held\n",
+        "                integral = integral\n",
+        ANTI_WINDUP_TESTS,
     ),
 )
 

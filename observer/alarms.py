@@ -179,7 +179,8 @@ def _prediction_sigma_pa(
     coefficients: tuple, gains: tuple, n_future: int, noise_std: tuple[float, float, float]
 ) -> float:
     """The impulse-response sum of :func:`prediction_sigma_pa` (hashable arguments)."""
-    g = tuple(gains[:7]) + (False,)
+    # the linear observer: no Coulomb term, no anti-windup limits
+    g = tuple(gains[:7]) + (False, -math.inf, math.inf, -math.inf, math.inf)
     future = [0.0] * n_future
     total = 0.0
     for channel, std in enumerate(noise_std):
@@ -192,7 +193,7 @@ def _prediction_sigma_pa(
             if k == 0:
                 y[channel] = 1.0
             x0, x1, x2, x3, integral, load = observer_step(
-                x0, x1, x2, x3, integral, y[0], y[1], y[2], 0.0, coefficients, g
+                x0, x1, x2, x3, integral, y[0], y[1], y[2], 0.0, coefficients, g, math.nan
             )
             h = observer_predict(x0, x1, x2, x3, future, load, coefficients)
             acc += h * h

@@ -126,6 +126,29 @@ class ObserverParams(Parameters):
     scheduled: bool = flag(
         False, "1 = schedule m_eq on measured position and estimated payload (paper's remedy)"
     )
+    anti_windup: bool = flag(
+        True,
+        "1 = the load estimator (Eq. 23) integrates only what the model can explain: not on "
+        "an end stop (measured position), not past the machine's load range (clamping); 0 = "
+        "the paper's Eq. 23 always",
+    )
+    end_stop_margin_m: float = param(
+        0.003,
+        "m",
+        "assumed, typical: the measured position this close to either end of the stroke is "
+        "on the stop (6 sigma of the realistic sensors' 0.5 mm; 15 ms of full-speed travel)",
+        ge=0.0,
+        le=0.05,
+    )
+    load_min_n: float = param(
+        0.0,
+        "N",
+        "assumed (this machine): the boom's weight only ever pushes the cylinders in, so a "
+        "load estimate below 0 is a force the model cannot explain; the upper bound is the "
+        "most the circuit can hold, A_p (p_relief - alpha p_charge)",
+        ge=-1e6,
+        le=1e6,
+    )
 
     @property
     def horizon_n(self) -> int:
@@ -338,10 +361,29 @@ def design_coefficients(d: ObserverDesign) -> tuple[float, ...]:
     )
 
 
+def load_range_n(hydraulics: HydraulicParams, params: ObserverParams) -> tuple[float, float]:
+    """The load forces the machine can physically carry, as the estimator's bounds:
+    ``observer.load_min_n`` up to the most the circuit can hold against, the piston side at the
+    relief setting with the rod side on charge pressure, A_p (p_relief - alpha p_charge)."""
+    cyl = hydraulics.cylinder
+    high = cyl.piston_area_m2 * (
+        hydraulics.relief.setting_pa - cyl.area_ratio * hydraulics.charge.relief_setting_pa
+    )
+    return float(params.load_min_n), float(high)
+
+
 def observer_gains(hydraulics: HydraulicParams, params: ObserverParams) -> tuple:
-    """The scalars of :func:`observer_step`: C_d, the PI gains, T and the Coulomb model."""
+    """The scalars of :func:`observer_step`: C_d, the PI gains, T, the Coulomb model, and the
+    anti-windup's limits (the measured position inside which the model holds, the load range;
+    infinite when ``params.anti_windup`` is off)."""
     a_p = hydraulics.cylinder.piston_area_m2
     fr = hydraulics.friction
+    if params.anti_windup:
+        x_lo = params.end_stop_margin_m
+        x_hi = hydraulics.cylinder.stroke_m - params.end_stop_margin_m
+        f_lo, f_hi = load_range_n(hydraulics, params)
+    else:
+        x_lo, x_hi, f_lo, f_hi = -math.inf, math.inf, -math.inf, math.inf
     return (
         a_p,
         -hydraulics.cylinder.area_ratio * a_p,
@@ -351,6 +393,10 @@ def observer_gains(hydraulics: HydraulicParams, params: ObserverParams) -> tuple
         fr.coulomb_n,
         fr.coulomb_velocity_mps,
         params.coulomb_friction,
+        x_lo,
+        x_hi,
+        f_lo,
+        f_hi,
     )
 
 
@@ -385,18 +431,36 @@ def make_observer_kernels(tanh, jit=None):
         carries it, ``g[7]``): the load the step and the prediction see."""
         return load + g[5] * tanh(x1 / g[6]) if g[7] else load + 0.0
 
-    def observer_step(x0, x1, x2, x3, integral, y0, y1, y2, u_now, k, g):
+    def observer_step(x0, x1, x2, x3, integral, y0, y1, y2, u_now, k, g, x_m):
         """Eq. 19, 21-23 on plain floats. ``k``: :func:`design_coefficients` (a sequence of
-        floats); ``g``: :func:`observer_gains`. Returns (x_hat(k+1) as four values, the new
-        integral, F_hat)."""
-        cd1, cd2, kp, ki, T, f_c, v_c, coulomb = g
+        floats); ``g``: :func:`observer_gains`; ``x_m`` the measured cylinder position (NaN:
+        none). Returns (x_hat(k+1) as four values, the new integral, F_hat).
+
+        Anti-windup (conditional integration, ``g[8:12]``): on an end stop (``x_m`` outside
+        (g[8], g[9])) the stop's reaction is a force the model has no term for, so the error
+        of Eq. 21 is not attributed to the load: the integral is held and F_hat is its part
+        alone. Where Eq. 23 would leave the load range [g[10], g[11]] the integral is held
+        too and F_hat clipped to the range. On a stop the estimated velocity into it is set to
+        0 (the constraint the measured position shows). Inside both, the step is the paper's
+        arithmetic."""
+        cd1, cd2, kp, ki, T, f_c, v_c, coulomb, x_lo, x_hi, f_lo, f_hi = g
         c, a, el, b = COEF_C, COEF_A_LC, COEF_L, COEF_B
         # y - C x for the pressures (rows 1, 2 of C): C_d has no V entry
         r1 = y1 - (k[c + 4] * x0 + k[c + 5] * x1 + k[c + 6] * x2 + k[c + 7] * x3)
         r2 = y2 - (k[c + 8] * x0 + k[c + 9] * x1 + k[c + 10] * x2 + k[c + 11] * x3)
         f_err = cd1 * r1 + cd2 * r2  # Eq. 21
-        integral = integral + f_err
-        load = kp * f_err + ki * (T * integral - 0.5 * T * f_err)  # Eq. 23
+        if x_m <= x_lo or x_m >= x_hi:  # on an end stop (NaN compares false: no position)
+            load = ki * (T * integral)
+        else:
+            held = integral
+            integral = integral + f_err
+            load = kp * f_err + ki * (T * integral - 0.5 * T * f_err)  # Eq. 23
+            if load < f_lo or load > f_hi:
+                integral = held
+        if load < f_lo:
+            load = f_lo + 0.0
+        elif load > f_hi:
+            load = f_hi + 0.0
         u1 = seal_load(x1, load, g)
         # Eq. 19, row by row: (A - LC) x + L y + B (u, F)
         n0 = (
@@ -419,6 +483,12 @@ def make_observer_kernels(tanh, jit=None):
             + (k[el + 9] * y0 + k[el + 10] * y1 + k[el + 11] * y2)
             + (k[b + 6] * u_now + k[b + 7] * u1)
         )
+        # On a stop the measured position says the piston cannot move into it: the estimate
+        # is projected onto that constraint (the model has no stop to stop it).
+        if x_m >= x_hi and n1 > 0.0:
+            n1 = 0.0
+        elif x_m <= x_lo and n1 < 0.0:
+            n1 = 0.0
         return n0, n1, n2, n3, integral, load
 
     def observer_predict(x0, x1, x2, x3, future, load_total, k):
@@ -521,7 +591,7 @@ class PredictiveObserver:
 
         ``y`` = measured (V, p_A, p_B) at k, ``u_now`` = V_d applied over [k, k+1),
         ``u_future`` = V_d at k+1 .. k+n-1 (length n - 1), ``x_m`` the measured cylinder
-        position (used only when scheduled).
+        position (the schedule's, and the anti-windup's end stops; None: not measured).
         """
         y0, y1, y2 = np.asarray(y, dtype=float).tolist()
         return self.update_floats(y0, y1, y2, float(u_now), self._future(u_future), x_m)
@@ -541,7 +611,18 @@ class PredictiveObserver:
         self._pick(x_m, y1 - y2)
         x0, x1, x2, x3 = self._x
         x0, x1, x2, x3, self._integral, self.load_hat_n = observer_step(
-            x0, x1, x2, x3, self._integral, y0, y1, y2, u_now, self._k, self._gains
+            x0,
+            x1,
+            x2,
+            x3,
+            self._integral,
+            y0,
+            y1,
+            y2,
+            u_now,
+            self._k,
+            self._gains,
+            math.nan if x_m is None else float(x_m),
         )
         self._x = [x0, x1, x2, x3]
         return self._predict(x0, x1, x2, x3, u_future)

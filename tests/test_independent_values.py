@@ -130,12 +130,17 @@ def test_pi_load_estimator_response_to_a_known_force_error():
     assert (obs.load_kp, obs.load_ki_per_s, obs.sample_time_s) == (kp, ki, T)
     step, *_ = make_observer_kernels(math.tanh)
     k = [0.0] * 64  # no model: C x_hat = 0, so the error is the measurement itself
-    gains = (A_P, -ALPHA * A_P, kp, ki, T, 0.0, 1e-3, False)
+    gains = (A_P, -ALPHA * A_P, kp, ki, T, 0.0, 1e-3, False, -math.inf, math.inf) + (
+        -math.inf,
+        math.inf,
+    )
     e_a, e_b = 3e5, 1e5
     f_err = A_P * e_a - ALPHA * A_P * e_b
     integral = 0.0
     for j in range(1, 6):
-        *_, integral, f_hat = step(0.0, 0.0, 0.0, 0.0, integral, 0.0, e_a, e_b, 0.0, k, gains)
+        *_, integral, f_hat = step(
+            0.0, 0.0, 0.0, 0.0, integral, 0.0, e_a, e_b, 0.0, k, gains, math.nan
+        )
         assert integral == pytest.approx(j * f_err, rel=1e-12)
         assert f_hat == pytest.approx(kp * f_err + ki * T * (j * f_err - f_err / 2), rel=1e-12)
 

@@ -277,7 +277,18 @@ def _make_sample(source_hash: str) -> Any:
             side[m] = s
             kk = table[s, design[m]]
             x0, x1, x2, x3, integral[m], load[m] = _step(
-                x[0, m], x[1, m], x[2, m], x[3, m], integral[m], y0, y1, y2, planned, kk, gains
+                x[0, m],
+                x[1, m],
+                x[2, m],
+                x[3, m],
+                integral[m],
+                y0,
+                y1,
+                y2,
+                planned,
+                kk,
+                gains,
+                y_x,
             )
             pred = _predict(x0, x1, x2, x3, future, _seal_load(x1, load[m], gains), kk)
             # -- the command: governed on the prediction, the observer told what is applied

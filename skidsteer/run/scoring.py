@@ -36,7 +36,7 @@ def _measured(boom: dict[str, np.ndarray], obs: dict[str, np.ndarray], key: str)
 def paper_form(params: RunParams) -> ObserverParams:
     """The paper's form of the observer: its horizon (practitioner.paper_horizon_steps),
     margin 0 and the plain alarm (no hold, no hysteresis, no noise term; armed beyond
-    observer.alarm_arm_pa like every alarm here)."""
+    observer.alarm_arm_pa like every alarm here), and Eq. 23 without anti-windup."""
     return dataclasses.replace(
         params.observer,
         horizon_steps=params.practitioner.paper_horizon_steps,
@@ -44,6 +44,7 @@ def paper_form(params: RunParams) -> ObserverParams:
         alarm_release_pa=0.0,
         alarm_hold_s=0.0,
         alarm_noise_z=0.0,
+        anti_windup=False,
     )
 
 

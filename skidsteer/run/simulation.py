@@ -285,7 +285,8 @@ class BatchEndStopWarning(UserWarning):
     solve of the fleet can round differently from the single runs', and the stiff stop
     amplifies that: exact for the empty and rated machines of tests/test_batch.py, but a
     1200 kg machine pressed into both stops next to 300 and 1680 kg ones differs by up to 5 %
-    of its dp range (and 2e-4 at 1680 kg). The built-in scenarios never reach the stops.
+    of its dp range (and 2e-4 at 1680 kg). Of the built-in scenarios only ``top-stop-lower``
+    reaches a stop (the top one): run it with ``simulate()`` where bits matter.
     """
 
 
