@@ -30,10 +30,10 @@ from standstill), so this is the linear observer's figure.
 within a level of zero) and the slope extrapolation dp + h d(dp)/dt with a first-order filtered
 derivative (:func:`slope_prediction`), both through the same debouncing (sigma = 0).
 
-**Lead**, as every table and test here counts it (:mod:`observer.scoring`): a crossing's lead
-is its time less the onset of the alarm episode that runs into it (the latest onset between
-the previous crossing and the crossing, within the scoring window). An alarm that chatters
-starts a new episode at each onset, so chatter costs lead; the debounced alarm does not chatter.
+**Lead**, as every table and test here counts it, is defined once in :mod:`observer.scoring`:
+an episode (drop-outs under 20 ms bridged) counts for a crossing only if it is on at the
+crossing, from its onset anywhere in the approach; an alarm chattering off for longer starts
+a new episode and so costs lead; the debounced alarm does not chatter.
 """
 
 from __future__ import annotations
