@@ -16,6 +16,7 @@ from observer.predictive import (
     observer_gains,
 )
 from skidsteer.run.scenarios import OPERATOR_SCENARIOS, builtin
+from skidsteer.run.scoring import score_arrays
 from skidsteer.run.sensors import sensor_overrides
 from skidsteer.run.simulation import simulate
 
@@ -182,3 +183,49 @@ def test_operator_scenarios_do_what_they_say(name):
     travel = -np.sum(np.minimum(sc.joystick(t), 0.0)) * (t[1] - t[0]) * v_full
     start = sc.start_fraction * h.cylinder.stroke_m
     assert travel < start
+
+
+@pytest.fixture(scope="module")
+def operator_runs():
+    out = {}
+    for name in OPERATOR_SCENARIOS:
+        for p in (LIGHT_KG, HEAVY_KG):
+            for ctrl in ("baseline", "predictive"):
+                run = simulate(name, p, overrides=REALISTIC, seed=1, controller=ctrl)
+                out[name, p, ctrl] = (run, score_arrays(run.boom, run.observer, params=run.params))
+    return out
+
+
+@pytest.mark.parametrize("payload", [LIGHT_KG, HEAVY_KG])
+@pytest.mark.parametrize("name", OPERATOR_SCENARIOS)
+def test_baseline_first_crossings_predicted_40_ms_ahead(operator_runs, name, payload):
+    """With the baseline controller every operator scenario's lowering crosses (the pump
+    hunts), and the first crossing of each lowering is predicted >= 40 ms ahead, scored
+    strictly (observer.scoring), with realistic sensors."""
+    run, s = operator_runs[name, payload, "baseline"]
+    first = [c for c in s["observer"]["crossings"] if c["first"] and not c["graze"]]
+    assert first, "no lowering crossed"
+    assert all(c["lead_s"] is not None and c["lead_s"] >= 0.040 for c in first), first
+
+
+@pytest.mark.parametrize("payload", [LIGHT_KG, HEAVY_KG])
+@pytest.mark.parametrize("name", OPERATOR_SCENARIOS)
+def test_predictive_controller_keeps_most_of_the_hunting_away(operator_runs, name, payload):
+    """Against the baseline on the same scenario: at most a quarter of its switches and at
+    most a quarter of its dip below zero. (The targets of at most one switch and dp above
+    -5 bar hold only at 0 kg on the step, the wave and the restart: docs/control.md.)"""
+    base, _ = operator_runs[name, payload, "baseline"]
+    pred, _ = operator_runs[name, payload, "predictive"]
+    assert pred.quadrant_switches() <= base.quadrant_switches() / 4
+    assert pred.boom["dp_pa"].min() >= base.boom["dp_pa"].min() / 4
+
+
+@pytest.mark.parametrize("name", ["lower-step", "lower-wave", "lower-stop-restart"])
+def test_predictive_controller_stays_in_quadrant_iv_on_light_lowerings(operator_runs, name):
+    pred, _ = operator_runs[name, LIGHT_KG, "predictive"]
+    charge = pred.params.hydraulics.charge.relief_setting_pa
+    assert pred.quadrant_switches() == 0
+    assert pred.boom["dp_pa"].min() > 0.0
+    # no chamber below charge pressure (less the make-up check valve's cracking)
+    low = np.minimum(pred.boom["p_a_pa"], pred.boom["p_b_pa"])
+    assert low.min() >= charge - pred.params.hydraulics.pocv.cracking_pa
