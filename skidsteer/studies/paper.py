@@ -34,6 +34,7 @@ import numpy as np
 from hydraulics.circuit import P_A, P_B, HydraulicParams
 from skidsteer.records.atomic import atomic_target
 from skidsteer.run.params import RunParams
+from skidsteer.run.scenarios import OPERATOR_SCENARIOS
 
 PAPER = "Williamson & Ivantysynova, Pump mode prediction for four-quadrant velocity control"
 
@@ -72,6 +73,9 @@ class Resolution:
     compare_payloads_kg: tuple[float, ...]
     map_payloads_kg: tuple[float, ...]
     map_speeds: tuple[float, ...]
+    #: the operator scenarios run (realistic sensors, seed 1) and their payloads
+    operator_scenarios: tuple[str, ...] = OPERATOR_SCENARIOS
+    operator_payloads_kg: tuple[float, ...] = (0.0, 160.0)
 
 
 FULL = Resolution(
@@ -89,6 +93,8 @@ REDUCED = Resolution(
     compare_payloads_kg=(0.0,),
     map_payloads_kg=(0.0, 400.0),
     map_speeds=(1.0,),
+    operator_scenarios=("lower-step",),
+    operator_payloads_kg=(0.0,),
 )
 RESOLUTIONS = {r.name: r for r in (FULL, REDUCED)}
 
@@ -1097,6 +1103,69 @@ def section_map(out: Path, tmp: Path, res: Resolution, progress: Callable[[str],
 
 
 # -- building and writing -----------------------------------------------------------------------
+def section_operators(res: Resolution, progress: Callable[[str], None]) -> Section:
+    """The operator scenarios (a step, a reversal, a wave, a restart, the top end stop) with
+    realistic sensors: the observer's first-crossing lead beside the practitioner's alarms
+    with the baseline controller, and the predictive controller's switches and lowest dp."""
+    from skidsteer.run.scoring import score_arrays
+    from skidsteer.run.sensors import sensor_overrides
+    from skidsteer.run.simulation import simulate
+
+    sec = Section("Beyond the paper: what operators do")
+    sec.intro.append(
+        "The paper lowers on ramps (Fig. 3, Fig. 6). Operators also step the joystick, reverse "
+        "it, rock it, stop and restart, and lift into the end stop (README). Realistic sensors, "
+        "seed 1; leads scored strictly (docs/observer.md); all seeds and payload classes: "
+        "`python benchmarks/operator_table.py`."
+    )
+    ov = sensor_overrides("realistic")
+    h = params_hash(RunParams().with_overrides(ov))
+    for name in res.operator_scenarios:
+        for payload in res.operator_payloads_kg:
+            progress(f"operators: {name} {payload:g} kg")
+            base = simulate(name, payload, overrides=ov, seed=1)
+            pred = simulate(name, payload, overrides=ov, seed=1, controller="predictive")
+            s = score_arrays(base.boom, base.observer, params=base.params)
+
+            def first(a: dict[str, Any]) -> float | None:
+                leads = [c["lead_s"] for c in a["crossings"] if c["first"] and not c["graze"]]
+                return None if not leads or None in leads else min(leads)
+
+            obs = first(s["observer"])
+            others = ", ".join(
+                f"{k} {'missed' if first(v) is None else _ms(first(v))}"
+                for k, v in s["practitioner"].items()
+            )
+            cmd = f"skidsteer run {name} --payload-kg {payload:g} --sensors realistic --seed 1"
+            sec.rows += [
+                Row(
+                    f"first-crossing lead, {name} {payload:g} kg [ms]",
+                    "not run (ramps only)",
+                    f"observer {'missed' if obs is None else _ms(obs)} ({others})",
+                    "missed" if obs is None else f"{1e3 * obs - 40.0:+.0f} ms against 40",
+                    "the observer predicts the known future plan; the practitioner's alarms "
+                    "see dp only",
+                    cmd + " (then skidsteer score)",
+                    h,
+                    0.0 if obs is None else 1e3 * obs,
+                ),
+                Row(
+                    f"III<->IV switches / dp min, predictive, {name} {payload:g} kg",
+                    "future work (no controller)",
+                    f"baseline {base.quadrant_switches()} / "
+                    f"{base.boom['dp_pa'].min() / 1e5:.1f} bar, predictive "
+                    f"{pred.quadrant_switches()} / {pred.boom['dp_pa'].min() / 1e5:.1f} bar",
+                    f"{pred.quadrant_switches() - base.quadrant_switches():+d} switches",
+                    "a step asks for more acceleration than gravity gives the boom "
+                    "(docs/control.md): from 160 kg the plan still dips into III",
+                    cmd + " --controller predictive",
+                    h,
+                    float(pred.quadrant_switches()),
+                ),
+            ]
+    return sec
+
+
 def build_report(
     out: str | Path,
     resolution: Resolution = FULL,
@@ -1113,6 +1182,7 @@ def build_report(
         table1, fig5, analysis = section_fig5(out, resolution, say)
         sections += [table1, fig5, section_eq24(analysis), section_fig6(out, tmp, say)]
         sections += [section_control(out, resolution, say), section_map(out, tmp, resolution, say)]
+        sections.append(section_operators(resolution, say))
     return Report(resolution.name, params_hash(RunParams()), report_versions(), sections)
 
 
