@@ -20,7 +20,8 @@ and the crossing time is the last zero passage before it left (linear interpolat
 4. *False alarms.* An episode that counts for no crossing is false unless the truth dp changes
    sign (any zero passage, of any depth, also one shallower than the hysteresis band) between
    its onset and one horizon after its last on-sample: such an alarm foresaw a real sign
-   change and is counted apart (``shallow_alarms``), neither false nor a lead.
+   change and is counted apart (``shallow_alarms``: a sign change shallower than the band, or
+   a crossing the alarm was off for), neither false nor a lead.
 
 A crossing that comes less than ``graze_s`` (default: the horizon) after the previous one is a
 *graze*: dp dipped through the band and straight back. Its alarm would have to be raised

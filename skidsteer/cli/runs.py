@@ -120,11 +120,14 @@ def _format_score(s: dict[str, Any]) -> str:
     first = s["first_lead_s"]
     med = s["lead_median_s"]
     mn = s["lead_min_s"]
+    p10 = s.get("lead_p10_s")
     return (
         f"first {'/'.join(f'{1e3 * x:.0f}' for x in first) or '-'} ms, "
         f"median {'-' if med is None else f'{1e3 * med:.0f}'} ms, "
+        f"10th percentile {'-' if p10 is None else f'{1e3 * p10:.0f}'} ms, "
         f"min {'-' if mn is None else f'{1e3 * mn:.0f}'} ms, missed {s['missed']}, "
-        f"false alarms {s['false_alarms']}, "
+        f"false alarms {s['false_alarms']} (+{s.get('shallow_alarms', 0)} before a real sign "
+        "change), "
         + (
             "no prediction"
             if s["rms_error_pa"] is None
