@@ -73,6 +73,8 @@ VALVE_KERNEL_TESTS = VALVE_TESTS + (
 CONTROL_TESTS = ("tests/test_unit_control.py",)
 ALARM_TESTS = ("tests/test_unit_alarms.py",)
 PUMP_TESTS = ("tests/test_pump_limits.py", "tests/test_independent_values.py")
+LEAD_TESTS = ("tests/test_lead.py",)
+ANTI_WINDUP_TESTS = ("tests/test_operators.py",)
 
 
 @dataclass(frozen=True)
@@ -636,6 +638,62 @@ MUTATIONS = (
         "- opening_pa) / rv.opening_tau_s",
         "- opening_pa) / (0.5 * rv.opening_tau_s)",
         PUMP_TESTS,
+    ),
+    Mutation(
+        "lead: an alarm off before the crossing still counts",
+        "observer/scoring.py",
+        "& (last_on >= c.t_s - period - 1e-9) ",
+        "",
+        LEAD_TESTS,
+    ),
+    Mutation(
+        "lead: a drop-out splits the episode",
+        "observer/scoring.py",
+        "if gap < dropout_s - 1e-12 and not between:",
+        "if gap < 0.0 and not between:",
+        LEAD_TESTS,
+    ),
+    Mutation(
+        "lead: a drop-out bridged across the crossing the episode ran into",
+        "observer/scoring.py",
+        "between = np.any((cross > first_on) & (cross < t0))",
+        "between = np.any((cross > last_on) & (cross < t0))",
+        LEAD_TESTS,
+    ),
+    Mutation(
+        "lead: a 150 ms window on the warning",
+        "observer/scoring.py",
+        "lo = prev if window_s is None else max(prev, c.t_s - window_s)",
+        "lo = max(prev, c.t_s - 0.15)",
+        LEAD_TESTS,
+    ),
+    Mutation(
+        "lead: an alarm before a shallow sign change counted false",
+        "observer/scoring.py",
+        "false = ~used & ~shallow",
+        "false = ~used",
+        LEAD_TESTS,
+    ),
+    Mutation(
+        "anti-windup: Eq. 23 integrates on the end stop",
+        "observer/predictive.py",
+        "if x_m <= x_lo or x_m >= x_hi:  # on an end stop",
+        "if False:  # on an end stop",
+        ANTI_WINDUP_TESTS,
+    ),
+    Mutation(
+        "anti-windup: the estimated velocity runs into the top stop",
+        "observer/predictive.py",
+        "if x_m >= x_hi and n1 > 0.0:",
+        "if x_m >= x_hi and n1 > 1e9:",
+        ANTI_WINDUP_TESTS,
+    ),
+    Mutation(
+        "anti-windup: integrating past the load range",
+        "observer/predictive.py",
+        "                integral = held\n",
+        "                integral = integral\n",
+        ANTI_WINDUP_TESTS,
     ),
 )
 

@@ -30,10 +30,10 @@ from standstill), so this is the linear observer's figure.
 within a level of zero) and the slope extrapolation dp + h d(dp)/dt with a first-order filtered
 derivative (:func:`slope_prediction`), both through the same debouncing (sigma = 0).
 
-**Lead**, as every table and test here counts it (:mod:`observer.scoring`): a crossing's lead
-is its time less the onset of the alarm episode that runs into it (the latest onset between
-the previous crossing and the crossing, within the scoring window). An alarm that chatters
-starts a new episode at each onset, so chatter costs lead; the debounced alarm does not chatter.
+**Lead**, as every table and test here counts it, is defined once in :mod:`observer.scoring`:
+an episode (drop-outs under 20 ms bridged) counts for a crossing only if it is on at the
+crossing, from its onset anywhere in the approach; an alarm chattering off for longer starts
+a new episode and so costs lead; the debounced alarm does not chatter.
 """
 
 from __future__ import annotations
@@ -179,7 +179,8 @@ def _prediction_sigma_pa(
     coefficients: tuple, gains: tuple, n_future: int, noise_std: tuple[float, float, float]
 ) -> float:
     """The impulse-response sum of :func:`prediction_sigma_pa` (hashable arguments)."""
-    g = tuple(gains[:7]) + (False,)
+    # the linear observer: no Coulomb term, no anti-windup limits
+    g = tuple(gains[:7]) + (False, -math.inf, math.inf, -math.inf, math.inf)
     future = [0.0] * n_future
     total = 0.0
     for channel, std in enumerate(noise_std):
@@ -192,7 +193,7 @@ def _prediction_sigma_pa(
             if k == 0:
                 y[channel] = 1.0
             x0, x1, x2, x3, integral, load = observer_step(
-                x0, x1, x2, x3, integral, y[0], y[1], y[2], 0.0, coefficients, g
+                x0, x1, x2, x3, integral, y[0], y[1], y[2], 0.0, coefficients, g, math.nan
             )
             h = observer_predict(x0, x1, x2, x3, future, load, coefficients)
             acc += h * h

@@ -36,7 +36,7 @@ def _measured(boom: dict[str, np.ndarray], obs: dict[str, np.ndarray], key: str)
 def paper_form(params: RunParams) -> ObserverParams:
     """The paper's form of the observer: its horizon (practitioner.paper_horizon_steps),
     margin 0 and the plain alarm (no hold, no hysteresis, no noise term; armed beyond
-    observer.alarm_arm_pa like every alarm here)."""
+    observer.alarm_arm_pa like every alarm here), and Eq. 23 without anti-windup."""
     return dataclasses.replace(
         params.observer,
         horizon_steps=params.practitioner.paper_horizon_steps,
@@ -44,6 +44,7 @@ def paper_form(params: RunParams) -> ObserverParams:
         alarm_release_pa=0.0,
         alarm_hold_s=0.0,
         alarm_noise_z=0.0,
+        anti_windup=False,
     )
 
 
@@ -98,7 +99,8 @@ def score_arrays(
     *,
     params: RunParams | None = None,
     hysteresis_pa: float = scoring.DEFAULT_HYSTERESIS_PA,
-    window_s: float = scoring.DEFAULT_WINDOW_S,
+    window_s: float | None = scoring.DEFAULT_WINDOW_S,
+    dropout_s: float = scoring.DEFAULT_DROPOUT_S,
 ) -> dict[str, Any]:
     """The observer's alarm and the practitioner's alarms against the truth dp (one set of
     true crossings; leads as :mod:`observer.alarms` defines them), and the RMS errors of the
@@ -113,6 +115,8 @@ def score_arrays(
         "horizon_s": horizon,
         "hysteresis_pa": hysteresis_pa,
         "window_s": window_s,
+        "dropout_s": dropout_s,
+        "duration_s": float(boom["t_s"][-1] - boom["t_s"][0]),
         "true_crossings": len(crossings),
     }
 
@@ -126,6 +130,7 @@ def score_arrays(
             h,
             hysteresis_pa=hysteresis_pa,
             window_s=window_s,
+            dropout_s=dropout_s,
             crossings=crossings,
             graze_s=horizon,
         )
