@@ -19,7 +19,11 @@ LIMITER_ROUNDING = 0.1
 @dataclass(frozen=True)
 class PumpParams(Parameters):
     displacement_max_m3: float = param(
-        28e-6, "m^3/rev", "DESIGN section 5: 28 cm^3/rev lift pump", gt=0.0, le=1e-3
+        28e-6,
+        "m^3/rev",
+        "DESIGN section 5: 28 cm^3/rev lift pump",
+        ge=1e-6,  # the smallest closed-circuit pumps are some 5 cm^3/rev; below, no lift
+        le=1e-3,
     )
     speed_rev_s: float = param(
         2800.0 / 60.0, "rev/s", "DESIGN section 5: 2800 rpm engine-driven", gt=0.0, le=200.0

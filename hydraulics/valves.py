@@ -76,7 +76,8 @@ class CheckValveParams(Parameters):
         "Pa",
         "assumed, typical: seat pressure above cracking that compresses the spring to full "
         "lift (spring rate x full lift / seat area, 6.3 N/mm on the default poppet)",
-        gt=0.0,
+        ge=1e3,  # softer than 0.01 bar per lift the poppet is a switch no step resolves
+        le=1e8,
     )
     pilot_ratio: float = param(
         3.5, "-", "DESIGN section 4: pilot ratio about 3.5 (Hopsan POCV)", gt=0.0, le=20.0
@@ -107,10 +108,15 @@ class CheckValveParams(Parameters):
         "Pa",
         "assumed: stiffness of the piston's end stops and of its pin on the poppet, as seat "
         "pressure per full lift of compression (100 bar moves a stop 13 um)",
-        gt=0.0,
+        ge=1e8,  # softer, the stop is no stop
+        le=2e10,  # converged at 1 ms up to here (dp range within 1 % of dt/4); 2e11 is not
     )
     laminar_pa: float = param(
-        0.2e5, "Pa", "assumed: turbulent-to-laminar transition of the orifice law", gt=0.0
+        0.2e5,
+        "Pa",
+        "assumed: turbulent-to-laminar transition of the orifice law",
+        ge=1e2,  # below, the law's slope at zero is too steep for any step (division by ~0)
+        le=1e6,
     )
 
     @property
@@ -140,7 +146,11 @@ class ReliefValveParams(Parameters):
         210e5, "Pa", "DESIGN section 4: relief A->L and B->L at 210 bar", gt=0.0
     )
     conductance_m3_s_pa: float = param(
-        1.3e-9, "m^3/(s Pa)", "assumed, typical: 80 L/min at 10 bar override", gt=0.0
+        1.3e-9,
+        "m^3/(s Pa)",
+        "assumed, typical: 80 L/min at 10 bar override",
+        gt=0.0,
+        le=1e-6,  # 1000 x the default: a relief that large is a short circuit, not a valve
     )
     smoothing_pa: float = param(1.0e5, "Pa", "assumed: rounding of the cracking corner", gt=0.0)
     opening_tau_s: float = param(

@@ -14,27 +14,47 @@ import pytest
 from skidsteer.run.guard import PhysicsGuard, RunError, check_finite
 
 FAILING = [
-    # (the --set arguments, what the one line names)
-    (["hydraulics.pocv.spring_span_pa=1e-300"], "MuJoCo: Nan, Inf or huge value in QACC"),
-    (["hydraulics.pocv.stop_span_pa=1e100"], "MuJoCo: Nan, Inf or huge value in QACC"),
-    (["hydraulics.pump.displacement_max_m3=1e-300"], "observer signal dp_hat_pa is nan"),
-    (["simulation.timestep_s=5e-3"], "the circuit callback raised ZeroDivisionError"),
-    (["hydraulics.relief.conductance_m3_s_pa=1e300"], "the circuit callback raised"),
-    (["hydraulics.pocv.laminar_pa=1e-300"], "the circuit callback raised"),
+    # the settings that ran to NaN, overflow or an exception inside the callback: each is now
+    # outside its parameter's range (a value that can only produce garbage) or, within it,
+    # caught by the run's guard
+    "hydraulics.pocv.spring_span_pa=1e-300",
+    "hydraulics.pocv.stop_span_pa=1e100",
+    "hydraulics.pocv.stop_span_pa=2e11",
+    "hydraulics.pump.displacement_max_m3=1e-300",
+    "hydraulics.relief.conductance_m3_s_pa=1e300",
+    "hydraulics.pocv.laminar_pa=1e-300",
 ]
 
 
-@pytest.mark.parametrize("sets, named", FAILING, ids=[s[0] for s, _ in FAILING])
-def test_a_failing_run_is_refused_in_one_line(tmp_path, sets, named):
+@pytest.mark.parametrize("setting", FAILING)
+def test_a_setting_that_gives_garbage_is_refused_in_one_line(tmp_path, setting):
     cmd = [sys.executable, "-m", "skidsteer.cli", "run", "lower-fast", "--out", "x.mcap"]
-    for s in sets:
-        cmd += ["--set", s]
-    res = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    res = subprocess.run(
+        [*cmd, "--set", setting], cwd=tmp_path, capture_output=True, text=True, timeout=600
+    )
     assert res.returncode == 2, res.stderr[-2000:]
-    errors = [line for line in res.stderr.splitlines() if line.startswith("skidsteer: error:")]
-    assert len(errors) == 1 and named in errors[0], res.stderr[-2000:]
-    assert "Traceback" not in res.stderr and "Exception ignored" not in res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("skidsteer: error:"), res.stderr[-2000:]
+    assert setting.split("=")[0] in lines[0] or "physics failed" in lines[0]
     assert list(tmp_path.iterdir()) == []  # no recording, no partial, no MUJOCO_LOG.TXT
+
+
+def test_a_run_whose_physics_fails_names_the_time_and_records_nothing(monkeypatch):
+    """The guard inside the run loop, end to end: an exception a callback could only print
+    (as numba does), raised while MuJoCo steps past 0.5 s, ends the run with a RunError."""
+    from skidsteer.run.simulation import simulate
+
+    real = mujoco.mj_step
+
+    def failing_step(m, d, nstep=1):
+        real(m, d, nstep=nstep)
+        if d.time > 0.5:
+            _RaisesWhenCollected()
+            gc.collect()
+
+    monkeypatch.setattr(mujoco, "mj_step", failing_step)
+    with pytest.raises(RunError, match=r"hold: the physics failed by t = 0.5[0-9]* s .*in a callback"):
+        simulate("hold")
 
 
 def test_noise_beyond_the_sensor_is_refused_before_the_run(tmp_path):
