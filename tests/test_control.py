@@ -128,7 +128,6 @@ def test_plant_overrides_change_the_machine_not_the_model():
         simulate("hold", plant_overrides={"observer.horizon_steps": 6})
 
 
-@ON_TYRES
 def test_compare_robustness_cli(capsys):
     """`skidsteer compare --robustness`: nine machine variants per payload, nominal model."""
     import json
@@ -170,7 +169,6 @@ def test_plant_set_cli(tmp_path, capsys):
     assert len(err) == 1 and "only hydraulics" in err[0]
 
 
-@ON_TYRES
 def test_sweep_takes_the_controller():
     """batch.sweep(controller=...) runs the predictive controller, the same run as simulate()."""
     from skidsteer.run import batch

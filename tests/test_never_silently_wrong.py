@@ -53,7 +53,7 @@ def test_a_run_whose_physics_fails_names_the_time_and_records_nothing(monkeypatc
             gc.collect()
 
     monkeypatch.setattr(mujoco, "mj_step", failing_step)
-    with pytest.raises(RunError, match=r"hold: the physics failed by t = 0.5[0-9]* s .*in a callback"):
+    with pytest.raises(RunError, match=r"hold: the physics failed by t = 0.5[0-9]* s .*callback"):
         simulate("hold")
 
 

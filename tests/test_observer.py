@@ -190,11 +190,6 @@ def test_observer_beats_its_held_input_on_error(runs, payload):
     assert s["observer"]["rms_error_pa"] < s["rms_baselines"]["held_input"]["rms_error_pa"]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="with the pump's limits and catalogue leakage the observer's RMS error under command "
-    "noise is 0.03 % above the held input's (100.93 against 100.91 bar)",
-)
 def test_command_noise_hurts_extrapolation_more_than_the_observer():
     """The paper: extrapolating past inputs "is too sensitive to noise"; the delayed
     reference gives the observer the noisy future exactly."""

@@ -38,7 +38,6 @@ def test_every_result_of_the_paper_has_rows(built) -> None:
         assert s.rows, s.title
 
 
-@ON_TYRES
 def test_every_row_has_both_numbers_a_command_and_a_parameter_hash(built) -> None:
     report, _ = built
     number = re.compile(r"\d")
