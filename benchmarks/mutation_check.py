@@ -511,13 +511,6 @@ MUTATIONS = (
         ALARM_TESTS,
     ),
     Mutation(
-        "scoring: the earliest onset in the window, not the latest",
-        FILES["scoring"],
-        "j = int(cand[-1])",
-        "j = int(cand[0])",
-        ALARM_TESTS,
-    ),
-    Mutation(
         "scoring: crossing time at the sample past zero, not interpolated",
         FILES["scoring"],
         "last_zero = t[i - 1] + (t[i] - t[i - 1]) * a / (a - b) if a != b else t[i]",

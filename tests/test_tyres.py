@@ -197,18 +197,22 @@ def test_model_parameters_are_the_mjcf_values() -> None:
 
 @pytest.mark.parametrize("payload_kg", [45.0, 300.0, 700.0])
 def test_holding_pressure_on_tyres_against_mujocos_inverse_dynamics(payload_kg: float) -> None:
-    """Sealed (no leakage), 1 s at rest on the tyres: A_p (p_A - alpha p_B) is the cylinder
+    """Sealed (no leakage), 3 s at rest on the tyres: A_p (p_A - alpha p_B) is the cylinder
     force MuJoCo's inverse dynamics needs to hold the boom at its pose, within 1 %. The frame
     needs no holding for it: at rest its DOFs balance on the tyres, and the boom DOF's
     qfrc_inverse (qacc = qvel = 0) is the static torque with the frame where it stands."""
     from hydraulics.circuit import P_A, P_B, HydraulicParams
 
     params = HydraulicParams()
-    for name in ("pump.cross_port_leakage_m3_s_pa", "cylinder.internal_leakage_m3_s_pa"):
+    for name in (
+        "pump.cross_port_leakage_m3_s_pa",
+        "pump.case_drain_m3_s_pa",
+        "cylinder.internal_leakage_m3_s_pa",
+    ):
         params = params.with_override(f"hydraulics.{name}", 0.0)
     cyl = params.cylinder
     with Plant(payload_kg, params, phi0_rad=0.3, native=True) as plant:
-        for _ in range(1000):
+        for _ in range(3000):  # sealed, the boom rings on its oil springs for a while
             plant.step(0.0)
         s = np.array(plant.state)
         m, d, machine = plant.model, plant.data, plant.machine

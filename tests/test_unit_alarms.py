@@ -110,33 +110,35 @@ def test_true_crossings_are_the_zero_passages_through_the_band():
     assert len(got) == 4, f"crossings: measured {len(got)}, expected 4"
 
 
-def test_leads_false_alarms_and_misses_of_hand_placed_onsets():
-    """Onsets at 0.16 s (40 ms before 0.2), 0.50 and 0.55 s (the latest counts: 50 ms before
-    0.6), 0.80 s (beyond the 0.15 s window before 1.0: a false alarm), 0.98 s (20 ms before
-    1.0); none before 1.4 s (missed)."""
+def _episodes(spans_s: list[tuple[float, float]]) -> np.ndarray:
+    """Alarm episodes on from each start to each end (inclusive), at the observer's samples."""
+    a = np.zeros(OBS_T.size, dtype=bool)
+    for start, end in spans_s:
+        a[int(round(start / T)) : int(round(end / T)) + 1] = True
+    return a
+
+
+# Episodes held to the crossing at 0.2, 0.6 and 1.0 s (leads 40, 50, 20 ms); one at 0.50-0.52 s
+# and one at 0.80-0.85 s end more than a horizon (50 ms) before the next sign change: false;
+# nothing before the crossing at 1.4 s: missed (the strict lead of observer.scoring).
+SPANS = [(0.16, 0.20), (0.50, 0.52), (0.55, 0.60), (0.80, 0.85), (0.98, 1.00)]
+
+
+def test_leads_false_alarms_and_misses_of_hand_placed_episodes():
     t, dp = _truth()
-    s = scoring.score(
-        t, dp, OBS_T, np.zeros(OBS_T.size), _onsets_at([0.16, 0.50, 0.55, 0.80, 0.98]), 0.05
-    )
+    s = scoring.score(t, dp, OBS_T, np.zeros(OBS_T.size), _episodes(SPANS), 0.05)
     leads = [c["lead_s"] for c in s["crossings"]]
     assert leads == [0.04, 0.05, 0.02, None], f"leads: measured {leads}"
-    assert (s["false_alarms"], s["missed"]) == (1, 1), (s["false_alarms"], s["missed"])
+    assert (s["false_alarms"], s["missed"]) == (2, 1), (s["false_alarms"], s["missed"])
     assert s["first_lead_s"] == [0.04]
 
 
 def test_a_crossing_soon_after_the_previous_one_is_a_graze():
     """With graze_s 0.45 s the crossings 0.4 s after their previous one are grazes: only the
-    first is clear, so the shortest clear lead is its 40 ms."""
+    first is clear, so the shortest clear lead is its 40 ms; the missed one at 1.4 s is a
+    graze."""
     t, dp = _truth()
-    s = scoring.score(
-        t,
-        dp,
-        OBS_T,
-        np.zeros(OBS_T.size),
-        _onsets_at([0.16, 0.50, 0.55, 0.80, 0.98]),
-        0.05,
-        graze_s=0.45,
-    )
+    s = scoring.score(t, dp, OBS_T, np.zeros(OBS_T.size), _episodes(SPANS), 0.05, graze_s=0.45)
     got = (s["grazes"], s["missed_grazes"], s["lead_min_clear_s"])
     assert got == (3, 1, 0.04), f"(grazes, missed grazes, shortest clear lead): measured {got}"
 

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from hydraulics.circuit import HydraulicParams, flows
+from hydraulics.circuit import N_STATES, HydraulicParams, flows
 from hydraulics.fluid import density_ratio
 from hydraulics.valves import check_valve_flow
 
@@ -67,7 +67,8 @@ def test_pilot_held_open_line_discharging():
     q = float(check_valve_flow(0.5, P_CHARGE_PA, p_line, cv, rho))
     _check(q, -_orifice(lift, 40e5), "pilot-held half open, reverse flow")
     # the circuit's flow balance carries it, as oil from the line (its density upstream)
-    state = np.array([0.0, 150e5, p_line, P_CHARGE_PA, -0.1, 0.5])
+    state = np.zeros(N_STATES)  # the reliefs' openings (the last states) closed
+    state[:6] = [0.0, 150e5, p_line, P_CHARGE_PA, -0.1, 0.5]
     oil = flows(state, hp).pocv_l_to_b
     r_b = float(density_ratio(np.float64(p_line), hp.fluid))
     _check(float(oil), -_orifice(lift, 40e5) * r_b, "flows().pocv_l_to_b")
