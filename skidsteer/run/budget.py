@@ -50,7 +50,8 @@ def check_budget(
         over.append(f"{steps_per_run:.3g} steps a run (limit {MAX_RUN_STEPS:.0e})")
     if memory > MAX_MEMORY_BYTES:
         over.append(
-            f"about {memory / 1e9:.3g} GB of memory for {at_once} runs at once "
+            f"about {memory / 1e9:.3g} GB of memory for {at_once} "
+            f"run{'s' if at_once != 1 else ''} at once "
             f"(limit {MAX_MEMORY_BYTES / 1e9:g} GB)"
         )
     if disk > MAX_RECORDING_BYTES:
