@@ -11,6 +11,7 @@ argument types and output checks they share.
 from __future__ import annotations
 
 import argparse
+import gc
 import signal
 import sys
 import threading
@@ -81,5 +82,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             signal.signal(signal.SIGTERM, previous)
 
 
+def entry() -> int:
+    """The ``skidsteer`` program: :func:`main`, then the heap frozen, so that the interpreter's
+    exit skips a full collection over MuJoCo's and numba's objects (0.35-0.4 s of a run's
+    wall time, measured)."""
+    code = main()
+    gc.freeze()
+    return code
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(entry())

@@ -2,6 +2,6 @@
 
 import sys
 
-from skidsteer.cli import main
+from skidsteer.cli import entry
 
-sys.exit(main())
+sys.exit(entry())
