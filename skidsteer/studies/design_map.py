@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from skidsteer.machine.multibody import validate_payload_kg
+from skidsteer.machine.multibody import PAYLOAD_MAX_KG, validate_payload_kg
 from skidsteer.records.atomic import atomic_target
 from skidsteer.run.operator import JoystickProfile
 from skidsteer.run.params import RunParams
@@ -361,7 +361,7 @@ def _check_row(row: Mapping[str, Any], path: Path, n: int) -> None:
         )
     elif row["controller"] not in ("baseline", "predictive"):
         bad = f"controller={row['controller']!r} is neither baseline nor predictive"
-    elif not (SPEED_MIN <= row["speed"] <= 1.0 and 0.0 <= row["payload_kg"] <= 1680.0):
+    elif not (SPEED_MIN <= row["speed"] <= 1.0 and 0.0 <= row["payload_kg"] <= PAYLOAD_MAX_KG):
         bad = f"speed={row['speed']:g} or payload_kg={row['payload_kg']:g} is out of range"
     if bad:
         raise MapTableError(f"{str(path)!r} line {n}: {bad}; delete the file")
