@@ -75,6 +75,7 @@ ALARM_TESTS = ("tests/test_unit_alarms.py",)
 PUMP_TESTS = ("tests/test_pump_limits.py", "tests/test_independent_values.py")
 LEAD_TESTS = ("tests/test_lead.py",)
 ANTI_WINDUP_TESTS = ("tests/test_operators.py",)
+JACOBIAN_TESTS = ("tests/test_jacobian.py",)
 
 
 @dataclass(frozen=True)
@@ -617,6 +618,48 @@ MUTATIONS = (
         "        + params.pump.case_drain_m3_s_pa",
         "        + 0.0",
         ("tests/test_linear_model.py",),
+    ),
+    Mutation(
+        "closed-form Jacobian: the valve's contact slope in the check pressure dropped",
+        FILES["circuit"],
+        "contact_k = -s_contact * spring_y",
+        "contact_k = 0.0 * spring_y",
+        JACOBIAN_TESTS,
+    ),
+    Mutation(
+        "closed-form Jacobian: the orifice's laminar rounding slope halved",
+        FILES["circuit"],
+        "(1.0 - 0.5 * d * d / d2)",
+        "(1.0 - 0.25 * d * d / d2)",
+        JACOBIAN_TESTS,
+    ),
+    Mutation(
+        "closed-form Jacobian: the pilot's free-flow check slope dropped",
+        FILES["circuit"],
+        "where(dpx < 0.0, c[_G_CHECK]",
+        "where(dpx < -1e300, c[_G_CHECK]",
+        JACOBIAN_TESTS,
+    ),
+    Mutation(
+        "closed-form Jacobian: the case drain's density slope dropped",
+        FILES["circuit"],
+        "case_a = c[_KCASE] * (ra + pa * dra)",
+        "case_a = c[_KCASE] * ra",
+        JACOBIAN_TESTS,
+    ),
+    Mutation(
+        "closed-form Jacobian: the relief's opening rate without its own decay",
+        FILES["circuit"],
+        "(0.0, ask_a, 0.0, -ask_a, 0.0, 0.0, -inv_tau, 0.0)",
+        "(0.0, ask_a, 0.0, -ask_a, 0.0, 0.0, 0.0, 0.0)",
+        JACOBIAN_TESTS,
+    ),
+    Mutation(
+        "softplus slope: the logistic of |t| on both sides",
+        FILES["circuit"],
+        "(1.0 if t > 0.0 else e) / (1.0 + e)",
+        "1.0 / (1.0 + e)",
+        JACOBIAN_TESTS,
     ),
     Mutation(
         "relief opens 10x faster (compiled kernel)",

@@ -607,6 +607,7 @@ def _make_kernels(
     tanh,
     softplus,
     logistic,
+    softplus_slope,
     clip,
     maximum,
     where,
@@ -614,13 +615,18 @@ def _make_kernels(
     every,
     matrix,
     jit=lambda f: f,
+    forward_differences=False,
 ):
-    """Build (step, force, rhs) from primitive operations; see the comment above.
+    """Build (step, force, rhs, (flow_jacobian, flow_jacobian_fd)) from primitive
+    operations; see the comment above.
 
-    ``softplus(t)`` is log(1 + e^t), ``logistic(t)`` 1 / (1 + e^-t), ``every(b)`` whether
-    all of ``b`` hold (an early exit: masked so that many machines give each one's bits),
-    ``matrix(n, m)`` an n x m table indexed ``a[i][j]``; ``jit`` compiles the inner functions
-    (numba's form).
+    ``softplus(t)`` is log(1 + e^t), ``logistic(t)`` 1 / (1 + e^-t), ``softplus_slope(t)``
+    the two from one exponential (the softplus the same bits as ``softplus``), ``every(b)``
+    whether all of ``b`` hold (an early exit: masked so that many machines give each one's
+    bits), ``matrix(n, m)`` an n x m table indexed ``a[i][j]``; ``jit`` compiles the inner
+    functions (numba's form). The step linearises the flows by their closed-form Jacobian,
+    or with ``forward_differences`` by the forward-difference one (the test oracle, and the
+    benchmark's earlier step).
     """
     w = LIFT_ROUNDING
     inv_w = 1.0 / LIFT_ROUNDING
@@ -834,28 +840,172 @@ def _make_kernels(
         return p
 
     @jit
-    def single_step(V, pa, pb, pl, ya, yb, ua, ub, cmd, x, v, h, c):
-        vmax, rate_max, inv_tau_p = c[_VMAX], c[_RATE_MAX], c[_INV_TAU]
-        # Pump displacement (displacement_rate): d0 straight from its decoupled row.
-        r = (clip(cmd, -vmax, vmax) - V) * inv_tau_p
-        d0 = clip(r, -rate_max, rate_max) * where(
-            (r > -rate_max) & (r < rate_max), h / (1.0 + h * inv_tau_p), h
+    def valve_body_slope(p, y, pl, r_line, dr_line, r_l, dr_l, c):
+        """:func:`valve_body` (the same values, bit for bit) with its partial derivatives in
+        p, y and pl, given the densities' slopes: ((flow, d/dp, d/dy, d/dpl), (balance, d/dp,
+        d/dy, d/dpl)). Each rounding gives its value and its slope from one exponential."""
+        stop_k, inv_span, inv_pilot = c[_STOP], c[_INV_SPAN], c[_INV_PILOT]
+        y_chk = (pl - p - c[_CRACK]) * inv_span
+        sp, s_seat = softplus_slope(y * inv_w)
+        seat = stop_k * (w * sp)
+        sp, s_spring = softplus_slope((y - y_chk) * inv_w)
+        spring = c[_SPAN] * (w * sp)
+        sp, s_contact = softplus_slope((seat - spring) * inv_wc)
+        contact = seat - wc * sp
+        by_piston = y - contact / stop_k
+        sp, s_lift = softplus_slope((y_chk - by_piston) * inv_w)
+        lift = by_piston + w * sp
+        sp_open, s_open = softplus_slope(lift * inv_w)
+        sp_shut, s_shut = softplus_slope((lift - 1.0) * inv_w)
+        opening = w * (sp_open - sp_shut)
+        d = pl - p
+        d2 = d * d + c[_LAM2]
+        root = sqrt(sqrt(d2))
+        flow = opening * c[_KV] * d / root
+        sp_top, s_top = softplus_slope((y - 1.0) * inv_w)
+        sp_bottom, s_bottom = softplus_slope((-c[_GAP] - y) * inv_w)
+        stops = stop_k * (w * sp_top - w * sp_bottom)
+        balance = pl + (contact + stops) * inv_pilot
+        # The chain rule in y and in y_chk (whose slopes in p and pl are -1/span and 1/span).
+        seat_y = stop_k * s_seat
+        spring_y = c[_SPAN] * s_spring  # the spring's slope in y_chk is -spring_y
+        contact_y = seat_y - s_contact * (seat_y - spring_y)
+        contact_k = -s_contact * spring_y
+        lift_y = (1.0 - contact_y / stop_k) * (1.0 - s_lift)
+        lift_k = (-contact_k / stop_k) * (1.0 - s_lift) + s_lift
+        open_slope = s_open - s_shut
+        orifice = c[_KV] * d / root
+        orifice_d = c[_KV] / root * (1.0 - 0.5 * d * d / d2)  # d/dd of K d (d^2 + p_lam^2)^-1/4
+        up = d >= 0.0
+        r_up = where(up, r_l, r_line)
+        flow_k = open_slope * lift_k * orifice
+        flow_p = (-inv_span * flow_k - opening * orifice_d) * r_up + where(up, 0.0, flow * dr_line)
+        flow_l = (inv_span * flow_k + opening * orifice_d) * r_up + where(up, flow * dr_l, 0.0)
+        balance_y = (contact_y + stop_k * (s_top + s_bottom)) * inv_pilot
+        balance_k = contact_k * inv_pilot
+        return (
+            (flow * r_up, flow_p, open_slope * lift_y * orifice * r_up, flow_l),
+            (balance, -inv_span * balance_k, balance_y, 1.0 + inv_span * balance_k),
         )
-        # The pressure limiters (pump.limiter_share) take their share of the servo's flow at
-        # the step's start pressures: the swash plate is the limiter's integrator.
-        lam_a = limiter(pa - pl, c)
-        lam_b = limiter(pb - pl, c)
-        lam = where(lam_a + lam_b < 1.0, lam_a + lam_b, 1.0)
-        d0 = (1.0 - lam) * d0 + (lam_b - lam_a) * (rate_max * h)
-        # The step is taken in the oil each node holds (Delta m), so that what the nodes gain
-        # is exactly what the flows bring: Delta m = h g(end of step), g linearised by its
-        # forward-difference Jacobian, the chambers' volume change and d0 as known increments.
-        # Each perturbed column re-evaluates only what depends on the perturbed state (the
-        # same values oil_flows would give, at a third of the cost).
-        ra, dra = density(pa, c)
-        rb, drb = density(pb, c)
-        rl, _ = density(pl, c)
-        ml, dml = charge_oil(pl, c)
+
+    @jit
+    def valve_pilot_slope(body, q, c):
+        """:func:`valve_pilot` on :func:`valve_body_slope`'s output, with the slopes: the
+        valve's (flow, d/dp, d/dy, d/dpl) and its piston's (rate, d/dp, d/dy, d/dpl, d/dq)."""
+        flow, balance = body
+        b, b_p, b_y, b_l = balance
+        dpx = q - b
+        drain = -maximum(-dpx, 0.0)  # the free-flow check passes draining flow only
+        d2o = dpx * dpx + c[_LAM2]
+        d2c = drain * drain + c[_LAM2]
+        ro = sqrt(sqrt(d2o))
+        rc = sqrt(sqrt(d2c))
+        rate = (c[_G_ORIFICE] * (dpx / ro) + c[_G_CHECK] * (drain / rc)) * c[_INV_VX]
+        slope = (
+            c[_G_ORIFICE] * ((1.0 - 0.5 * dpx * dpx / d2o) / ro)
+            + where(dpx < 0.0, c[_G_CHECK] * ((1.0 - 0.5 * drain * drain / d2c) / rc), 0.0)
+        ) * c[_INV_VX]
+        return flow, (rate, -slope * b_p, -slope * b_y, -slope * b_l, slope)
+
+    @jit
+    def flow_jacobian(V, pa, pb, pl, ya, yb, ua, ub, ra, dra, rb, drb, rl, drl, c):
+        """The oil flows the step linearises, at a state given its densities and their slopes:
+        g, :func:`network`'s seven rows; their Jacobian in closed form, seven rows of eight
+        (d/dV, d/dp_A, d/dp_B, d/dp_L, d/dy_A, d/dy_B, d/du_A, d/du_B); and the slopes of the
+        case drains of A and B and of the charge relief's discharge in their pressures."""
+        fa, ka = valve_pilot_slope(valve_body_slope(pa, ya, pl, ra, dra, rl, drl, c), pb, c)
+        fb, kb = valve_pilot_slope(valve_body_slope(pb, yb, pl, rb, drb, rl, drl, c), pa, c)
+        qa, qa_a, qa_y, qa_l = fa  # valve A's oil into A; its piston's rate (piloted by B):
+        sa, sa_a, sa_y, sa_l, sa_b = ka
+        qb, qb_b, qb_y, qb_l = fb
+        sb, sb_b, sb_y, sb_l, sb_a = kb
+        vx = c[_VX]
+        g = network(V, pa, pb, pl, ua, ub, ra, rb, rl, (qa, sa, vx * sa), (qb, sb, vx * sb), c)
+        n, k_leak, g_r, inv_tau = c[_N], c[_KLEAK], c[_R_G], c[_R_INV_TAU]
+        fwd = V >= 0.0
+        pump_v = n * where(fwd, rb, ra)
+        pump_a = where(fwd, 0.0, n * V * dra)
+        pump_b = where(fwd, n * V * drb, 0.0)
+        dp = pa - pb
+        pos = dp >= 0.0
+        r_leak = where(pos, ra, rb)
+        leak_a = k_leak * r_leak + where(pos, k_leak * dp * dra, 0.0)
+        leak_b = -k_leak * r_leak + where(pos, 0.0, k_leak * dp * drb)
+        rel_a = dra * (g_r * ua)  # the reliefs' flows r G u, in p and in u
+        rel_b = drb * (g_r * ub)
+        rel_ua = ra * g_r
+        rel_ub = rb * g_r
+        ask = c[_R_W] * c[_R_INV_W] * inv_tau
+        ask_a = ask * logistic((pa - pl - c[_R_SET]) * c[_R_INV_W])
+        ask_b = ask * logistic((pb - pl - c[_R_SET]) * c[_R_INV_W])
+        sp, s_c = softplus_slope((pl - c[_C_SET]) * c[_C_INV_W])
+        relief_l = drl * (c[_C_CW] * sp) + rl * (c[_C_CW] * c[_C_INV_W] * s_c)
+        case_a = c[_KCASE] * (ra + pa * dra)
+        case_b = c[_KCASE] * (rb + pb * drb)
+        # line L gives valve flows and takes the reliefs' and the pilots' oil: out_l's slopes
+        out_a = qa_a - rel_a - vx * sb_a - vx * sa_a
+        out_b = qb_b - rel_b - vx * sb_b - vx * sa_b
+        out_ya = qa_y - vx * sa_y
+        out_yb = qb_y - vx * sb_y
+        jac = (
+            (
+                pump_v,
+                pump_a - leak_a + qa_a - rel_a - vx * sb_a - case_a,
+                pump_b - leak_b - vx * sb_b,
+                qa_l - vx * sb_l,
+                qa_y,
+                -vx * sb_y,
+                -rel_ua,
+                0.0,
+            ),
+            (
+                -pump_v,
+                -pump_a + leak_a - vx * sa_a,
+                -pump_b + leak_b + qb_b - rel_b - vx * sa_b - case_b,
+                qb_l - vx * sa_l,
+                -vx * sa_y,
+                qb_y,
+                0.0,
+                -rel_ub,
+            ),
+            (
+                0.0,
+                -out_a,
+                -out_b,
+                -relief_l - (qa_l + qb_l - vx * sa_l - vx * sb_l),
+                -out_ya,
+                -out_yb,
+                rel_ua,
+                rel_ub,
+            ),
+            (0.0, sa_a, sa_b, sa_l, sa_y, 0.0, 0.0, 0.0),
+            (0.0, sb_a, sb_b, sb_l, 0.0, sb_y, 0.0, 0.0),
+            (0.0, ask_a, 0.0, -ask_a, 0.0, 0.0, -inv_tau, 0.0),
+            (0.0, 0.0, ask_b, -ask_b, 0.0, 0.0, 0.0, -inv_tau),
+        )
+        return g, jac, case_a, case_b, relief_l
+
+    @jit
+    def fd_row(g, gv, cols, k):
+        """Row k of the forward-difference Jacobian from the perturbed columns (y_A, y_B,
+        u_A, u_B, p_A, p_B, p_L) and the displacement's, in state order."""
+        gk = g[k]
+        return (
+            (gv[k] - gk) / e0,
+            (cols[4][k] - gk) / e1,
+            (cols[5][k] - gk) / e2,
+            (cols[6][k] - gk) / e3,
+            (cols[0][k] - gk) / e4,
+            (cols[1][k] - gk) / e5,
+            (cols[2][k] - gk) / e6,
+            (cols[3][k] - gk) / e7,
+        )
+
+    @jit
+    def flow_jacobian_fd(V, pa, pb, pl, ya, yb, ua, ub, ra, dra, rb, drb, rl, drl, c):
+        """:func:`flow_jacobian` by forward differences (steps FD_STEP): each column
+        re-evaluates only what its state touches (a valve's body does not see its pilot
+        pressure: the other side's column reuses it)."""
         body_a = valve_body(pa, ya, pl, ra, rl, c)
         body_b = valve_body(pb, yb, pl, rb, rl, c)
         val_a = valve_pilot(body_a, pb, c)
@@ -866,7 +1016,6 @@ def _make_kernels(
         ra_, _ = density(pa_, c)
         rb_, _ = density(pb_, c)
         rl_, _ = density(pl_, c)
-        # a valve's body does not see its pilot pressure: the other side's column reuses it
         cols = (
             network(
                 V, pa, pb, pl, ua, ub, ra, rb, rl, valve(pa, pb, ya + e4, pl, ra, rl, c), val_b, c
@@ -906,6 +1055,48 @@ def _make_kernels(
             ),
             network_at(V, pa, pb, pl_, ya, yb, ua, ub, ra, rb, rl_, c),
         )
+        jac = (
+            fd_row(g, gv, cols, 0),
+            fd_row(g, gv, cols, 1),
+            fd_row(g, gv, cols, 2),
+            fd_row(g, gv, cols, 3),
+            fd_row(g, gv, cols, 4),
+            fd_row(g, gv, cols, 5),
+            fd_row(g, gv, cols, 6),
+        )
+        k_case = c[_KCASE]
+        case_a = (k_case * pa_ * ra_ - k_case * pa * ra) / e1
+        case_b = (k_case * pb_ * rb_ - k_case * pb * rb) / e2
+        relief_l = (charge_relief(pl_, c) - charge_relief(pl, c)) / e3
+        return g, jac, case_a, case_b, relief_l
+
+    jacobian = flow_jacobian_fd if forward_differences else flow_jacobian
+
+    @jit
+    def single_step(V, pa, pb, pl, ya, yb, ua, ub, cmd, x, v, h, c):
+        vmax, rate_max, inv_tau_p = c[_VMAX], c[_RATE_MAX], c[_INV_TAU]
+        # Pump displacement (displacement_rate): d0 straight from its decoupled row.
+        r = (clip(cmd, -vmax, vmax) - V) * inv_tau_p
+        d0 = clip(r, -rate_max, rate_max) * where(
+            (r > -rate_max) & (r < rate_max), h / (1.0 + h * inv_tau_p), h
+        )
+        # The pressure limiters (pump.limiter_share) take their share of the servo's flow at
+        # the step's start pressures: the swash plate is the limiter's integrator.
+        lam_a = limiter(pa - pl, c)
+        lam_b = limiter(pb - pl, c)
+        lam = where(lam_a + lam_b < 1.0, lam_a + lam_b, 1.0)
+        d0 = (1.0 - lam) * d0 + (lam_b - lam_a) * (rate_max * h)
+        # The step is taken in the oil each node holds (Delta m), so that what the nodes gain
+        # is exactly what the flows bring: Delta m = h g(end of step), g linearised by its
+        # Jacobian (flow_jacobian, in closed form), the chambers' volume change and d0 as
+        # known increments.
+        ra, dra = density(pa, c)
+        rb, drb = density(pb, c)
+        rl, drl = density(pl, c)
+        ml, dml = charge_oil(pl, c)
+        g, jac, case_slope_a, case_slope_b, relief_slope = jacobian(
+            V, pa, pb, pl, ya, yb, ua, ub, ra, dra, rb, drb, rl, drl, c
+        )
         vol_a, vol_b = volumes(x, c)
         va0, vb0 = volumes(x - 0.5 * h * v, c)
         va1, vb1 = volumes(x + 0.5 * h * v, c)
@@ -918,18 +1109,19 @@ def _make_kernels(
         # openings eliminated first, without pivoting: every branch's flow rises with its
         # pressure difference (the pilot's check law is written so), which keeps the diagonal
         # of I - hJ positive.
-        steps = (e4, e5, e6, e7, e1, e2, e3)
         scale = (1.0, 1.0, 1.0, 1.0, da, db, dl)
         order = (3, 4, 5, 6, 0, 1, 2)  # row of oil_flows's output for each unknown
+        var = (S_A, S_B, R_A, R_B, P_A, P_B, P_L)  # the state each unknown changes
         n_ = 7
         a = matrix(n_, n_ + 1)
         for i in range(n_):
             k = order[i]
             gk = g[k]
-            known = ((gv[k] - gk) / e0) * d0
-            known = known + ((cols[4][k] - gk) / e1) * hpv_a + ((cols[5][k] - gk) / e2) * hpv_b
+            row = jac[k]
+            known = row[DISP] * d0
+            known = known + row[P_A] * hpv_a + row[P_B] * hpv_b
             for j in range(n_):
-                a[i][j] = -h * ((cols[j][k] - gk) / steps[j]) * scale[j]
+                a[i][j] = -h * row[var[j]] * scale[j]
             a[i][i] = a[i][i] + 1.0
             a[i][n_] = h * (gk + known)
         for i in range(n_):
@@ -955,14 +1147,13 @@ def _make_kernels(
         pb_lin = pb + db * d_mb + hpv_b
         case_a = k_case * pa * ra
         case_b = k_case * pb * rb
-        lin_a = case_a + (k_case * pa_ * ra_ - case_a) / e1 * (pa_lin - pa)
-        lin_b = case_b + (k_case * pb_ * rb_ - case_b) / e2 * (pb_lin - pb)
+        lin_a = case_a + case_slope_a * (pa_lin - pa)
+        lin_b = case_b + case_slope_b * (pb_lin - pb)
         held_a = va0 * ra + d_ma + h * lin_a
         held_b = vb0 * rb + d_mb + h * lin_b
         pa1 = chamber_pressure(held_a, va1, maximum(pa_lin, fa), fa, h * k_case, c)
         pb1 = chamber_pressure(held_b, vb1, maximum(pb_lin, fb), fb, h * k_case, c)
         relief_0 = charge_relief(pl, c)
-        relief_slope = (charge_relief(pl_, c) - relief_0) / e3
         relief_lin = relief_0 + relief_slope * (dl * d_ml)
         pl1 = charge_pressure(
             ml + d_ml, relief_lin, h * relief_slope, h, maximum(pl + dl * d_ml, fl), fl, c
@@ -1046,7 +1237,7 @@ def _make_kernels(
         stribeck = coulomb + (breakaway - coulomb) * exp(-(q * q))
         return c[_AP] * (pa - c[_ALPHA] * pb) - (stribeck * tanh(v / c[_V_C]) + c[_C_V] * v)
 
-    return step, force, rhs
+    return step, force, rhs, (flow_jacobian, flow_jacobian_fd)
 
 
 # -- primitives ---------------------------------------------------------------------------------
@@ -1059,6 +1250,13 @@ def _scalar_softplus(t):
 
 def _scalar_logistic(t):
     return 0.5 + 0.5 * math.tanh(0.5 * t)
+
+
+def _scalar_softplus_slope(t):
+    a = abs(t)
+    e = math.exp(-a)
+    value = (t if t > 0.0 else 0.0) + (math.log1p(e) if a < 40.0 else 0.0)
+    return value, (1.0 if t > 0.0 else e) / (1.0 + e)
 
 
 def _scalar_clip(a, lo, hi):
@@ -1085,6 +1283,13 @@ def _elementwise(fn):
     return apply
 
 
+def _array_softplus_slope(t):
+    a = np.asarray(t, dtype=float)
+    pairs = [_scalar_softplus_slope(x) for x in a.ravel().tolist()]
+    value = np.fromiter((v for v, _ in pairs), float, a.size).reshape(a.shape)
+    return value, np.fromiter((s for _, s in pairs), float, a.size).reshape(a.shape)
+
+
 def _array_clip(a, lo, hi):
     return np.minimum(np.maximum(a, lo), hi)
 
@@ -1093,12 +1298,13 @@ def _array_matrix(n, m):
     return [[0.0] * m for _ in range(n)]
 
 
-step_kernel, cylinder_force_kernel, rhs_kernel = _make_kernels(
+_SCALAR_PRIMITIVES = (
     math.exp,
     math.sqrt,
     math.tanh,
     _scalar_softplus,
     _scalar_logistic,
+    _scalar_softplus_slope,
     _scalar_clip,
     _scalar_maximum,
     _scalar_where,
@@ -1106,22 +1312,34 @@ step_kernel, cylinder_force_kernel, rhs_kernel = _make_kernels(
     bool,
     _scalar_matrix,
 )
+step_kernel, cylinder_force_kernel, rhs_kernel, _jacobians = _make_kernels(*_SCALAR_PRIMITIVES)
+flow_jacobian_kernel, flow_jacobian_fd_kernel = _jacobians
+flow_jacobian_kernel.__doc__ = """The oil flows and their Jacobian in closed form on plain
+floats: ``flow_jacobian_kernel(V, p_A, p_B, p_L, y_A, y_B, u_A, u_B, r_A, r_A', r_B, r_B',
+r_L, r_L', step_constants(p))`` (the densities and their slopes at the state) returns (g, J,
+the case drains' slopes, the charge relief's slope); ``flow_jacobian_fd_kernel`` the same by
+forward differences."""
+step_kernel_fd = _make_kernels(*_SCALAR_PRIMITIVES, forward_differences=True)[0]
+step_kernel_fd.__doc__ = """:func:`step_kernel` linearised by the forward-difference
+Jacobian (the step before the closed form; the benchmark's comparison)."""
 step_kernel.__doc__ = """One :func:`linearly_implicit_step` on plain floats.
 
 ``step_kernel(V, p_A, p_B, p_L, y_A, y_B, u_A, u_B, V_d, x, v, dt, step_constants(p))``
-returns the eight next states as a tuple. The Jacobian is the forward difference of the oil flows
-(the network that ``rhs_kernel`` divides by the nodes' compliances); the displacement row is
-decoupled and the remaining 7 x 7 is eliminated pistons and reliefs first, without pivoting.
+returns the eight next states as a tuple. The Jacobian is that of the oil flows (the network
+that ``rhs_kernel`` divides by the nodes' compliances), in closed form (``flow_jacobian_kernel``);
+the displacement row is decoupled and the remaining 7 x 7 is eliminated pistons and reliefs
+first, without pivoting.
 """
 cylinder_force_kernel.__doc__ = """:func:`cylinder_force` on plain floats:
 ``cylinder_force_kernel(p_A, p_B, v, step_constants(p))``."""
 
-step_kernel_batch, cylinder_force_kernel_batch, rhs_kernel_batch = _make_kernels(
+step_kernel_batch, cylinder_force_kernel_batch, rhs_kernel_batch, _ = _make_kernels(
     _elementwise(math.exp),
     np.sqrt,
     _elementwise(math.tanh),
     _elementwise(_scalar_softplus),
     _elementwise(_scalar_logistic),
+    _array_softplus_slope,
     _array_clip,
     np.maximum,
     np.where,

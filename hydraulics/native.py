@@ -38,6 +38,7 @@ from hydraulics.circuit import (
     _make_kernels,
     _scalar_logistic,
     _scalar_softplus,
+    _scalar_softplus_slope,
 )
 
 MAX_DATAS = 64  # MjData with native actuators at once (each may hold many actuators)
@@ -193,6 +194,7 @@ def _maximum(a, b):
 
 _softplus = _jit(_scalar_softplus)
 _logistic = _jit(_scalar_logistic)
+_softplus_slope = _jit(_scalar_softplus_slope)
 
 
 @_jit
@@ -210,20 +212,30 @@ def _every(b):
     return b
 
 
-_step_py, _force_py, _rhs_py = _make_kernels(
+_PRIMITIVES = (
     math.exp,
     math.sqrt,
     math.tanh,
     _softplus,
     _logistic,
+    _softplus_slope,
     _clip,
     _maximum,
     _where,
     _absolute,
     _every,
     _matrix,
-    jit=_inline,
 )
+
+
+def compiled_step_kernel(forward_differences: bool = False) -> Any:
+    """The circuit step over the compiled primitives (not cached: compiled into its caller);
+    ``forward_differences`` builds the step linearised by the forward-difference Jacobian."""
+    step = _make_kernels(*_PRIMITIVES, jit=_inline, forward_differences=forward_differences)[0]
+    return _inline(step)
+
+
+_step_py, _force_py, _rhs_py, _ = _make_kernels(*_PRIMITIVES, jit=_inline)
 # Not cached themselves (their closures hold dispatchers, whose pickles differ per process);
 # the cached callbacks below compile them in.
 step_kernel_native = _inline(_step_py)
