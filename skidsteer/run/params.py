@@ -36,6 +36,11 @@ class SimulationParams(Parameters):
         "chosen: 1 = the compiled callback (hydraulics.native), 0 = the Python one; the same "
         "bits, about 5x apart in speed",
     )
+    stage_timers: bool = flag(
+        False,
+        "chosen: 1 = MuJoCo's stage timers in MjData.timer (profiling), 0 = off: a run reads "
+        "none of them and a lone machine steps faster without (benchmarks/bench_speed.py)",
+    )
 
 
 @dataclass(frozen=True)

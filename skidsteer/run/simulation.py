@@ -54,6 +54,7 @@ from skidsteer import signals
 from skidsteer.machine.fleet import Fleet
 from skidsteer.machine.multibody import PAYLOAD_MAX_KG, Machine
 from skidsteer.machine.plant import holding_state
+from skidsteer.machine.timers import stage_timers
 from skidsteer.run.control import (
     BaselineVelocityController,
     PredictiveVelocityController,
@@ -628,9 +629,10 @@ def simulate_machines(
 
     clock = _Clock(n_steps, dt, ctl_every, tf_every, n_transport)
     commands = None if direct else (issued, float_slots if native else None)
-    logged, rows, stepping, at_stop, wall = _step_fleet(
-        fleet, actuators, probes, sample, commands, clock, tf, sc0.name, progress
-    )
+    with stage_timers(rp.simulation.stage_timers):
+        logged, rows, stepping, at_stop, wall = _step_fleet(
+            fleet, actuators, probes, sample, commands, clock, tf, sc0.name, progress
+        )
     if any(r != n_steps for r in rows):
         raise RuntimeError(f"the actuators logged {min(rows)} of {n_steps} steps")
     if at_stop and N > 1:
