@@ -374,6 +374,25 @@ def _compiled(fn: Any) -> Any:
 _simulate_compiled = _compiled(_simulate_kernel)
 
 
+def compile_kernel() -> None:
+    """Compile (or load from numba's cache) the fit's simulation loop for the argument types
+    :meth:`_Problem.simulate` passes, on one window of two samples."""
+    zeros = np.zeros
+    _simulate_compiled(
+        zeros((1, 5)),
+        zeros(1),
+        zeros((1, 2)),
+        zeros((1, 2), dtype=np.bool_),
+        zeros((1, 5, 5)),
+        zeros((1, 5, 2)),
+        zeros((1, 5, 5)),
+        zeros((1, 5, 2)),
+        1.0,
+        1.0,
+        np.empty((1, 2, 4)),
+    )
+
+
 class _Problem:
     """The residual function over windows, vectorised over windows."""
 

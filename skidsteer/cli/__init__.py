@@ -4,7 +4,8 @@ Every bad argument ends with exit status 2 and one line on stderr naming the val
 allowed; no traceback. One module a command group, each declaring its commands' parsers next to
 the commands: :mod:`~skidsteer.cli.machine` (the machine and the model),
 :mod:`~skidsteer.cli.runs` (runs and recordings), :mod:`~skidsteer.cli.studies` (studies over
-many runs), :mod:`~skidsteer.cli.logs` (measured logs); :mod:`~skidsteer.cli.common` holds the
+many runs), :mod:`~skidsteer.cli.logs` (measured logs), :mod:`~skidsteer.cli.setup` (the
+set-up's ``warm-up``); :mod:`~skidsteer.cli.common` holds the
 argument types and output checks they share.
 """
 
@@ -19,7 +20,7 @@ import warnings
 from collections.abc import Sequence
 from typing import Any
 
-from skidsteer.cli import logs, machine, runs, studies
+from skidsteer.cli import logs, machine, runs, setup, studies
 from skidsteer.cli.common import _PROGRESS, UsageError, _one_line, _Parser
 
 
@@ -29,7 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p.add_argument("--version", action="version", version=f"skidsteer {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for group in (machine, runs, studies, logs):
+    for group in (machine, runs, studies, logs, setup):
         group.add_parsers(sub)
     return p
 
