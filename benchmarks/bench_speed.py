@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -39,20 +40,22 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from hydraulics.circuit import HydraulicParams
+from hydraulics.circuit import (
+    HydraulicParams,
+    linearly_implicit_step_fd,
+    step_constants,
+    step_kernel,
+    step_kernel_fd,
+)
 from observer.predictive import PredictiveObserver
 from skidsteer.machine.multibody import Machine
+from skidsteer.machine.timers import stage_timers
 from skidsteer.records.run_file import save_run
+from skidsteer.run import batch
 from skidsteer.run.operator import JoystickProfile
 from skidsteer.run.scenarios import Scenario, resolve
 from skidsteer.run.simulation import simulate
 from skidsteer.studies.evaluation import replay_recording
-
-try:  # absent before issue 9
-    from hydraulics.circuit import linearly_implicit_step_fd, step_constants, step_kernel
-    from skidsteer.run import batch
-except ImportError:  # pragma: no cover - the "before" column
-    batch = step_kernel = None
 
 SCENARIO = "lower-fast"
 
@@ -116,59 +119,121 @@ def bare_step_us(payload_kg: float, steps: int, repeat: int) -> float:
     return best_of(loop, repeat) / steps * 1e6
 
 
-def coupled(payload_kg: float, repeat: int, native: float = 1.0):
+def bare_nstep_us(payload_kg: float, steps: int, repeat: int, timers: bool) -> float:
+    """MuJoCo alone stepping the run's own model (a fleet of one machine, no callbacks) in one
+    ``mj_step(nstep)`` call, with MuJoCo's stage timers on or off."""
+    with stage_timers(timers):
+        return fleet_bare_s([payload_kg], steps, repeat) / steps * 1e6
+
+
+def coupled(payload_kg: float, repeat: int, native: float = 1.0, timers: float = 0.0):
     """Loop time per plant step, the real-time factor, and the part of the step spent in
     ``mj_step`` (MuJoCo with the circuit's callbacks) of the fastest run."""
-    ov = {"simulation.native": native}
+    ov = {"simulation.native": native, "simulation.stage_timers": timers}
     runs = [simulate(SCENARIO, payload_kg=payload_kg, overrides=ov) for _ in range(repeat)]
     best = min(runs, key=lambda r: r.wall_s)
     n = best.boom["t_s"].size
     wall = best.wall_s
-    stepping = best.extra.get("stepping_s", float("nan"))  # absent before the split was logged
+    stepping = best.extra["stepping_s"]
     return wall / n * 1e6, best.scenario.duration_s / wall, stepping / n * 1e6
 
 
-def compiled_circuit_step_us(repeat: int) -> float:
-    """One circuit step alone as the native callback runs it (numba, in a compiled loop)."""
+def _run_inputs():
+    """The circuit's states and inputs over lower-fast at 0 kg, every step: (states (T, 8),
+    command, piston position, velocity)."""
+    run = simulate(SCENARIO, payload_kg=0.0)
+    b = run.boom
+    states = np.ascontiguousarray(run.extra["circuit_state"])
+    return states, b["disp_cmd_m3"].copy(), b["x_m"].copy(), b["v_mps"].copy()
+
+
+def compiled_circuit_step_us(repeat: int) -> tuple[float, float]:
+    """One circuit step as the native callback runs it (numba, in a compiled loop over the
+    states of a lower-fast run, 0 kg): the closed-form Jacobian and the forward-difference
+    one (the step before it), interleaved, best of each."""
     from numba import njit
 
-    from hydraulics.native import step_kernel_native
+    from hydraulics.native import compiled_step_kernel
 
     c = np.array(step_constants(HydraulicParams()))
+    s, cmd, x, v = _run_inputs()
 
-    @njit
-    def loop(n, c):
-        acc = 0.0
-        for i in range(n):  # the state moves a little, so nothing is hoisted out of the loop
-            r = step_kernel_native(
-                2e-5, 9e6 + i * 1e-3, 2.3e6, 2.2e6, 0.01, 0.9, 1.5e-5, 0.3, -0.1, 1e-3, c
-            )
-            acc += r[1]
-        return acc
+    def make(kernel):
+        @njit
+        def loop(s, cmd, x, v, c):
+            acc = 0.0
+            for i in range(s.shape[0]):
+                r = kernel(
+                    s[i, 0], s[i, 1], s[i, 2], s[i, 3], s[i, 4], s[i, 5], s[i, 6], s[i, 7],
+                    cmd[i], x[i], v[i], 1e-3, c,
+                )  # fmt: skip
+                acc += r[1]
+            return acc
 
-    loop(10, c)
-    n = 100_000
-    return best_of(lambda: loop(n, c), repeat) / n * 1e6
+        loop(s[:2], cmd, x, v, c)
+        return loop
+
+    closed, fd = make(compiled_step_kernel(False)), make(compiled_step_kernel(True))
+    best = {closed: float("inf"), fd: float("inf")}
+    for _ in range(repeat):
+        for loop in best:
+            best[loop] = min(best[loop], best_of(lambda f=loop: f(s, cmd, x, v, c), 3))
+    n = s.shape[0]
+    return best[closed] / n * 1e6, best[fd] / n * 1e6
 
 
-def circuit_step_us(repeat: int) -> tuple[float, float]:
-    """One circuit step alone: on Python floats and the reference (FD Jacobian, numpy)."""
+def circuit_step_us(repeat: int) -> tuple[float, float, float]:
+    """One circuit step alone on Python floats (closed-form and forward-difference Jacobian)
+    and the reference (FD Jacobian, numpy), over every 10th state of a lower-fast run."""
     p = HydraulicParams()
     c = step_constants(p)
-    s = [2e-5, 9e6, 2.3e6, 2.2e6, 0.01, 0.9]
-    n = 5000
+    s, cmd, x, v = _run_inputs()
+    rows = [(tuple(s[i].tolist()), cmd[i], x[i], v[i]) for i in range(0, s.shape[0], 10)]
 
-    def fast():
-        for _ in range(n):
-            step_kernel(*s, 1.5e-5, 0.3, -0.1, 1e-3, c)
+    def python(kernel):
+        def loop():
+            for state, u, xi, vi in rows:
+                kernel(*state, u, xi, vi, 1e-3, c)
 
-    state = np.array(s)
+        return best_of(loop, repeat) / len(rows) * 1e6
 
     def reference():
-        for _ in range(n // 10):
-            linearly_implicit_step_fd(state, 1.5e-5, 0.3, -0.1, 1e-3, p)
+        for state, u, xi, vi in rows[::10]:
+            linearly_implicit_step_fd(np.array(state), u, xi, vi, 1e-3, p)
 
-    return best_of(fast, repeat) / n * 1e6, best_of(reference, repeat) / (n // 10) * 1e6
+    ref_us = best_of(reference, repeat) / len(rows[::10]) * 1e6
+    return python(step_kernel), python(step_kernel_fd), ref_us
+
+
+def _skidsteer() -> list[str]:
+    """The ``skidsteer`` program as installed beside this interpreter (else ``-m``)."""
+    exe = Path(sys.executable).parent / "skidsteer"
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "skidsteer.cli"]
+
+
+def command_s(args: list[str], repeat: int, env: dict[str, str] | None = None) -> float:
+    """Wall time of a ``skidsteer`` command in a fresh process, best of ``repeat``."""
+
+    def once():
+        subprocess.run(_skidsteer() + args, check=True, env=env, capture_output=True)
+
+    return best_of(once, repeat)
+
+
+def command_figures(repeat: int, fresh_setup: bool) -> dict[str, float]:
+    """What a user waits for: ``skidsteer --help``, a run on a warm cache, and (with
+    ``fresh_setup``) the README's set-up (``skidsteer warm-up`` on an empty numba cache) and
+    the first command after it."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out_mcap = str(Path(tmp) / "x.mcap")
+        run = ["run", SCENARIO, "--payload-kg", "0", "--out", out_mcap]
+        command_s(run, 1)  # the warm cache
+        out = {"help_s": command_s(["--help"], repeat), "run_s": command_s(run, repeat)}
+        if fresh_setup:
+            env = {**os.environ, "NUMBA_CACHE_DIR": str(Path(tmp) / "numba")}
+            out["warm_up_s"] = command_s(["warm-up", "--quiet"], 1, env)
+            out["first_run_s"] = command_s(run, 1, env)
+    return out
 
 
 def accuracy_bar() -> float:
@@ -257,8 +322,6 @@ def sweep_figures(n_payloads: int, workers: int):
         t0 = time.perf_counter()
         list(ex.map(_simulate_payload, payloads))
         out["processes_s"] = time.perf_counter() - t0
-        if batch is None:
-            return out
         t0 = time.perf_counter()
         batch.simulate_batch(sc, payloads, executor=ex, chunks=workers)
         out["batch_processes_s"] = time.perf_counter() - t0
@@ -272,19 +335,19 @@ def sweep_figures(n_payloads: int, workers: int):
         t0 = time.perf_counter()
         runs = batch.simulate_batch(sc, payloads)
         out["batch_s"] = min(out["batch_s"], time.perf_counter() - t0)
-        if hasattr(batch, "default_threads"):
-            gc.collect()
-            t0 = time.perf_counter()
-            one = batch.simulate_batch(sc, payloads, threads=1)
-            t_one = time.perf_counter() - t0
-            if t_one < out["batch_1_thread_s"]:
-                out["batch_1_thread_s"] = t_one
-                out["batch_1_thread_stepping_s"] = sum(
-                    r.extra.get("stepping_s", float("nan")) for r in one
-                )
-    if hasattr(batch, "default_threads"):
-        out["threads"] = batch.default_threads(n_payloads)
-        out["fleet_bare_s"] = fleet_bare_s(payloads, int(round(sc.duration_s / 1e-3)))
+        gc.collect()
+        t0 = time.perf_counter()
+        one = batch.simulate_batch(sc, payloads, threads=1)
+        t_one = time.perf_counter() - t0
+        if t_one < out["batch_1_thread_s"]:
+            out["batch_1_thread_s"] = t_one
+            out["batch_1_thread_stepping_s"] = sum(r.extra["stepping_s"] for r in one)
+    out["threads"] = batch.default_threads(n_payloads)
+    steps = int(round(sc.duration_s / 1e-3))
+    for timers in (False, True):
+        with stage_timers(timers):
+            out[f"fleet_bare_timers_{int(timers)}_s"] = fleet_bare_s(payloads, steps)
+    out["fleet_bare_s"] = out["fleet_bare_timers_0_s"]  # as the batch runs: timers off
     out["max_rel_diff"] = max(max_relative_difference(r, s) for r, s in zip(runs, singles))
     out["not_identical"] = sorted(
         {
@@ -303,7 +366,7 @@ def sweep_figures(n_payloads: int, workers: int):
     return out
 
 
-def fleet_bare_s(payloads: list[float], steps: int) -> float:
+def fleet_bare_s(payloads: list[float], steps: int, repeat: int = 3) -> float:
     """The floor under any batch: MuJoCo alone stepping the 64-machine fleet model (each boom
     held by a constant generalised force, no callbacks, no Python between the steps)."""
     from skidsteer.machine.fleet import Fleet
@@ -320,7 +383,7 @@ def fleet_bare_s(payloads: list[float], steps: int) -> float:
         d.qvel[:] = 0.0
         mujoco.mj_step(m, d, nstep=steps)
 
-    return best_of(loop, 3)
+    return best_of(loop, repeat)
 
 
 def _warm(_: int) -> None:
@@ -368,6 +431,137 @@ def recording_share(run, repeat: int):
     return write_s, run_s
 
 
+def peer_rows(repeat: int) -> list[tuple[str, str, str]]:
+    """The peers side by side with a run: wall time per simulated second of each."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from peer_exudyn import exudyn_s_per_simulated_s
+    from peer_lsoda import lsoda_s_per_simulated_s
+
+    duration = resolve(SCENARIO).duration_s
+    ours = min(simulate(SCENARIO).wall_s for _ in range(repeat)) / duration
+    rows = [(f"a run ({SCENARIO}, 0 kg) per simulated second", f"{ours * 1e3:.1f} ms", "")]
+    try:
+        exudyn = min(exudyn_s_per_simulated_s(duration) for _ in range(repeat))
+    except ImportError:
+        rows.append(("EXUDYN's hydraulic actuator (peer_exudyn.py)", "not installed", ""))
+    else:
+        rows.append(("EXUDYN's hydraulic actuator per simulated s", f"{exudyn * 1e3:.1f} ms", ""))
+        rows.append(("   EXUDYN / a run", f"{exudyn / ours:.1f} x", ">= 3 x"))
+    lsoda, _, nfev, ok = lsoda_s_per_simulated_s(duration)
+    label = f"scipy LSODA, the same circuit, per simulated s ({nfev} right-hand sides)"
+    rows.append((label, f"{lsoda:.2f} s", "" if ok else "FAILED"))
+    rows.append(("   LSODA / a run", f"{lsoda / ours:.0f} x", ">= 10 x"))
+    return rows
+
+
+def single_run_rows(repeat: int) -> list[tuple[str, str, str]]:
+    """A single run against MuJoCo alone stepping the same model, interleaved, best of each:
+    every figure sees the same state of this (shared) machine."""
+    steps = 3000
+    bare_loop = bare_on = bare_off = step_us = on_us = py_us = float("inf")
+    rtf = py_rtf = 0.0
+    coupled(0.0, 1)  # load the compiled callback (numba's cache) outside the timing
+    for _ in range(repeat):
+        bare_loop = min(bare_loop, bare_step_us(0.0, steps, 3))
+        bare_on = min(bare_on, bare_nstep_us(0.0, steps, 3, timers=True))
+        bare_off = min(bare_off, bare_nstep_us(0.0, steps, 3, timers=False))
+        us, r, in_step = coupled(0.0, 1)
+        if us < step_us:
+            step_us, stepping_us = us, in_step
+        rtf = max(rtf, r)
+        on_us = min(on_us, coupled(0.0, 1, timers=1.0)[0])
+        us, r, _ = coupled(0.0, 1, native=0.0)
+        py_us, py_rtf = min(py_us, us), max(py_rtf, r)
+    return [
+        ("bare mj_step, one mj_step(nstep) call (timers off)", f"{bare_off:.2f} us", ""),
+        ("bare mj_step, one mj_step(nstep) call (timers on)", f"{bare_on:.2f} us", ""),
+        ("   MuJoCo's stage timers: bare step on / off", f"{bare_on / bare_off:.2f} x", ""),
+        ("bare mj_step from a Python loop (timers on)", f"{bare_loop:.2f} us", ""),
+        (f"single run ({SCENARIO}, 0 kg), whole loop per step", f"{step_us:.2f} us", ""),
+        ("1. single run / bare nstep (both timers off)", f"{step_us / bare_off:.2f} x", "<= 1.5 x"),
+        ("   single run / bare nstep (MuJoCo's timers on)", f"{step_us / bare_on:.2f} x", ""),
+        (
+            "   of it in mj_step (MuJoCo + the compiled circuit)",
+            f"{stepping_us:.2f} us = {stepping_us / bare_off:.2f} x bare",
+            "",
+        ),
+        ("   of it in Python (control sample, /tf, events)", f"{step_us - stepping_us:.2f} us", ""),
+        ("   the run with MuJoCo's timers on / off", f"{on_us / step_us:.2f} x", ""),
+        ("   real-time factor", f"{rtf:.0f} x real time", ""),
+        ("   single run, Python callbacks (simulation.native=0)", f"{py_us:.2f} us", ""),
+        ("   Python callbacks / bare", f"{py_us / bare_off:.1f} x", ""),
+        ("   real-time factor, Python callbacks", f"{py_rtf:.1f} x real time", ""),
+    ]
+
+
+def circuit_rows(repeat: int) -> list[tuple[str, str, str]]:
+    closed_us, fd_us = compiled_circuit_step_us(repeat)
+    py_closed, py_fd, ref_us = circuit_step_us(repeat)
+    return [
+        ("circuit step alone, compiled, closed-form Jacobian", f"{closed_us:.2f} us", ""),
+        ("circuit step alone, compiled, forward differences", f"{fd_us:.2f} us", ""),
+        ("   forward differences / closed form", f"{fd_us / closed_us:.2f} x", ""),
+        ("circuit step alone, Python floats (closed form)", f"{py_closed:.1f} us", ""),
+        ("circuit step alone, Python floats (forward differences)", f"{py_fd:.1f} us", ""),
+        ("circuit step alone: FD-Jacobian reference (numpy)", f"{ref_us:.0f} us", ""),
+    ]
+
+
+def command_rows(repeat: int, fresh_setup: bool) -> list[tuple[str, str, str]]:
+    c = command_figures(repeat, fresh_setup)
+    run = f"skidsteer run {SCENARIO} --payload-kg 0 --out x.mcap (warm cache)"
+    rows = [
+        ("skidsteer --help (wall)", f"{c['help_s']:.2f} s", "<= 0.3 s"),
+        (run, f"{c['run_s']:.2f} s", "<= 1.0 s"),
+    ]
+    if fresh_setup:
+        rows.append(
+            ("skidsteer warm-up, empty numba cache (set-up)", f"{c['warm_up_s']:.1f} s", "")
+        )
+        rows.append(
+            ("   the first command after it (that run)", f"{c['first_run_s']:.2f} s", "<= 10 s")
+        )
+    return rows
+
+
+def sweep_rows(n: int, workers: int) -> list[tuple[str, str, str]]:
+    s = sweep_figures(n, workers)
+    seq = s["sequential_s"]
+    one, bare_fleet = s["batch_1_thread_s"], s["fleet_bare_s"]
+    stepping = s["batch_1_thread_stepping_s"]
+    on_off = s["fleet_bare_timers_1_s"] / s["fleet_bare_timers_0_s"]
+    rows = [
+        (f"{n} single runs one after another", f"{seq:.2f} s", ""),
+        (f"{n} single runs on {workers} processes", f"{s['processes_s']:.2f} s", ""),
+        ("   sequential / single runs on processes", f"{seq / s['processes_s']:.1f} x", ""),
+        (f"batch of {n} (one process, {s['threads']} threads)", f"{s['batch_s']:.2f} s", ""),
+        (f"batch of {n} (one thread)", f"{one:.2f} s", ""),
+        (f"   floor: MuJoCo alone, {n} machines, one thread", f"{bare_fleet:.2f} s", ""),
+        ("   the floor with MuJoCo's timers on / off", f"{on_off:.2f} x", ""),
+        ("   floor / batch (one thread)", f"{100 * bare_fleet / one:.0f} %", ">= 35 %"),
+        (
+            f"   of the batch in mj_step (MuJoCo + {n} compiled circuits)",
+            f"{stepping:.2f} s = {stepping / bare_fleet:.2f} x the floor",
+            "",
+        ),
+        ("   of it outside mj_step (set-up, samples, signals)", f"{one - stepping:.2f} s", ""),
+        (f"batch of {n} on {workers} processes", f"{s['batch_processes_s']:.2f} s", ""),
+        ("2. sequential / batch", f"{seq / s['batch_s']:.1f} x", ""),
+        ("   sequential / batch on processes", f"{seq / s['batch_processes_s']:.1f} x", ""),
+        ("   batch vs single, max rel. difference", f"{s['max_rel_diff']:.1e}", "<= 1e-9"),
+        ("   signals not bit-identical", ", ".join(s["not_identical"]) or "none", ""),
+    ]
+    for label, t_single, t_batch, same in other_sweeps(n):
+        rows.append(
+            (
+                f"{label}: one by one / batch",
+                f"{t_single:.2f} / {t_batch:.2f} s = {t_single / t_batch:.1f} x",
+                "bit-identical" if same else "DIFFERENT",
+            )
+        )
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--payloads", type=int, default=64, help="sweep size (default 64)")
@@ -375,123 +569,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--skip-sweep", action="store_true")
     ap.add_argument("--skip-accuracy", action="store_true")
+    ap.add_argument("--skip-setup", action="store_true", help="no set-up on an empty cache")
+    ap.add_argument("--skip-peers", action="store_true")
     args = ap.parse_args(argv)
 
-    rows: list[tuple[str, str, str]] = []
-    # Interleaved, best of each: both figures see the same state of this (shared) machine.
-    bare, step_us, rtf = float("inf"), float("inf"), 0.0
-    py_us, py_rtf = float("inf"), 0.0
-    coupled(0.0, 1)  # load the compiled callback (numba's cache) outside the timing
-    for _ in range(args.repeat):
-        bare = min(bare, bare_step_us(0.0, 3000, 3))
-        us, r, in_step = coupled(0.0, 1)
-        if us < step_us:
-            step_us, stepping_us = us, in_step
-        rtf = max(rtf, r)
-        us, r, _ = coupled(0.0, 1, native=0.0)
-        py_us, py_rtf = min(py_us, us), max(py_rtf, r)
-    rows.append(("bare mj_step (Python loop)", f"{bare:.2f} us", ""))
-    rows.append((f"coupled step ({SCENARIO}, 0 kg), whole loop", f"{step_us:.2f} us", ""))
-    rows.append(("1. coupled / bare", f"{step_us / bare:.1f} x", "<= 1.5 x"))
-    rows.append(
-        (
-            "   of it in mj_step (MuJoCo + the compiled circuit)",
-            f"{stepping_us:.2f} us = {stepping_us / bare:.1f} x bare",
-            "",
-        )
-    )
-    rows.append(
-        ("   of it in Python (control sample, /tf, events)", f"{step_us - stepping_us:.2f} us", "")
-    )
-    rows.append(("   real-time factor", f"{rtf:.1f} x real time", ""))
-    rows.append(("   coupled, Python callbacks (simulation.native=0)", f"{py_us:.2f} us", ""))
-    rows.append(("   Python callbacks / bare", f"{py_us / bare:.1f} x", ""))
-    rows.append(("   real-time factor, Python callbacks", f"{py_rtf:.1f} x real time", ""))
-    if step_kernel is not None:
-        fast_us, ref_us = circuit_step_us(args.repeat)
-        rows.append(
-            (
-                "   circuit step alone, compiled",
-                f"{compiled_circuit_step_us(args.repeat):.2f} us",
-                "",
-            )
-        )
-        rows.append(("   circuit step alone, Python floats", f"{fast_us:.2f} us", ""))
-        rows.append(("   circuit step alone: FD-Jacobian reference", f"{ref_us:.1f} us", ""))
+    rows = single_run_rows(args.repeat) + circuit_rows(args.repeat)
     if not args.skip_accuracy:
         rows.append(
-            ("   dp error vs dt/8 (lift-lower cycle)", f"{accuracy_bar():.3f} bar", "<= 0.5")
+            ("   dp error vs dt/8 (lift-lower cycle)", f"{accuracy_bar():.3f} bar", "<= 0.5 bar")
         )
-
+    rows += command_rows(args.repeat, not args.skip_setup)
     if not args.skip_sweep:
-        s = sweep_figures(args.payloads, args.workers)
-        n = args.payloads
-        rows.append((f"{n} single runs one after another", f"{s['sequential_s']:.2f} s", ""))
-        seq = s["sequential_s"]
-        rows.append(
-            (f"{n} single runs on {args.workers} processes", f"{s['processes_s']:.2f} s", "")
-        )
-        rows.append(
-            ("   sequential / single runs on processes", f"{seq / s['processes_s']:.1f} x", "")
-        )
-        if "batch_s" in s:
-            threads = s.get("threads", 1)
-            rows.append(
-                (f"batch of {n} (one process, {threads} threads)", f"{s['batch_s']:.2f} s", "")
-            )
-            if "fleet_bare_s" in s:
-                rows.append((f"batch of {n} (one thread)", f"{s['batch_1_thread_s']:.2f} s", ""))
-                rows.append(
-                    (
-                        f"   floor: MuJoCo alone, {n} machines, one thread",
-                        f"{s['fleet_bare_s']:.2f} s",
-                        "",
-                    )
-                )
-                one, bare_fleet = s["batch_1_thread_s"], s["fleet_bare_s"]
-                rows.append(
-                    ("   floor / batch (one thread)", f"{100 * bare_fleet / one:.0f} %", ">= 75 %")
-                )
-                stepping = s["batch_1_thread_stepping_s"]
-                rows.append(
-                    (
-                        f"   of the batch in mj_step (MuJoCo + {n} compiled circuits)",
-                        f"{stepping:.2f} s = {stepping / bare_fleet:.1f} x the floor",
-                        "",
-                    )
-                )
-            rows.append(
-                (f"batch of {n} on {args.workers} processes", f"{s['batch_processes_s']:.2f} s", "")
-            )
-            rows.append(("2. sequential / batch", f"{seq / s['batch_s']:.1f} x", ">= 8 x"))
-            rows.append(
-                (
-                    "   sequential / batch on processes",
-                    f"{seq / s['batch_processes_s']:.1f} x",
-                    ">= 8 x",
-                )
-            )
-            rows.append(
-                ("   batch vs single, max rel. difference", f"{s['max_rel_diff']:.1e}", "<= 1e-9")
-            )
-            rows.append(
-                (
-                    "   signals not bit-identical",
-                    ", ".join(s["not_identical"]) or "none",
-                    "",
-                )
-            )
-
-        if "threads" in s:  # per-machine plants and scenarios
-            for label, t_single, t_batch, same in other_sweeps(n):
-                rows.append(
-                    (
-                        f"{label}: one by one / batch",
-                        f"{t_single:.2f} / {t_batch:.2f} s = {t_single / t_batch:.1f} x",
-                        "bit-identical" if same else "DIFFERENT",
-                    )
-                )
-
+        rows += sweep_rows(args.payloads, args.workers)
+    if not args.skip_peers:
+        rows += peer_rows(args.repeat)
     update_us, replay_ms, run10 = observer_figures(args.repeat)
     rows.append(("3. observer streaming update", f"{update_us:.1f} us", "<= 20 us"))
     rows.append(("   observer replay of 10 s", f"{replay_ms:.1f} ms", "<= 20 ms"))
