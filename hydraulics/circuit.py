@@ -332,7 +332,8 @@ def holding_pressure_a(load_force_n: float, p_b_pa: float, p: HydraulicParams) -
 STOP_OVERRUN = 2.0 * LIFT_ROUNDING
 REFINE_SUBSTEPS = 10
 
-# Finite-difference steps of the Jacobian, per state: absolute, in each state's unit.
+# Forward-difference steps of the oracle Jacobian (flow_jacobian_fd), per state: absolute, in
+# each state's unit.
 FD_STEP = (1e-12, 1.0, 1.0, 1.0, 1e-7, 1e-7, 1.0, 1.0)
 # The step may take an absolute pressure at most to this fraction of itself (a guard against
 # a linearised step overshooting vacuum; the mixture's density keeps real steps far from it).
@@ -348,12 +349,13 @@ def linearly_implicit_step(
     state: np.ndarray, disp_cmd_m3: float, x_m: float, v_mps: float, dt_s: float, p: HydraulicParams
 ) -> np.ndarray:
     """One linearly-implicit (Rosenbrock-Euler) step of :func:`derivatives`, taken in the oil
-    each node holds: Delta m = h (I - h J)^-1 g, with g the oil flows, J their
-    forward-difference Jacobian, and the chambers' volume change (their volumes at
-    x -+ h v / 2: x, v are the piston's mid-step position and its velocity over the step) and
-    the displacement's own step as known increments; the pressures are then recovered from
-    the oil held by Newton steps (see :func:`step_kernel`). L-stable on the stiff valve
-    modes; a new term needs no hand derivation.
+    each node holds: Delta m = h (I - h J)^-1 g, with g the oil flows, J their Jacobian in
+    closed form, and the chambers' volume change (their volumes at x -+ h v / 2: x, v are
+    the piston's mid-step position and its velocity over the step) and the displacement's own
+    step as known increments; the pressures are then recovered from the oil held by Newton
+    steps (see :func:`step_kernel`). L-stable on the stiff valve modes. A new flow term needs
+    its derivatives in ``flow_jacobian`` too (tests/test_jacobian.py holds every entry to
+    differences of the flows).
 
     A state of shape (N_STATES,) with scalar inputs takes the plain-float fast path; anything
     with leading batch axes (inputs broadcast against them) goes through the same arithmetic on
@@ -403,7 +405,8 @@ def linearly_implicit_step_fd(
 # arithmetic, and the array form calls the same ``math`` functions element by element for
 # exp/log1p/tanh (numpy's SIMD versions may differ from libm in the last bit), so they give
 # identical bits. The right-hand side ``rhs`` repeats :func:`derivatives` in those primitives
-# (tests hold the two equal over random states); the Jacobian is its forward difference.
+# (tests hold the two equal over random states); the Jacobian of its flows is written out in
+# closed form (flow_jacobian), its forward difference (flow_jacobian_fd) kept as the oracle.
 
 
 class StepConstants(tuple):
