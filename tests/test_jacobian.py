@@ -146,7 +146,7 @@ def test_closed_form_step_is_the_forward_difference_step_to_its_error():
             0.0,
         )
         args = (*s, rng.uniform(-28e-6, 28e-6), rng.uniform(0.0, 0.63), rng.uniform(-0.3, 0.3))
-        new = np.array(step_kernel(*args, 1e-3, C))
-        old = np.array(step_kernel_fd(*args, 1e-3, C))
+        new = np.array(step_kernel(*args, 1e-3, C)[:8])  # the eight next states
+        old = np.array(step_kernel_fd(*args, 1e-3, C)[:8])
         worst = max(worst, float(np.max(np.abs(new - old) / scale)))
     assert worst < 1e-3, worst
