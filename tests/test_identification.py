@@ -46,9 +46,8 @@ def results():
 @ON_TYRES
 @pytest.mark.xfail(
     strict=True,
-    reason="the truth's leakage now has a case drain from each line, which the model's one "
-    "K_Li (seal, cross-port and one line's case drain) does not have: plant P2 identifies "
-    "K_Li 2.14e-12 against 1.44e-12, 4.1 sigma",
+    reason="on the tyres the fitted K absorbs the frame's compliance: plant P4 identifies K "
+    "0.28 GPa against 0.90 GPa hidden, z -14.7 (docs/identification.md)",
 )
 def test_identified_parameters_within_three_sigma_where_excited(results):
     checked = 0
@@ -69,8 +68,8 @@ def test_identified_parameters_within_three_sigma_where_excited(results):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="on the tyres with the pump's limits plant P1's identified model predicts 6 samples "
-    "ahead with 1.21x the exact model's error (2.67e6 against 2.21e6 Pa^2) where 1.2x is "
+    reason="on the tyres with the pump's limits plant P5's identified model predicts 6 samples "
+    "ahead with 1.23x the exact model's error (4.09e6 against 3.34e6 Pa^2) where 1.2x is "
     "allowed: the fitted K absorbs the frame's compliance",
 )
 def test_held_out_prediction_errors_against_the_exact_model(results):
