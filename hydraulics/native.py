@@ -348,21 +348,6 @@ def _make_callbacks(source_hash: str) -> tuple[Any, Any]:
 
 _act_dyn, _act_bias = _make_callbacks(SOURCE_HASH)
 
-_ZERO_CLOCK: Any = None
-
-
-def zero_clock() -> Any:
-    """A C clock that always reads 0, for ``mujoco.set_mjcb_time``: MuJoCo's stage timers
-    then record nothing and cost nothing (compiled on first use, cached)."""
-    global _ZERO_CLOCK
-    if _ZERO_CLOCK is None:
-        _ZERO_CLOCK = _cache_or_not(lambda **o: cfunc(types.float64(), **o))(_clock_zero)
-    return _ZERO_CLOCK.ctypes
-
-
-def _clock_zero():
-    return 0.0
-
 
 _TIME_OFFSET: int | None = None
 

@@ -13,12 +13,32 @@ from __future__ import annotations
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
 import mujoco
 
 _LOCK = threading.Lock()
 _HOLDERS = 0
 _SAVED: object = None
+_ZERO_CLOCK: Any = None
+
+
+def _clock_zero() -> float:
+    return 0.0
+
+
+def zero_clock() -> Any:
+    """A C clock that always reads 0, for ``mujoco.set_mjcb_time`` (a numba ``cfunc``,
+    compiled on first use and cached; compiled each process where no cache can be written)."""
+    global _ZERO_CLOCK
+    if _ZERO_CLOCK is None:
+        from numba import cfunc, types
+
+        try:
+            _ZERO_CLOCK = cfunc(types.float64(), cache=True)(_clock_zero)
+        except RuntimeError:  # no writable cache directory
+            _ZERO_CLOCK = cfunc(types.float64())(_clock_zero)
+    return _ZERO_CLOCK.ctypes
 
 
 @contextmanager
@@ -29,8 +49,6 @@ def stage_timers(on: bool) -> Iterator[None]:
     if on:
         yield
         return
-    from hydraulics.native import zero_clock
-
     with _LOCK:
         if _HOLDERS == 0:
             _SAVED = mujoco.get_mjcb_time()

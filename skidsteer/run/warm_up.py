@@ -18,7 +18,7 @@ def _native_callbacks() -> None:
 
 
 def _zero_clock() -> None:
-    from hydraulics.native import zero_clock
+    from skidsteer.machine.timers import zero_clock
 
     zero_clock()
 
