@@ -75,6 +75,7 @@ ALARM_TESTS = ("tests/test_unit_alarms.py",)
 PUMP_TESTS = ("tests/test_pump_limits.py", "tests/test_independent_values.py")
 LEAD_TESTS = ("tests/test_lead.py",)
 ANTI_WINDUP_TESTS = ("tests/test_operators.py",)
+STEP_ERROR_TESTS = ("tests/test_step_error.py",)
 
 
 @dataclass(frozen=True)
@@ -572,6 +573,34 @@ MUTATIONS = (
         "target1 = c[_ONE_AIR] * drain_h / held",
         "target1 = 0.0 * drain_h / held",
         ("tests/test_batch.py::test_step_conserves_oil",),
+    ),
+    Mutation(
+        "step error: a step that misses its tolerance is not sub-stepped",
+        FILES["circuit"],
+        "| (out[8] > 1.0)",
+        "| (out[8] > 1e300)",
+        STEP_ERROR_TESTS,
+    ),
+    Mutation(
+        "step error: the residual without the step length",
+        FILES["circuit"],
+        "r[i] = h * g1[ORDER[i]] - a[i][n_]",
+        "r[i] = g1[ORDER[i]] - a[i][n_]",
+        STEP_ERROR_TESTS,
+    ),
+    Mutation(
+        "step error: the pilot pistons' travel not held to a tolerance",
+        FILES["circuit"],
+        "lift = maximum(absolute(r[0]), absolute(r[1])) * c[_INV_TOL_Y]",
+        "lift = 0.0 * maximum(absolute(r[0]), absolute(r[1])) * c[_INV_TOL_Y]",
+        STEP_ERROR_TESTS,
+    ),
+    Mutation(
+        "step error: the residual not filtered through (I - h J)",
+        FILES["circuit"],
+        "            r[i] = acc / a[i][i]\n",
+        "            r[i] = acc / a[i][i] * 0.0 + r[i]\n",
+        STEP_ERROR_TESTS,
     ),
     Mutation(
         "pilot stops not refined",

@@ -153,6 +153,8 @@ class HydraulicActuator:
         self._n_cyl = len(ids)
         self._last_time = math.nan  # of the last step (none yet)
         self._last_v = 0.0
+        self._worst_error = 0.0
+        self._missed_at = math.nan
         # Views into MjData (its buffers never move): the callback reads and writes through
         # these instead of asking the binding for a new array on every step.
         self._act = data.act[self.act_adr : self.act_adr + N_STATES]
@@ -198,6 +200,7 @@ class HydraulicActuator:
         c = step_constants(self.params)
         f[nat.F_CONST : nat.F_CONST + len(c)] = c
         f[nat.F_LAST_TIME] = math.nan
+        f[nat.F_MISSED_AT] = math.nan
         f[nat.F_DT] = self.dt_s
         f[nat.F_RETRACTED] = self.retracted_length_m
         f[nat.F_N_CYL] = self._n_cyl
@@ -232,6 +235,22 @@ class HydraulicActuator:
         if self.native:
             return float(self._fslot[self._nat.F_FORCE_PER_CYL])
         return self._force_per_cylinder_n
+
+    @property
+    def worst_step_error(self) -> float:
+        """The largest error of any step so far as a fraction of its tolerance
+        (hydraulics.step_error): at most 1 while every step met it."""
+        if self.native:
+            return float(self._fslot[self._nat.F_WORST_ERROR])
+        return self._worst_error
+
+    @property
+    def tolerance_missed_at_s(self) -> float:
+        """The time of the first step that missed its tolerance even in its finest
+        sub-steps; NaN while none has."""
+        if self.native:
+            return float(self._fslot[self._nat.F_MISSED_AT])
+        return self._missed_at
 
     # -- logging from the callback ------------------------------------------------------------
     def start_log(
@@ -304,7 +323,7 @@ class HydraulicActuator:
         v = float(self._velocity[i])
         s0, s1, s2, s3, s4, s5, s6, s7 = self._act.tolist()
         t = d.time
-        force, per_cylinder, *rates = _actuator_step(
+        force, per_cylinder, *rates, err = _actuator_step(
             *(s0, s1, s2, s3, s4, s5, s6, s7),
             *(float(self._disp_cmd_m3), x, v, t, self._last_time, self._last_v),
             *(self.dt_s, float(self._n_cyl), step_constants(self.params)),  # cached per params
@@ -312,6 +331,10 @@ class HydraulicActuator:
         self._force_n, self._force_per_cylinder_n = force, per_cylinder
         self._last_time, self._last_v = t, v
         self._act_dot[:] = rates
+        if err > self._worst_error:
+            self._worst_error = err
+            if err > 1.0 and math.isnan(self._missed_at):
+                self._missed_at = t
         log = self._log
         if log is not None and self._log_row < log.shape[0]:
             row = log[self._log_row]

@@ -28,8 +28,9 @@ def make_actuator_step(
 
     def actuator_step(s0, s1, s2, s3, s4, s5, s6, s7, cmd, x, v, t, last_t, last_v, dt, n_cyl, c):
         """One step from the state (s0..s7) at time ``t``, the piston at ``x`` moving at
-        ``v``: returns (force, force per cylinder, the eight rates act_dot). ``last_t`` and
-        ``last_v`` are the previous step's time (NaN: none) and velocity."""
+        ``v``: returns (force, force per cylinder, the eight rates act_dot, the step's error
+        as a fraction of its tolerance: hydraulics.step_error). ``last_t`` and ``last_v``
+        are the previous step's time (NaN: none) and velocity."""
         force = cylinder_force(s1, s2, v, c)
         # The piston moves during the step: MuJoCo's semi-implicit Euler moves it by
         # dt v(t + dt), so the circuit gets that velocity (extrapolated from the last step)
@@ -40,7 +41,7 @@ def make_actuator_step(
         else:
             v_step = v
         x_mid = x + 0.5 * dt * v_step
-        n0, n1, n2, n3, n4, n5, n6, n7 = circuit_step(
+        n0, n1, n2, n3, n4, n5, n6, n7, err = circuit_step(
             s0, s1, s2, s3, s4, s5, s6, s7, cmd, x_mid, v_step, dt, c
         )
         # MuJoCo's Euler update act + dt * act_dot then lands on the step (to rounding).
@@ -55,6 +56,7 @@ def make_actuator_step(
             (n5 - s5) / dt,
             (n6 - s6) / dt,
             (n7 - s7) / dt,
+            err,
         )
 
     return jit(actuator_step) if jit is not None else actuator_step

@@ -48,6 +48,7 @@ from hydraulics.fluid import ATMOSPHERE_PA, FluidParams, density_ratio, density_
 from hydraulics.friction import FrictionParams, friction_force
 from hydraulics.parameters import Parameters, iter_parameters, param, replace_dotted
 from hydraulics.pump import LIMITER_ROUNDING, PumpParams, displacement_rate
+from hydraulics.step_error import StepToleranceParams
 from hydraulics.valves import (
     CONTACT_ROUNDING_PA,
     LIFT_ROUNDING,
@@ -94,6 +95,7 @@ class HydraulicParams(Parameters):
     relief: ReliefValveParams = field(default_factory=ReliefValveParams)
     charge: ChargeParams = field(default_factory=ChargeParams)
     friction: FrictionParams = field(default_factory=FrictionParams)
+    step: StepToleranceParams = field(default_factory=StepToleranceParams)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -331,6 +333,12 @@ def holding_pressure_a(load_force_n: float, p_b_pa: float, p: HydraulicParams) -
 # rounding LIFT_ROUNDING, in full lifts) is taken again in REFINE_SUBSTEPS steps.
 STOP_OVERRUN = 2.0 * LIFT_ROUNDING
 REFINE_SUBSTEPS = 10
+# A step that misses its tolerance (hydraulics.step_error) is taken again in REFINE_SUBSTEPS
+# sub-steps, those that still miss it in REFINE_SUBSTEPS as many: at most this many rounds.
+REFINE_ROUNDS = 2
+# The unknowns of the step's 7 x 7 solve (y_A, y_B, u_A, u_B, m_A, m_B, m_L): the row of the
+# network's output for each.
+ORDER = (3, 4, 5, 6, 0, 1, 2)
 
 # Finite-difference steps of the Jacobian, per state: absolute, in each state's unit.
 FD_STEP = (1e-12, 1.0, 1.0, 1.0, 1e-7, 1e-7, 1.0, 1.0)
@@ -363,13 +371,15 @@ def linearly_implicit_step(
     c = step_constants(p)
     if s.shape == (N_STATES,) and all(np.ndim(a) == 0 for a in (disp_cmd_m3, x_m, v_mps)):
         return np.array(
-            step_kernel(*s.tolist(), float(disp_cmd_m3), float(x_m), float(v_mps), dt_s, c)
+            step_kernel(*s.tolist(), float(disp_cmd_m3), float(x_m), float(v_mps), dt_s, c)[
+                :N_STATES
+            ]
         )
     shape = np.broadcast_shapes(s.shape[:-1], np.shape(disp_cmd_m3), np.shape(x_m), np.shape(v_mps))
     flat = np.broadcast_to(s, shape + (N_STATES,)).reshape(-1, N_STATES)
     args = [np.broadcast_to(a, shape).reshape(-1).astype(float) for a in (disp_cmd_m3, x_m, v_mps)]
     cols = step_kernel_batch(*(flat[:, i].copy() for i in range(N_STATES)), *args, dt_s, c)
-    return np.stack(cols, axis=-1).reshape(shape + (N_STATES,))
+    return np.stack(cols[:N_STATES], axis=-1).reshape(shape + (N_STATES,))
 
 
 def linearly_implicit_step_fd(
@@ -463,6 +473,8 @@ CONSTANT_NAMES = (
     "relief_width_pa",
     "relief_conductance_m3_s_pa",
     "inv_relief_tau_s",
+    "inv_pressure_tolerance_pa",
+    "inv_lift_tolerance",
 )
 N_CONST = len(CONSTANT_NAMES)
 _C = {name: i for i, name in enumerate(CONSTANT_NAMES)}
@@ -538,6 +550,8 @@ def step_constants(p: HydraulicParams) -> StepConstants:
         "relief_width_pa": rv.smoothing_pa,
         "relief_conductance_m3_s_pa": rv.conductance_m3_s_pa,
         "inv_relief_tau_s": 1.0 / rv.opening_tau_s,
+        "inv_pressure_tolerance_pa": 1.0 / p.step.pressure_tolerance_pa,
+        "inv_lift_tolerance": 1.0 / p.step.lift_tolerance,
     }
     c = StepConstants(float(values[name]) for name in CONSTANT_NAMES)
     if len(_CONSTANTS) > 256:
@@ -597,6 +611,8 @@ def step_constants(p: HydraulicParams) -> StepConstants:
     _R_W,
     _R_G,
     _R_INV_TAU,
+    _INV_TOL_P,
+    _INV_TOL_Y,
 ) = range(N_CONST)
 assert _C["area_ratio"] == _ALPHA
 
@@ -615,7 +631,8 @@ def _make_kernels(
     matrix,
     jit=lambda f: f,
 ):
-    """Build (step, force, rhs) from primitive operations; see the comment above.
+    """Build (step, force, rhs, single_step) from primitive operations; see the comment
+    above (single_step: the step without its sub-steps, the tests' window on the estimate).
 
     ``softplus(t)`` is log(1 + e^t), ``logistic(t)`` 1 / (1 + e^-t), ``every(b)`` whether
     all of ``b`` hold (an early exit: masked so that many machines give each one's bits),
@@ -834,6 +851,36 @@ def _make_kernels(
         return p
 
     @jit
+    def step_error(a, end, h, scale, c):
+        """The step's error against backward Euler (hydraulics.step_error), as a fraction of
+        its tolerance: the residual h g(end) - Delta of the step's equations at the state it
+        reached, through the factors of (I - h J) that ``a`` holds (multipliers below the
+        diagonal, U above, the step's Delta in the last column)."""
+        V1, pa1, pb1, pl1, ya1, yb1, ua1, ub1 = end
+        ra1, _ = density(pa1, c)
+        rb1, _ = density(pb1, c)
+        rl1, _ = density(pl1, c)
+        g1 = network_at(V1, pa1, pb1, pl1, ya1, yb1, ua1, ub1, ra1, rb1, rl1, c)
+        n_ = 7
+        r = matrix(1, n_)[0]
+        for i in range(n_):
+            r[i] = h * g1[ORDER[i]] - a[i][n_]
+        for i in range(n_):
+            for r_ in range(i + 1, n_):
+                r[r_] = r[r_] - a[r_][i] * r[i]
+        for i in range(n_ - 1, -1, -1):
+            acc = r[i]
+            for j in range(i + 1, n_):
+                acc = acc - a[i][j] * r[j]
+            r[i] = acc / a[i][i]
+        da, db, dl = scale
+        lift = maximum(absolute(r[0]), absolute(r[1])) * c[_INV_TOL_Y]
+        relief = maximum(absolute(r[2]), absolute(r[3]))
+        chambers = maximum(absolute(da * r[4]), absolute(db * r[5]))
+        pressure = maximum(maximum(relief, chambers), absolute(dl * r[6])) * c[_INV_TOL_P]
+        return maximum(lift, pressure)
+
+    @jit
     def single_step(V, pa, pb, pl, ya, yb, ua, ub, cmd, x, v, h, c):
         vmax, rate_max, inv_tau_p = c[_VMAX], c[_RATE_MAX], c[_INV_TAU]
         # Pump displacement (displacement_rate): d0 straight from its decoupled row.
@@ -920,7 +967,7 @@ def _make_kernels(
         # of I - hJ positive.
         steps = (e4, e5, e6, e7, e1, e2, e3)
         scale = (1.0, 1.0, 1.0, 1.0, da, db, dl)
-        order = (3, 4, 5, 6, 0, 1, 2)  # row of oil_flows's output for each unknown
+        order = ORDER
         n_ = 7
         a = matrix(n_, n_ + 1)
         for i in range(n_):
@@ -935,6 +982,7 @@ def _make_kernels(
         for i in range(n_):
             for r_ in range(i + 1, n_):
                 m = a[r_][i] / a[i][i]
+                a[r_][i] = m  # kept: step_error solves with the same factors
                 for j in range(i + 1, n_ + 1):
                     a[r_][j] = a[r_][j] - m * a[i][j]
         for i in range(n_ - 1, -1, -1):
@@ -967,7 +1015,7 @@ def _make_kernels(
         pl1 = charge_pressure(
             ml + d_ml, relief_lin, h * relief_slope, h, maximum(pl + dl * d_ml, fl), fl, c
         )
-        return (
+        end = (
             clip(V + d0, -vmax, vmax),
             maximum(pa1, fa),
             maximum(pb1, fb),
@@ -977,6 +1025,8 @@ def _make_kernels(
             ua + d_ua,
             ub + d_ub,
         )
+        err = step_error(a, end, h, (da, db, dl), c)
+        return end + (err,)
 
     @jit
     def boundary(pa, pb, pl, c):
@@ -994,22 +1044,19 @@ def _make_kernels(
         bottom = (y0 > -c[_GAP]) & (y1 < -c[_GAP] - STOP_OVERRUN)
         return top | bottom
 
-    def step(V, pa, pb, pl, ya, yb, ua, ub, cmd, x, v, h, c):
-        one = single_step(V, pa, pb, pl, ya, yb, ua, ub, cmd, x, v, h, c)
-        need = crosses(ya, one[4], c) | crosses(yb, one[5], c)
-        if every(where(need, False, True)):
-            return one
-        # A piston ran into a stop within the step: the linearisation ahead of the stop saw
-        # none of its stiffness. Take the step again as REFINE_SUBSTEPS steps (the piston's
-        # position over them, x and v for the volumes, as the whole step had them).
-        k = h / REFINE_SUBSTEPS
+    @jit
+    def refined(V, pa, pb, pl, ya, yb, ua, ub, cmd, x, v, h, n, c):
+        """The step taken as n sub-steps (the piston's position over them, x and v for the
+        volumes, as the whole step had them); the largest sub-step error last."""
+        k = h / n
         sV, sa, sb, sl, sya, syb, sua, sub = V, pa, pb, pl, ya, yb, ua, ub
-        b_a = b_b = b_l = 0.0 * pa
-        for i in range(REFINE_SUBSTEPS):
+        b_a = b_b = b_l = worst = 0.0 * pa
+        for i in range(n):
             xi = x + ((i + 0.5) * k - 0.5 * h) * v
-            sV, sa, sb, sl, sya, syb, sua, sub = single_step(
+            sV, sa, sb, sl, sya, syb, sua, sub, err = single_step(
                 sV, sa, sb, sl, sya, syb, sua, sub, cmd, xi, v, k, c
             )
+            worst = maximum(worst, err)
             q_a, q_b, q_l = boundary(sa, sb, sl, c)
             b_a, b_b, b_l = b_a + k * q_a, b_b + k * q_b, b_l + k * q_l
         # The substeps drained their case drain and charge relief at each one's end state; an
@@ -1027,16 +1074,34 @@ def _make_kernels(
         sa = chamber_pressure(va1 * ra1 + b_a, va1, sa, fa, drain_h, c)
         sb = chamber_pressure(vb1 * rb1 + b_b, vb1, sb, fb, drain_h, c)
         sl = charge_pressure(ml1 + b_l, 0.0, 0.0, h, sl, fl, c)
-        return (
-            where(need, sV, one[0]),
-            where(need, sa, one[1]),
-            where(need, sb, one[2]),
-            where(need, sl, one[3]),
-            where(need, sya, one[4]),
-            where(need, syb, one[5]),
-            where(need, sua, one[6]),
-            where(need, sub, one[7]),
-        )
+        return sV, sa, sb, sl, sya, syb, sua, sub, worst
+
+    def step(V, pa, pb, pl, ya, yb, ua, ub, cmd, x, v, h, c):
+        """One step: the eight next states and the step's error as a fraction of its
+        tolerance (above 1: not met, even in the finest sub-steps)."""
+        out = single_step(V, pa, pb, pl, ya, yb, ua, ub, cmd, x, v, h, c)
+        # A piston that ran into a stop within the step (the linearisation ahead of the stop
+        # saw none of its stiffness), or a step that missed its tolerance: sub-steps.
+        need = crosses(ya, out[4], c) | crosses(yb, out[5], c) | (out[8] > 1.0)
+        n = REFINE_SUBSTEPS
+        for _ in range(REFINE_ROUNDS):
+            if every(where(need, False, True)):
+                break
+            sub = refined(V, pa, pb, pl, ya, yb, ua, ub, cmd, x, v, h, n, c)
+            out = (
+                where(need, sub[0], out[0]),
+                where(need, sub[1], out[1]),
+                where(need, sub[2], out[2]),
+                where(need, sub[3], out[3]),
+                where(need, sub[4], out[4]),
+                where(need, sub[5], out[5]),
+                where(need, sub[6], out[6]),
+                where(need, sub[7], out[7]),
+                where(need, sub[8], out[8]),
+            )
+            need = need & (sub[8] > 1.0)
+            n = n * REFINE_SUBSTEPS
+        return out
 
     def force(pa, pb, v, c):
         """cylinder_force: A_p (p_A - alpha p_B) - F_f(v) (friction_force), same expressions."""
@@ -1046,7 +1111,7 @@ def _make_kernels(
         stribeck = coulomb + (breakaway - coulomb) * exp(-(q * q))
         return c[_AP] * (pa - c[_ALPHA] * pb) - (stribeck * tanh(v / c[_V_C]) + c[_C_V] * v)
 
-    return step, force, rhs
+    return step, force, rhs, single_step
 
 
 # -- primitives ---------------------------------------------------------------------------------
@@ -1093,7 +1158,7 @@ def _array_matrix(n, m):
     return [[0.0] * m for _ in range(n)]
 
 
-step_kernel, cylinder_force_kernel, rhs_kernel = _make_kernels(
+step_kernel, cylinder_force_kernel, rhs_kernel, single_step_kernel = _make_kernels(
     math.exp,
     math.sqrt,
     math.tanh,
@@ -1109,14 +1174,18 @@ step_kernel, cylinder_force_kernel, rhs_kernel = _make_kernels(
 step_kernel.__doc__ = """One :func:`linearly_implicit_step` on plain floats.
 
 ``step_kernel(V, p_A, p_B, p_L, y_A, y_B, u_A, u_B, V_d, x, v, dt, step_constants(p))``
-returns the eight next states as a tuple. The Jacobian is the forward difference of the oil flows
-(the network that ``rhs_kernel`` divides by the nodes' compliances); the displacement row is
-decoupled and the remaining 7 x 7 is eliminated pistons and reliefs first, without pivoting.
+returns the eight next states and the step's error as a fraction of its tolerance
+(hydraulics.step_error; above 1 where even the finest sub-steps missed it). The Jacobian is
+the forward difference of the oil flows (the network that ``rhs_kernel`` divides by the
+nodes' compliances); the displacement row is decoupled and the remaining 7 x 7 is eliminated
+pistons and reliefs first, without pivoting.
 """
 cylinder_force_kernel.__doc__ = """:func:`cylinder_force` on plain floats:
 ``cylinder_force_kernel(p_A, p_B, v, step_constants(p))``."""
+single_step_kernel.__doc__ = """:func:`step_kernel` without its sub-steps: the one linearly-implicit
+step and its error estimate (hydraulics.step_error), as :func:`step_kernel` returns them."""
 
-step_kernel_batch, cylinder_force_kernel_batch, rhs_kernel_batch = _make_kernels(
+step_kernel_batch, cylinder_force_kernel_batch, rhs_kernel_batch, _ = _make_kernels(
     _elementwise(math.exp),
     np.sqrt,
     _elementwise(math.tanh),

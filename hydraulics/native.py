@@ -67,7 +67,9 @@ F_FORCE = 4
 F_DT = 5
 F_RETRACTED = 6
 F_N_CYL = 7  # cylinders sharing the force
-F_CONST = 8  # the StepConstants
+F_WORST_ERROR = 8  # the largest step error so far, as a fraction of its tolerance
+F_MISSED_AT = 9  # time of the first step that missed its tolerance (NaN: none)
+F_CONST = 10  # the StepConstants
 F_SIZE = F_CONST + N_CONST
 
 # The table: [d address, route address, route length] per MjData. A route holds, for each
@@ -210,7 +212,7 @@ def _every(b):
     return b
 
 
-_step_py, _force_py, _rhs_py = _make_kernels(
+_step_py, _force_py, _rhs_py, _ = _make_kernels(
     math.exp,
     math.sqrt,
     math.tanh,
@@ -262,7 +264,7 @@ def _advance(ia, fa, actuator_id):
     s3, s4, s5 = _load(act + 24), _load(act + 32), _load(act + 40)
     s6, s7 = _load(act + 48), _load(act + 56)
     t = _load(s[I_TIME])
-    force, per_cylinder, r0, r1, r2, r3, r4, r5, r6, r7 = _actuator_step(
+    force, per_cylinder, r0, r1, r2, r3, r4, r5, r6, r7, err = _actuator_step(
         s0,
         s1,
         s2,
@@ -285,6 +287,10 @@ def _advance(ia, fa, actuator_id):
     f[F_FORCE_PER_CYL] = per_cylinder
     f[F_LAST_TIME] = t
     f[F_LAST_V] = v
+    if err > f[F_WORST_ERROR]:
+        f[F_WORST_ERROR] = err
+        if err > 1.0 and math.isnan(f[F_MISSED_AT]):
+            f[F_MISSED_AT] = t
     _store(act_dot, r0)
     _store(act_dot + 8, r1)
     _store(act_dot + 16, r2)

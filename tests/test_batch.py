@@ -164,7 +164,9 @@ def test_batch_kernels_give_the_scalar_bits():
     one_by_one = [cylinder_force_kernel(s[i, 1], s[i, 2], v[i], c) for i in range(n)]
     np.testing.assert_array_equal(force, one_by_one)
     # linearly_implicit_step broadcasts over leading axes through the same arithmetic
-    np.testing.assert_array_equal(linearly_implicit_step(s, cmd, x, v, 1e-3, p), scalars)
+    np.testing.assert_array_equal(
+        linearly_implicit_step(s, cmd, x, v, 1e-3, p), scalars[:, :N_STATES]
+    )
 
 
 def _assert_same_run(b, s):

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import sys
 import threading
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import mujoco
@@ -90,6 +90,28 @@ class PhysicsGuard:
                 f"{self.what}: the physics failed by t = {t_s:.4g} s ({got[0]}); these "
                 f"parameters are not resolved at simulation.timestep_s={self.timestep_s:g}: "
                 "a smaller step, or a parameter within its physical range"
+            )
+
+
+def check_step_tolerance(
+    what: str,
+    payloads: Sequence[float],
+    actuators: Sequence[Any],
+    tolerance: Any,
+    timestep_s: float,
+) -> None:
+    """Raise a :class:`RunError` if a machine's circuit step missed its tolerance even in its
+    finest sub-steps (hydraulics.step_error): its results would depend on the step."""
+    for payload, act in zip(payloads, actuators):
+        t = act.tolerance_missed_at_s
+        if t == t:  # not NaN
+            raise RunError(
+                f"{what} at {payload:g} kg: the circuit step missed its tolerance at t = "
+                f"{t:.4g} s even in its finest sub-steps (hydraulics.step.pressure_tolerance_pa="
+                f"{tolerance.pressure_tolerance_pa:g}, lift_tolerance="
+                f"{tolerance.lift_tolerance:g}); nothing written: a smaller "
+                f"simulation.timestep_s than {timestep_s:g}, or a parameter within its "
+                "physical range"
             )
 
 

@@ -61,7 +61,7 @@ from skidsteer.run.control import (
 )
 from skidsteer.run.control_sample import ControlSample
 from skidsteer.run.energy import energy_balance
-from skidsteer.run.guard import PhysicsGuard, check_finite
+from skidsteer.run.guard import PhysicsGuard, check_finite, check_step_tolerance
 from skidsteer.run.params import RunParams
 from skidsteer.run.scenarios import Scenario, resolve, with_payload
 from skidsteer.run.sensors import SensorArray
@@ -142,6 +142,8 @@ class Run:
             "v_max_mps": float(np.abs(b["v_mps"]).max()),
             **self.speed_by_quadrant(),
             "controller": self.extra.get("controller", self.scenario.controller),
+            # the circuit step's largest error, as a fraction of its tolerance (at most 1)
+            "worst_step_error": round(float(self.extra.get("worst_step_error", 0.0)), 4),
             "energy_j": {k: round(v, 3) for k, v in self.extra.get("energy_j", {}).items()},
         }
 
@@ -633,6 +635,7 @@ def simulate_machines(
     )
     if any(r != n_steps for r in rows):
         raise RuntimeError(f"the actuators logged {min(rows)} of {n_steps} steps")
+    check_step_tolerance(sc0.name, payloads, actuators, by_key[plant_keys[0]].step, dt)
     if at_stop and N > 1:
         warnings.warn(
             f"{sc0.name}: a machine of this batch reached an end stop; there the fleet's "
@@ -672,6 +675,7 @@ def simulate_machines(
         run.extra["controller"] = controller.name
         run.extra["energy_j"] = energy_of[i]
         run.extra["stepping_s"] = stepping / N  # this run's share, as wall_s
+        run.extra["worst_step_error"] = actuators[i].worst_step_error
         run.extra["circuit_state"] = logged[i, :, :N_STATES].copy()
         if plants[i]:
             run.extra["plant_overrides"] = dict(plant_keys[i])
