@@ -180,7 +180,7 @@ def _prediction_sigma_pa(
 ) -> float:
     """The impulse-response sum of :func:`prediction_sigma_pa` (hashable arguments)."""
     # the linear observer: no Coulomb term, no anti-windup limits
-    g = tuple(gains[:7]) + (False, -math.inf, math.inf, -math.inf, math.inf)
+    g = tuple(gains[:7]) + (False, -math.inf, math.inf, -math.inf, math.inf, math.inf)
     future = [0.0] * n_future
     total = 0.0
     for channel, std in enumerate(noise_std):

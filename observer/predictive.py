@@ -372,18 +372,32 @@ def load_range_n(hydraulics: HydraulicParams, params: ObserverParams) -> tuple[f
     return float(params.load_min_n), float(high)
 
 
+# The relief valves pass a flow the linear model has no term for from a few roundings of
+# their cracking corner below the setting (e^-5 of the rounding's flow).
+RELIEF_CORNERS = 5.0
+
+
+def relief_opening_pa(hydraulics: HydraulicParams) -> float:
+    """The measured line pressure from which a relief valve passes oil to the charge line:
+    its setting over the charge pressure, less RELIEF_CORNERS roundings of its corner."""
+    rv = hydraulics.relief
+    return rv.setting_pa + hydraulics.charge.relief_setting_pa - RELIEF_CORNERS * rv.smoothing_pa
+
+
 def observer_gains(hydraulics: HydraulicParams, params: ObserverParams) -> tuple:
     """The scalars of :func:`observer_step`: C_d, the PI gains, T, the Coulomb model, and the
-    anti-windup's limits (the measured position inside which the model holds, the load range;
-    infinite when ``params.anti_windup`` is off)."""
+    anti-windup's limits (the measured position inside which the model holds, the load range,
+    the line pressure below which no relief passes oil; infinite when ``params.anti_windup``
+    is off)."""
     a_p = hydraulics.cylinder.piston_area_m2
     fr = hydraulics.friction
     if params.anti_windup:
         x_lo = params.end_stop_margin_m
         x_hi = hydraulics.cylinder.stroke_m - params.end_stop_margin_m
         f_lo, f_hi = load_range_n(hydraulics, params)
+        p_open = relief_opening_pa(hydraulics)
     else:
-        x_lo, x_hi, f_lo, f_hi = -math.inf, math.inf, -math.inf, math.inf
+        x_lo, x_hi, f_lo, f_hi, p_open = -math.inf, math.inf, -math.inf, math.inf, math.inf
     return (
         a_p,
         -hydraulics.cylinder.area_ratio * a_p,
@@ -397,6 +411,7 @@ def observer_gains(hydraulics: HydraulicParams, params: ObserverParams) -> tuple
         x_hi,
         f_lo,
         f_hi,
+        p_open,
     )
 
 
@@ -440,16 +455,20 @@ def make_observer_kernels(tanh, jit=None):
         (g[8], g[9])) the stop's reaction is a force the model has no term for, so the error
         of Eq. 21 is not attributed to the load: the integral is held and F_hat is its part
         alone. Where Eq. 23 would leave the load range [g[10], g[11]] the integral is held
-        too and F_hat clipped to the range. On a stop the estimated velocity into it is set to
-        0 (the constraint the measured position shows). Inside both, the step is the paper's
-        arithmetic."""
-        cd1, cd2, kp, ki, T, f_c, v_c, coulomb, x_lo, x_hi, f_lo, f_hi = g
+        too and F_hat clipped to the range. A measured line pressure at or above g[12], where
+        a relief valve passes oil the model has no term for, holds the integral as a stop
+        does. On a stop the estimated velocity into it is set to 0 (the constraint the
+        measured position shows). Inside all three, the step is the paper's arithmetic. (A
+        saturated or limited pump needs no rule: the model's input is the measured
+        displacement.)"""
+        cd1, cd2, kp, ki, T, f_c, v_c, coulomb, x_lo, x_hi, f_lo, f_hi, p_open = g
         c, a, el, b = COEF_C, COEF_A_LC, COEF_L, COEF_B
         # y - C x for the pressures (rows 1, 2 of C): C_d has no V entry
         r1 = y1 - (k[c + 4] * x0 + k[c + 5] * x1 + k[c + 6] * x2 + k[c + 7] * x3)
         r2 = y2 - (k[c + 8] * x0 + k[c + 9] * x1 + k[c + 10] * x2 + k[c + 11] * x3)
         f_err = cd1 * r1 + cd2 * r2  # Eq. 21
-        if x_m <= x_lo or x_m >= x_hi:  # on an end stop (NaN compares false: no position)
+        # on an end stop (NaN compares false: no position), or a relief passing oil
+        if x_m <= x_lo or x_m >= x_hi or y1 >= p_open or y2 >= p_open:
             load = ki * (T * integral)
         else:
             held = integral

@@ -166,6 +166,7 @@ def test_pi_load_estimator_response_to_a_known_force_error():
     gains = (A_P, -ALPHA * A_P, kp, ki, T, 0.0, 1e-3, False, -math.inf, math.inf) + (
         -math.inf,
         math.inf,
+        math.inf,  # no relief opening
     )
     e_a, e_b = 3e5, 1e5
     f_err = A_P * e_a - ALPHA * A_P * e_b

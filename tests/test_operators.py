@@ -41,8 +41,11 @@ def test_load_range_is_what_the_circuit_can_hold():
     g = observer_gains(h, ObserverParams())
     assert g[8] == pytest.approx(ObserverParams().end_stop_margin_m)
     assert g[9] == pytest.approx(h.cylinder.stroke_m - ObserverParams().end_stop_margin_m)
+    # the relief's opening: its setting over charge pressure, less five roundings of its corner
+    rv = h.relief
+    assert g[12] == pytest.approx(rv.setting_pa + h.charge.relief_setting_pa - 5 * rv.smoothing_pa)
     off = observer_gains(h, ObserverParams(anti_windup=False))
-    assert off[8:] == (-math.inf, math.inf, -math.inf, math.inf)
+    assert off[8:] == (-math.inf, math.inf, -math.inf, math.inf, math.inf)
 
 
 def _kernel_case():
@@ -53,8 +56,8 @@ def _kernel_case():
     k[COEF_L + 3] = 1.0
     kp, ki, T = 0.5, 10.0, 0.005
     a_p, alpha = 6.3e-3, 0.64
-    x_lo, x_hi, f_lo, f_hi = 0.003, 0.627, 0.0, 120e3
-    g = (a_p, -alpha * a_p, kp, ki, T, 0.0, 1e-3, False, x_lo, x_hi, f_lo, f_hi)
+    x_lo, x_hi, f_lo, f_hi, p_open = 0.003, 0.627, 0.0, 120e3, 227e5
+    g = (a_p, -alpha * a_p, kp, ki, T, 0.0, 1e-3, False, x_lo, x_hi, f_lo, f_hi, p_open)
     return step, k, g
 
 
@@ -75,6 +78,23 @@ def test_kernel_holds_the_integral_on_an_end_stop():
     # no position measured (NaN): the paper's step
     *_, i_nan, f_nan = step(0.0, 0.0, 0.0, 0.0, integral, 0.0, e_a, e_b, 0.0, k, g, math.nan)
     assert (i_nan, f_nan) == (i_free, f_free)
+
+
+def test_kernel_holds_the_integral_while_a_relief_passes_oil():
+    """A measured line pressure at the relief's opening (either line) holds the integral as
+    an end stop does: the relief's flow is a force the model cannot explain."""
+    step, k, g = _kernel_case()
+    a_p, cd2, kp, ki, T = g[:5]
+    p_open, mid, integral = g[12], 0.5 * (g[8] + g[9]), 2.0e6
+    for y1, y2 in ((p_open, 22e5), (p_open + 5e5, 22e5), (22e5, p_open)):
+        *_, i_r, f_r = step(0.0, 0.0, 0.0, 0.0, integral, 0.0, y1, y2, 0.0, k, g, mid)
+        assert i_r == integral
+        assert f_r == pytest.approx(ki * T * integral, rel=1e-12)
+    below = p_open - 1e5  # just under the opening, from no history: the paper's step
+    *_, i_b, f_b = step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, below, 22e5, 0.0, k, g, mid)
+    f_err = a_p * below + cd2 * 22e5
+    assert i_b == pytest.approx(f_err, rel=1e-12)
+    assert f_b == pytest.approx(kp * f_err + ki * T * f_err / 2, rel=1e-12)
 
 
 def test_kernel_stops_the_estimated_velocity_into_a_stop_only():
@@ -254,3 +274,40 @@ def test_predictive_controller_stays_in_quadrant_iv_on_light_lowerings(operator_
     # no chamber below charge pressure (less the make-up check valve's cracking)
     low = np.minimum(pred.boom["p_a_pa"], pred.boom["p_b_pa"])
     assert low.min() >= charge - pred.params.hydraulics.pocv.cracking_pa
+
+
+PITCH_SHAPED = {**REALISTIC, "predictive.pitch_shaper_s": 0.265}
+
+
+@pytest.fixture(scope="module")
+def pitch_shaped_runs():
+    return {
+        (name, p): simulate(name, p, overrides=PITCH_SHAPED, seed=1, controller="predictive")
+        for name in OPERATOR_SCENARIOS
+        for p in (LIGHT_KG, HEAVY_KG)
+    }
+
+
+@pytest.mark.parametrize("payload", [LIGHT_KG, HEAVY_KG])
+@pytest.mark.parametrize("name", OPERATOR_SCENARIOS)
+def test_the_pitch_shaped_plan_keeps_steps_and_reversals_in_quadrant_iv(
+    pitch_shaped_runs, name, payload, request
+):
+    """With the frame's pitch mode shaped out of the plan (predictive.pitch_shaper_s = T_p / 2
+    at 160 kg), every operator scenario but the end stop's, at 0 and 160 kg with realistic
+    sensors: at most one III/IV switch, dp above -5 bar, no chamber below charge pressure
+    (less the make-up valve's cracking). Measured: no switch, dp at least +1.6 bar."""
+    if name == "top-stop-lower":
+        request.applymarker(
+            pytest.mark.xfail(
+                strict=True,
+                reason="the stop's impact leaves A at about 170 bar on the stop; its release "
+                "excites the frame: 2 and 6 switches, dp down to -35 and -70 bar",
+            )
+        )
+    run = pitch_shaped_runs[name, payload]
+    h = run.params.hydraulics
+    assert run.quadrant_switches() <= 1
+    assert run.boom["dp_pa"].min() >= -5e5, run.boom["dp_pa"].min() / 1e5
+    low = np.minimum(run.boom["p_a_pa"], run.boom["p_b_pa"])
+    assert low.min() >= h.charge.relief_setting_pa - h.pocv.cracking_pa

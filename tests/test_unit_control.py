@@ -144,3 +144,35 @@ def test_the_scale_falls_while_the_plan_is_predicted_below_the_guard():
     ctl.govern_m3(-0.5 * V_MAX, 10e5, 2.0 * pc.guard_pa)
     _close(ctl.state[PC_SCALE], 1.0 - T / pc.scale_down_s + T / pc.scale_up_s, "and up")
     assert np.isfinite(ctl.state).all()
+
+
+@pytest.mark.parametrize("boom_s", [0.0, 0.045])
+def test_the_pitch_shaper_splits_a_step_into_quarters_at_its_offsets(boom_s):
+    """A lifting step of the joystick (no acceleration limit on lifting) through the plan
+    with the pitch shaper at 0.265 s: the command is the step's value times the share of the
+    shaper's impulses already passed, at k - d - late, k + d - late, k - d + early and
+    k + d + early (d the boom's ZV half-spacing; early what the 50 ms reference delay leaves
+    ahead of it; each 1/4; the boom's pair alone when d = 0 merges them to halves)."""
+    pc = PredictiveControlParams(
+        shaper_s=boom_s, pitch_shaper_s=0.265, pump_lead=False, damping_per_bar=0.0
+    )
+    cp = ControlParams()
+    ctl = PredictiveVelocityController(HP, cp, pc)
+    d = round(boom_s / T)
+    m = round(cp.reference_delay_s / T)
+    spacing = round(0.265 / T)
+    early = min(max(m - d - 1, 0), spacing // 2)  # the pump lead reads one sample more
+    late = spacing - early
+    assert (ctl.pitch_early, ctl.pitch_late) == (early, late)
+    k_step, n = 20, 120
+    u = np.where(np.arange(n + m + 1) >= k_step, 0.5, 0.0)  # the joystick as read
+    full = ctl.planned_command_m3(0.5)  # the baseline's Eq. 1 command for 0.5
+    offsets = (-d - late, d - late, -d + early, d + early)
+    for k in range(n):
+        now, _ = ctl.plan_m3(float(u[k]), [float(x) for x in u[k + 1 : k + 1 + m]], 20e3, 22e5)
+        # without the pump lead the command is the shaped plan one sample ahead
+        share = sum(0.25 for off in offsets if k + 1 + off >= k_step)
+        if share:
+            _close(now, share * full, f"sample {k}")
+        else:
+            assert now == 0.0, (k, now)

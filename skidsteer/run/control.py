@@ -186,6 +186,17 @@ class PredictiveControlParams(Parameters):
         ge=0.0,
         le=0.5,
     )
+    pitch_shaper_s: float = param(
+        0.0,
+        "s",
+        "chosen: off (0), so that a ramp keeps its 0.1 s lag; 0.265 = T_p / 2 of the frame's "
+        "pitch mode on its tyres at 160 kg (1.88 Hz; 2.17-1.30 Hz over 0-840 kg, "
+        "benchmarks/frame_modes.py) keeps steps, reversals and restarts in quadrant IV at "
+        "about 0.13 s more lag: the spacing of a ZV shaper's halves, as much ahead as the "
+        "reference delay leaves",
+        ge=0.0,
+        le=1.0,
+    )
     pump_lead: bool = flag(
         True, "1 = invert the pump's first-order lag tau_p with the next planned value"
     )
@@ -219,14 +230,17 @@ PC_STATE = 6
 
 def predictive_plan(u_delayed, queued, load_n, p_low_pa, st, hist, hist_pos, c, base, seq, out):
     """The plan over the known reference (:class:`PredictiveVelocityController`, steps 1, 2
-    and 4): acceleration limit, zero-phase ZV shaper (half at k - d, half at k + d), pump lag
-    inverted, the III mapping when in it. ``queued`` (m,) the delay line's contents oldest
-    first; ``st`` the machine's state row (``PC_*``); ``hist`` its ring of the last d limited
-    commands, oldest at ``hist_pos``; ``c``: :func:`predictive_constants`; ``base`` (m + 1,),
+    and 4): acceleration limit, zero-phase ZV shaper (half at k - d, half at k + d; with the
+    pitch shaper each half again split, at - late and + early), pump lag inverted, the III
+    mapping when in it. ``queued`` (m,) the delay line's contents oldest first; ``st`` the
+    machine's state row (``PC_*``); ``hist`` its ring of the last d + late limited commands,
+    oldest at ``hist_pos``; ``c``: :func:`predictive_constants`; ``base`` (m + 1,),
     ``seq`` (m + 2 + 2 d,) scratch; ``out`` (m + 1,) the command now, then the queued ones.
     Plain Python on floats, compiled as it is by :mod:`skidsteer.run.control_sample`."""
     per_v, v_max, vmax, alpha, f_c, c_v, g, a_p, acc_min, T, a, d_f = c[:12]
     floor, d = c[12], int(d_f)
+    late, early = int(c[20]), int(c[21])  # the pitch shaper's impulses: k - late, k + early
+    h = hist.shape[0]  # the limited commands kept: d + late
     m = queued.shape[0]
     for j in range(m + 1):
         u = u_delayed if j == 0 else queued[j - 1]
@@ -245,20 +259,30 @@ def predictive_plan(u_delayed, queued, load_n, p_low_pa, st, hist, hist_pos, c, 
         base[j] = b
         prev = b
     st[PC_LIMITED] = base[0]
-    # 2. the shaper over [the last d limited commands, the limited plan, its last value held]
-    n_seq = m + 2 + 2 * d
-    for j in range(d):
-        seq[j] = hist[(hist_pos + j) % d]
+    # 2. the shaper over [the last h limited commands, the limited plan, its last value held]
+    n_seq = m + 2 + 2 * h
+    for j in range(h):
+        seq[j] = hist[(hist_pos + j) % h]
     for j in range(m + 1):
-        seq[d + j] = base[j]
-    for j in range(d + m + 1, n_seq):
-        seq[j] = seq[d + m]
-    if d:
+        seq[h + j] = base[j]
+    for j in range(h + m + 1, n_seq):
+        seq[j] = seq[h + m]
+    if h:
         hist[hist_pos] = base[0]  # the oldest gives way
     mode_iii = st[PC_MODE_III] != 0.0
     for j in range(m + 1):
-        now = 0.5 * (seq[j] + seq[j + 2 * d])
-        nxt = 0.5 * (seq[j + 1] + seq[j + 1 + 2 * d])
+        if late + early == 0:
+            now = 0.5 * (seq[j + h - d] + seq[j + h + d])
+            nxt = 0.5 * (seq[j + 1 + h - d] + seq[j + 1 + h + d])
+        else:  # the boom's ZV pair convolved with the pitch's: four quarters
+            r = j + h
+            now = 0.25 * (
+                seq[r - d - late] + seq[r + d - late] + seq[r - d + early] + seq[r + d + early]
+            )
+            r = r + 1
+            nxt = 0.25 * (
+                seq[r - d - late] + seq[r + d - late] + seq[r - d + early] + seq[r + d + early]
+            )
         cmd = min(max((nxt - a * now) / (1.0 - a), -vmax), vmax)
         out[j] = alpha * cmd if cmd < 0.0 and mode_iii else cmd
 
@@ -303,7 +327,10 @@ class PredictiveVelocityController(BaselineVelocityController):
        scaled down while the prediction of the plan says dp falls below ``guard_pa``.
     2. Feed-forward over the horizon: the reference is known ``reference_delay_s`` ahead; a
        zero-phase ZV shaper keeps the 5-6 Hz resonance out of the plan without delaying it,
-       and the pump's lag tau_p is inverted with the next planned value.
+       and the pump's lag tau_p is inverted with the next planned value. With
+       ``pitch_shaper_s`` set, a second ZV shaper (halves that far apart, as much of the
+       spacing ahead as the reference delay leaves) keeps the frame's pitch mode on its tyres
+       out too: the two convolved are four quarters.
     3. Dynamic pressure feedback (``damping_per_bar``) damps what the shaper cannot cancel
        (breakaway, model errors).
     4. If the prediction still crosses (by more than ``switch_pa``), the Eq. 1 mapping of III,
@@ -327,10 +354,17 @@ class PredictiveVelocityController(BaselineVelocityController):
         self.predictive = pc = predictive or PredictiveControlParams()
         self.alpha = params.cylinder.area_ratio
         self.shaper_samples = samples(pc.shaper_s, control.period_s)
+        pitch = samples(pc.pitch_shaper_s, control.period_s)
+        # ahead: what the reference delay leaves past the boom's half-spacing and the sample
+        # the pump lead reads; never more ahead than behind
+        ahead = samples(control.reference_delay_s, control.period_s) - self.shaper_samples - 1
+        self.pitch_early = min(max(ahead, 0), pitch // 2)
+        self.pitch_late = pitch - self.pitch_early
+        self.history_samples = self.shaper_samples + self.pitch_late
         self.constants = predictive_constants(self)
         self.state = np.zeros(PC_STATE)
         self.state[PC_SCALE] = 1.0
-        self._hist = np.zeros(self.shaper_samples)
+        self._hist = np.zeros(self.history_samples)
         self._hist_pos = 0
 
     def plan_m3(
@@ -341,7 +375,7 @@ class PredictiveVelocityController(BaselineVelocityController):
         p_low_pa: float = 0.0,
     ) -> tuple[float, list[float]]:
         """:func:`predictive_plan` of one sample: the command now and the queued ones."""
-        m, d = len(queued), self.shaper_samples
+        m, d = len(queued), self.history_samples
         out = np.empty(m + 1)
         predictive_plan(
             joystick_delayed,
@@ -392,4 +426,6 @@ def predictive_constants(ctl: PredictiveVelocityController) -> tuple[float, ...]
         pc.scale_up_s,
         pc.damping_per_bar,
         pc.damping_lp_s,
+        float(ctl.pitch_late),
+        float(ctl.pitch_early),
     )

@@ -358,7 +358,7 @@ class ControlSample:
         if self.predictive:
             joy = np.ascontiguousarray(joy)
             plan_now, plan_future = np.zeros((0, 1)), np.zeros((0, 1, n_future))
-            d, ctl_c = controller.shaper_samples, controller.constants
+            d, ctl_c = controller.history_samples, controller.constants
         else:
             # the baseline's plan depends on the joystick alone: the whole run's, at once
             plan_now, plan_future = controller.planned_rows(joy, n_ref, n_future)

@@ -206,7 +206,7 @@ def control_metrics(run: Any) -> dict[str, float]:
     steady = (np.interp(t - delay - 0.5, t, u) <= -0.999) & (v_demand <= -0.999 * v_full)
     v = b["v_mps"]
     lowering = u < 0.0
-    lags = np.arange(0.0, 0.3, 0.005)
+    lags = np.arange(0.0, 1.0, 0.005)  # a shaped, gravity-bound step at 0 kg: about 0.6 s
     err = [np.mean((v - np.interp(t - tau, t, u * v_full))[lowering] ** 2) for tau in lags]
     x = b["x_m"]
     travel = x[0] - x.min()
