@@ -201,6 +201,18 @@ def test_parameter_files_that_cannot_be_one_are_refused(tmp_path):
             cwd=tmp_path,
         )
         assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
+    # a model file that is a FIFO is named as one, not as missing
+    (tmp_path / "rec.mcap").write_bytes(b"not read")
+    observe = ["observe", "rec.mcap", "--model", str(fifo), "--out", "out.mcap"]
+    res = subprocess.run(
+        [sys.executable, "-m", "skidsteer.cli", *observe],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
+    assert res.returncode == 2 and "--model" in res.stderr, res.stderr
+    assert "not a regular file" in res.stderr, res.stderr
 
 
 @pytest.mark.parametrize("reader", ["scenario", "map", "model"])

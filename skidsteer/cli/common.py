@@ -370,8 +370,10 @@ def _plant_set_arg(s: argparse.ArgumentParser) -> None:
 # -- measured logs: import, identify, observe -------------------------------------------------
 def _existing(path_text: str, what: str) -> Path:
     path = Path(path_text)
-    if not path.is_file():
+    if not path.exists():
         raise UsageError(f"{what} {path_text!r} does not exist")
+    if not path.is_file():
+        raise UsageError(f"{what} {path_text!r} is not a regular file (a directory, a FIFO)")
     return path
 
 
