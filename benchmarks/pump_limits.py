@@ -65,7 +65,7 @@ def hold(payload: float) -> dict:
             s = np.array(plant.state)
             v = machine.cylinder_velocity_mps()
             q = flows(s, params)
-            lost = q.internal_leak_a_to_b + getattr(q, "case_drain_a", 0.0)
+            lost = q.internal_leak_a_to_b + q.case_drain_a
             lost = lost + q.pilot_a_to_l - q.pocv_l_to_a
             phi = machine.boom_angle_rad()
             held = mujoco.MjData(m)
