@@ -192,7 +192,10 @@ def test_parameter_files_that_cannot_be_one_are_refused(tmp_path):
         with pytest.raises(ParameterFileError, match=named):
             read_toml(tmp_path / name, "scenario file")
     assert read_toml(tmp_path / "ok.toml", "scenario file") == {"a": [[1]]}
-    for args in (["run", str(fifo)], ["run", str(tmp_path / "deep.toml")]):
+    # a model file that is a FIFO is named as one, not as missing
+    (tmp_path / "rec.mcap").write_bytes(b"not read")
+    observe = ["observe", "rec.mcap", "--model", str(fifo), "--out", "out.mcap"]
+    for args in (["run", str(fifo)], ["run", str(tmp_path / "deep.toml")], observe):
         res = subprocess.run(
             [sys.executable, "-m", "skidsteer.cli", *args],
             capture_output=True,
@@ -201,18 +204,7 @@ def test_parameter_files_that_cannot_be_one_are_refused(tmp_path):
             cwd=tmp_path,
         )
         assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
-    # a model file that is a FIFO is named as one, not as missing
-    (tmp_path / "rec.mcap").write_bytes(b"not read")
-    observe = ["observe", "rec.mcap", "--model", str(fifo), "--out", "out.mcap"]
-    res = subprocess.run(
-        [sys.executable, "-m", "skidsteer.cli", *observe],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        cwd=tmp_path,
-    )
-    assert res.returncode == 2 and "--model" in res.stderr, res.stderr
-    assert "not a regular file" in res.stderr, res.stderr
+    assert "--model" in res.stderr and "not a regular file" in res.stderr, res.stderr
 
 
 @pytest.mark.parametrize("reader", ["scenario", "map", "model"])
