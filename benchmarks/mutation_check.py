@@ -575,6 +575,20 @@ MUTATIONS = (
         ("tests/test_batch.py::test_step_conserves_oil",),
     ),
     Mutation(
+        "end cushion: v = sqrt(a d), the 2 dropped",
+        FILES["control"],
+        "up = per_v * math.sqrt(2.0 * cushion * max(x_hi - x_m, 0.0))",
+        "up = per_v * math.sqrt(cushion * max(x_hi - x_m, 0.0))",
+        CONTROL_TESTS,
+    ),
+    Mutation(
+        "end cushion: not applied again after the shaper",
+        FILES["control"],
+        "        now = min(max(now, -down), up)\n",
+        "        now = min(max(now, -vmax), vmax)\n",
+        CONTROL_TESTS,
+    ),
+    Mutation(
         "pitch shaper: its offsets swapped",
         FILES["control"],
         "late, early = int(c[20]), int(c[21])",

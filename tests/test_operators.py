@@ -132,7 +132,9 @@ def top_stop_runs():
     for aw in (False, True):
         for p in (LIGHT_KG, HEAVY_KG):
             for ctrl in ("baseline", "predictive"):
-                ov = {**REALISTIC, "observer.anti_windup": float(aw)}
+                # the controller's end cushion off: the machine held on the stop, as the
+                # observer's anti-windup is tested
+                ov = {**REALISTIC, "observer.anti_windup": float(aw), "predictive.cushion_mps2": 0}
                 out[aw, p, ctrl] = simulate(
                     "top-stop-lower", p, overrides=ov, seed=1, controller=ctrl
                 )
@@ -257,8 +259,6 @@ def test_predictive_controller_keeps_most_of_the_hunting_away(
     -5 bar hold only at 0 kg on the step, the wave and the restart: docs/control.md.)"""
     if (name, payload) == ("lower-wave", HEAVY_KG):
         request.applymarker(COMBINED_TRUTH("dp dips to -22.7 bar against the baseline's -65.2"))
-    if (name, payload) == ("top-stop-lower", HEAVY_KG):
-        request.applymarker(COMBINED_TRUTH("6 switches against the baseline's 18"))
     base, _ = operator_runs[name, payload, "baseline"]
     pred, _ = operator_runs[name, payload, "predictive"]
     assert pred.quadrant_switches() <= base.quadrant_switches() / 4
@@ -301,8 +301,9 @@ def test_the_pitch_shaped_plan_keeps_steps_and_reversals_in_quadrant_iv(
         request.applymarker(
             pytest.mark.xfail(
                 strict=True,
-                reason="the stop's impact leaves A at about 170 bar on the stop; its release "
-                "excites the frame: 2 and 6 switches, dp down to -35 and -70 bar",
+                reason="the boom reaches the stop (the cushion's 3 mm margin overrun by the "
+                "pump's lag and the shaper's) and the load passes to the stop and back: seed 1, "
+                "1 and 2 switches, dp down to -7.6 and -16.1 bar",
             )
         )
     run = pitch_shaped_runs[name, payload]

@@ -16,6 +16,7 @@ from skidsteer.run.control import (
     PC_LIMITED,
     PC_MODE_III,
     PC_SCALE,
+    PC_X_M,
     ControlParams,
     PredictiveControlParams,
     PredictiveVelocityController,
@@ -143,7 +144,7 @@ def test_the_scale_falls_while_the_plan_is_predicted_below_the_guard():
     _close(ctl.state[PC_SCALE], 1.0 - T / pc.scale_down_s, "scale down one sample")
     ctl.govern_m3(-0.5 * V_MAX, 10e5, 2.0 * pc.guard_pa)
     _close(ctl.state[PC_SCALE], 1.0 - T / pc.scale_down_s + T / pc.scale_up_s, "and up")
-    assert np.isfinite(ctl.state).all()
+    assert np.isfinite(np.delete(ctl.state, PC_X_M)).all()  # PC_X_M: NaN, no position given
 
 
 @pytest.mark.parametrize("boom_s", [0.0, 0.045])
@@ -176,3 +177,38 @@ def test_the_pitch_shaper_splits_a_step_into_quarters_at_its_offsets(boom_s):
             _close(now, share * full, f"sample {k}")
         else:
             assert now == 0.0, (k, now)
+
+
+def test_the_end_cushion_stops_the_plan_at_its_margin():
+    """Towards either end of the stroke the plan asks no more speed than the cushion's
+    deceleration stops at its margin, v = sqrt(2 a d) with d the measured distance to the
+    margin (Eq. 1 gives the command: V = A_p v / n); away from the end, and with no position
+    measured, the demand passes."""
+    pc = PredictiveControlParams(shaper_s=0.0, pump_lead=False, damping_per_bar=0.0)
+    cp = ControlParams()
+    a, margin = pc.cushion_mps2, pc.cushion_margin_m
+    stroke = HP.cylinder.stroke_m
+    full = V_MAX  # the joystick at 1: full displacement
+    m = round(cp.reference_delay_s / T)
+    for x_m, joystick, want in (
+        (stroke - margin - 0.01, 1.0, A_P * math.sqrt(2 * a * 0.01) / N),
+        (stroke - margin + 0.001, 1.0, 0.0),  # inside the margin: nothing further
+        (stroke - 0.3, 1.0, full),
+        (math.nan, 1.0, full),
+        (margin + 0.004, -1.0, -A_P * math.sqrt(2 * a * 0.004) / N),
+    ):
+        ctl = PredictiveVelocityController(HP, cp, pc)
+        ctl.state[PC_LIMITED] = -full if joystick < 0 else 0.0  # already lowering at speed
+        now, _ = ctl.plan_m3(joystick, [joystick] * m, 20e3, 22e5, x_m)
+        if want:
+            _close(now, want, f"x = {x_m}", 1e-9)
+        else:
+            assert now == 0.0, (x_m, now)
+    # with the boom's shaper the plan's past (at full speed) must not carry it past the limit
+    shaped = PredictiveVelocityController(
+        HP, cp, PredictiveControlParams(pump_lead=False, damping_per_bar=0.0)
+    )
+    for _ in range(40):
+        shaped.plan_m3(1.0, [1.0] * m, 20e3, 22e5, 0.1)
+    now, _ = shaped.plan_m3(1.0, [1.0] * m, 20e3, 22e5, stroke - margin - 0.01)
+    _close(now, A_P * math.sqrt(2 * a * 0.01) / N, "shaped, near the top", 1e-9)

@@ -197,6 +197,23 @@ class PredictiveControlParams(Parameters):
         ge=0.0,
         le=1.0,
     )
+    cushion_mps2: float = param(
+        0.5,
+        "m/s^2",
+        "chosen: the software end cushion's deceleration into either end of the stroke, "
+        "below what gravity gives the empty boom near the top (0.52 m/s^2), so a lift ends on "
+        "its stop without the pump pulling; 0 = off",
+        ge=0.0,
+        le=20.0,
+    )
+    cushion_margin_m: float = param(
+        0.003,
+        "m",
+        "assumed, typical (as observer.end_stop_margin_m): where the cushion has brought the "
+        "motion to rest, this short of each end",
+        ge=0.0,
+        le=0.05,
+    )
     pump_lead: bool = flag(
         True, "1 = invert the pump's first-order lag tau_p with the next planned value"
     )
@@ -225,7 +242,8 @@ PC_LIMITED = 2  # the last acceleration-limited command [m^3/rev]
 PC_SCALE = 3  # the acceleration limit's scale, 0..1
 PC_DP_LP = 4  # the low-pass of the measured dp [Pa]
 PC_STARTED = 5  # 1.0 once the low-pass holds a value
-PC_STATE = 6
+PC_X_M = 6  # the measured cylinder position at this sample [m] (NaN: none)
+PC_STATE = 7
 
 
 def predictive_plan(u_delayed, queued, load_n, p_low_pa, st, hist, hist_pos, c, base, seq, out):
@@ -242,9 +260,15 @@ def predictive_plan(u_delayed, queued, load_n, p_low_pa, st, hist, hist_pos, c, 
     late, early = int(c[20]), int(c[21])  # the pitch shaper's impulses: k - late, k + early
     h = hist.shape[0]  # the limited commands kept: d + late
     m = queued.shape[0]
+    # 0. the end cushion: towards an end of the stroke no faster than stops at its margin
+    x_m, cushion, x_lo, x_hi = st[PC_X_M], c[22], c[23], c[24]
+    up = down = vmax
+    if x_m == x_m:  # measured (NaN: not)
+        up = per_v * math.sqrt(2.0 * cushion * max(x_hi - x_m, 0.0))
+        down = per_v * math.sqrt(2.0 * cushion * max(x_m - x_lo, 0.0))
     for j in range(m + 1):
         u = u_delayed if j == 0 else queued[j - 1]
-        base[j] = min(max(per_v * (u * v_max), -vmax), vmax)
+        base[j] = min(max(per_v * (u * v_max), -min(vmax, down)), min(vmax, up))
     # 1. lowering faster only as fast as gravity can give (less friction and the hold)
     hold_n = a_p * (floor + (1.0 - alpha) * p_low_pa)
     mass_kg = max(load_n, 1.0) / g
@@ -283,6 +307,9 @@ def predictive_plan(u_delayed, queued, load_n, p_low_pa, st, hist, hist_pos, c, 
             nxt = 0.25 * (
                 seq[r - d - late] + seq[r + d - late] + seq[r - d + early] + seq[r + d + early]
             )
+        # the cushion again on the shaped plan: the shaper's delay must not carry it past
+        now = min(max(now, -down), up)
+        nxt = min(max(nxt, -down), up)
         cmd = min(max((nxt - a * now) / (1.0 - a), -vmax), vmax)
         out[j] = alpha * cmd if cmd < 0.0 and mode_iii else cmd
 
@@ -364,6 +391,7 @@ class PredictiveVelocityController(BaselineVelocityController):
         self.constants = predictive_constants(self)
         self.state = np.zeros(PC_STATE)
         self.state[PC_SCALE] = 1.0
+        self.state[PC_X_M] = math.nan
         self._hist = np.zeros(self.history_samples)
         self._hist_pos = 0
 
@@ -373,10 +401,13 @@ class PredictiveVelocityController(BaselineVelocityController):
         queued: list[float],
         load_n: float = 0.0,
         p_low_pa: float = 0.0,
+        x_m: float = math.nan,
     ) -> tuple[float, list[float]]:
-        """:func:`predictive_plan` of one sample: the command now and the queued ones."""
+        """:func:`predictive_plan` of one sample (``x_m`` the measured cylinder position, NaN:
+        none): the command now and the queued ones."""
         m, d = len(queued), self.history_samples
         out = np.empty(m + 1)
+        self.state[PC_X_M] = x_m
         predictive_plan(
             joystick_delayed,
             np.array(queued, dtype=float),
@@ -428,4 +459,7 @@ def predictive_constants(ctl: PredictiveVelocityController) -> tuple[float, ...]
         pc.damping_lp_s,
         float(ctl.pitch_late),
         float(ctl.pitch_early),
+        pc.cushion_mps2 if pc.cushion_mps2 > 0.0 else math.inf,
+        pc.cushion_margin_m,
+        hp.cylinder.stroke_m - pc.cushion_margin_m,
     )

@@ -33,6 +33,7 @@ from skidsteer import signals
 from skidsteer.run.control import (
     PC_SCALE,
     PC_STATE,
+    PC_X_M,
     BaselineVelocityController,
     PredictiveVelocityController,
     predictive_govern,
@@ -251,6 +252,8 @@ def _make_sample(source_hash: str) -> Any:
         for m in range(n_machines):
             y0, y1, y2, y_x = _sense(m, i, act, act_index, length, lift, retracted, draws, sensor_c)
             # -- the plan: now, and the known future the observer is told
+            if predictive:
+                ctl[m, PC_X_M] = y_x
             planned = _plan_sample(
                 m,
                 i,
