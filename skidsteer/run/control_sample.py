@@ -197,6 +197,164 @@ def _record(ob, rows, i, m, t_s, pred, dp_hat, load, y0, y1, y2, y_x, applied):
     ob[rows[_APPLIED], i, m] = applied
 
 
+#: The columns of the ``io`` rows (N, len) the split sample hands a controller of the
+#: interface (:mod:`skidsteer.run.controller`), and takes back its command from.
+IO_COLUMNS = (
+    "t_s",
+    "disp_meas_m3",
+    "p_a_meas_pa",
+    "p_b_meas_pa",
+    "x_meas_m",
+    "joystick",
+    "joystick_delayed",
+    "feedforward_m3",
+    "dp_hat_pa",
+    "load_force_hat_n",
+    "dp_pred_pa",
+)
+_IO_T, _IO_V, _IO_PA, _IO_PB, _IO_X, _IO_J, _IO_JD, _IO_FF, _IO_DPH, _IO_LOAD, _IO_PRED = range(
+    len(IO_COLUMNS)
+)
+
+
+@njit(cache=False)
+def _front(
+    m,
+    i,
+    act,
+    act_index,
+    length,
+    lift,
+    retracted,
+    draws,
+    sensor_c,
+    predictive,
+    joy,
+    plan_now,
+    plan_future,
+    ref,
+    hist,
+    ctl,
+    ctl_c,
+    x,
+    integral,
+    load,
+    side,
+    design,
+    table,
+    gains,
+    schedule,
+    grid,
+    scratch,
+):
+    """Machine ``m``'s sample up to the command: the reading, the plan, the observer's step
+    (its state left in ``x[:, m]``) and its prediction of the plan. Returns the plan and the
+    prediction, and the reading."""
+    queued, base, seq, planned_all, future = scratch
+    y0, y1, y2, y_x = _sense(m, i, act, act_index, length, lift, retracted, draws, sensor_c)
+    # -- the plan: now, and the known future the observer is told
+    planned = _plan_sample(
+        m,
+        i,
+        predictive,
+        joy,
+        plan_now,
+        plan_future,
+        ref,
+        hist,
+        ctl,
+        ctl_c,
+        load,
+        y2,
+        queued,
+        base,
+        seq,
+        planned_all,
+        future,
+    )
+    # -- the observer: its model, one step, the prediction of the plan
+    if schedule.shape[0]:
+        design[m] = _pick(y_x, load[m], schedule, grid)
+    s = 0 if y1 - y2 >= 0.0 else 1
+    side[m] = s
+    kk = table[s, design[m]]
+    x[0, m], x[1, m], x[2, m], x[3, m], integral[m], load[m] = _step(
+        x[0, m],
+        x[1, m],
+        x[2, m],
+        x[3, m],
+        integral[m],
+        y0,
+        y1,
+        y2,
+        planned,
+        kk,
+        gains,
+        y_x,
+    )
+    pred = _predict(
+        x[0, m], x[1, m], x[2, m], x[3, m], future, _seal_load(x[1, m], load[m], gains), kk
+    )
+    return planned, pred, y0, y1, y2, y_x
+
+
+@njit(cache=False)
+def _back(
+    m,
+    i,
+    t_s,
+    planned,
+    applied,
+    pred,
+    y0,
+    y1,
+    y2,
+    y_x,
+    x,
+    load,
+    side,
+    design,
+    table,
+    gains,
+    u_prev,
+    cmd,
+    cmd_col,
+    ob,
+    rows,
+    held,
+    ramp,
+):
+    """Machine ``m``'s sample from the command ``applied`` on: the observer told what is
+    applied (Eq. 19 is linear in u), the rejected futures, the command, the record."""
+    kk = table[side[m], design[m]]
+    x0, x1, x2, x3 = x[0, m], x[1, m], x[2, m], x[3, m]
+    if applied != planned:
+        x0, x1, x2, x3 = _correct(x0, x1, x2, x3, applied - planned, kk)
+    x[0, m] = x0
+    x[1, m] = x1
+    x[2, m] = x2
+    x[3, m] = x3
+    # -- the rejected futures, from the estimate as the next sample starts from it
+    _rejected(applied, u_prev[m], held, ramp)
+    total = _seal_load(x1, load[m], gains)
+    ob[rows[_HELD], i, m] = _predict(x0, x1, x2, x3, held, total, kk)
+    ob[rows[_RAMPED], i, m] = _predict(x0, x1, x2, x3, ramp, total, kk)
+    u_prev[m] = applied
+    cmd[m, cmd_col] = applied
+    _record(ob, rows, i, m, t_s, pred, x2 - x3, load[m], y0, y1, y2, y_x, applied)
+
+
+@njit(cache=False)
+def _scratch(n_ref, d, n_future):
+    return (
+        np.empty(n_ref),
+        np.empty(n_ref + 1),
+        np.empty(n_ref + 2 + 2 * d),
+        np.empty(n_ref + 1),
+        np.empty(n_future),
+    )
+
+
 def _make_sample(source_hash: str) -> Any:
     def control_sample(
         i,
@@ -230,86 +388,99 @@ def _make_sample(source_hash: str) -> Any:
         cmd_col,
         ob,
         rows,
+        io,
+        phase,
     ):
         """Sample ``i`` (at ``t_s``) of every machine; see the module docstring. ``act``,
         ``length``: MjData's act and actuator_length, read at ``act_index`` (state, machine)
         and ``lift``; ``cmd[:, cmd_col]`` receives the command to apply; ``ob[rows[c], i]`` each
-        recorded column c of :data:`SAMPLE_COLUMNS`."""
+        recorded column c of :data:`SAMPLE_COLUMNS`. ``phase`` 0: the whole sample, the
+        built-in controller's command; 1: up to the command, each machine's reading, plan and
+        prediction into its ``io`` row (:data:`IO_COLUMNS`); 2: from the command on, the
+        command read from ``io``'s last column."""
         if len(source_hash) == 0:  # never: the hash is in the closure for the cache key
             return
         n_machines = x.shape[1]
         n_future = plan_future.shape[2]
-        d = hist.shape[1]
-        n_ref = ref.shape[1]
-        queued = np.empty(n_ref)
-        base = np.empty(n_ref + 1)
-        seq = np.empty(n_ref + 2 + 2 * d)
-        planned_all = np.empty(n_ref + 1)
-        future = np.empty(n_future)
+        scratch = _scratch(ref.shape[1], hist.shape[1], n_future)
         held = np.empty(n_future)
         ramp = np.empty(n_future)
+        last = io.shape[1] - 1
         for m in range(n_machines):
-            y0, y1, y2, y_x = _sense(m, i, act, act_index, length, lift, retracted, draws, sensor_c)
-            # -- the plan: now, and the known future the observer is told
-            planned = _plan_sample(
+            if phase != 2:
+                planned, pred, y0, y1, y2, y_x = _front(
+                    m,
+                    i,
+                    act,
+                    act_index,
+                    length,
+                    lift,
+                    retracted,
+                    draws,
+                    sensor_c,
+                    predictive,
+                    joy,
+                    plan_now,
+                    plan_future,
+                    ref,
+                    hist,
+                    ctl,
+                    ctl_c,
+                    x,
+                    integral,
+                    load,
+                    side,
+                    design,
+                    table,
+                    gains,
+                    schedule,
+                    grid,
+                    scratch,
+                )
+            else:
+                r = io[m]
+                planned, pred = r[_IO_FF], r[_IO_PRED]
+                y0, y1, y2, y_x = r[_IO_V], r[_IO_PA], r[_IO_PB], r[_IO_X]
+            if phase == 1:
+                r = io[m]
+                r[_IO_T] = t_s
+                r[_IO_V], r[_IO_PA], r[_IO_PB], r[_IO_X] = y0, y1, y2, y_x
+                r[_IO_FF], r[_IO_PRED] = planned, pred
+                r[_IO_DPH] = x[2, m] - x[3, m]
+                r[_IO_LOAD] = load[m]
+                continue
+            # -- the command: governed on the prediction (the predictive built-in) or given
+            if phase == 2:
+                applied = io[m, last]
+            elif predictive:
+                applied = _govern(planned, y1 - y2, pred, ctl[m], ctl_c)
+            else:
+                applied = planned
+            _back(
                 m,
                 i,
-                predictive,
-                joy,
-                plan_now,
-                plan_future,
-                ref,
-                hist,
-                ctl,
-                ctl_c,
-                load,
-                y2,
-                queued,
-                base,
-                seq,
-                planned_all,
-                future,
-            )
-            # -- the observer: its model, one step, the prediction of the plan
-            if schedule.shape[0]:
-                design[m] = _pick(y_x, load[m], schedule, grid)
-            s = 0 if y1 - y2 >= 0.0 else 1
-            side[m] = s
-            kk = table[s, design[m]]
-            x0, x1, x2, x3, integral[m], load[m] = _step(
-                x[0, m],
-                x[1, m],
-                x[2, m],
-                x[3, m],
-                integral[m],
+                t_s,
+                planned,
+                applied,
+                pred,
                 y0,
                 y1,
                 y2,
-                planned,
-                kk,
-                gains,
                 y_x,
+                x,
+                load,
+                side,
+                design,
+                table,
+                gains,
+                u_prev,
+                cmd,
+                cmd_col,
+                ob,
+                rows,
+                held,
+                ramp,
             )
-            pred = _predict(x0, x1, x2, x3, future, _seal_load(x1, load[m], gains), kk)
-            # -- the command: governed on the prediction, the observer told what is applied
-            dp_meas = y1 - y2
-            applied = planned
-            if predictive:
-                applied = _govern(planned, dp_meas, pred, ctl[m], ctl_c)
-                if applied != planned:
-                    x0, x1, x2, x3 = _correct(x0, x1, x2, x3, applied - planned, kk)
-            x[0, m] = x0
-            x[1, m] = x1
-            x[2, m] = x2
-            x[3, m] = x3
-            # -- the rejected futures, from the estimate as the next sample starts from it
-            _rejected(applied, u_prev[m], held, ramp)
-            total = _seal_load(x1, load[m], gains)
-            ob[rows[_HELD], i, m] = _predict(x0, x1, x2, x3, held, total, kk)
-            ob[rows[_RAMPED], i, m] = _predict(x0, x1, x2, x3, ramp, total, kk)
-            u_prev[m] = applied
-            cmd[m, cmd_col] = applied
-            _record(ob, rows, i, m, t_s, pred, x2 - x3, load[m], y0, y1, y2, y_x, applied)
 
     try:
         # nogil: fleets on threads run their samples side by side
@@ -328,7 +499,13 @@ class ControlSample:
     actuator_length (views, read in place at every sample); machine i's circuit state j is
     ``act[act_index[j, i]]`` and its cylinder length ``length[lift[i]]``. The commands go
     to column ``col`` of ``slots`` (N, width) if ``command_out = (slots, col)`` is given
-    (the compiled actuators' command slots: no copy)."""
+    (the compiled actuators' command slots: no copy).
+
+    ``controller`` is a built-in: its plan is what the observer is told is coming. With
+    ``external`` the command is not the built-in's: :meth:`front` runs the sample up to the
+    command and fills :attr:`io` (:data:`IO_COLUMNS`, one row per machine), the caller writes
+    the command into ``io[:, -1]``, and :meth:`back` runs the rest (the same compiled
+    function, so a built-in's command handed back gives the built-in's bits)."""
 
     def __init__(
         self,
@@ -340,21 +517,28 @@ class ControlSample:
         ob: np.ndarray,
         plant: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float],
         command_out: tuple[np.ndarray, int] | None = None,
+        external: bool = False,
     ) -> None:
         n_machines, n_future = observer.n_machines, observer.n - 1
         self.observer = observer
         self.sensors = sensors
         self.plant = plant
+        self.external = external
         if type(controller) not in (BaselineVelocityController, PredictiveVelocityController):
             # the sample runs these two compiled; a subclass's Python would be ignored
             raise TypeError(
                 f"{type(controller).__name__}: the control sample runs the baseline and the "
-                "predictive controller; a new controller needs its plan and governor added "
-                "to skidsteer/run/control_sample.py"
+                "predictive controller compiled; another controller runs through the "
+                "interface of skidsteer/run/controller.py"
             )
         self.predictive = type(controller) is PredictiveVelocityController
         # the joystick as the controller reads it at each sample: (1 or N, n_samples)
         joy = np.atleast_2d(sensors.joystick(slice(None), joystick))
+        # and as the reference delay line hands it on (zeros until it is full)
+        self.joystick_read = joy
+        self.joystick_delayed = np.concatenate(
+            [np.zeros((joy.shape[0], n_ref)), joy[:, : joy.shape[1] - n_ref]], axis=1
+        )
         if self.predictive:
             joy = np.ascontiguousarray(joy)
             plan_now, plan_future = np.zeros((0, 1)), np.zeros((0, 1, n_future))
@@ -363,13 +547,16 @@ class ControlSample:
             # the baseline's plan depends on the joystick alone: the whole run's, at once
             plan_now, plan_future = controller.planned_rows(joy, n_ref, n_future)
             joy, d, n_ref, ctl_c = np.zeros((1, 0)), 0, 0, ()  # none read
-        ctl = np.zeros((n_machines, PC_STATE))
+        #: the predictive plan's state rows (PC_*), which its governor shares
+        self.plan_state = ctl = np.zeros((n_machines, PC_STATE))
         ctl[:, PC_SCALE] = 1.0
+        self.plan_constants = ctl_c
         draws = sensors.draws if sensors.draws.shape[2] >= 4 else np.zeros((1, 1, 4))
         # the command applied from this sample on: where the actuators read it, if given
         # (one array layout for a machine or many: the sample compiles once)
         slots, col = (np.zeros((n_machines, 1)), 0) if command_out is None else command_out
         self.cmd = slots[:, col]
+        self.io = np.zeros((n_machines, len(IO_COLUMNS) + 1))
         names = signals.names("observer")
         rows = np.array([names.index(c) for c in SAMPLE_COLUMNS], dtype=np.intp)
         act, act_index, length, lift, retracted_m = plant
@@ -381,15 +568,32 @@ class ControlSample:
             *(np.zeros((n_machines, n_ref)), np.zeros((n_machines, d)), ctl, np.array(ctl_c)),
             *(o.x, o.integral, o.load, o.side, o.design, o.table, o.gains),
             *(o.schedule_table, o.grid),
-            *(np.zeros(n_machines), slots, col, ob, rows),
+            *(np.zeros(n_machines), slots, col, ob, rows, self.io),
         )
 
-    def run(self, i: int, t_s: float) -> np.ndarray:
-        """Sample ``i`` at ``t_s`` of every machine; returns the commands to apply (N,)."""
+    def _start(self, i: int) -> None:
         if not self.observer.started:
             act, act_index, length, lift, retracted_m = self.plant
             s = act[act_index]
             y = self.sensors.measure(i, s[DISP], s[P_A], s[P_B], length[lift] - retracted_m)
             self.observer.start(*y[:3])
-        _control_sample(i, t_s, *self._args)
+
+    def run(self, i: int, t_s: float) -> np.ndarray:
+        """Sample ``i`` at ``t_s`` of every machine; returns the commands to apply (N,)."""
+        self._start(i)
+        _control_sample(i, t_s, *self._args, 0)
+        return self.cmd
+
+    def front(self, i: int, t_s: float) -> np.ndarray:
+        """Sample ``i`` up to the command: :attr:`io` filled (the joystick columns too)."""
+        self._start(i)
+        _control_sample(i, t_s, *self._args, 1)
+        io = self.io
+        io[:, _IO_J] = self.joystick_read[:, i]
+        io[:, _IO_JD] = self.joystick_delayed[:, i]
+        return io
+
+    def back(self, i: int, t_s: float) -> np.ndarray:
+        """Sample ``i`` from the command in ``io[:, -1]`` on; returns the commands (N,)."""
+        _control_sample(i, t_s, *self._args, 2)
         return self.cmd

@@ -26,12 +26,25 @@ import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from hydraulics.parameters import ParameterFileError, read_toml
 from skidsteer.machine.multibody import validate_payload_kg
 from skidsteer.run.operator import JoystickProfile
 
 CONTROLLERS = ("baseline", "predictive")
+
+
+def is_controller_spec(value: object) -> bool:
+    """Whether ``value`` names a controller: a built-in, ``module:Name`` (resolved when the
+    run starts, :func:`skidsteer.run.controller.resolve`), or an object of the interface
+    (one with ``command_m3``)."""
+    if not isinstance(value, str):
+        return callable(getattr(value, "command_m3", None))
+    if value in CONTROLLERS:
+        return True
+    module, sep, attr = value.partition(":")
+    return bool(sep and all(p.isidentifier() for p in module.split(".")) and attr.isidentifier())
 
 
 @dataclass(frozen=True)
@@ -43,7 +56,9 @@ class Scenario:
     payload_kg: float = 0.0
     start_fraction: float = 0.05
     overrides: dict[str, float] = field(default_factory=dict)
-    controller: str = "baseline"
+    #: "baseline", "predictive", "module:Name" or a controller object (the interface of
+    #: :mod:`skidsteer.run.controller`)
+    controller: Any = "baseline"
     #: Ramp time to full joystick for the built-ins that have one (``--set scenario.ramp_s=``).
     ramp_s: float | None = None
 
@@ -56,10 +71,11 @@ class Scenario:
             raise ValueError(
                 f"scenario {self.name!r}: start_fraction={self.start_fraction!r} outside [0, 1]"
             )
-        if self.controller not in CONTROLLERS:
+        if not is_controller_spec(self.controller):
             raise ValueError(
                 f"scenario {self.name!r}: controller={self.controller!r}; allowed: "
                 + ", ".join(CONTROLLERS)
+                + ", module:Name"
             )
         validate_payload_kg(self.payload_kg)
 

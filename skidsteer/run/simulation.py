@@ -23,7 +23,7 @@ import math
 import numbers
 import time
 import warnings
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Generator, Iterable, Iterator
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
@@ -60,6 +60,15 @@ from skidsteer.run.control import (
     samples,
 )
 from skidsteer.run.control_sample import ControlSample
+from skidsteer.run.controller import (
+    ControlInputs,
+    ControllerSetup,
+    checked_command,
+    controller_name,
+    plan_controller,
+    setup_for,
+)
+from skidsteer.run.controller import resolve as resolve_controller
 from skidsteer.run.energy import energy_balance
 from skidsteer.run.guard import PhysicsGuard, check_finite
 from skidsteer.run.params import RunParams
@@ -485,6 +494,53 @@ class _TfBuffers(NamedTuple):
         return cls(np.zeros(n_tf), np.zeros((*shape, 3)), np.zeros((*shape, 4)))
 
 
+class ExternalCommand(NamedTuple):
+    """A command from outside the compiled sample: the inputs handed out, the set-up, the
+    controller's name (for its errors) and V_max (the commands' limit)."""
+
+    inputs: ControlInputs
+    setup: ControllerSetup
+    name: str
+    vmax_m3: float
+
+
+class SampleEvent(NamedTuple):
+    """What the run loop yields at a control sample whose command comes from outside:
+    the controller's inputs and set-up, and (for an environment's reward, never for a
+    controller) the truth logged so far, (N, T, columns) filled up to step ``step``."""
+
+    inputs: ControlInputs
+    setup: ControllerSetup
+    logged: np.ndarray
+    step: int
+
+
+def _external_sample(
+    sample: ControlSample, ext: ExternalCommand, i: int, t_s: float, logged: np.ndarray, k: int
+) -> Generator[SampleEvent, Any, None]:
+    """Sample ``i``: up to the command, the command asked for (a yield), the rest."""
+    io = sample.front(i, t_s)
+    ext.inputs.t_s, ext.inputs.sample = t_s, i
+    u = yield SampleEvent(ext.inputs, ext.setup, logged, k)
+    io[:, -1] = checked_command(u, io.shape[0], ext.name, t_s, ext.vmax_m3)
+    sample.back(i, t_s)
+
+
+def drive(runs: Generator[SampleEvent, Any, list[Run]], controller: Any) -> list[Run]:
+    """Run the loop ``runs`` (:func:`machine_runs`) to its end, ``controller`` (of the
+    interface; None for a built-in) giving the commands; the loop is closed on any error,
+    its callbacks uninstalled."""
+    try:
+        event = next(runs)
+        controller.start(event.setup)
+        while True:
+            event = runs.send(controller.command_m3(event.inputs))
+    except StopIteration as stop:
+        return stop.value
+    finally:
+        runs.close()
+
+
 def _step_fleet(
     fleet: Fleet,
     actuators: list[HydraulicActuator],
@@ -495,9 +551,12 @@ def _step_fleet(
     tf: _TfBuffers,
     name: str,
     progress: Callable[[float], None] | None,
-) -> tuple[np.ndarray, list[int], float, bool, float]:
+    external: ExternalCommand | None = None,
+) -> Generator[SampleEvent, Any, tuple[np.ndarray, list[int], float, bool, float]]:
     """Step the fleet through the run: between two events (a control sample, a /tf sample, a
     command handed on) one ``mj_step(nstep=...)``, the circuits in the actuator callbacks.
+    With ``external`` each control sample yields its :class:`SampleEvent` and takes the
+    commands sent back (a generator that never yields for the built-in controllers).
     ``commands``: None where the control sample writes the commands where the compiled
     actuators read them; else (the commands issued per sample, the compiled actuators' float
     slots or None in Python), handed on ``clock.n_transport`` steps later. Returns the logged
@@ -524,7 +583,10 @@ def _step_fleet(
         stepping = 0.0  # of the wall time, in mj_step (MuJoCo and the circuits' callbacks)
         for k, nxt in itertools.pairwise(events):
             if k % ctl_every == 0:
-                sample.run(k // ctl_every, k * dt)
+                if external is None:
+                    sample.run(k // ctl_every, k * dt)
+                else:  # the command from outside the loop (a controller of the interface)
+                    yield from _external_sample(sample, external, k // ctl_every, k * dt, logged, k)
             if progress is not None and k % report_every == 0:
                 progress(k / n_steps)
             if k % tf_every == 0:
@@ -573,7 +635,28 @@ def simulate_machines(
     ``scenarios[i]``'s joystick. The scenarios share duration, start, controller and overrides
     (one clock, one observer design); see :func:`skidsteer.run.batch.simulate_batch` for the
     argument checks of the public entry. ``progress`` is called with the fraction done about
-    once per simulated second."""
+    once per simulated second. A controller of the interface (``scenario.controller`` not a
+    built-in) is resolved here, one fresh object for these machines, and called at each
+    sample (:func:`drive`)."""
+    user = resolve_controller(scenarios[0].controller)
+    runs = machine_runs(scenarios, payloads, overrides, seeds, params, plants, progress, user)
+    return drive(runs, user)
+
+
+def machine_runs(
+    scenarios: list[Scenario],
+    payloads: list[float],
+    overrides: dict[str, float] | None,
+    seeds: list[int],
+    params: RunParams | None,
+    plants: list[dict[str, float]],
+    progress: Callable[[float], None] | None = None,
+    user: Any = None,
+) -> Generator[SampleEvent, Any, list[Run]]:
+    """:func:`simulate_machines` as a generator: with ``user`` (a controller of the
+    interface, or anything standing for one: its ``name`` and ``plan`` are read) every
+    control sample yields a :class:`SampleEvent` and takes the commands (N,) sent back;
+    returns the runs. Without, it never yields. An environment steps this."""
     # -- the set-up, once ----------------------------------------------------------------------
     sc0 = scenarios[0]
     seeds = _checked_seeds(seeds)
@@ -584,7 +667,7 @@ def simulate_machines(
     by_key = {key: plant_params(rp, dict(key)) for key in dict.fromkeys(plant_keys)}
     dt = rp.simulation.timestep_s
     N = len(payloads)
-    controller = _controller(sc0, rp)
+    controller = _controller(sc0, rp) if user is None else plan_controller(user, rp)
     n_steps = int(math.floor(sc0.duration_s / dt + 0.5))
     t_steps = np.arange(n_steps) * dt
     joysticks = [sc.joystick(t_steps) for sc in scenarios]
@@ -623,13 +706,20 @@ def simulate_machines(
         ob_rows,
         plant=(d.act, fleet.act_index, d.actuator_length, fleet.lift_ids[0], retracted),
         command_out=(float_slots, nat.F_CMD) if direct else None,
+        external=user is not None,
     )
     issued = ob["disp_applied_m3"]  # (n_obs, N): the command of each sample
+    external = None
+    if user is not None:
+        name = controller_name(user)
+        inputs = ControlInputs(sample.io)
+        vmax = hp.pump.displacement_max_m3
+        external = ExternalCommand(inputs, setup_for(controller, sample, rp), name, vmax)
 
     clock = _Clock(n_steps, dt, ctl_every, tf_every, n_transport)
     commands = None if direct else (issued, float_slots if native else None)
-    logged, rows, stepping, at_stop, wall = _step_fleet(
-        fleet, actuators, probes, sample, commands, clock, tf, sc0.name, progress
+    logged, rows, stepping, at_stop, wall = yield from _step_fleet(
+        fleet, actuators, probes, sample, commands, clock, tf, sc0.name, progress, external
     )
     if any(r != n_steps for r in rows):
         raise RuntimeError(f"the actuators logged {min(rows)} of {n_steps} steps")
@@ -645,6 +735,30 @@ def simulate_machines(
     # V_d as issued at each step: the sample's command, held until the next
     o_cmd = np.repeat(issued.T, ctl_every, axis=1)[:, :n_steps]
     outs, energy_of = _derived_signals(fleet, by_key, plant_keys, logged, o_cmd, joystick, j_d, dt)
+    name = controller.name if user is None else controller_name(user)
+    rest = (template, scenarios, payloads, seeds, plants, plant_keys, tf, logged, wall, stepping)
+    return _assemble_runs(rp, ob, outs, energy_of, name, *rest)
+
+
+def _assemble_runs(
+    rp: RunParams,
+    ob: dict[str, np.ndarray],
+    outs: list[dict[str, np.ndarray]],
+    energy_of: list[dict[str, float]],
+    controller_name: str,
+    template: PredictiveObserver,
+    scenarios: list[Scenario],
+    payloads: list[float],
+    seeds: list[int],
+    plants: list[dict[str, float]],
+    plant_keys: list[tuple],
+    tf: _TfBuffers,
+    logged: np.ndarray,
+    wall: float,
+    stepping: float,
+) -> list[Run]:
+    """The runs of the machines, each with its observer channel and alarm, checked finite."""
+    N, op = len(payloads), rp.observer
     sp = rp.sensors
     sigma = observer_prediction_sigma_pa(
         template,
@@ -669,7 +783,7 @@ def simulate_machines(
             wall / N,
             observer=o,
         )
-        run.extra["controller"] = controller.name
+        run.extra["controller"] = controller_name
         run.extra["energy_j"] = energy_of[i]
         run.extra["stepping_s"] = stepping / N  # this run's share, as wall_s
         run.extra["circuit_state"] = logged[i, :, :N_STATES].copy()
