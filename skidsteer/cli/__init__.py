@@ -68,6 +68,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except BrokenPipeError:
         return 0
+    except ValueError as exc:  # a controller of the interface that failed in a study's runs
+        interface = sys.modules.get("skidsteer.run.controller")
+        if interface is None or not isinstance(exc, interface.ControllerError):
+            raise
+        print(_one_line(f"skidsteer: error: {exc}"), file=sys.stderr)
+        return 2
     except KeyboardInterrupt:  # the writers remove their .partial files on the way out
         # on a line of its own, also when a progress line was being drawn
         print(("\n" if _PROGRESS.open else "") + "skidsteer: interrupted", file=sys.stderr)

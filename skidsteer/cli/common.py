@@ -330,12 +330,28 @@ def _number_list(text: str) -> list[float]:
 CTL = ("baseline", "predictive")
 
 
+def _controller(text: str) -> str:
+    """``--controller``: a built-in, or ``module:Name`` of the controller interface (found
+    and checked now, so a bad name ends before any run; the runs import it again)."""
+    if text in CTL:
+        return text
+    from skidsteer.run.controller import ControllerError, resolve
+
+    try:
+        resolve(text)
+    except ControllerError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
 def _controller_arg(s: argparse.ArgumentParser) -> None:
     s.add_argument(
         "--controller",
-        choices=CTL,
+        type=_controller,
         default=None,
-        help="velocity controller (default: the scenario's, else baseline)",
+        metavar="baseline|predictive|MODULE:NAME",
+        help="velocity controller (default: the scenario's, else baseline); MODULE:NAME a "
+        "controller of your own (docs/controllers.md)",
     )
 
 

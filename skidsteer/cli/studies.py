@@ -13,6 +13,7 @@ from skidsteer.cli.common import (
     UsageError,
     _check_output,
     _check_run_size,
+    _controller,
     _controller_arg,
     _json_text,
     _naming,
@@ -149,14 +150,23 @@ def cmd_compare(args: argparse.Namespace) -> int:
     sc = _scenario(args.scenario, ramp)
     from skidsteer.studies.evaluation import compare_controllers, robustness_cases
 
-    runs = len(args.payload_kg) * len(CTL) * (len(robustness_cases()) if args.robustness else 1)
+    ctls = (*CTL, *(args.controller or []))
+    runs = len(args.payload_kg) * len(ctls) * (len(robustness_cases()) if args.robustness else 1)
     _check_run_size(sc, overrides, args.allow_large, runs, runs, recorded=0)
     if args.plot is not None:
         _check_output(Path(args.plot), "--plot", ".png")
 
-    rows, nominal_runs = compare_controllers(
-        sc, args.payload_kg, overrides, robustness=args.robustness, progress=_progress
-    )
+    try:
+        rows, nominal_runs = compare_controllers(
+            sc,
+            args.payload_kg,
+            overrides,
+            robustness=args.robustness,
+            progress=_progress,
+            controllers=ctls,
+        )
+    except ValueError as exc:  # a controller of the interface that failed, a physics failure
+        raise UsageError(str(exc)) from None
     if args.plot is not None:
         from skidsteer.views.plotting import plot_control_comparison
 
@@ -302,7 +312,13 @@ def _add_map_parser(sub: Any) -> None:
     )
     s.add_argument("--set", action="append", metavar="NAME=VALUE")
     s.add_argument("--seed", type=_seed, default=0)
-    s.add_argument("--controller", choices=(*CTL, "both"), default="both", help="controller")
+    s.add_argument(
+        "--controller",
+        type=lambda t: t if t == "both" else _controller(t),
+        default="both",
+        metavar="baseline|predictive|both|MODULE:NAME",
+        help="controller (default both: baseline and predictive)",
+    )
     s.add_argument(
         "--executor",
         default="threads",
@@ -364,6 +380,13 @@ def add_parsers(sub: Any) -> None:
     s.add_argument("--payload-kg", type=_payload_range, default=_payload_range("0,75,150,400,840"))
     s.add_argument("--set", action="append", metavar="NAME=VALUE")
     s.add_argument("--plot", default=None, metavar="FILE.png", help="v, dp, quadrant per payload")
+    s.add_argument(
+        "--controller",
+        type=_controller,
+        action="append",
+        metavar="MODULE:NAME",
+        help="a controller of your own compared beside the two (docs/controllers.md); repeatable",
+    )
     s.add_argument(
         "--robustness",
         action="store_true",

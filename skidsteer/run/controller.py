@@ -240,7 +240,7 @@ def checked_command(value: object, n: int, name: str, t_s: float, vmax: float) -
     if bad.any():
         m = int(np.argmax(bad))
         raise ControllerError(
-            f"controller {name!r} at t={t_s:.3f} s returned {u[m]!r} for machine {m}: "
+            f"controller {name!r} at t={t_s:.3f} s returned {float(u[m])!r} for machine {m}: "
             "V_d must be a finite number"
         )
     return np.minimum(np.maximum(u, -vmax), vmax)

@@ -62,6 +62,7 @@ from skidsteer.run.control import (
 from skidsteer.run.control_sample import ControlSample
 from skidsteer.run.controller import (
     ControlInputs,
+    ControllerError,
     ControllerSetup,
     checked_command,
     controller_name,
@@ -532,13 +533,29 @@ def drive(runs: Generator[SampleEvent, Any, list[Run]], controller: Any) -> list
     its callbacks uninstalled."""
     try:
         event = next(runs)
-        controller.start(event.setup)
+        if hasattr(controller, "start"):  # optional: a controller without state needs none
+            _call(controller, "start", event.setup)
         while True:
-            event = runs.send(controller.command_m3(event.inputs))
+            event = runs.send(_call(controller, "command_m3", event.inputs))
     except StopIteration as stop:
         return stop.value
     finally:
         runs.close()
+
+
+def _call(controller: Any, method: str, arg: Any) -> Any:
+    """``controller.method(arg)``; what it raises becomes one :class:`ControllerError` line
+    naming the controller and the time (the original chained)."""
+    try:
+        return getattr(controller, method)(arg)
+    except ControllerError:
+        raise
+    except Exception as exc:
+        when = f" at t={arg.t_s:.3f} s" if isinstance(arg, ControlInputs) else ""
+        raise ControllerError(
+            f"controller {controller_name(controller)!r}{when}: {method} raised "
+            f"{type(exc).__name__}: {exc}"
+        ) from exc
 
 
 def _step_fleet(

@@ -48,7 +48,7 @@ from skidsteer.machine.multibody import PAYLOAD_MAX_KG, validate_payload_kg
 from skidsteer.records.atomic import atomic_target
 from skidsteer.run.operator import JoystickProfile
 from skidsteer.run.params import RunParams
-from skidsteer.run.scenarios import CONTROLLERS, Scenario
+from skidsteer.run.scenarios import CONTROLLERS, Scenario, is_controller_spec
 
 #: A cell oscillates with at least this many III<->IV switches (two round trips): a single
 #: dip into III and back is 2. On the default machine an oscillating lowering switches
@@ -137,8 +137,10 @@ class MapSpec:
             if len(set(values)) != len(values):
                 raise ValueError(f"{name} {list(values)} repeats a value")
         for c in self.controllers:
-            if c not in CONTROLLERS:
-                raise ValueError(f"controller {c!r}; allowed: {', '.join(CONTROLLERS)}")
+            if not isinstance(c, str) or not is_controller_spec(c):
+                raise ValueError(
+                    f"controller {c!r}; allowed: {', '.join(CONTROLLERS)} or module:Name"
+                )
         base = RunParams().with_overrides(dict(self.scenario.overrides))
         base = base.with_overrides(self.overrides)
         names = [n for n, _ in self.vary]
@@ -359,8 +361,8 @@ def _check_row(row: Mapping[str, Any], path: Path, n: int) -> None:
             f"oscillating={row['oscillating']} does not follow from "
             f"quadrant_switches={switches} ({MIN_SWITCHES} or more oscillate)"
         )
-    elif row["controller"] not in ("baseline", "predictive"):
-        bad = f"controller={row['controller']!r} is neither baseline nor predictive"
+    elif not is_controller_spec(row["controller"]):
+        bad = f"controller={row['controller']!r} is neither a built-in nor module:Name"
     elif not (SPEED_MIN <= row["speed"] <= 1.0 and 0.0 <= row["payload_kg"] <= PAYLOAD_MAX_KG):
         bad = f"speed={row['speed']:g} or payload_kg={row['payload_kg']:g} is out of range"
     if bad:

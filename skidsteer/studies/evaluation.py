@@ -254,6 +254,7 @@ def compare_controllers(
     *,
     robustness: bool = False,
     progress: Callable[[int, int], None] | None = None,
+    controllers: Sequence[Any] = ("baseline", "predictive"),
 ) -> tuple[list[dict[str, Any]], dict[float, dict[str, Any]]]:
     """Baseline against predictive control on ``scenario`` at each payload (``skidsteer
     compare``): one row of :func:`control_metrics` and energies per case, payload and
@@ -265,12 +266,14 @@ def compare_controllers(
     cases: list[tuple[str, dict[str, float]]] = [("nominal", {})]
     if robustness:
         cases = robustness_cases(run_params(scenario, overrides)[0].hydraulics)
-    total = 2 * len(payloads_kg) * len(cases)
+    from skidsteer.run.controller import controller_name
+
+    total = len(controllers) * len(payloads_kg) * len(cases)
     rows: list[dict[str, Any]] = []
     nominal_runs: dict[float, dict[str, Any]] = {}
     for case, plant in cases:
         for payload in payloads_kg:
-            for ctl in ("baseline", "predictive"):
+            for ctl in controllers:
                 run = simulate(
                     scenario,
                     payload_kg=payload,
@@ -282,13 +285,13 @@ def compare_controllers(
                     {
                         "case": case,
                         "payload_kg": payload,
-                        "controller": ctl,
+                        "controller": controller_name(ctl),
                         **control_metrics(run),
                         "energy_j": run.summary()["energy_j"],
                     }
                 )
                 if not plant:
-                    nominal_runs.setdefault(payload, {})[ctl] = run
+                    nominal_runs.setdefault(payload, {})[controller_name(ctl)] = run
                 if progress:
                     progress(len(rows), total)
     return rows, nominal_runs
