@@ -45,6 +45,8 @@ FILES = {
     "friction": "hydraulics/friction.py",
     "energy": "skidsteer/run/energy.py",
     "control": "skidsteer/run/control.py",
+    "controller": "skidsteer/run/controller.py",
+    "practitioners": "skidsteer/run/practitioners.py",
     "design_map": "skidsteer/studies/design_map.py",
     "roc": "skidsteer/studies/roc.py",
     "linear_model": "observer/linear_model.py",
@@ -71,6 +73,8 @@ VALVE_KERNEL_TESTS = VALVE_TESTS + (
     "tests/test_batch.py::test_kernel_right_hand_side_is_derivatives",
 )
 CONTROL_TESTS = ("tests/test_unit_control.py",)
+PRACTITIONER_TESTS = ("tests/test_practitioners.py",)
+INTERFACE_TESTS = ("tests/test_controller_interface.py",)
 ALARM_TESTS = ("tests/test_unit_alarms.py",)
 PUMP_TESTS = ("tests/test_pump_limits.py", "tests/test_independent_values.py")
 LEAD_TESTS = ("tests/test_lead.py",)
@@ -466,6 +470,42 @@ MUTATIONS = (
         "acc = max(acc * st[PC_SCALE], acc_min)",
         "acc = max(acc, acc_min)",
         CONTROL_TESTS,
+    ),
+    # -- the controller interface and the practitioners' controllers
+    Mutation(
+        "interface: commands not limited to V_max",
+        FILES["controller"],
+        "return np.minimum(np.maximum(u, -vmax), vmax)",
+        "return u",
+        INTERFACE_TESTS,
+    ),
+    Mutation(
+        "cross-port leak: Merritt's damping rule without its factor 2",
+        FILES["practitioners"],
+        "k_ce = 2.0 * self.zeta * a_a * a_a / math.sqrt(k_h * DESIGN_M_EQ_KG)",
+        "k_ce = self.zeta * a_a * a_a / math.sqrt(k_h * DESIGN_M_EQ_KG)",
+        PRACTITIONER_TESTS,
+    ),
+    Mutation(
+        "cross-port leak: oil stiffness without the rod side",
+        FILES["practitioners"],
+        "k_h = hp.bulk_modulus_pa * (a_a * a_a / float(v_a) + a_b * a_b / float(v_b))",
+        "k_h = hp.bulk_modulus_pa * (a_a * a_a / float(v_a))",
+        PRACTITIONER_TESTS,
+    ),
+    Mutation(
+        "pressure PI: integral time of one resonance period, not four",
+        FILES["practitioners"],
+        "self.ti_s = 4.0 * 2.0 * math.pi / omega",
+        "self.ti_s = 2.0 * math.pi / omega",
+        PRACTITIONER_TESTS,
+    ),
+    Mutation(
+        "slope governor: the slope extrapolated backwards",
+        FILES["practitioners"],
+        "dp_ext = dp + self.horizon_s * self.slope",
+        "dp_ext = dp - self.horizon_s * self.slope",
+        PRACTITIONER_TESTS,
     ),
     # -- the alarm's episode rules and the scoring
     Mutation(
