@@ -3,7 +3,8 @@
 The layers, from the bottom: ``hydraulics`` (the circuit), ``observer`` (the linear model and
 the predictive observer, which reads the shared parameter set), then the rooms of
 ``skidsteer``: ``signals`` (the signal table every layer above looks down to), ``machine``,
-``run``, ``records``, ``views``, ``studies``, ``cli``. A module may import its own layer and
+``run``, ``records``, ``views``, ``studies``, ``env`` (environments that step the run loop
+from outside; nothing below imports them), ``cli``. A module may import its own layer and
 the layers below it; imports inside functions count too. ``skidsteer/__init__.py`` is the
 package face: it names the public API and loads it on first use, so no module imports it,
 except for the version.
@@ -27,6 +28,7 @@ LAYERS = (
     "skidsteer.records",
     "skidsteer.views",
     "skidsteer.studies",
+    "skidsteer.env",
     "skidsteer.cli",
 )
 FACE = "skidsteer"

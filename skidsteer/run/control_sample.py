@@ -355,6 +355,23 @@ def _scratch(n_ref, d, n_future):
     )
 
 
+@njit(cache=False)
+def _write_io(io, m, t_s, planned, pred, y0, y1, y2, y_x, x, load):
+    """Machine ``m``'s row of :data:`IO_COLUMNS` (the joystick's are the caller's)."""
+    r = io[m]
+    r[_IO_T] = t_s
+    r[_IO_V], r[_IO_PA], r[_IO_PB], r[_IO_X] = y0, y1, y2, y_x
+    r[_IO_FF], r[_IO_PRED] = planned, pred
+    r[_IO_DPH] = x[2, m] - x[3, m]
+    r[_IO_LOAD] = load[m]
+
+
+@njit(cache=False)
+def _read_io(io, m):
+    r = io[m]
+    return r[_IO_FF], r[_IO_PRED], r[_IO_V], r[_IO_PA], r[_IO_PB], r[_IO_X]
+
+
 def _make_sample(source_hash: str) -> Any:
     def control_sample(
         i,
@@ -391,13 +408,10 @@ def _make_sample(source_hash: str) -> Any:
         io,
         phase,
     ):
-        """Sample ``i`` (at ``t_s``) of every machine; see the module docstring. ``act``,
-        ``length``: MjData's act and actuator_length, read at ``act_index`` (state, machine)
-        and ``lift``; ``cmd[:, cmd_col]`` receives the command to apply; ``ob[rows[c], i]`` each
-        recorded column c of :data:`SAMPLE_COLUMNS`. ``phase`` 0: the whole sample, the
-        built-in controller's command; 1: up to the command, each machine's reading, plan and
-        prediction into its ``io`` row (:data:`IO_COLUMNS`); 2: from the command on, the
-        command read from ``io``'s last column."""
+        """Sample ``i`` (at ``t_s``) of every machine (the module docstring; ``cmd[:, cmd_col]``
+        receives the commands, ``ob[rows[c], i]`` each column c of :data:`SAMPLE_COLUMNS`).
+        ``phase`` 0: all of it; 1: up to the command, into ``io`` (:data:`IO_COLUMNS`); 2: from
+        the command in ``io[:, -1]`` on."""
         if len(source_hash) == 0:  # never: the hash is in the closure for the cache key
             return
         n_machines = x.shape[1]
@@ -438,16 +452,9 @@ def _make_sample(source_hash: str) -> Any:
                     scratch,
                 )
             else:
-                r = io[m]
-                planned, pred = r[_IO_FF], r[_IO_PRED]
-                y0, y1, y2, y_x = r[_IO_V], r[_IO_PA], r[_IO_PB], r[_IO_X]
+                planned, pred, y0, y1, y2, y_x = _read_io(io, m)
             if phase == 1:
-                r = io[m]
-                r[_IO_T] = t_s
-                r[_IO_V], r[_IO_PA], r[_IO_PB], r[_IO_X] = y0, y1, y2, y_x
-                r[_IO_FF], r[_IO_PRED] = planned, pred
-                r[_IO_DPH] = x[2, m] - x[3, m]
-                r[_IO_LOAD] = load[m]
+                _write_io(io, m, t_s, planned, pred, y0, y1, y2, y_x, x, load)
                 continue
             # -- the command: governed on the prediction (the predictive built-in) or given
             if phase == 2:
@@ -482,14 +489,18 @@ def _make_sample(source_hash: str) -> Any:
                 ramp,
             )
 
+    return control_sample
+
+
+def _compiled(fn: Any) -> Any:
     try:
         # nogil: fleets on threads run their samples side by side
-        return njit(cache=True, nogil=True)(control_sample)
+        return njit(cache=True, nogil=True)(fn)
     except RuntimeError:  # no writable cache directory: compiled each process
-        return njit(cache=False, nogil=True)(control_sample)
+        return njit(cache=False, nogil=True)(fn)
 
 
-_control_sample = _make_sample(_source_hash())
+_control_sample = _compiled(_make_sample(_source_hash()))
 
 
 class ControlSample:

@@ -1,0 +1,216 @@
+"""The boom lift as a Gymnasium environment: one step a control sample, the action V_d.
+
+The run loop of :mod:`skidsteer.run.simulation` is stepped from outside (it yields at each
+control sample, as for a controller of the interface), so an episode is the run
+:func:`~skidsteer.run.simulation.simulate` gives for the same commands, bit for bit; the run
+itself is ``env.unwrapped.run`` once the episode is over.
+
+- observation: what the machine measures, normalised: V / V_max, p_A / 100 bar, p_B / 100 bar,
+  x / stroke, the joystick as read now and as the reference delay hands it on; with
+  ``prediction`` also the observer's dp(k+n) of the baseline's plan and its dp estimate,
+  / 100 bar (float64, each clipped to its box: the ratios to +-1.5, the pressures to
+  +-5, 500 bar beyond the transducers' 400, the prediction to +-10).
+- action: V_d / V_max in [-1, 1] (clipped).
+- reward per step: -(``tracking_weight`` x mean |v - v_d| / v_full + ``switch_weight`` x the
+  III<->IV switches + ``pressure_weight_per_bar`` x mean dp excursion [bar] below
+  ``dp_low_pa`` or above ``dp_high_pa``) over the plant steps the action held, v_d the
+  operator's demand (joystick x full speed, undelayed), all from the truth
+  (:func:`step_reward`).
+- terminated: dp below ``terminate_below_pa`` (a violent cycle: the machine is being
+  hammered); truncated: the scenario's end.
+- episodes: a scenario and a payload drawn from ``scenarios`` and ``payloads_kg`` with the
+  environment's generator, and the sensor noise's seed from it too (``reset(seed=...)``
+  gives the same episode); ``options={"scenario": ..., "payload_kg": ..., "sensor_seed":
+  ...}`` fixes them.
+
+The machine's MuJoCo callbacks stay installed while an episode is open (``close()`` or the
+episode's end uninstalls them); runs on other threads go on beside it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from hydraulics.circuit import DISP, N_STATES, P_A, P_B, quadrant
+from skidsteer.run.controller import ControlInputs
+from skidsteer.run.scenarios import OPERATOR_SCENARIOS, Scenario, resolve, with_payload
+from skidsteer.run.sensors import sensor_overrides
+from skidsteer.run.simulation import Run, machine_runs
+
+#: The logged probe columns after the circuit states (simulation._machine_probes' order).
+_V_COLUMN = N_STATES + 2
+PRESSURE_SCALE_PA = 100e5
+
+DEFAULT_SCENARIOS = (*OPERATOR_SCENARIOS, "lower-fast")
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """The reward's terms (see the module docstring)."""
+
+    tracking_weight: float = 1.0  # per unit of mean |v - v_d| / v_full over a step
+    switch_weight: float = 0.5  # per III<->IV switch
+    pressure_weight_per_bar: float = 0.02  # per bar of mean excursion over a step
+    dp_low_pa: float = 0.0  # below: quadrant III while lowering, II while lifting
+    dp_high_pa: float = 200e5  # above: at the reliefs (210 bar)
+    terminate_below_pa: float = -150e5
+
+
+def switches(q: np.ndarray) -> int:
+    """III<->IV switches in a quadrant sequence (both sides lowering), as
+    :meth:`~skidsteer.run.simulation.Run.quadrant_switches` counts them."""
+    lowering = q >= 3
+    return int(np.sum((q[1:] != q[:-1]) & lowering[1:] & lowering[:-1]))
+
+
+def step_reward(
+    v_mps: np.ndarray,
+    v_demand_mps: np.ndarray,
+    q: np.ndarray,
+    dp_pa: np.ndarray,
+    v_full_mps: float,
+    w: RewardWeights,
+) -> tuple[float, dict[str, float]]:
+    """The reward of one step from the truth over the plant steps it held (``q`` and the
+    others (T,); ``q`` led by the quadrant of the step before, so a switch at the step's
+    start counts), and its terms."""
+    tracking = float(np.mean(np.abs(v_mps - v_demand_mps))) / v_full_mps
+    n_switch = switches(q)
+    excursion = np.maximum(w.dp_low_pa - dp_pa, 0.0) + np.maximum(dp_pa - w.dp_high_pa, 0.0)
+    excursion_bar = float(np.mean(excursion)) / 1e5
+    reward = -(
+        w.tracking_weight * tracking
+        + w.switch_weight * n_switch
+        + w.pressure_weight_per_bar * excursion_bar
+    )
+    return reward, {"tracking": tracking, "switches": n_switch, "excursion_bar": excursion_bar}
+
+
+class _External:
+    """What the run loop is told of the controller: the environment's actions."""
+
+    name = "gymnasium"
+    plan = "baseline"
+
+
+class BoomLiftEnv(gym.Env):
+    """The boom lift, one control sample a step (see the module docstring)."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        scenarios: Sequence[str | Scenario] = DEFAULT_SCENARIOS,
+        payloads_kg: Sequence[float] = (0.0, 160.0),
+        sensors: str = "realistic",
+        prediction: bool = True,
+        overrides: dict[str, float] | None = None,
+        weights: RewardWeights | None = None,
+    ) -> None:
+        if not scenarios or not payloads_kg:
+            raise ValueError("an environment needs at least one scenario and one payload")
+        self.scenarios = [resolve(s) if isinstance(s, str) else s for s in scenarios]
+        self.payloads_kg = [float(p) for p in payloads_kg]
+        self.overrides = {**sensor_overrides(sensors), **(overrides or {})}
+        self.prediction = prediction
+        self.weights = weights or RewardWeights()
+        bound = np.array([1.5, 5.0, 5.0, 1.5, 1.0, 1.0, 10.0, 10.0][: 8 if prediction else 6])
+        self.observation_space = gym.spaces.Box(-bound, bound, dtype=np.float64)
+        self._bound = bound
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float64)
+        self._runs: Any = None
+        self.run: Run | None = None
+
+    # -- an episode ---------------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        self.close()
+        options = options or {}
+        rng = self.np_random
+        sc = self.scenarios[int(rng.integers(len(self.scenarios)))]
+        payload = self.payloads_kg[int(rng.integers(len(self.payloads_kg)))]
+        sensor_seed = int(rng.integers(2**31))
+        if "scenario" in options:
+            s = options["scenario"]
+            sc = resolve(s) if isinstance(s, str) else s
+        payload = float(options.get("payload_kg", payload))
+        sensor_seed = int(options.get("sensor_seed", sensor_seed))
+        sc = with_payload(sc, payload)
+        self.run = None
+        self._runs = machine_runs(
+            [sc], [payload], self.overrides, [sensor_seed], None, [{}], None, _External()
+        )
+        event = next(self._runs)
+        setup = event.setup
+        self._vmax = setup.displacement_max_m3
+        self._v_full = setup.velocity_max_mps
+        self._stroke = setup.params.hydraulics.cylinder.stroke_m
+        self._logged = event.logged
+        self._joystick = sc.joystick(
+            np.arange(event.logged.shape[1]) * setup.params.simulation.timestep_s
+        )
+        self._step0 = event.step
+        self._q_last = None
+        self._inputs = event.inputs
+        info = {"scenario": sc.name, "payload_kg": payload, "sensor_seed": sensor_seed}
+        self._info0 = info
+        return self._observe(event.inputs), dict(info)
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._runs is None:
+            raise RuntimeError("step() before reset(), or after the episode's end")
+        a = float(np.clip(np.asarray(action, dtype=float).reshape(-1)[0], -1.0, 1.0))
+        truncated = False
+        try:
+            event = self._runs.send(np.array([a * self._vmax]))
+            k1, inputs = event.step, event.inputs
+        except StopIteration as stop:
+            self.run = stop.value[0]
+            self._runs = None
+            truncated = True
+            k1, inputs = self._logged.shape[1], self._inputs
+        reward, terms = self._reward(self._step0, k1)
+        self._step0 = k1
+        terminated = bool(terms.pop("dp_min_pa") < self.weights.terminate_below_pa)
+        if terminated and not truncated:
+            self.close()
+        info = {**self._info0, **terms}
+        return self._observe(inputs), reward, terminated, truncated, info
+
+    def close(self) -> None:
+        if self._runs is not None:
+            self._runs.close()  # the run loop's finally: the callbacks uninstalled
+            self._runs = None
+
+    # -- the parts ----------------------------------------------------------------------------
+    def _observe(self, s: ControlInputs) -> np.ndarray:
+        obs = [
+            s.disp_meas_m3[0] / self._vmax,
+            s.p_a_meas_pa[0] / PRESSURE_SCALE_PA,
+            s.p_b_meas_pa[0] / PRESSURE_SCALE_PA,
+            s.x_meas_m[0] / self._stroke,
+            s.joystick[0],
+            s.joystick_delayed[0],
+        ]
+        if self.prediction:
+            obs += [s.dp_pred_pa[0] / PRESSURE_SCALE_PA, s.dp_hat_pa[0] / PRESSURE_SCALE_PA]
+        return np.clip(np.array(obs, dtype=np.float64), -self._bound, self._bound)
+
+    def _reward(self, k0: int, k1: int) -> tuple[float, dict[str, float]]:
+        rows = self._logged[0, k0:k1]
+        dp = rows[:, P_A] - rows[:, P_B]
+        q = quadrant(rows[:, DISP], dp).astype(float)
+        q_led = q if self._q_last is None else np.concatenate([[self._q_last], q])
+        if q.size:
+            self._q_last = q[-1]
+        v_d = self._joystick[k0:k1] * self._v_full
+        reward, terms = step_reward(rows[:, _V_COLUMN], v_d, q_led, dp, self._v_full, self.weights)
+        terms["dp_min_pa"] = float(dp.min()) if dp.size else 0.0
+        return reward, terms
