@@ -36,7 +36,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from hydraulics.circuit import DISP, N_STATES, P_A, P_B, quadrant
+from hydraulics.circuit import DISP, N_STATES, P_A, P_B
 from skidsteer.run.controller import ControlInputs
 from skidsteer.run.scenarios import OPERATOR_SCENARIOS, Scenario, resolve, with_payload
 from skidsteer.run.sensors import sensor_overrides
@@ -61,28 +61,36 @@ class RewardWeights:
     terminate_below_pa: float = -150e5
 
 
-def switches(q: np.ndarray) -> int:
+def switches(q: Sequence[float]) -> int:
     """III<->IV switches in a quadrant sequence (both sides lowering), as
     :meth:`~skidsteer.run.simulation.Run.quadrant_switches` counts them."""
-    lowering = q >= 3
-    return int(np.sum((q[1:] != q[:-1]) & lowering[1:] & lowering[:-1]))
+    return sum(1 for a, b in zip(q, q[1:]) if a != b and a >= 3 and b >= 3)
+
+
+def quadrant_of(disp_m3: float, dp_pa: float) -> int:
+    """:func:`hydraulics.circuit.quadrant` of one sample, on floats (the reward's per-step
+    arithmetic is a few plant steps: numpy's per-call cost would be most of it)."""
+    if disp_m3 >= 0.0:
+        return 1 if dp_pa >= 0.0 else 2
+    return 4 if dp_pa >= 0.0 else 3
 
 
 def step_reward(
-    v_mps: np.ndarray,
-    v_demand_mps: np.ndarray,
-    q: np.ndarray,
-    dp_pa: np.ndarray,
+    v_mps: Sequence[float],
+    v_demand_mps: Sequence[float],
+    q: Sequence[float],
+    dp_pa: Sequence[float],
     v_full_mps: float,
     w: RewardWeights,
 ) -> tuple[float, dict[str, float]]:
-    """The reward of one step from the truth over the plant steps it held (``q`` and the
-    others (T,); ``q`` led by the quadrant of the step before, so a switch at the step's
-    start counts), and its terms."""
-    tracking = float(np.mean(np.abs(v_mps - v_demand_mps))) / v_full_mps
-    n_switch = switches(q)
-    excursion = np.maximum(w.dp_low_pa - dp_pa, 0.0) + np.maximum(dp_pa - w.dp_high_pa, 0.0)
-    excursion_bar = float(np.mean(excursion)) / 1e5
+    """The reward of one step from the truth over the plant steps it held (``q`` led by the
+    quadrant of the step before, so a switch at the step's start counts; the others one per
+    plant step), and its terms."""
+    n = len(v_mps)
+    tracking = sum(abs(a - b) for a, b in zip(v_mps, v_demand_mps)) / n / v_full_mps
+    n_switch = switches(list(q))
+    lo, hi = w.dp_low_pa, w.dp_high_pa
+    excursion_bar = sum(max(lo - p, 0.0) + max(p - hi, 0.0) for p in dp_pa) / n / 1e5
     reward = -(
         w.tracking_weight * tracking
         + w.switch_weight * n_switch
@@ -205,12 +213,14 @@ class BoomLiftEnv(gym.Env):
 
     def _reward(self, k0: int, k1: int) -> tuple[float, dict[str, float]]:
         rows = self._logged[0, k0:k1]
-        dp = rows[:, P_A] - rows[:, P_B]
-        q = quadrant(rows[:, DISP], dp).astype(float)
-        q_led = q if self._q_last is None else np.concatenate([[self._q_last], q])
-        if q.size:
-            self._q_last = q[-1]
-        v_d = self._joystick[k0:k1] * self._v_full
-        reward, terms = step_reward(rows[:, _V_COLUMN], v_d, q_led, dp, self._v_full, self.weights)
-        terms["dp_min_pa"] = float(dp.min()) if dp.size else 0.0
+        if not len(rows):
+            return 0.0, {"tracking": 0.0, "switches": 0, "excursion_bar": 0.0, "dp_min_pa": 0.0}
+        dp = (rows[:, P_A] - rows[:, P_B]).tolist()
+        q = [quadrant_of(v, p) for v, p in zip(rows[:, DISP].tolist(), dp)]
+        q_led = q if self._q_last is None else [self._q_last, *q]
+        self._q_last = q[-1]
+        v_d = (self._joystick[k0:k1] * self._v_full).tolist()
+        v = rows[:, _V_COLUMN].tolist()
+        reward, terms = step_reward(v, v_d, q_led, dp, self._v_full, self.weights)
+        terms["dp_min_pa"] = min(dp)
         return reward, terms

@@ -230,15 +230,16 @@ def checked_command(value: object, n: int, name: str, t_s: float, vmax: float) -
     """The command of ``n`` machines as floats (N,), limited to +-``vmax``; a command that
     is not a finite number is a :class:`ControllerError` naming the controller and time."""
     try:
-        u = np.broadcast_to(np.asarray(value, dtype=float), (n,))
+        u = value  # an array of floats per machine, as most return, taken as it is
+        if type(u) is not np.ndarray or u.shape != (n,) or u.dtype != np.float64:
+            u = np.broadcast_to(np.asarray(value, dtype=float), (n,))
     except (TypeError, ValueError):
         raise ControllerError(
             f"controller {name!r} at t={t_s:.3f} s returned {value!r}: give V_d [m^3/rev], "
             f"one per machine ({n})"
         ) from None
-    bad = ~np.isfinite(u)
-    if bad.any():
-        m = int(np.argmax(bad))
+    if not np.isfinite(u).all():
+        m = int(np.argmax(~np.isfinite(u)))
         raise ControllerError(
             f"controller {name!r} at t={t_s:.3f} s returned {float(u[m])!r} for machine {m}: "
             "V_d must be a finite number"
