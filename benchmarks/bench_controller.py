@@ -9,8 +9,9 @@ copies one array), a PI in Python (numpy over the machines), the same PI as a nu
 (:class:`~skidsteer.run.controller.CompiledController`), and the predictive controller through
 the interface (its governor in Python, one call per machine). Each figure is the best of
 ``--repeat`` runs after one warm-up; the added cost per sample is the run's wall time less the
-built-in's, over the samples; the ratios are of one run of this script (timings on this shared
-2-core machine vary by some 30 % between runs).
+built-in's, over the samples (on a loaded machine the run walls are noisy: the controller's
+own call, timed alone on made-up inputs, is the steadier figure); the ratios are of one run
+of this script (timings on this shared 2-core machine vary by some 30 % between runs).
 """
 
 from __future__ import annotations
@@ -89,14 +90,45 @@ def best_wall(fn, repeat: int) -> float:
     return best
 
 
+def call_cost_us(make, n: int, calls: int = 2000) -> float:
+    """One ``command_m3`` call over ``n`` machines on made-up inputs, best of five batches."""
+    from skidsteer.run.controller import ControlInputs, ControllerSetup
+    from skidsteer.run.params import RunParams
+
+    rp = RunParams()
+    ctl = make()
+    ctl.start(ControllerSetup(n, rp, 0.005, 28e-6, 0.206, np.zeros((n, 6)), ()))
+    io = np.zeros((n, len(IO_COLUMNS) + 1))
+    s = ControlInputs(io)
+    s.feedforward_m3[:] = -14e-6
+    s.p_a_meas_pa[:] = 25e5
+    s.p_b_meas_pa[:] = 20e5
+    ctl.command_m3(s)
+    best = float("inf")
+    for _ in range(5):
+        t = time.perf_counter()
+        for _ in range(calls):
+            ctl.command_m3(s)
+        best = min(best, (time.perf_counter() - t) / calls)
+    return best * 1e6
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args()
     samples = 600
+    print("The controller's own call (command_m3 on made-up inputs), us:")
+    print("| controller | 1 machine | 16 machines |")
+    print("| --- | --- | --- |")
+    for label, make in list(CASES.items())[1:4]:
+        one, many = call_cost_us(make, 1), call_cost_us(make, 16)
+        print(f"| {label} | {one:.1f} | {many:.1f} |")
     for n in (1, 16):
-        print(f"\n{n} machine{'s' if n > 1 else ''} (lower-fast, 600 samples):")
-        print("| controller | run wall s | added per sample us | per machine-sample us |")
+        print(
+            f"\n{n} machine{'s' if n > 1 else ''}, the whole run (lower-fast, {samples} samples):"
+        )
+        print("| controller | run wall s | / built-in | added per sample us |")
         print("| --- | --- | --- | --- |")
         base = None
         for label, make in CASES.items():
@@ -109,7 +141,7 @@ def main() -> None:
             wall = best_wall(fn, args.repeat)
             base = wall if base is None else base
             added = (wall - base) / samples * 1e6
-            print(f"| {label} | {wall:.3f} | {added:.1f} | {added / n:.1f} |")
+            print(f"| {label} | {wall:.3f} | {wall / base:.2f} | {added:.0f} |")
 
 
 if __name__ == "__main__":

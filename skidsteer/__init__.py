@@ -33,6 +33,9 @@ _FACE = {
     "load_scenario": "skidsteer.run.scenarios",
     "RunParams": "skidsteer.run.params",
     "score_arrays": "skidsteer.run.scoring",
+    # a controller of one's own
+    "Controller": "skidsteer.run.controller",
+    "CompiledController": "skidsteer.run.controller",
     # records
     "save_run": "skidsteer.records.run_file",
     "read_recording": "skidsteer.records.recording",

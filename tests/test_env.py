@@ -69,7 +69,7 @@ def test_the_pi_through_the_environment_is_simulates_run_bit_for_bit():
     vmax = env.unwrapped._vmax
     total, steps, done = 0.0, 0, False
     while not done:
-        s = env.unwrapped._inputs
+        s = env.unwrapped.inputs
         a = pi.normalised(s.feedforward_m3 / vmax, s.dp_meas_pa)
         obs, r, terminated, truncated, info = env.step(a)
         total += r

@@ -7,6 +7,8 @@ import sys
 import skidsteer
 
 FACE = [
+    "CompiledController",
+    "Controller",
     "Machine",
     "OperatingPoint",
     "PAYLOAD_MAX_KG",

@@ -37,7 +37,7 @@ import gymnasium as gym
 import numpy as np
 
 from hydraulics.circuit import DISP, N_STATES, P_A, P_B
-from skidsteer.run.controller import ControlInputs
+from skidsteer.run.controller import ControlInputs, ControllerSetup
 from skidsteer.run.scenarios import OPERATOR_SCENARIOS, Scenario, resolve, with_payload
 from skidsteer.run.sensors import sensor_overrides
 from skidsteer.run.simulation import Run, machine_runs
@@ -156,7 +156,7 @@ class BoomLiftEnv(gym.Env):
             [sc], [payload], self.overrides, [sensor_seed], None, [{}], None, _External()
         )
         event = next(self._runs)
-        setup = event.setup
+        self._setup = setup = event.setup
         self._vmax = setup.displacement_max_m3
         self._v_full = setup.velocity_max_mps
         self._stroke = setup.params.hydraulics.cylinder.stroke_m
@@ -179,6 +179,7 @@ class BoomLiftEnv(gym.Env):
         try:
             event = self._runs.send(np.array([a * self._vmax]))
             k1, inputs = event.step, event.inputs
+            self._inputs = inputs
         except StopIteration as stop:
             self.run = stop.value[0]
             self._runs = None
@@ -191,6 +192,17 @@ class BoomLiftEnv(gym.Env):
             self.close()
         info = {**self._info0, **terms}
         return self._observe(inputs), reward, terminated, truncated, info
+
+    @property
+    def inputs(self) -> ControlInputs:
+        """The present sample's inputs, as a controller of the interface receives them (to
+        drive the environment with one: ``ctl.command_m3(env.inputs)``)."""
+        return self._inputs
+
+    @property
+    def setup(self) -> ControllerSetup:
+        """The episode's :class:`~skidsteer.run.controller.ControllerSetup` (``ctl.start``)."""
+        return self._setup
 
     def close(self) -> None:
         if self._runs is not None:
