@@ -266,8 +266,6 @@ def compare_controllers(
     cases: list[tuple[str, dict[str, float]]] = [("nominal", {})]
     if robustness:
         cases = robustness_cases(run_params(scenario, overrides)[0].hydraulics)
-    from skidsteer.run.controller import controller_name
-
     total = len(controllers) * len(payloads_kg) * len(cases)
     rows: list[dict[str, Any]] = []
     nominal_runs: dict[float, dict[str, Any]] = {}
@@ -285,13 +283,13 @@ def compare_controllers(
                     {
                         "case": case,
                         "payload_kg": payload,
-                        "controller": controller_name(ctl),
+                        "controller": run.extra["controller"],
                         **control_metrics(run),
                         "energy_j": run.summary()["energy_j"],
                     }
                 )
                 if not plant:
-                    nominal_runs.setdefault(payload, {})[controller_name(ctl)] = run
+                    nominal_runs.setdefault(payload, {})[run.extra["controller"]] = run
                 if progress:
                     progress(len(rows), total)
     return rows, nominal_runs

@@ -1168,6 +1168,59 @@ def section_operators(res: Resolution, progress: Callable[[str], None]) -> Secti
     return sec
 
 
+def section_feedback(res: Resolution, progress: Callable[[str], None]) -> Section:
+    """The paper's claim that feedback alone cannot stop the oscillation, measured: the
+    practitioners' feedback controllers (:mod:`skidsteer.run.practitioners`) beside the
+    baseline and the predictive controller on the operator scenarios (docs/controllers.md)."""
+    from skidsteer.run.practitioners import CrossPortLeak, DpSlope, PressurePI
+    from skidsteer.run.sensors import sensor_overrides
+    from skidsteer.run.simulation import simulate
+    from skidsteer.studies.evaluation import control_metrics
+
+    sec = Section("Beyond the paper: feedback alone")
+    sec.intro.append(
+        "The paper: feedback control of the mode switch fails because 'the time delay between "
+        "control input and output measurement is too long'. Here a cross-port leak (Merritt's "
+        "damping rule), a PI on dp and the slope rule as a governor, each tuned by its rule, on "
+        "the operator scenarios with realistic sensors, seed 1; all of them and lower-fast: "
+        "`python benchmarks/controller_table.py` (docs/controllers.md)."
+    )
+    ov = sensor_overrides("realistic")
+    h = params_hash(RunParams().with_overrides(ov))
+    feedback = {"cross-port leak": CrossPortLeak, "PI on dp": PressurePI, "slope": DpSlope}
+    for name in res.operator_scenarios:
+        for payload in res.operator_payloads_kg:
+            progress(f"feedback: {name} {payload:g} kg")
+            m = {
+                label: control_metrics(simulate(name, payload, ov, seed=1, controller=c()))
+                for label, c in feedback.items()
+            }
+            for ctl in ("baseline", "predictive"):
+                m[ctl] = control_metrics(simulate(name, payload, ov, seed=1, controller=ctl))
+            best = min(feedback, key=lambda k: (m[k]["quadrant_switches"], -m[k]["dp_min_bar"]))
+            gap = m[best]["quadrant_switches"] - m["predictive"]["quadrant_switches"]
+            cells = ", ".join(
+                f"{k} {v['quadrant_switches']} ({v['dp_min_bar']:.0f} bar, lag "
+                f"{1e3 * v['lag_s']:.0f} ms)"
+                for k, v in m.items()
+            )
+            sec.rows.append(
+                Row(
+                    f"III<->IV switches, feedback alone, {name} {payload:g} kg",
+                    "feedback fails (the delay from input to measurement)",
+                    cells,
+                    f"best feedback ({best}) {gap:+d} against predictive",
+                    "damping alone keeps switching; a PI on dp or the slope rule stay in IV "
+                    "on ramps, waves and restarts, the PI by giving up speed, and not on a step",
+                    f"skidsteer run {name} --payload-kg {payload:g} --sensors realistic --seed 1 "
+                    "--controller skidsteer.run.practitioners:DpSlope",
+                    h,
+                    float(m[best]["quadrant_switches"]),
+                )
+            )
+    return sec
+
+
 def build_report(
     out: str | Path,
     resolution: Resolution = FULL,
@@ -1185,6 +1238,7 @@ def build_report(
         sections += [table1, fig5, section_eq24(analysis), section_fig6(out, tmp, say)]
         sections += [section_control(out, resolution, say), section_map(out, tmp, resolution, say)]
         sections.append(section_operators(resolution, say))
+        sections.append(section_feedback(resolution, say))
     return Report(resolution.name, params_hash(RunParams()), report_versions(), sections)
 
 
