@@ -26,7 +26,7 @@ def episode(env: BoomLiftEnv) -> int:
     env.reset(seed=0, options={"scenario": "lower-fast", "payload_kg": 0.0})
     u, steps, done = env.unwrapped, 0, False
     while not done:
-        a = u.inputs.feedforward_m3 / u._vmax
+        a = u.inputs.feedforward_m3 / u.setup.displacement_max_m3
         _, _, terminated, truncated, _ = env.step(np.asarray(a))
         steps += 1
         done = terminated or truncated

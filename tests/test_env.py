@@ -66,7 +66,7 @@ def test_the_pi_through_the_environment_is_simulates_run_bit_for_bit():
     obs, info = env.reset(seed=0, options={"sensor_seed": 7})
     pi = PI()
     pi.start(type("S", (), {"displacement_max_m3": 28e-6, "period_s": 0.005, "n_machines": 1}))
-    vmax = env.unwrapped._vmax
+    vmax = env.unwrapped.setup.displacement_max_m3
     total, steps, done = 0.0, 0, False
     while not done:
         s = env.unwrapped.inputs
@@ -147,3 +147,44 @@ def test_the_seed_gives_the_same_episode():
     a, b, c = episode(3), episode(3), episode(4)
     assert a[0] == b[0] and np.array_equal(a[1], b[1])
     assert a[0] != c[0] or not np.array_equal(a[1], c[1])
+
+
+class Constant(Controller):
+    name = "constant"
+
+    def start(self, setup):
+        self.vmax = setup.displacement_max_m3
+
+    def command_m3(self, s):
+        return -0.3 * self.vmax
+
+
+def test_the_vectorised_form_is_one_fleet_of_simulates_runs():
+    """Three machines, one scenario, a payload and a sensor seed each: every machine's run is
+    simulate's for the same commands; the episodes end together, and the next step resets
+    them all (its reward 0)."""
+    venv = gym.make_vec(
+        ENV_ID,
+        num_envs=3,
+        vectorization_mode="vector_entry_point",
+        scenarios=[LF],
+        payloads_kg=[0.0, 160.0],
+    )
+    obs, info = venv.reset(seed=2)
+    assert obs.shape == (3, 8) and venv.action_space.shape == (3, 1)
+    steps, truncated = 0, np.zeros(3, bool)
+    while not truncated.any():
+        obs, reward, terminated, truncated, info = venv.step(np.full((3, 1), -0.3))
+        steps += 1
+        assert not terminated.any() and reward.shape == (3,)
+    assert truncated.all()
+    real = sensor_overrides("realistic")
+    for m, run in enumerate(venv.unwrapped.runs):
+        p, s = float(info["payload_kg"][m]), int(info["sensor_seed"][m])
+        ref = simulate(LF, p, real, seed=s, controller=Constant())
+        for k in ref.boom:
+            assert np.array_equal(run.boom[k], ref.boom[k]), (m, k)
+    assert steps == len(ref.observer["t_s"])
+    obs, reward, terminated, truncated, info2 = venv.step(np.zeros((3, 1)))
+    assert np.all(reward == 0.0) and not truncated.any() and obs.shape == (3, 8)
+    venv.close()

@@ -8,7 +8,9 @@ control sample a step, and nothing below it imports it. Importing it registers t
 
     env = gym.make("skidsteer.env:skidsteer/BoomLift-v0")  # the module imported, then the id
 
-:mod:`skidsteer.env.boom_lift` holds the environment.
+:mod:`skidsteer.env.boom_lift` holds the environment, :mod:`skidsteer.env.vector` its
+vectorised form on one fleet (``gym.make_vec(ENV_ID, num_envs=8,
+vectorization_mode="vector_entry_point")``).
 """
 
 from __future__ import annotations
@@ -18,4 +20,8 @@ import gymnasium as gym
 ENV_ID = "skidsteer/BoomLift-v0"
 
 if ENV_ID not in gym.registry:
-    gym.register(id=ENV_ID, entry_point="skidsteer.env.boom_lift:BoomLiftEnv")
+    gym.register(
+        id=ENV_ID,
+        entry_point="skidsteer.env.boom_lift:BoomLiftEnv",
+        vector_entry_point="skidsteer.env.vector:BoomLiftVectorEnv",
+    )

@@ -106,6 +106,109 @@ class _External:
     plan = "baseline"
 
 
+#: The observation's box: the ratios to +-1.5, the pressures to +-5 (500 bar), the joystick
+#: to +-1, the prediction and the estimate to +-10.
+OBSERVATION_BOUND = np.array([1.5, 5.0, 5.0, 1.5, 1.0, 1.0, 10.0, 10.0])
+
+
+def observation_bound(prediction: bool) -> np.ndarray:
+    return OBSERVATION_BOUND[: 8 if prediction else 6].copy()
+
+
+class Episode:
+    """One episode of N machines (one scenario, a payload and a sensor seed each): the run
+    loop stepped one control sample at a time, the observations and the rewards."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        payloads_kg: Sequence[float],
+        sensor_seeds: Sequence[int],
+        overrides: dict[str, float],
+        weights: RewardWeights,
+        prediction: bool,
+    ) -> None:
+        n = len(payloads_kg)
+        self.weights, self.prediction = weights, prediction
+        self.bound = observation_bound(prediction)
+        scs = [with_payload(scenario, p) for p in payloads_kg]
+        self.runs: Any = machine_runs(
+            scs,
+            list(payloads_kg),
+            overrides,
+            list(sensor_seeds),
+            None,
+            [{}] * n,
+            None,
+            _External(),
+        )
+        event = next(self.runs)
+        self.setup = setup = event.setup
+        self.vmax = setup.displacement_max_m3
+        self.v_full = setup.velocity_max_mps
+        self.stroke = setup.params.hydraulics.cylinder.stroke_m
+        self.logged = event.logged
+        t = np.arange(event.logged.shape[1]) * setup.params.simulation.timestep_s
+        self.joystick = scenario.joystick(t)  # the operator's, shared by the machines
+        self.k0 = event.step
+        self.q_last: list[int | None] = [None] * n
+        self.inputs = event.inputs
+        self.result: list[Run] | None = None
+
+    def observe(self) -> np.ndarray:
+        """(N, 6 or 8) observations (see the module docstring)."""
+        s = self.inputs
+        cols = [
+            s.disp_meas_m3 / self.vmax,
+            s.p_a_meas_pa / PRESSURE_SCALE_PA,
+            s.p_b_meas_pa / PRESSURE_SCALE_PA,
+            s.x_meas_m / self.stroke,
+            s.joystick,
+            s.joystick_delayed,
+        ]
+        if self.prediction:
+            cols += [s.dp_pred_pa / PRESSURE_SCALE_PA, s.dp_hat_pa / PRESSURE_SCALE_PA]
+        return np.clip(np.stack(cols, axis=1), -self.bound, self.bound)
+
+    def advance(self, actions: np.ndarray) -> tuple[list[float], list[dict[str, float]], bool]:
+        """Apply ``actions`` (N,) in [-1, 1] until the next sample: each machine's reward and
+        its terms, and whether the scenario ended (the runs are then :attr:`result`)."""
+        a = np.clip(np.asarray(actions, dtype=float).reshape(-1), -1.0, 1.0)
+        ended = False
+        try:
+            event = self.runs.send(a * self.vmax)
+            k1 = event.step
+            self.inputs = event.inputs
+        except StopIteration as stop:
+            self.result = stop.value
+            self.runs = None
+            ended = True
+            k1 = self.logged.shape[1]
+        out = [self._reward(m, self.k0, k1) for m in range(len(a))]
+        self.k0 = k1
+        return [r for r, _ in out], [t for _, t in out], ended
+
+    def close(self) -> None:
+        if self.runs is not None:
+            self.runs.close()  # the run loop's finally: the callbacks uninstalled
+            self.runs = None
+
+    def _reward(self, m: int, k0: int, k1: int) -> tuple[float, dict[str, float]]:
+        rows = self.logged[m, k0:k1]
+        if not len(rows):
+            return 0.0, {"tracking": 0.0, "switches": 0, "excursion_bar": 0.0, "dp_min_pa": 0.0}
+        dp = (rows[:, P_A] - rows[:, P_B]).tolist()
+        q = [quadrant_of(v, p) for v, p in zip(rows[:, DISP].tolist(), dp)]
+        last = self.q_last[m]
+        q_led = q if last is None else [last, *q]
+        self.q_last[m] = q[-1]
+        v_d = (self.joystick[k0:k1] * self.v_full).tolist()
+        v = rows[:, _V_COLUMN].tolist()
+        reward, terms = step_reward(v, v_d, q_led, dp, self.v_full, self.weights)
+        terms["dp_min_pa"] = min(dp)
+        return reward, terms
+
+
 class BoomLiftEnv(gym.Env):
     """The boom lift, one control sample a step (see the module docstring)."""
 
@@ -127,19 +230,14 @@ class BoomLiftEnv(gym.Env):
         self.overrides = {**sensor_overrides(sensors), **(overrides or {})}
         self.prediction = prediction
         self.weights = weights or RewardWeights()
-        bound = np.array([1.5, 5.0, 5.0, 1.5, 1.0, 1.0, 10.0, 10.0][: 8 if prediction else 6])
+        bound = observation_bound(prediction)
         self.observation_space = gym.spaces.Box(-bound, bound, dtype=np.float64)
-        self._bound = bound
         self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float64)
-        self._runs: Any = None
+        self._episode: Episode | None = None
         self.run: Run | None = None
 
-    # -- an episode ---------------------------------------------------------------------------
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[np.ndarray, dict[str, Any]]:
-        super().reset(seed=seed)
-        self.close()
+    def draw(self, options: dict[str, Any] | None) -> tuple[Scenario, float, int]:
+        """The episode's scenario, payload and sensor seed, from the generator or ``options``."""
         options = options or {}
         rng = self.np_random
         sc = self.scenarios[int(rng.integers(len(self.scenarios)))]
@@ -149,90 +247,45 @@ class BoomLiftEnv(gym.Env):
             s = options["scenario"]
             sc = resolve(s) if isinstance(s, str) else s
         payload = float(options.get("payload_kg", payload))
-        sensor_seed = int(options.get("sensor_seed", sensor_seed))
-        sc = with_payload(sc, payload)
+        return sc, payload, int(options.get("sensor_seed", sensor_seed))
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        self.close()
+        sc, payload, sensor_seed = self.draw(options)
         self.run = None
-        self._runs = machine_runs(
-            [sc], [payload], self.overrides, [sensor_seed], None, [{}], None, _External()
+        self._episode = Episode(
+            sc, [payload], [sensor_seed], self.overrides, self.weights, self.prediction
         )
-        event = next(self._runs)
-        self._setup = setup = event.setup
-        self._vmax = setup.displacement_max_m3
-        self._v_full = setup.velocity_max_mps
-        self._stroke = setup.params.hydraulics.cylinder.stroke_m
-        self._logged = event.logged
-        self._joystick = sc.joystick(
-            np.arange(event.logged.shape[1]) * setup.params.simulation.timestep_s
-        )
-        self._step0 = event.step
-        self._q_last = None
-        self._inputs = event.inputs
-        info = {"scenario": sc.name, "payload_kg": payload, "sensor_seed": sensor_seed}
-        self._info0 = info
-        return self._observe(event.inputs), dict(info)
+        self._info0 = {"scenario": sc.name, "payload_kg": payload, "sensor_seed": sensor_seed}
+        return self._episode.observe()[0], dict(self._info0)
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        if self._runs is None:
+        ep = self._episode
+        if ep is None or ep.runs is None:
             raise RuntimeError("step() before reset(), or after the episode's end")
-        a = float(np.clip(np.asarray(action, dtype=float).reshape(-1)[0], -1.0, 1.0))
-        truncated = False
-        try:
-            event = self._runs.send(np.array([a * self._vmax]))
-            k1, inputs = event.step, event.inputs
-            self._inputs = inputs
-        except StopIteration as stop:
-            self.run = stop.value[0]
-            self._runs = None
-            truncated = True
-            k1, inputs = self._logged.shape[1], self._inputs
-        reward, terms = self._reward(self._step0, k1)
-        self._step0 = k1
-        terminated = bool(terms.pop("dp_min_pa") < self.weights.terminate_below_pa)
+        rewards, terms, truncated = ep.advance(np.asarray(action, dtype=float).reshape(-1)[:1])
+        if truncated:
+            self.run = ep.result[0]
+        t = terms[0]
+        terminated = bool(t.pop("dp_min_pa") < self.weights.terminate_below_pa)
         if terminated and not truncated:
             self.close()
-        info = {**self._info0, **terms}
-        return self._observe(inputs), reward, terminated, truncated, info
+        return ep.observe()[0], rewards[0], terminated, truncated, {**self._info0, **t}
 
     @property
     def inputs(self) -> ControlInputs:
         """The present sample's inputs, as a controller of the interface receives them (to
         drive the environment with one: ``ctl.command_m3(env.inputs)``)."""
-        return self._inputs
+        return self._episode.inputs
 
     @property
     def setup(self) -> ControllerSetup:
         """The episode's :class:`~skidsteer.run.controller.ControllerSetup` (``ctl.start``)."""
-        return self._setup
+        return self._episode.setup
 
     def close(self) -> None:
-        if self._runs is not None:
-            self._runs.close()  # the run loop's finally: the callbacks uninstalled
-            self._runs = None
-
-    # -- the parts ----------------------------------------------------------------------------
-    def _observe(self, s: ControlInputs) -> np.ndarray:
-        obs = [
-            s.disp_meas_m3[0] / self._vmax,
-            s.p_a_meas_pa[0] / PRESSURE_SCALE_PA,
-            s.p_b_meas_pa[0] / PRESSURE_SCALE_PA,
-            s.x_meas_m[0] / self._stroke,
-            s.joystick[0],
-            s.joystick_delayed[0],
-        ]
-        if self.prediction:
-            obs += [s.dp_pred_pa[0] / PRESSURE_SCALE_PA, s.dp_hat_pa[0] / PRESSURE_SCALE_PA]
-        return np.clip(np.array(obs, dtype=np.float64), -self._bound, self._bound)
-
-    def _reward(self, k0: int, k1: int) -> tuple[float, dict[str, float]]:
-        rows = self._logged[0, k0:k1]
-        if not len(rows):
-            return 0.0, {"tracking": 0.0, "switches": 0, "excursion_bar": 0.0, "dp_min_pa": 0.0}
-        dp = (rows[:, P_A] - rows[:, P_B]).tolist()
-        q = [quadrant_of(v, p) for v, p in zip(rows[:, DISP].tolist(), dp)]
-        q_led = q if self._q_last is None else [self._q_last, *q]
-        self._q_last = q[-1]
-        v_d = (self._joystick[k0:k1] * self._v_full).tolist()
-        v = rows[:, _V_COLUMN].tolist()
-        reward, terms = step_reward(v, v_d, q_led, dp, self._v_full, self.weights)
-        terms["dp_min_pa"] = min(dp)
-        return reward, terms
+        if self._episode is not None:
+            self._episode.close()
