@@ -17,6 +17,8 @@ import time
 import numpy as np
 
 from skidsteer.env.boom_lift import BoomLiftEnv
+from skidsteer.env.vector import BoomLiftVectorEnv
+from skidsteer.run.batch import simulate_batch
 from skidsteer.run.controller import BaselineController
 from skidsteer.run.sensors import sensor_overrides
 from skidsteer.run.simulation import simulate
@@ -30,6 +32,17 @@ def episode(env: BoomLiftEnv) -> int:
         _, _, terminated, truncated, _ = env.step(np.asarray(a))
         steps += 1
         done = terminated or truncated
+    return steps
+
+
+def vector_episode(venv) -> int:
+    venv.reset(seed=0, options={"scenario": "lower-fast"})
+    steps, done = 0, False
+    a = np.full((venv.num_envs, 1), -0.5)
+    while not done:
+        *_, truncated, _ = venv.step(a)
+        steps += 1
+        done = bool(truncated.all())
     return steps
 
 
@@ -57,14 +70,25 @@ def main() -> None:
         ),
         "BoomLiftEnv episode": lambda: episode(env),
     }
+    n_vec = 16
+    venv = BoomLiftVectorEnv(n_vec, scenarios=["lower-fast"], payloads_kg=[0.0])
+    cases[f"simulate_batch of {n_vec}, built-in baseline, one thread"] = lambda: simulate_batch(
+        "lower-fast", [0.0] * n_vec, real, threads=1
+    )
+    cases[f"BoomLiftVectorEnv of {n_vec}, one episode"] = lambda: vector_episode(venv)
     walls = {k: best(fn, args.repeat) for k, fn in cases.items()}
     bare = walls["simulate, built-in baseline"]
     print(f"lower-fast 0 kg, {steps} control samples (3 s simulated)")
     print("| run | wall s | steps/s | real-time factor | / bare run |")
     print("| --- | --- | --- | --- | --- |")
     for k, w in walls.items():
-        print(f"| {k} | {w:.3f} | {steps / w:,.0f} | {3.0 / w:.0f} x | {w / bare:.2f} |")
+        n = n_vec if str(n_vec) in k else 1
+        ref = walls[f"simulate_batch of {n_vec}, built-in baseline, one thread"] if n > 1 else bare
+        print(f"| {k} | {w:.3f} | {n * steps / w:,.0f} | {3.0 * n / w:.0f} x | {w / ref:.2f} |")
+    print("(steps/s and the real-time factor count every machine; the batch rows are against")
+    print(" the batch of the built-in baseline)")
     env.close()
+    venv.close()
 
 
 if __name__ == "__main__":

@@ -37,6 +37,7 @@ import gymnasium as gym
 import numpy as np
 
 from hydraulics.circuit import DISP, N_STATES, P_A, P_B
+from skidsteer.run.control_sample import IO_COLUMNS
 from skidsteer.run.controller import ControlInputs, ControllerSetup
 from skidsteer.run.scenarios import OPERATOR_SCENARIOS, Scenario, resolve, with_payload
 from skidsteer.run.sensors import sensor_overrides
@@ -154,26 +155,33 @@ class Episode:
         self.q_last: list[int | None] = [None] * n
         self.inputs = event.inputs
         self.result: list[Run] | None = None
+        names = [
+            "disp_meas_m3",
+            "p_a_meas_pa",
+            "p_b_meas_pa",
+            "x_meas_m",
+            "joystick",
+            "joystick_delayed",
+            "dp_pred_pa",
+            "dp_hat_pa",
+        ][: len(self.bound)]
+        self._columns = np.array([IO_COLUMNS.index(c) for c in names])
+        p = 1.0 / PRESSURE_SCALE_PA
+        self._scale = np.array([1.0 / self.vmax, p, p, 1.0 / self.stroke, 1.0, 1.0, p, p])[
+            : len(self.bound)
+        ]
 
     def observe(self) -> np.ndarray:
-        """(N, 6 or 8) observations (see the module docstring)."""
-        s = self.inputs
-        cols = [
-            s.disp_meas_m3 / self.vmax,
-            s.p_a_meas_pa / PRESSURE_SCALE_PA,
-            s.p_b_meas_pa / PRESSURE_SCALE_PA,
-            s.x_meas_m / self.stroke,
-            s.joystick,
-            s.joystick_delayed,
-        ]
-        if self.prediction:
-            cols += [s.dp_pred_pa / PRESSURE_SCALE_PA, s.dp_hat_pa / PRESSURE_SCALE_PA]
-        return np.clip(np.stack(cols, axis=1), -self.bound, self.bound)
+        """(N, 6 or 8) observations (see the module docstring): the inputs' columns scaled
+        and clipped, three array operations (a step's budget is a few microseconds)."""
+        obs = self.inputs.io[:, self._columns] * self._scale
+        np.maximum(obs, -self.bound, out=obs)
+        return np.minimum(obs, self.bound, out=obs)
 
     def advance(self, actions: np.ndarray) -> tuple[list[float], list[dict[str, float]], bool]:
         """Apply ``actions`` (N,) in [-1, 1] until the next sample: each machine's reward and
         its terms, and whether the scenario ended (the runs are then :attr:`result`)."""
-        a = np.clip(np.asarray(actions, dtype=float).reshape(-1), -1.0, 1.0)
+        a = np.minimum(np.maximum(np.asarray(actions, dtype=float).reshape(-1), -1.0), 1.0)
         ended = False
         try:
             event = self.runs.send(a * self.vmax)
