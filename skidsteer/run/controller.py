@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from skidsteer.run.control import (
+    BaselineVelocityController,
     PredictiveVelocityController,
     predictive_govern,
 )
@@ -247,10 +248,8 @@ def checked_command(value: object, n: int, name: str, t_s: float, vmax: float) -
     return np.minimum(np.maximum(u, -vmax), vmax)
 
 
-def plan_controller(user: Controller, params: RunParams) -> Any:
+def plan_controller(user: Controller, params: RunParams) -> BaselineVelocityController:
     """The built-in whose plan the observer is told beside ``user``'s commands."""
-    from skidsteer.run.control import BaselineVelocityController
-
     hp, cp = params.hydraulics, params.control
     if getattr(user, "plan", "baseline") == "predictive":
         return PredictiveVelocityController(hp, cp, params.predictive)
