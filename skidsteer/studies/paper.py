@@ -1213,7 +1213,7 @@ def section_feedback(res: Resolution, progress: Callable[[str], None]) -> Sectio
                     "damping alone keeps switching; a PI on dp or the slope rule stay in IV "
                     "on ramps, waves and restarts, the PI by giving up speed, and not on a step",
                     f"skidsteer run {name} --payload-kg {payload:g} --sensors realistic --seed 1 "
-                    "--controller skidsteer.run.practitioners:DpSlope",
+                    f"--controller skidsteer.run.practitioners:{feedback[best].__name__}",
                     h,
                     float(m[best]["quadrant_switches"]),
                 )
