@@ -47,7 +47,7 @@ def _per_machine_plants(plant_overrides: PlantOverrides, n: int) -> list[dict[st
 
 
 def _per_machine_scenarios(
-    scenario: Scenario | str | Sequence[Scenario | str], n: int, controller: str | None
+    scenario: Scenario | str | Sequence[Scenario | str], n: int, controller: str | Any
 ) -> list[Scenario]:
     """One Scenario per machine (``controller`` replacing theirs); a batch shares the
     duration, the start, the controller and the overrides (one observer design, one clock)."""
@@ -95,7 +95,7 @@ def simulate_batch(
     overrides: dict[str, float] | None = None,
     seed: int | Sequence[int] = 0,
     params: RunParams | None = None,
-    controller: str | None = None,
+    controller: str | Any = None,
     *,
     executor: Executor | None = None,
     chunks: int | None = None,
@@ -117,7 +117,8 @@ def simulate_batch(
     threads (MuJoCo, the compiled callbacks and the compiled control sample release the GIL;
     default: one per CPU, at least 4 machines each, see :func:`default_threads`; one with
     ``simulation.native=0``, whose Python callbacks stop MuJoCo compiling models on other
-    threads). The results do not depend on either.
+    threads). The results do not depend on either. ``controller`` may be a controller of the
+    interface (:mod:`skidsteer.run.controller`): each fleet gets its own copy.
     """
     if threads is not None and (
         isinstance(threads, bool) or not isinstance(threads, int) or threads < 1

@@ -816,7 +816,7 @@ def simulate(
     overrides: dict[str, float] | None = None,
     seed: int = 0,
     params: RunParams | None = None,
-    controller: str | None = None,
+    controller: str | Any = None,
     plant_overrides: dict[str, float] | None = None,
     progress: Callable[[float], None] | None = None,
 ) -> Run:
@@ -828,6 +828,8 @@ def simulate(
     controller keep the parameters above, as a real controller keeps its nominal model
     (robustness studies). ``run.params`` are those nominal ones; the recording names both.
     ``progress`` is called with the fraction done about once per simulated second.
+    ``controller`` replaces the scenario's: "baseline", "predictive", ``module:Name`` or an
+    object of the controller interface (:mod:`skidsteer.run.controller`, copied for the run).
     """
     sc = resolve(scenario) if isinstance(scenario, str) else scenario
     if payload_kg is not None:
