@@ -192,3 +192,13 @@ def test_the_command_line_takes_module_name(tmp_path, monkeypatch, capsys):
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "Traceback" not in err, err
     assert not (tmp_path / "b.mcap").exists()
+
+
+def test_fleets_on_threads_each_run_their_own_copy():
+    """Eight machines on two threads: each fleet starts its own copy of the PI, so each run
+    is still the single run (the first and the last compared)."""
+    payloads, seeds = [0.0, 80.0, 160.0, 240.0] * 2, list(range(8))
+    runs = simulate_batch(LF, payloads, REALISTIC, seeds, controller=PI(), threads=2)
+    for i in (0, 7):
+        single = simulate(LF, payloads[i], REALISTIC, seed=seeds[i], controller=PI())
+        assert same_run(runs[i], single) == []
