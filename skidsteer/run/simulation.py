@@ -757,7 +757,8 @@ def machine_runs(
     outs, energy_of = _derived_signals(fleet, by_key, plant_keys, logged, o_cmd, joystick, j_d, dt)
     name = controller.name if user is None else controller_name(user)
     rest = (template, scenarios, payloads, seeds, plants, plant_keys, tf, logged, wall, stepping)
-    return _assemble_runs(rp, ob, outs, energy_of, name, *rest)
+    step_errors = [a.worst_step_error for a in actuators]
+    return _assemble_runs(rp, ob, outs, energy_of, name, *rest, step_errors)
 
 
 def _assemble_runs(
@@ -776,6 +777,7 @@ def _assemble_runs(
     logged: np.ndarray,
     wall: float,
     stepping: float,
+    step_errors: list[float],
 ) -> list[Run]:
     """The runs of the machines, each with its observer channel and alarm, checked finite."""
     N, op = len(payloads), rp.observer
@@ -806,7 +808,7 @@ def _assemble_runs(
         run.extra["controller"] = controller_name
         run.extra["energy_j"] = energy_of[i]
         run.extra["stepping_s"] = stepping / N  # this run's share, as wall_s
-        run.extra["worst_step_error"] = actuators[i].worst_step_error
+        run.extra["worst_step_error"] = step_errors[i]
         run.extra["circuit_state"] = logged[i, :, :N_STATES].copy()
         if plants[i]:
             run.extra["plant_overrides"] = dict(plant_keys[i])
