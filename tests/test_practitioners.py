@@ -132,8 +132,8 @@ def test_on_the_ramp_the_pi_and_the_slope_rule_remove_the_cycle(lower_fast):
 
 
 def test_on_the_step_feedback_alone_keeps_switching():
-    """lower-step, 0 kg: the PI on dp and the slope rule switch 8 and 4 times (dp down to
-    -22.5 and -11.8 bar) where the predictive controller stays in IV."""
+    """lower-step, 0 kg: the PI on dp and the slope rule switch 8 and 6 times (dp down to
+    -21.3 and -13.0 bar) where the predictive controller stays in IV."""
     pi, slope = metrics("lower-step", PressurePI()), metrics("lower-step", DpSlope())
     assert 4 <= pi["quadrant_switches"] <= 14 and pi["dp_min_bar"] < -10
     assert 2 <= slope["quadrant_switches"] <= 8 and slope["dp_min_bar"] < -5
