@@ -387,8 +387,9 @@ def section_fig3(out: Path, tmp: Path, progress: Callable[[str], None]) -> Secti
             "not stated (figure only)",
             f"{o['dp_min_pa'] / 1e5:.0f} to {o['dp_max_pa'] / 1e5:+.0f}",
             "-",
-            "valves that close by their forces in a few ms throttle little, so the swings grow "
-            "until the 210 bar reliefs cap them",
+            "bounded by the machine, not the 210 bar reliefs: the frame's compliance on its "
+            "tyres and the pump's own limits (docs/circuit.md; the reliefs at 250 bar change "
+            "nothing)",
             cmd,
             h,
             o["dp_max_pa"] - o["dp_min_pa"],
