@@ -204,10 +204,9 @@ def test_the_end_cushion_stops_the_plan_at_its_margin():
             _close(now, want, f"x = {x_m}", 1e-9)
         else:
             assert now == 0.0, (x_m, now)
-    # with the boom's shaper the plan's past (at full speed) must not carry it past the limit
-    shaped = PredictiveVelocityController(
-        HP, cp, PredictiveControlParams(pump_lead=False, damping_per_bar=0.0)
-    )
+    # with the boom's shaper and the pump lead, the plan's past (at full speed) must not carry
+    # it past the limit: the lead's (V(k+1) - a V(k)) / (1 - a) of two limited values is one
+    shaped = PredictiveVelocityController(HP, cp, PredictiveControlParams(damping_per_bar=0.0))
     for _ in range(40):
         shaped.plan_m3(1.0, [1.0] * m, 20e3, 22e5, 0.1)
     now, _ = shaped.plan_m3(1.0, [1.0] * m, 20e3, 22e5, stroke - margin - 0.01)
