@@ -45,6 +45,8 @@ FILES = {
     "friction": "hydraulics/friction.py",
     "energy": "skidsteer/run/energy.py",
     "control": "skidsteer/run/control.py",
+    "controller": "skidsteer/run/controller.py",
+    "practitioners": "skidsteer/run/practitioners.py",
     "design_map": "skidsteer/studies/design_map.py",
     "roc": "skidsteer/studies/roc.py",
     "linear_model": "observer/linear_model.py",
@@ -71,11 +73,14 @@ VALVE_KERNEL_TESTS = VALVE_TESTS + (
     "tests/test_batch.py::test_kernel_right_hand_side_is_derivatives",
 )
 CONTROL_TESTS = ("tests/test_unit_control.py",)
+PRACTITIONER_TESTS = ("tests/test_practitioners.py",)
+INTERFACE_TESTS = ("tests/test_controller_interface.py",)
 ALARM_TESTS = ("tests/test_unit_alarms.py",)
 PUMP_TESTS = ("tests/test_pump_limits.py", "tests/test_independent_values.py")
 LEAD_TESTS = ("tests/test_lead.py",)
 ANTI_WINDUP_TESTS = ("tests/test_operators.py",)
 JACOBIAN_TESTS = ("tests/test_jacobian.py",)
+STEP_ERROR_TESTS = ("tests/test_step_error.py",)
 
 
 @dataclass(frozen=True)
@@ -468,6 +473,42 @@ MUTATIONS = (
         "acc = max(acc, acc_min)",
         CONTROL_TESTS,
     ),
+    # -- the controller interface and the practitioners' controllers
+    Mutation(
+        "interface: commands not limited to V_max",
+        FILES["controller"],
+        "return np.minimum(np.maximum(u, -vmax), vmax)",
+        "return u",
+        INTERFACE_TESTS,
+    ),
+    Mutation(
+        "cross-port leak: Merritt's damping rule without its factor 2",
+        FILES["practitioners"],
+        "k_ce = 2.0 * self.zeta * a_a * a_a / math.sqrt(k_h * DESIGN_M_EQ_KG)",
+        "k_ce = self.zeta * a_a * a_a / math.sqrt(k_h * DESIGN_M_EQ_KG)",
+        PRACTITIONER_TESTS,
+    ),
+    Mutation(
+        "cross-port leak: oil stiffness without the rod side",
+        FILES["practitioners"],
+        "k_h = hp.bulk_modulus_pa * (a_a * a_a / float(v_a) + a_b * a_b / float(v_b))",
+        "k_h = hp.bulk_modulus_pa * (a_a * a_a / float(v_a))",
+        PRACTITIONER_TESTS,
+    ),
+    Mutation(
+        "pressure PI: integral time of one resonance period, not four",
+        FILES["practitioners"],
+        "self.ti_s = 4.0 * 2.0 * math.pi / omega",
+        "self.ti_s = 2.0 * math.pi / omega",
+        PRACTITIONER_TESTS,
+    ),
+    Mutation(
+        "slope governor: the slope extrapolated backwards",
+        FILES["practitioners"],
+        "dp_ext = dp + self.horizon_s * self.slope",
+        "dp_ext = dp - self.horizon_s * self.slope",
+        PRACTITIONER_TESTS,
+    ),
     # -- the alarm's episode rules and the scoring
     Mutation(
         "alarm: a crossing ends the episode only once the prediction clears",
@@ -573,6 +614,76 @@ MUTATIONS = (
         "target1 = c[_ONE_AIR] * drain_h / held",
         "target1 = 0.0 * drain_h / held",
         ("tests/test_batch.py::test_step_conserves_oil",),
+    ),
+    Mutation(
+        "end cushion: v = sqrt(a d), the 2 dropped",
+        FILES["control"],
+        "up = per_v * math.sqrt(2.0 * cushion * max(x_hi - x_m, 0.0))",
+        "up = per_v * math.sqrt(cushion * max(x_hi - x_m, 0.0))",
+        CONTROL_TESTS,
+    ),
+    Mutation(
+        "end cushion: not applied again after the shaper",
+        FILES["control"],
+        "        now = min(max(now, -down), up)\n",
+        "        now = min(max(now, -vmax), vmax)\n",
+        CONTROL_TESTS,
+    ),
+    Mutation(
+        "pitch shaper: its offsets swapped",
+        FILES["control"],
+        "late, early = int(c[20]), int(c[21])",
+        "early, late = int(c[20]), int(c[21])",
+        CONTROL_TESTS,
+    ),
+    Mutation(
+        "pitch shaper: the pump lead's next sample not one ahead",
+        FILES["control"],
+        "            r = r + 1\n",
+        "            r = r + 2\n",
+        CONTROL_TESTS,
+    ),
+    Mutation(
+        "anti-windup: the rod side's relief not watched",
+        FILES["predictive"],
+        "x_m >= x_hi or y1 >= p_open or y2 >= p_open:",
+        "x_m >= x_hi or y1 >= p_open:",
+        ANTI_WINDUP_TESTS,
+    ),
+    Mutation(
+        "anti-windup: the relief's opening at its setting (no corner)",
+        FILES["predictive"],
+        "RELIEF_CORNERS = 5.0",
+        "RELIEF_CORNERS = 0.0",
+        ANTI_WINDUP_TESTS,
+    ),
+    Mutation(
+        "step error: a step that misses its tolerance is not sub-stepped",
+        FILES["circuit"],
+        "| (out[8] > 1.0)",
+        "| (out[8] > 1e300)",
+        STEP_ERROR_TESTS,
+    ),
+    Mutation(
+        "step error: the residual without the step length",
+        FILES["circuit"],
+        "r[i] = h * g1[ORDER[i]] - a[i][n_]",
+        "r[i] = g1[ORDER[i]] - a[i][n_]",
+        STEP_ERROR_TESTS,
+    ),
+    Mutation(
+        "step error: the pilot pistons' travel not held to a tolerance",
+        FILES["circuit"],
+        "lift = maximum(absolute(r[0]), absolute(r[1])) * c[_INV_TOL_Y]",
+        "lift = 0.0 * maximum(absolute(r[0]), absolute(r[1])) * c[_INV_TOL_Y]",
+        STEP_ERROR_TESTS,
+    ),
+    Mutation(
+        "step error: the residual not filtered through (I - h J)",
+        FILES["circuit"],
+        "            r[i] = acc / a[i][i]\n",
+        "            r[i] = acc / a[i][i] * 0.0 + r[i]\n",
+        STEP_ERROR_TESTS,
     ),
     Mutation(
         "pilot stops not refined",

@@ -68,7 +68,9 @@ F_FORCE = 4
 F_DT = 5
 F_RETRACTED = 6
 F_N_CYL = 7  # cylinders sharing the force
-F_CONST = 8  # the StepConstants
+F_WORST_ERROR = 8  # the largest step error so far, as a fraction of its tolerance
+F_MISSED_AT = 9  # time of the first step that missed its tolerance (NaN: none)
+F_CONST = 10  # the StepConstants
 F_SIZE = F_CONST + N_CONST
 
 # The table: [d address, route address, route length] per MjData. A route holds, for each
@@ -235,7 +237,7 @@ def compiled_step_kernel(forward_differences: bool = False) -> Any:
     return _inline(step)
 
 
-_step_py, _force_py, _rhs_py, _ = _make_kernels(*_PRIMITIVES, jit=_inline)
+_step_py, _force_py, _rhs_py, _, _ = _make_kernels(*_PRIMITIVES, jit=_inline)
 # Not cached themselves (their closures hold dispatchers, whose pickles differ per process);
 # the cached callbacks below compile them in.
 step_kernel_native = _inline(_step_py)
@@ -274,7 +276,7 @@ def _advance(ia, fa, actuator_id):
     s3, s4, s5 = _load(act + 24), _load(act + 32), _load(act + 40)
     s6, s7 = _load(act + 48), _load(act + 56)
     t = _load(s[I_TIME])
-    force, per_cylinder, r0, r1, r2, r3, r4, r5, r6, r7 = _actuator_step(
+    force, per_cylinder, r0, r1, r2, r3, r4, r5, r6, r7, err = _actuator_step(
         s0,
         s1,
         s2,
@@ -297,6 +299,10 @@ def _advance(ia, fa, actuator_id):
     f[F_FORCE_PER_CYL] = per_cylinder
     f[F_LAST_TIME] = t
     f[F_LAST_V] = v
+    if err > f[F_WORST_ERROR]:
+        f[F_WORST_ERROR] = err
+        if err > 1.0 and math.isnan(f[F_MISSED_AT]):
+            f[F_MISSED_AT] = t
     _store(act_dot, r0)
     _store(act_dot + 8, r1)
     _store(act_dot + 16, r2)

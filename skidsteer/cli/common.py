@@ -330,12 +330,28 @@ def _number_list(text: str) -> list[float]:
 CTL = ("baseline", "predictive")
 
 
+def _controller(text: str) -> str:
+    """``--controller``: a built-in, or ``module:Name`` of the controller interface (found
+    and checked now, so a bad name ends before any run; the runs import it again)."""
+    if text in CTL:
+        return text
+    from skidsteer.run.controller import ControllerError, resolve
+
+    try:
+        resolve(text)
+    except ControllerError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
 def _controller_arg(s: argparse.ArgumentParser) -> None:
     s.add_argument(
         "--controller",
-        choices=CTL,
+        type=_controller,
         default=None,
-        help="velocity controller (default: the scenario's, else baseline)",
+        metavar="baseline|predictive|MODULE:NAME",
+        help="velocity controller (default: the scenario's, else baseline); MODULE:NAME a "
+        "controller of your own (docs/controllers.md)",
     )
 
 
@@ -370,8 +386,10 @@ def _plant_set_arg(s: argparse.ArgumentParser) -> None:
 # -- measured logs: import, identify, observe -------------------------------------------------
 def _existing(path_text: str, what: str) -> Path:
     path = Path(path_text)
-    if not path.is_file():
+    if not path.exists():
         raise UsageError(f"{what} {path_text!r} does not exist")
+    if not path.is_file():
+        raise UsageError(f"{what} {path_text!r} is not a regular file (a directory, a FIFO)")
     return path
 
 
