@@ -69,7 +69,7 @@ def test_identified_parameters_within_three_sigma_where_excited(results):
 @pytest.mark.xfail(
     strict=True,
     reason="on the tyres with the pump's limits plant P5's identified model predicts 6 samples "
-    "ahead with 1.23x the exact model's error (4.09e6 against 3.34e6 Pa^2) where 1.2x is "
+    "ahead with 1.22x the exact model's RMS error (4.10e6 against 3.35e6 Pa) where 1.2x is "
     "allowed: the fitted K absorbs the frame's compliance",
 )
 def test_held_out_prediction_errors_against_the_exact_model(results):
