@@ -824,8 +824,8 @@ MUTATIONS = (
     Mutation(
         "anti-windup: Eq. 23 integrates on the end stop",
         "observer/predictive.py",
-        "if x_m <= x_lo or x_m >= x_hi:  # on an end stop",
-        "if False:  # on an end stop",
+        "if x_m <= x_lo or x_m >= x_hi or y1 >= p_open or y2 >= p_open:",
+        "if y1 >= p_open or y2 >= p_open:",
         ANTI_WINDUP_TESTS,
     ),
     Mutation(
