@@ -54,6 +54,8 @@ FILES = {
     "identification": "observer/identification.py",
     "alarms": "observer/alarms.py",
     "scoring": "observer/scoring.py",
+    "control_callback": "skidsteer/run/control_callback.py",
+    "pole_placement": "observer/pole_placement.py",
 }
 
 CIRCUIT_TESTS = (
@@ -81,6 +83,8 @@ LEAD_TESTS = ("tests/test_lead.py",)
 ANTI_WINDUP_TESTS = ("tests/test_operators.py",)
 JACOBIAN_TESTS = ("tests/test_jacobian.py",)
 STEP_ERROR_TESTS = ("tests/test_step_error.py",)
+CALLBACK_TESTS = ("tests/test_control_sample.py",)
+DESIGN_TESTS = ("tests/test_pole_placement.py",)
 
 
 @dataclass(frozen=True)
@@ -841,6 +845,49 @@ MUTATIONS = (
         "                integral = held\n",
         "                integral = integral\n",
         ANTI_WINDUP_TESTS,
+    ),
+    # -- the run inside MuJoCo's control callback, and the designs without scipy.signal
+    Mutation(
+        "control callback: the sample's lengths never moved on",
+        FILES["control_callback"],
+        "length[j] = length_now[j]",
+        "length[j] = length[j]",
+        CALLBACK_TESTS,
+    ),
+    Mutation(
+        "control callback: /tf stamped a step late",
+        FILES["control_callback"],
+        "tf_t[i] = k * dt",
+        "tf_t[i] = (k + 1) * dt",
+        CALLBACK_TESTS,
+    ),
+    Mutation(
+        "control callback: the command handed on without its transport delay",
+        FILES["control_callback"],
+        "j = k - clock[C_N_TRANSPORT]",
+        "j = k",
+        CALLBACK_TESTS,
+    ),
+    Mutation(
+        "control callback: an end stop of one constraint row not seen",
+        FILES["control_callback"],
+        "if nefc > 0:",
+        "if nefc > 1:",
+        CALLBACK_TESTS,
+    ),
+    Mutation(
+        "zero-order hold over half the sample (Eq. 17)",
+        FILES["linear_model"],
+        "ms = expm(sample_time_s * np.vstack((em_upper, em_lower)))[:n, :]",
+        "ms = expm(0.5 * sample_time_s * np.vstack((em_upper, em_lower)))[:n, :]",
+        DESIGN_TESTS,
+    ),
+    Mutation(
+        "kept observer gain not transposed back (duality)",
+        FILES["pole_placement"],
+        "place_poles(a.T, c.T, poles).gain_matrix.T)",
+        "place_poles(a.T, c.T, poles).gain_matrix)",
+        DESIGN_TESTS,
     ),
 )
 

@@ -24,12 +24,9 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-import llvmlite.binding as ll
-import llvmlite.ir as ir
 import mujoco
 import numpy as np
 from numba import carray, cfunc, njit, types
-from numba.extending import intrinsic
 
 from hydraulics.actuator_step import MAX_PROBES, make_actuator_step
 from hydraulics.circuit import (
@@ -39,6 +36,14 @@ from hydraulics.circuit import (
     _scalar_logistic,
     _scalar_softplus,
     _scalar_softplus_slope,
+)
+from hydraulics.pointers import (
+    address,
+    float64_pointer,
+    global_table,
+    int64_pointer,
+    load,
+    store,
 )
 
 MAX_DATAS = 64  # MjData with native actuators at once (each may hold many actuators)
@@ -77,74 +82,7 @@ F_SIZE = F_CONST + N_CONST
 # actuator id of the model, the address of its hydraulic actuator's int slot (0: none).
 _TABLE = np.zeros(3 * MAX_DATAS, dtype=np.int64)
 _ROUTES: dict[int, np.ndarray] = {}  # d address -> its route (kept alive here)
-_SYMBOL = "skidsteer_hydraulics_native_table_v2"
-ll.add_symbol(_SYMBOL, _TABLE.ctypes.data)
-
-
-@intrinsic
-def _table_ptr(typingctx):
-    sig = types.CPointer(types.int64)()
-
-    def codegen(context, builder, signature, args):
-        module = builder.module
-        gv = module.globals.get(_SYMBOL)
-        if gv is None:
-            gv = ir.GlobalVariable(module, ir.IntType(64), _SYMBOL)
-            gv.linkage = "external"
-        return builder.bitcast(gv, ir.IntType(64).as_pointer())
-
-    return sig, codegen
-
-
-@intrinsic
-def _address(typingctx, ptr):
-    sig = types.int64(types.voidptr)
-
-    def codegen(context, builder, signature, args):
-        return builder.ptrtoint(args[0], ir.IntType(64))
-
-    return sig, codegen
-
-
-@intrinsic
-def _load(typingctx, addr):
-    sig = types.float64(types.int64)
-
-    def codegen(context, builder, signature, args):
-        return builder.load(builder.inttoptr(args[0], ir.DoubleType().as_pointer()))
-
-    return sig, codegen
-
-
-@intrinsic
-def _store(typingctx, addr, value):
-    sig = types.void(types.int64, types.float64)
-
-    def codegen(context, builder, signature, args):
-        builder.store(args[1], builder.inttoptr(args[0], ir.DoubleType().as_pointer()))
-        return context.get_dummy_value()
-
-    return sig, codegen
-
-
-@intrinsic
-def _int_slot(typingctx, addr):
-    sig = types.CPointer(types.int64)(types.int64)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], ir.IntType(64).as_pointer())
-
-    return sig, codegen
-
-
-@intrinsic
-def _float_slot(typingctx, addr):
-    sig = types.CPointer(types.float64)(types.int64)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], ir.DoubleType().as_pointer())
-
-    return sig, codegen
+_table_ptr = global_table("skidsteer_hydraulics_native_table_v2", _TABLE)
 
 
 def _source_hash() -> str:
@@ -253,10 +191,10 @@ def _find(d_addr, actuator_id):
         if table[3 * j] == d_addr:
             if actuator_id < 0 or actuator_id >= table[3 * j + 2]:
                 return 0, 0
-            ia = _int_slot(table[3 * j + 1])[actuator_id]
+            ia = int64_pointer(table[3 * j + 1])[actuator_id]
             if ia == 0:
                 return 0, 0
-            return ia, _int_slot(ia)[I_FLOAT_SLOT]
+            return ia, int64_pointer(ia)[I_FLOAT_SLOT]
     return 0, 0
 
 
@@ -264,18 +202,18 @@ def _find(d_addr, actuator_id):
 def _advance(ia, fa, actuator_id):
     """HydraulicActuator.advance on the slot: the same actuator step (make_actuator_step),
     MuJoCo's numbers read and written through their addresses."""
-    s = _int_slot(ia)
-    f = _float_slot(fa)
+    s = int64_pointer(ia)
+    f = float64_pointer(fa)
     if actuator_id != s[I_STATE_ID]:
         return
     act, act_dot = s[I_ACT], s[I_ACT_DOT]
-    c = carray(_float_slot(fa + 8 * F_CONST), N_CONST)
-    x = _load(s[I_LENGTH]) - f[F_RETRACTED]
-    v = _load(s[I_VELOCITY])
-    s0, s1, s2 = _load(act), _load(act + 8), _load(act + 16)
-    s3, s4, s5 = _load(act + 24), _load(act + 32), _load(act + 40)
-    s6, s7 = _load(act + 48), _load(act + 56)
-    t = _load(s[I_TIME])
+    c = carray(float64_pointer(fa + 8 * F_CONST), N_CONST)
+    x = load(s[I_LENGTH]) - f[F_RETRACTED]
+    v = load(s[I_VELOCITY])
+    s0, s1, s2 = load(act), load(act + 8), load(act + 16)
+    s3, s4, s5 = load(act + 24), load(act + 32), load(act + 40)
+    s6, s7 = load(act + 48), load(act + 56)
+    t = load(s[I_TIME])
     force, per_cylinder, r0, r1, r2, r3, r4, r5, r6, r7, err = _actuator_step(
         s0,
         s1,
@@ -303,28 +241,28 @@ def _advance(ia, fa, actuator_id):
         f[F_WORST_ERROR] = err
         if err > 1.0 and math.isnan(f[F_MISSED_AT]):
             f[F_MISSED_AT] = t
-    _store(act_dot, r0)
-    _store(act_dot + 8, r1)
-    _store(act_dot + 16, r2)
-    _store(act_dot + 24, r3)
-    _store(act_dot + 32, r4)
-    _store(act_dot + 40, r5)
-    _store(act_dot + 48, r6)
-    _store(act_dot + 56, r7)
+    store(act_dot, r0)
+    store(act_dot + 8, r1)
+    store(act_dot + 16, r2)
+    store(act_dot + 24, r3)
+    store(act_dot + 32, r4)
+    store(act_dot + 40, r5)
+    store(act_dot + 48, r6)
+    store(act_dot + 56, r7)
     log = s[I_LOG]
     row = s[I_LOG_ROW]
     if log != 0 and row < s[I_LOG_ROWS]:
         base = log + 8 * row * s[I_LOG_COLS]
-        _store(base, s0)
-        _store(base + 8, s1)
-        _store(base + 16, s2)
-        _store(base + 24, s3)
-        _store(base + 32, s4)
-        _store(base + 40, s5)
-        _store(base + 48, s6)
-        _store(base + 56, s7)
+        store(base, s0)
+        store(base + 8, s1)
+        store(base + 16, s2)
+        store(base + 24, s3)
+        store(base + 32, s4)
+        store(base + 40, s5)
+        store(base + 48, s6)
+        store(base + 56, s7)
         for j in range(s[I_N_PROBES]):
-            _store(base + 8 * (N_STATES + j), _load(s[I_PROBES + j]))
+            store(base + 8 * (N_STATES + j), load(s[I_PROBES + j]))
         s[I_LOG_ROW] = row + 1
 
 
@@ -335,7 +273,7 @@ def _make_callbacks(source_hash: str) -> tuple[Any, Any]:
     def act_dyn(m, d, actuator_id):
         if len(source_hash) == 0:  # never: the hash is in the closure for the cache key
             return -1.0
-        ia, fa = _find(_address(d), actuator_id)
+        ia, fa = _find(address(d), actuator_id)
         if ia != 0:
             _advance(ia, fa, actuator_id)
         return 0.0
@@ -343,10 +281,10 @@ def _make_callbacks(source_hash: str) -> tuple[Any, Any]:
     def act_bias(m, d, actuator_id):
         if len(source_hash) == 0:
             return -1.0
-        ia, fa = _find(_address(d), actuator_id)
+        ia, fa = _find(address(d), actuator_id)
         if ia == 0:
             return 0.0
-        return _float_slot(fa)[F_FORCE_PER_CYL]
+        return float64_pointer(fa)[F_FORCE_PER_CYL]
 
     compile_cfunc = _cache_or_not(lambda **o: cfunc(_SIG, **o))
     return compile_cfunc(act_dyn), compile_cfunc(act_bias)

@@ -476,13 +476,15 @@ class LinearModel:
         if not (math.isfinite(sample_time_s) and sample_time_s > 0.0):
             raise ModelError(f"sample_time_s={sample_time_s!r} must be positive")
         b_aug = np.hstack([self.G, self.G_load])
-        from scipy.signal import cont2discrete  # here: importing scipy.signal costs ~1 s
+        # scipy.signal.cont2discrete's zero-order hold, its operations in its order (the same
+        # bits) without importing scipy.signal (about a second)
+        from scipy.linalg import expm
 
-        a_d, b_d, c_d, _d, _dt = cont2discrete(
-            (self.F, b_aug, self.C, np.zeros((self.C.shape[0], 2))),
-            sample_time_s,
-            method="zoh",
-        )
+        n, m = self.F.shape[0], b_aug.shape[1]
+        em_upper = np.hstack((self.F, b_aug))
+        em_lower = np.hstack((np.zeros((m, n)), np.zeros((m, m))))
+        ms = expm(sample_time_s * np.vstack((em_upper, em_lower)))[:n, :]
+        a_d, b_d, c_d = ms[:, 0:n], ms[:, n:], self.C
         return DiscreteModel(_readonly(a_d), _readonly(b_d), _readonly(c_d), float(sample_time_s))
 
     def as_dict(self) -> dict[str, object]:

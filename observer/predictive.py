@@ -42,6 +42,7 @@ import numpy as np
 from hydraulics.circuit import HydraulicParams
 from hydraulics.parameters import Parameters, flag, param, whole
 from observer.linear_model import TABLE1_M_EQ_KG, LinearModel
+from observer.pole_placement import observer_gain
 
 
 class ObserverDesignError(ValueError):
@@ -291,9 +292,7 @@ def design(
     a_s = np.linalg.solve(s_x, A @ s_x)
     c_s = np.linalg.solve(s_y, C @ s_x)
     try:
-        from scipy.signal import place_poles  # here: importing scipy.signal costs ~1 s
-
-        l_s = place_poles(a_s.T, c_s.T, targets).gain_matrix.T
+        l_s = observer_gain(a_s, c_s, targets)
     except ValueError as exc:
         raise ObserverDesignError(f"pole placement at {targets} failed: {exc}") from None
     L = s_x @ l_s @ np.linalg.inv(s_y)

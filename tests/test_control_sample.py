@@ -143,18 +143,135 @@ def test_the_sensors_read_the_plant_at_their_sample(case):
         assert 0.8 < np.std(resid) / rp.sensors.pressure_noise_pa < 1.2
 
 
-@pytest.mark.parametrize("n_transport", [0, 3, 5, 12])
-def test_the_loop_stops_at_every_event_and_only_there(n_transport):
-    """Control samples every 5 steps, /tf every 20, the transport delay handing each command
-    on n_transport steps after its sample; strictly increasing, ending at the run's end."""
-    from skidsteer.run.simulation import event_steps
+def _route_arrays(n_machines, n_steps, ctl_every, tf_every, n_transport, hand_on):
+    """Every array of the control callback's route, the sample's at their smallest: the
+    events below run with the sample left to the loop (C_SAMPLE 0)."""
+    from skidsteer.run import control_callback as cc
 
-    n_steps = 1003
-    events = list(event_steps(n_steps, 5, 20, n_transport))
-    wanted = set(range(0, n_steps, 5)) | set(range(0, n_steps, 20)) | {n_steps}
-    if n_transport:
-        wanted |= set(range(n_transport, n_steps, 5))
-    assert events == sorted(wanted)
+    rng = np.random.default_rng(7)
+    n_tf = (n_steps + tf_every - 1) // tf_every
+    n_obs = (n_steps + ctl_every - 1) // ctl_every
+    clock = np.zeros(cc.C_SIZE, dtype=np.int64)
+    clock[cc.C_N_STEPS], clock[cc.C_CTL_EVERY] = n_steps, ctl_every
+    clock[cc.C_TF_EVERY], clock[cc.C_N_TRANSPORT] = tf_every, n_transport
+    clock[cc.C_HAND_ON], clock[cc.C_HAND_COL] = hand_on, 1
+    zeros = {"f1": np.zeros(1), "f2": np.zeros((1, 1)), "f3": np.zeros((1, 1, 1))}
+    zeros.update(i1=np.zeros(1, dtype=np.int64), i2=np.zeros((1, 1), dtype=np.int64))
+    arrays = {name: zeros[kind].copy() for name, kind in cc.ARRAY_KINDS if kind != "f4"}
+    arrays.update(
+        clock=clock,
+        floats=np.array([0.001, 0.9]),
+        length_now=np.zeros(3),
+        length=np.zeros(3),
+        xpos=np.zeros((5, 3)),
+        xquat=np.zeros((5, 4)),
+        tf_body=np.array([[1, 4], [2, 3]][:n_machines], dtype=np.int64),
+        tf_t=np.zeros(n_tf),
+        tf_pos=np.zeros((n_tf, n_machines, 2, 3)),
+        tf_quat=np.zeros((n_tf, n_machines, 2, 4)),
+        hand_on=np.full((n_machines, 2), -1.0),
+        ob=rng.normal(size=(3, n_obs, n_machines)),
+        rows=np.array([0] * 11 + [2], dtype=np.int64),  # disp_applied_m3 is row 2
+    )
+    return arrays
+
+
+@pytest.mark.parametrize("n_transport", [0, 3, 5, 12])
+def test_the_control_callback_acts_at_its_steps_and_only_there(n_transport):
+    """Step by step, as MuJoCo calls it: /tf every 20 steps from the poses of that step; the
+    sample's lengths are the step before's; each command handed on n_transport steps after
+    its sample (every 5 steps), held between; an active limit remembered; nothing past the
+    run's end. The expected values are built here from the inputs."""
+    from skidsteer.run import control_callback as cc
+
+    n_machines, n_steps, ctl_every, tf_every = 2, 47, 5, 20
+    a = _route_arrays(n_machines, n_steps, ctl_every, tf_every, n_transport, hand_on=1)
+    route = cc.Route(None, a, predictive=False, cmd_col=0)
+    rng = np.random.default_rng(3)
+    applied = a["ob"][2]  # (n_obs, N): the command of each sample
+    last_length = a["length"].copy()
+    for k in range(n_steps + 3):
+        now = rng.normal(size=3)
+        a["length_now"][:] = now
+        a["xpos"][:] = rng.normal(size=(5, 3))
+        a["xquat"][:] = rng.normal(size=(5, 4))
+        cc.step_events(*route.arguments(1 if k == 30 else 0))
+        if k >= n_steps:  # past the end: nothing moves
+            np.testing.assert_array_equal(a["length"], last_length)
+            assert a["clock"][cc.C_NEXT_STEP] == n_steps
+            continue
+        np.testing.assert_array_equal(a["length"], now)
+        last_length = now
+        if k % tf_every == 0:
+            i = k // tf_every
+            assert a["tf_t"][i] == k * 0.001
+            np.testing.assert_array_equal(a["tf_pos"][i], a["xpos"][a["tf_body"]])
+            np.testing.assert_array_equal(a["tf_quat"][i], a["xquat"][a["tf_body"]])
+        issued = [j for j in range(0, k + 1 - n_transport) if j % ctl_every == 0]
+        want = applied[issued[-1] // ctl_every] if issued else np.full(n_machines, -1.0)
+        np.testing.assert_array_equal(a["hand_on"][:, 1], want, err_msg=f"step {k}")
+        np.testing.assert_array_equal(a["hand_on"][:, 0], -1.0)
+        assert a["clock"][cc.C_AT_STOP] == (k >= 30), k
+        assert a["clock"][cc.C_NEXT_STEP] == k + 1
+    assert a["tf_t"][2] == 0.04
+
+
+def test_the_control_callback_hands_nothing_on_where_the_sample_writes_the_commands():
+    from skidsteer.run import control_callback as cc
+
+    a = _route_arrays(2, 12, 5, 20, 0, hand_on=0)
+    route = cc.Route(None, a, predictive=False, cmd_col=0)
+    for _ in range(12):
+        cc.step_events(*route.arguments(0))
+    np.testing.assert_array_equal(a["hand_on"], -1.0)
+
+
+def test_the_control_callback_refuses_an_array_it_would_misread():
+    """The compiled callback reads each array by address as a C-contiguous block of one
+    dtype and rank: anything else is refused, naming it."""
+    from skidsteer.run import control_callback as cc
+
+    a = _route_arrays(2, 12, 5, 20, 0, hand_on=0)
+    a["ob"] = np.zeros((3, 4, 2))[:, ::2]
+    with pytest.raises(TypeError, match="callback's ob: float64 3-d strided"):
+        cc.Route(None, a, predictive=False, cmd_col=0)
+    a = _route_arrays(2, 12, 5, 20, 0, hand_on=0)
+    a["lift"] = np.zeros(2, dtype=np.int32)
+    with pytest.raises(TypeError, match="callback's lift: int32 1-d C, expected"):
+        cc.Route(None, a, predictive=False, cmd_col=0)
+
+
+def test_the_sample_arguments_are_named_in_the_compiled_sample_s_order():
+    """The callback takes the sample's arrays by these names: they must be its parameters."""
+    import inspect
+
+    from skidsteer.run import control_sample as cs
+
+    names = list(inspect.signature(cs._control_sample.py_func).parameters)
+    assert tuple(names[2:-1]) == cs.SAMPLE_ARGUMENTS
+
+
+def test_the_compiled_callback_finds_nefc():
+    """d->nefc by its address, as the compiled callback reads it, on a model whose joint
+    limit is active and then not."""
+    import ctypes
+
+    import mujoco
+
+    from skidsteer.run.control_callback import nefc_address
+
+    xml = (
+        '<mujoco><compiler angle="radian"/><worldbody><body>'
+        '<joint type="hinge" range="0 0.1"/>'
+        '<geom size=".1" mass="1"/></body></worldbody></mujoco>'
+    )
+    m = mujoco.MjModel.from_xml_string(xml)
+    d = mujoco.MjData(m)
+    for q, want in ((0.5, 1), (0.05, 0)):
+        d.qpos[0] = q
+        mujoco.mj_forward(m, d)
+        assert d.nefc == want
+        assert ctypes.c_int.from_address(nefc_address(d)).value == want
 
 
 def test_a_controller_the_sample_does_not_compile_is_refused():

@@ -294,7 +294,7 @@ def _add_map_parser(sub: Any) -> None:
     s.add_argument(
         "--payload-kg",
         type=_payload_range,
-        default=_payload_range("0:840:20"),
+        default="0:840:20",
         help="START:STOP:STEP or a comma list (default 0:840:20)",
     )
     s.add_argument(
@@ -377,7 +377,7 @@ def add_parsers(sub: Any) -> None:
     """The commands' parsers, each next to its command's options."""
     s = sub.add_parser("compare", help="baseline against predictive control on a scenario")
     s.add_argument("scenario", nargs="?", default="lower-fast", help="built-in name or FILE.toml")
-    s.add_argument("--payload-kg", type=_payload_range, default=_payload_range("0,75,150,400,840"))
+    s.add_argument("--payload-kg", type=_payload_range, default="0,75,150,400,840")
     s.add_argument("--set", action="append", metavar="NAME=VALUE")
     s.add_argument("--plot", default=None, metavar="FILE.png", help="v, dp, quadrant per payload")
     s.add_argument(
@@ -426,7 +426,7 @@ def add_parsers(sub: Any) -> None:
     s.add_argument(
         "--payload-kg",
         type=_payload_range,
-        default=_payload_range("0:840:120"),
+        default="0:840:120",
         help="START:STOP:STEP or a comma list (default 0:840:120)",
     )
     s.add_argument("--set", action="append", metavar="NAME=VALUE")

@@ -495,6 +495,42 @@ def _make_sample(source_hash: str) -> Any:
     return control_sample
 
 
+#: The compiled sample's arguments between ``t_s`` and ``phase``, as :class:`ControlSample`
+#: holds them (:attr:`ControlSample.arguments`).
+SAMPLE_ARGUMENTS = (
+    "act",
+    "act_index",
+    "length",
+    "lift",
+    "retracted",
+    "draws",
+    "sensor_c",
+    "predictive",
+    "joy",
+    "plan_now",
+    "plan_future",
+    "ref",
+    "hist",
+    "ctl",
+    "ctl_c",
+    "x",
+    "integral",
+    "load",
+    "side",
+    "design",
+    "table",
+    "gains",
+    "schedule",
+    "grid",
+    "u_prev",
+    "cmd",
+    "cmd_col",
+    "ob",
+    "rows",
+    "io",
+)
+
+
 def _compiled(fn: Any) -> Any:
     try:
         # nogil: fleets on threads run their samples side by side
@@ -584,6 +620,16 @@ class ControlSample:
             *(o.schedule_table, o.grid),
             *(np.zeros(n_machines), slots, col, ob, rows, self.io),
         )
+
+    @property
+    def arguments(self) -> tuple[Any, ...]:
+        """The compiled sample's arguments (:data:`SAMPLE_ARGUMENTS`): the arrays it reads and
+        writes in place, which the control callback reaches by address."""
+        return self._args
+
+    def start(self) -> None:
+        """Start the observers on the first reading (sample 0), if not yet started."""
+        self._start(0)
 
     def _start(self, i: int) -> None:
         if not self.observer.started:

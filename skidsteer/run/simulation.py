@@ -55,12 +55,13 @@ from skidsteer.machine.fleet import Fleet
 from skidsteer.machine.multibody import PAYLOAD_MAX_KG, Machine
 from skidsteer.machine.plant import holding_state
 from skidsteer.machine.timers import stage_timers
+from skidsteer.run import control_callback
 from skidsteer.run.control import (
     BaselineVelocityController,
     PredictiveVelocityController,
     samples,
 )
-from skidsteer.run.control_sample import ControlSample
+from skidsteer.run.control_sample import SAMPLE_ARGUMENTS, ControlSample
 from skidsteer.run.controller import (
     ControlInputs,
     ControllerError,
@@ -291,14 +292,14 @@ def run_params(
     return rp, ctl_every
 
 
-def event_steps(n_steps: int, ctl_every: int, tf_every: int, n_transport: int) -> Iterator[int]:
-    """The steps at which Python must act, in order, and then the end: the control samples,
-    the /tf samples, the transport delay handing on each command; MuJoCo runs the steps
-    between in one ``mj_step(nstep=...)``. Generated as the loop goes (a long run's list
-    would hold millions)."""
-    marks = [range(0, n_steps, ctl_every), range(0, n_steps, tf_every)]
-    if n_transport:
-        marks.append(range(n_transport, n_steps, ctl_every))
+def stop_marks(n_steps: int, every: int, ctl_every: int, external: bool) -> Iterator[int]:
+    """The steps at which the loop leaves MuJoCo, in order, and then the end: every ``every``
+    steps (the physics' checks, progress) and, for a controller of the
+    interface, every control sample (its command comes from Python). Everything else happens
+    inside ``mj_step`` (:mod:`skidsteer.run.control_callback`)."""
+    marks = [range(0, n_steps, every)]
+    if external:
+        marks.append(range(0, n_steps, ctl_every))
     last = -1
     for k in heapq.merge(*marks, (n_steps,)):
         if k != last:
@@ -566,27 +567,34 @@ def _step_fleet(
     actuators: list[HydraulicActuator],
     probes: list[list[tuple[np.ndarray, int]]],
     sample: ControlSample,
-    commands: tuple[np.ndarray, Any] | None,
+    hand_on: bool,
+    float_slots: np.ndarray | None,
     clock: _Clock,
     tf: _TfBuffers,
     name: str,
     progress: Callable[[float], None] | None,
     external: ExternalCommand | None = None,
 ) -> Generator[SampleEvent, Any, tuple[np.ndarray, list[int], float, bool, float]]:
-    """Step the fleet through the run: between two events (a control sample, a /tf sample, a
-    command handed on) one ``mj_step(nstep=...)``, the circuits in the actuator callbacks.
-    With ``external`` each control sample yields its :class:`SampleEvent` and takes the
-    commands sent back (a generator that never yields for the built-in controllers).
-    ``commands``: None where the control sample writes the commands where the compiled
-    actuators read them; else (the commands issued per sample, the compiled actuators' float
-    slots or None in Python), handed on ``clock.n_transport`` steps later. Returns the logged
-    states and probes (N, T, columns), the rows each actuator logged, the wall time in
-    ``mj_step``, whether a limit constraint was active at an event, and the wall time."""
+    """Step the fleet through the run inside MuJoCo: the circuits in the actuator callbacks,
+    the control samples, /tf and the commands' delay in the control callback
+    (:mod:`skidsteer.run.control_callback`), one ``mj_step(nstep=...)`` per tenth of a
+    simulated second (the physics' checks between: a failure is named within 0.1 s).
+    With ``external`` each control sample yields its :class:`SampleEvent` between two
+    ``mj_step`` calls and takes the commands sent back (a generator that never yields for the
+    built-in controllers). ``hand_on``: the callback hands each command to the actuators
+    ``clock.n_transport`` steps after its sample (into ``float_slots``, the compiled
+    actuators' slots, or to the Python actuators where None); else the control sample writes
+    the commands where the compiled actuators read them. Returns the logged states and probes (N, T,
+    columns), the rows each actuator logged, the wall time in ``mj_step``, whether a limit
+    constraint was active at some step, and the wall time."""
     m, d = fleet.model, fleet.data
-    N, n_steps, dt, ctl_every, tf_every = len(actuators), clock.n_steps, clock.dt, *clock[2:4]
-    events = event_steps(n_steps, ctl_every, tf_every, clock.n_transport)
-    report_every = max(1, samples(1.0, dt) // ctl_every) * ctl_every  # a control sample
+    N, n_steps, dt, ctl_every = len(actuators), clock.n_steps, clock.dt, clock.ctl_every
+    every = max(1, samples(1.0, dt) // ctl_every) * ctl_every  # progress: a second
+    check_every = max(1, samples(0.1, dt) // ctl_every) * ctl_every
+    marks = stop_marks(n_steps, check_every, ctl_every, external is not None)
+    native = actuators[0].native
     installed: list[HydraulicActuator] = []
+    route = None
     guard = PhysicsGuard(name, dt)
     wall0 = time.perf_counter()
     try:
@@ -599,46 +607,84 @@ def _step_fleet(
         logged = np.empty((N, n_steps, N_STATES + len(probes[0])))
         for act, pr, block in zip(actuators, probes, logged):
             act.start_log(n_steps, pr, out=block)
-        at_stop = False  # a limit constraint active at some event
-        stepping = 0.0  # of the wall time, in mj_step (MuJoCo and the circuits' callbacks)
-        for k, nxt in itertools.pairwise(events):
-            if k % ctl_every == 0:
-                if external is None:
-                    sample.run(k // ctl_every, k * dt)
-                else:  # the command from outside the loop (a controller of the interface)
-                    yield from _external_sample(sample, external, k // ctl_every, k * dt, logged, k)
-            if progress is not None and k % report_every == 0:
+        route, setter = _control_route(
+            fleet, actuators, sample, clock, tf, hand_on, float_slots, external
+        )
+        control_callback.install(route, native, setter)
+        sample.start()
+        stepping = 0.0  # of the wall time, in mj_step (MuJoCo and the callbacks)
+        for k, nxt in itertools.pairwise(marks):
+            if external is not None and k % ctl_every == 0:
+                yield from _external_sample(sample, external, k // ctl_every, k * dt, logged, k)
+            if progress is not None and k % every == 0:
                 progress(k / n_steps)
-            if k % tf_every == 0:
-                i_tf = k // tf_every
-                tf.t[i_tf] = k * dt
-                # The poses MuJoCo holds between steps are from the last step's start: bring
-                # them to t_k (changes nothing the next step uses: it recomputes them).
-                mujoco.mj_kinematics(m, d)
-                tf.pos[i_tf] = d.xpos[fleet.tf_body]
-                tf.quat[i_tf] = d.xquat[fleet.tf_body]
-            if commands is not None:
-                issued, float_slots = commands
-                j = k - clock.n_transport
-                applied = issued[j // ctl_every] if j >= 0 else np.zeros(N)
-                if float_slots is not None:
-                    from hydraulics import native as nat
-
-                    float_slots[:, nat.F_CMD] = applied
-                else:
-                    for act, u in zip(actuators, applied.tolist()):
-                        act.disp_cmd_m3 = u
             t_step = time.perf_counter()
             mujoco.mj_step(m, d, nstep=nxt - k)
             stepping += time.perf_counter() - t_step
             guard.check(nxt * dt)
-            at_stop = at_stop or d.nefc > 0
+        done = int(route.clock[control_callback.C_NEXT_STEP])
+        if done != n_steps:
+            raise RuntimeError(f"the control callback ran {done} of {n_steps} steps")
+        at_stop = bool(route.clock[control_callback.C_AT_STOP])
         rows = [act.stop_log() for act in actuators]
     finally:
+        if route is not None:
+            control_callback.uninstall(route)
         for act in installed:
             act.uninstall()
         guard.stop()
     return logged, rows, stepping, at_stop, time.perf_counter() - wall0
+
+
+def _control_route(
+    fleet: Fleet,
+    actuators: list[HydraulicActuator],
+    sample: ControlSample,
+    clock: _Clock,
+    tf: _TfBuffers,
+    hand_on: bool,
+    float_slots: np.ndarray | None,
+    external: ExternalCommand | None,
+) -> tuple[control_callback.Route, Callable[[], None] | None]:
+    """The control callback's route of this fleet's run (its arrays, shared with the sample
+    and the loop's buffers), and for the Python actuators what hands them the commands."""
+    cc = control_callback
+    d = fleet.data
+    N = len(fleet.lift_names)
+    c = np.zeros(cc.C_SIZE, dtype=np.int64)
+    c[cc.C_N_STEPS], c[cc.C_CTL_EVERY] = clock.n_steps, clock.ctl_every
+    c[cc.C_TF_EVERY], c[cc.C_N_TRANSPORT] = clock.tf_every, clock.n_transport
+    c[cc.C_SAMPLE] = external is None
+    commands, setter = np.zeros((N, 1)), None
+    c[cc.C_HAND_ON] = hand_on
+    if hand_on and float_slots is not None:  # into the compiled actuators' command slots
+        from hydraulics import native as nat
+
+        commands, c[cc.C_HAND_COL] = float_slots, nat.F_CMD
+    elif hand_on:  # to the Python actuators, after each step's events
+
+        def setter() -> None:
+            for act, u in zip(actuators, commands[:, 0].tolist()):
+                act.disp_cmd_m3 = u
+
+    length = sample.plant[2]
+    length[:] = d.actuator_length  # the lengths a sample at t = 0 reads
+    arrays = dict(zip(SAMPLE_ARGUMENTS, sample.arguments))
+    predictive, cmd_col = arrays.pop("predictive"), arrays.pop("cmd_col")
+    retracted = arrays.pop("retracted")
+    arrays.update(
+        clock=c,
+        floats=np.array([clock.dt, retracted]),
+        length_now=d.actuator_length,
+        xpos=d.xpos,
+        xquat=d.xquat,
+        tf_body=np.ascontiguousarray(fleet.tf_body, dtype=np.int64),
+        tf_t=tf.t,
+        tf_pos=tf.pos,
+        tf_quat=tf.quat,
+        hand_on=commands,
+    )
+    return cc.Route(d, arrays, predictive, cmd_col), setter
 
 
 def simulate_machines(
@@ -713,7 +759,7 @@ def machine_runs(
     d.time = 0.0
     n_transport = samples(rp.control.transport_delay_s, dt)  # D/A delay in plant steps
     # Without a transport delay the sample writes the commands where the compiled actuators
-    # read them; otherwise the loop hands each on n_transport steps later.
+    # read them; otherwise the control callback hands each on n_transport steps later.
     direct = native and n_transport == 0
     if native:
         from hydraulics import native as nat
@@ -724,7 +770,8 @@ def machine_runs(
         joystick[..., ::ctl_every],
         samples(rp.control.reference_delay_s, rp.control.period_s),
         ob_rows,
-        plant=(d.act, fleet.act_index, d.actuator_length, fleet.lift_ids[0], retracted),
+        # the lengths of the step before, as the control callback keeps them
+        plant=(d.act, fleet.act_index, d.actuator_length.copy(), fleet.lift_ids[0], retracted),
         command_out=(float_slots, nat.F_CMD) if direct else None,
         external=user is not None,
     )
@@ -737,10 +784,19 @@ def machine_runs(
         external = ExternalCommand(inputs, setup_for(controller, sample, rp), name, vmax)
 
     clock = _Clock(n_steps, dt, ctl_every, tf_every, n_transport)
-    commands = None if direct else (issued, float_slots if native else None)
     with stage_timers(rp.simulation.stage_timers):
         logged, rows, stepping, at_stop, wall = yield from _step_fleet(
-            fleet, actuators, probes, sample, commands, clock, tf, sc0.name, progress, external
+            fleet,
+            actuators,
+            probes,
+            sample,
+            not direct,
+            float_slots,
+            clock,
+            tf,
+            sc0.name,
+            progress,
+            external,
         )
     if any(r != n_steps for r in rows):
         raise RuntimeError(f"the actuators logged {min(rows)} of {n_steps} steps")

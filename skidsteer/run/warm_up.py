@@ -59,7 +59,7 @@ def _identification() -> None:
 KERNELS: tuple[tuple[str, Callable[[], None]], ...] = (
     ("the circuit's MuJoCo callbacks (hydraulics.native)", _native_callbacks),
     ("MuJoCo's zero clock (timers off)", _zero_clock),
-    ("the control sample (skidsteer.run.control_sample)", _control_sample),
+    ("the control sample in MuJoCo's control callback (skidsteer.run)", _control_sample),
     ("the debounced alarm (observer.alarms)", _alarm),
     ("the fit's simulation loop (observer.identification)", _identification),
 )
