@@ -4,14 +4,15 @@ with sensors, the observer and logging.
 One plant step per ``simulation.timestep_s`` (1 ms); the digital controller (and the observer)
 every ``control.period_s`` (5 ms), holding V_d in between (zero-order hold). The machines are
 a :class:`~skidsteer.machine.fleet.Fleet` (one MjModel, one circuit per machine, served by the
-compiled actuator callback), so one ``mj_step(nstep=...)`` advances every machine between two events
-(a control sample, a /tf sample, the transport delay handing on a command). :func:`simulate`
-is the fleet of one; :func:`skidsteer.run.batch.simulate_batch` runs many, and each of its runs is
-the one :func:`simulate` returns, bit for bit (see :class:`BatchEndStopWarning` for the one
-exception).
+compiled actuator callback), and the run happens inside MuJoCo: its control callback
+(:mod:`skidsteer.run.control_callback`) runs the control samples, the /tf samples and the
+transport delay, so one ``mj_step(nstep=...)`` advances every machine through a tenth of a
+simulated second. :func:`simulate` is the fleet of one;
+:func:`skidsteer.run.batch.simulate_batch` runs many, and each of its runs is the one
+:func:`simulate` returns, bit for bit (see :class:`BatchEndStopWarning` for the one exception).
 
 The control sample of every machine is one compiled call (:mod:`skidsteer.run.control_sample`:
-sensors, controller, observer, governor, baselines), so no Python runs per machine.
+sensors, controller, observer, governor, baselines), so no Python runs per machine or per step.
 """
 
 from __future__ import annotations
