@@ -56,6 +56,8 @@ FILES = {
     "scoring": "observer/scoring.py",
     "control_callback": "skidsteer/run/control_callback.py",
     "pole_placement": "observer/pole_placement.py",
+    "cli": "skidsteer/cli/__init__.py",
+    "cli_studies": "skidsteer/cli/studies.py",
 }
 
 CIRCUIT_TESTS = (
@@ -85,6 +87,9 @@ JACOBIAN_TESTS = ("tests/test_jacobian.py",)
 STEP_ERROR_TESTS = ("tests/test_step_error.py",)
 CALLBACK_TESTS = ("tests/test_control_sample.py",)
 DESIGN_TESTS = ("tests/test_pole_placement.py",)
+HELP_TESTS = (
+    "tests/test_runs.py::test_the_help_imports_no_physics_and_the_program_skips_mujoco_s_gl",
+)
 
 
 @dataclass(frozen=True)
@@ -888,6 +893,20 @@ MUTATIONS = (
         "place_poles(a.T, c.T, poles).gain_matrix.T)",
         "place_poles(a.T, c.T, poles).gain_matrix)",
         DESIGN_TESTS,
+    ),
+    Mutation(
+        "program: MuJoCo's GL turned off over the user's MUJOCO_GL",
+        FILES["cli"],
+        'os.environ.setdefault("MUJOCO_GL", "disable")',
+        'os.environ["MUJOCO_GL"] = "disable"',
+        HELP_TESTS,
+    ),
+    Mutation(
+        "a study's default payloads parsed while the parser is built",
+        FILES["cli_studies"],
+        'default="0,75,150,400,840"',
+        'default=_payload_range("0,75,150,400,840")',
+        HELP_TESTS,
     ),
 )
 

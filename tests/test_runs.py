@@ -482,6 +482,34 @@ def test_every_command_prints_its_help_and_the_version(capsys):
     assert capsys.readouterr().out.startswith("skidsteer 0.")
 
 
+def test_the_help_imports_no_physics_and_the_program_skips_mujoco_s_gl():
+    """``skidsteer --help`` and every command's parser build without MuJoCo, numba or scipy
+    (their defaults are parsed only when used); the program turns MuJoCo's OpenGL off unless
+    MUJOCO_GL says otherwise."""
+    import os
+    import subprocess
+    import sys
+
+    check = (
+        "import os, sys\n"
+        "from skidsteer import cli\n"
+        "cli.main = lambda: print(os.environ.get('MUJOCO_GL'), "
+        "[m for m in ('mujoco', 'numba', 'scipy') if m in sys.modules]) or 0\n"
+        "cli.build_parser().format_help()\n"
+        "cli.entry()\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    out = subprocess.run(
+        [sys.executable, "-c", check], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert out.stdout.split("\n")[0] == "disable []", out.stdout + out.stderr
+    env["MUJOCO_GL"] = "egl"
+    out = subprocess.run(
+        [sys.executable, "-c", check], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert out.stdout.split("\n")[0] == "egl []", out.stdout + out.stderr
+
+
 def test_an_interrupt_during_progress_gets_a_line_of_its_own(capsys, monkeypatch):
     from skidsteer import cli
     from skidsteer.cli import common, runs

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import os
 import signal
 import sys
 import threading
@@ -92,7 +93,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 def entry() -> int:
     """The ``skidsteer`` program: :func:`main`, then the heap frozen, so that the interpreter's
     exit skips a full collection over MuJoCo's and numba's objects (0.35-0.4 s of a run's
-    wall time, measured)."""
+    wall time, measured). The program never renders with MuJoCo (Rerun and matplotlib draw),
+    so unless ``MUJOCO_GL`` says otherwise MuJoCo's import skips its OpenGL context (glfw:
+    0.13 s of every command)."""
+    os.environ.setdefault("MUJOCO_GL", "disable")
     code = main()
     gc.freeze()
     return code
