@@ -21,6 +21,10 @@ arrays) in a process-global table, so fleets on threads each step their own. Wit
 :func:`step_events` with the arrays themselves (and hands the commands to the Python
 actuators), so both backends run one loop. A controller of the interface (Python, called between
 ``mj_step`` calls) leaves the sample to the loop: the callback then does the rest.
+
+``mjcb_control`` is one for the whole process: while a run steps, a control callback someone
+else installed is set aside (and put back when the last run ends), and an MjData this module
+does not step passes through the callback untouched.
 """
 
 from __future__ import annotations
