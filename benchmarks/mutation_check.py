@@ -57,6 +57,7 @@ FILES = {
     "control_callback": "skidsteer/run/control_callback.py",
     "pole_placement": "observer/pole_placement.py",
     "cli": "skidsteer/cli/__init__.py",
+    "simulation": "skidsteer/run/simulation.py",
     "cli_studies": "skidsteer/cli/studies.py",
 }
 
@@ -878,6 +879,20 @@ MUTATIONS = (
         FILES["control_callback"],
         "if nefc > 0:",
         "if nefc > 1:",
+        CALLBACK_TESTS,
+    ),
+    Mutation(
+        "run loop: progress only where a check falls on a second",
+        FILES["simulation"],
+        "stop_marks(n_steps, (check_every, every), ctl_every, external is not None)",
+        "stop_marks(n_steps, (check_every,), ctl_every, external is not None)",
+        CALLBACK_TESTS,
+    ),
+    Mutation(
+        "run loop: a forward pass too many not refused",
+        FILES["simulation"],
+        "            if done != nxt:\n",
+        "            if False:\n",
         CALLBACK_TESTS,
     ),
     Mutation(

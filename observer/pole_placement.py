@@ -4,16 +4,18 @@
 lives in ``scipy.signal``, whose import costs about a second: more than a whole run. A run
 builds the same few observer designs every time (one per bank point and side, for the
 parameters at hand), so each gain is computed once and kept, keyed on the exact bytes of its
-problem (the matrices, the target poles, scipy's and numpy's versions) in ``__pycache__``
-beside this file, as numba keeps its compiled code, and read back bit for bit. A file is
-written under a temporary name and renamed, so a reader never sees half of one; where nothing
-can be written the gain is computed each time.
+problem (the matrices, the target poles) and on the build (scipy's and numpy's versions, the
+platform), in ``__pycache__`` beside this file, as numba keeps its compiled code, and read
+back bit for bit. A file is written under a temporary name and renamed, so a reader never sees
+half of one; where nothing can be written the gain is computed each time.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import platform
+import sys
 import tempfile
 from pathlib import Path
 
@@ -26,7 +28,8 @@ CACHE_DIR = Path(__file__).resolve().parent / "__pycache__" / "observer-gains"
 def _key(a: np.ndarray, c: np.ndarray, poles: np.ndarray) -> str:
     import scipy
 
-    h = hashlib.sha256(f"{scipy.__version__} {np.__version__}".encode())
+    build = f"{scipy.__version__} {np.__version__} {sys.platform} {platform.machine()}"
+    h = hashlib.sha256(build.encode())
     for m in (a, c, poles):
         h.update(repr((m.dtype.str, m.shape)).encode())
         h.update(np.ascontiguousarray(m).tobytes())
@@ -49,6 +52,7 @@ def observer_gain(a: np.ndarray, c: np.ndarray, poles: np.ndarray) -> np.ndarray
     from scipy.signal import place_poles
 
     gain = np.ascontiguousarray(place_poles(a.T, c.T, poles).gain_matrix.T)
+    tmp = None
     try:
         CACHE_DIR.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=CACHE_DIR, suffix=".partial")
@@ -56,5 +60,6 @@ def observer_gain(a: np.ndarray, c: np.ndarray, poles: np.ndarray) -> np.ndarray
             np.save(f, gain, allow_pickle=False)
         os.replace(tmp, path)
     except OSError:  # a read-only install: computed each time
-        pass
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
     return gain

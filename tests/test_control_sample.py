@@ -334,3 +334,53 @@ def test_cached_sample_follows_an_edit_of_a_function_it_compiles(tmp_path):
     assert edited != text
     control.write_text(edited)
     assert run() != before
+
+
+def test_the_loop_leaves_mujoco_for_its_checks_each_second_and_each_python_sample():
+    """Every check interval and every second (progress), also where one is not a multiple of
+    the other (a 3 ms control period: 99 and 999 steps), every sample for a Python
+    controller, and the end."""
+    from skidsteer.run.simulation import stop_marks
+
+    n = 3500
+    assert list(stop_marks(n, (99, 999), 3, False)) == sorted(
+        set(range(0, n, 99)) | set(range(0, n, 999)) | {n}
+    )
+    assert list(stop_marks(n, (100, 1000), 5, True)) == sorted(
+        set(range(0, n, 100)) | set(range(0, n, 5)) | {n}
+    )
+
+
+def test_progress_comes_each_simulated_second_at_a_period_that_does_not_divide_it():
+    import dataclasses
+
+    from skidsteer.run.scenarios import resolve
+    from skidsteer.run.simulation import simulate
+
+    seen: list[float] = []
+    sc = dataclasses.replace(resolve("hold"), duration_s=2.5)
+    period = {"control.period_s": 0.003, "observer.sample_time_s": 0.003}
+    simulate(sc, overrides=period, progress=seen.append)
+    assert seen == [0.0, pytest.approx(0.999 / 2.5), pytest.approx(1.998 / 2.5)]
+
+
+def test_an_extra_forward_pass_during_a_run_is_refused(monkeypatch):
+    """MuJoCo's control callback runs in every forward pass: one more than the steps would
+    shift every later sample, /tf and command by a step, so the loop refuses the run."""
+    import mujoco
+
+    from skidsteer.run.simulation import simulate
+
+    real = mujoco.mj_step
+
+    def step_and_forward(m, d, nstep=1):
+        real(m, d, nstep=nstep)
+        mujoco.mj_forward(m, d)
+
+    monkeypatch.setattr(mujoco, "mj_step", step_and_forward)
+    try:
+        simulate("hold")
+        message = "the run completed"
+    except RuntimeError as exc:
+        message = str(exc)
+    assert message == "the control callback ran 101 times in 100 steps", message

@@ -23,8 +23,9 @@ actuators), so both backends run one loop. A controller of the interface (Python
 ``mj_step`` calls) leaves the sample to the loop: the callback then does the rest.
 
 ``mjcb_control`` is one for the whole process: while a run steps, a control callback someone
-else installed is set aside (and put back when the last run ends), and an MjData this module
-does not step passes through the callback untouched.
+else installed is set aside and put back when the last run ends. Meanwhile an MjData this
+module does not step gets no control callback from the compiled one; the Python one hands it
+to the callback set aside.
 """
 
 from __future__ import annotations
@@ -73,6 +74,7 @@ def _source_hash() -> str:
     hash and its own, and recompiles when one changes (numba keys on its own code only)."""
     h = hashlib.sha256(control_sample._source_hash().encode())
     h.update(Path(__file__).read_bytes())
+    h.update((Path(__file__).resolve().parents[2] / "hydraulics" / "pointers.py").read_bytes())
     return h.hexdigest()
 
 
@@ -355,13 +357,15 @@ def _make_callback(source_hash: str) -> Any:
 
 
 _callback: Any = None
+_compile_lock = threading.Lock()
 
 
 def compiled_callback() -> Any:
     """The ``mjcb_control`` C function (compiled on first use, cached by numba)."""
     global _callback
-    if _callback is None:
-        _callback = _make_callback(SOURCE_HASH)
+    with _compile_lock:  # fleets on threads start together: one callback for all
+        if _callback is None:
+            _callback = _make_callback(SOURCE_HASH)
     return _callback
 
 
@@ -459,6 +463,8 @@ def _python_callback(m: mujoco.MjModel, d: mujoco.MjData) -> None:
     handed to the Python actuators."""
     route = _routes.get(int(d._address))
     if route is None:
+        if callable(_saved) and not isinstance(_saved, ctypes._CFuncPtr):
+            _saved(m, d)  # someone else's MjData: their (Python) callback
         return
     step_events(*route.arguments(d.nefc))
     hand = _python_hand_on.get(int(d._address))
@@ -504,8 +510,9 @@ def uninstall(route: Route) -> None:
     global _holders, _native, _saved
     d_addr = int(route.data._address)
     with _lock:
-        if _routes.pop(d_addr, None) is None:
+        if _routes.get(d_addr) is not route:  # not installed (or another run's)
             return
+        del _routes[d_addr]
         _python_hand_on.pop(d_addr, None)
         for j in range(MAX_DATAS):
             if _TABLE[2 * j] == d_addr:

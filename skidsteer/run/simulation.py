@@ -7,7 +7,8 @@ a :class:`~skidsteer.machine.fleet.Fleet` (one MjModel, one circuit per machine,
 compiled actuator callback), and the run happens inside MuJoCo: its control callback
 (:mod:`skidsteer.run.control_callback`) runs the control samples, the /tf samples and the
 transport delay, so one ``mj_step(nstep=...)`` advances every machine through a tenth of a
-simulated second. :func:`simulate` is the fleet of one;
+simulated second (through one control period where a controller of the interface, in Python,
+gives the commands). :func:`simulate` is the fleet of one;
 :func:`skidsteer.run.batch.simulate_batch` runs many, and each of its runs is the one
 :func:`simulate` returns, bit for bit (see :class:`BatchEndStopWarning` for the one exception).
 
@@ -293,12 +294,14 @@ def run_params(
     return rp, ctl_every
 
 
-def stop_marks(n_steps: int, every: int, ctl_every: int, external: bool) -> Iterator[int]:
-    """The steps at which the loop leaves MuJoCo, in order, and then the end: every ``every``
-    steps (the physics' checks, progress) and, for a controller of the
-    interface, every control sample (its command comes from Python). Everything else happens
-    inside ``mj_step`` (:mod:`skidsteer.run.control_callback`)."""
-    marks = [range(0, n_steps, every)]
+def stop_marks(
+    n_steps: int, every: tuple[int, ...], ctl_every: int, external: bool
+) -> Iterator[int]:
+    """The steps at which the loop leaves MuJoCo, in order, and then the end: every ``every[j]``
+    steps (the physics' checks, progress) and, for a controller of the interface, every
+    control sample (its command comes from Python). Everything else happens inside
+    ``mj_step`` (:mod:`skidsteer.run.control_callback`)."""
+    marks = [range(0, n_steps, e) for e in every]
     if external:
         marks.append(range(0, n_steps, ctl_every))
     last = -1
@@ -592,7 +595,7 @@ def _step_fleet(
     N, n_steps, dt, ctl_every = len(actuators), clock.n_steps, clock.dt, clock.ctl_every
     every = max(1, samples(1.0, dt) // ctl_every) * ctl_every  # progress: a second
     check_every = max(1, samples(0.1, dt) // ctl_every) * ctl_every
-    marks = stop_marks(n_steps, check_every, ctl_every, external is not None)
+    marks = stop_marks(n_steps, (check_every, every), ctl_every, external is not None)
     native = actuators[0].native
     installed: list[HydraulicActuator] = []
     route = None
@@ -623,9 +626,10 @@ def _step_fleet(
             mujoco.mj_step(m, d, nstep=nxt - k)
             stepping += time.perf_counter() - t_step
             guard.check(nxt * dt)
-        done = int(route.clock[control_callback.C_NEXT_STEP])
-        if done != n_steps:
-            raise RuntimeError(f"the control callback ran {done} of {n_steps} steps")
+            # one call a step: an extra forward pass (mj_forward) would shift every event
+            done = int(route.clock[control_callback.C_NEXT_STEP])
+            if done != nxt:
+                raise RuntimeError(f"the control callback ran {done} times in {nxt} steps")
         at_stop = bool(route.clock[control_callback.C_AT_STOP])
         rows = [act.stop_log() for act in actuators]
     finally:
