@@ -142,6 +142,25 @@ def test_compare_robustness_cli(capsys):
     assert max(r["quadrant_switches"] for r in pred) <= 2
 
 
+def test_compare_takes_a_sensor_preset(capsys):
+    """`skidsteer compare --sensors realistic`: both controllers see the preset's noise and
+    quantum (the predictive one's lag and switches move), the ideal sensors are the default."""
+    import json
+
+    from skidsteer.cli import main
+
+    def rows(*extra: str) -> dict[str, dict]:
+        assert main(["compare", "hold", "--payload-kg", "150", "--json", *extra]) == 0
+        return {r["controller"]: r for r in json.loads(capsys.readouterr().out)}
+
+    ideal, real = rows(), rows("--sensors", "realistic")
+    assert rows("--sensors", "ideal") == ideal
+    assert set(real) == set(ideal) == {"baseline", "predictive"}
+    assert any(real[c] != ideal[c] for c in real)
+    assert main(["compare", "hold", "--sensors", "nosuch"]) == 2
+    assert "--sensors" in capsys.readouterr().err
+
+
 def test_compare_plot(tmp_path, capsys):
     from skidsteer.cli import main
 

@@ -24,7 +24,9 @@ from skidsteer.cli.common import (
     _progress,
     _scenario,
     _seed,
+    _sensors_arg,
     _whole,
+    _with_sensors,
     parse_overrides,
 )
 
@@ -146,7 +148,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from skidsteer.run.simulation import simulate
 
     overrides, ramp = parse_overrides(args.set or [])
-
+    overrides = _with_sensors(args, overrides)
     sc = _scenario(args.scenario, ramp)
     from skidsteer.studies.evaluation import compare_controllers, robustness_cases
 
@@ -380,6 +382,7 @@ def add_parsers(sub: Any) -> None:
     s.add_argument("--payload-kg", type=_payload_range, default="0,75,150,400,840")
     s.add_argument("--set", action="append", metavar="NAME=VALUE")
     s.add_argument("--plot", default=None, metavar="FILE.png", help="v, dp, quadrant per payload")
+    _sensors_arg(s)
     s.add_argument(
         "--controller",
         type=_controller,
