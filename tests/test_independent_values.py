@@ -291,3 +291,22 @@ def test_accumulator_holds_its_gas_law_volume():
         expected = 0.5e-3 * (1 - (14e5 + P_ATM) / (p + P_ATM))
         assert float(accumulator_oil_m3(p, charge)) == pytest.approx(expected, rel=1e-3)
     assert float(accumulator_oil_m3(10e5, charge)) < 1e-8  # below precharge: empty
+
+
+@pytest.mark.parametrize("air", [0.0, 0.005, 0.05])
+def test_flow_work_is_the_integral_of_dp_over_the_density_ratio(air):
+    """phi(p) = int_0^p dp' / r(p'): the oil's isothermal flow work, integrated here by
+    quadrature of the density ratio's own law, with and without entrained air."""
+    from scipy.integrate import quad
+
+    from hydraulics.fluid import ATMOSPHERE_PA, FluidParams, flow_work_pa
+
+    fluid = FluidParams(entrained_air_ratio=air)
+    k = fluid.bulk_modulus_pa
+    for p in (-0.5e5, 0.0, 2e5, 22e5, 100e5, 300e5):
+
+        def inverse_ratio(q: float) -> float:  # 1 / r(q), r as DESIGN's mixture law
+            return (math.exp(-q / k) + air * ATMOSPHERE_PA / (q + ATMOSPHERE_PA)) / (1.0 + air)
+
+        want, _ = quad(inverse_ratio, 0.0, p, epsabs=1e-9, epsrel=1e-12)
+        assert float(flow_work_pa(p, fluid)) == pytest.approx(want, rel=1e-10, abs=1e-9)
