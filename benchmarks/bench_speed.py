@@ -481,11 +481,11 @@ def single_run_rows(repeat: int) -> list[tuple[str, str, str]]:
         ("1. single run / bare nstep (both timers off)", f"{step_us / bare_off:.2f} x", "<= 1.5 x"),
         ("   single run / bare nstep (MuJoCo's timers on)", f"{step_us / bare_on:.2f} x", ""),
         (
-            "   of it in mj_step (MuJoCo + the compiled circuit)",
+            "   of it in mj_step (MuJoCo, the compiled circuit and control)",
             f"{stepping_us:.2f} us = {stepping_us / bare_off:.2f} x bare",
             "",
         ),
-        ("   of it in Python (control sample, /tf, events)", f"{step_us - stepping_us:.2f} us", ""),
+        ("   of it in Python (mj_step calls, checks)", f"{step_us - stepping_us:.2f} us", ""),
         ("   the run with MuJoCo's timers on / off", f"{on_us / step_us:.2f} x", ""),
         ("   real-time factor", f"{rtf:.0f} x real time", ""),
         ("   single run, Python callbacks (simulation.native=0)", f"{py_us:.2f} us", ""),

@@ -882,6 +882,13 @@ MUTATIONS = (
         CALLBACK_TESTS,
     ),
     Mutation(
+        "control callback: the sample's phase a literal (a second specialisation to compile)",
+        FILES["control_callback"],
+        "np.int64(0),  # phase 0",
+        "0,  # phase 0",
+        ("tests/test_warm_up.py",),
+    ),
+    Mutation(
         "run loop: progress only where a check falls on a second",
         FILES["simulation"],
         "stop_marks(n_steps, (check_every, every), ctl_every, external is not None)",

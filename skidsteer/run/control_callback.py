@@ -166,7 +166,7 @@ def _make_step_events(source_hash: str) -> Any:
                 ob,
                 rows,
                 io,
-                0,
+                np.int64(0),  # phase 0, typed as a Python caller's int: one specialisation
             )
         for j in range(length.shape[0]):
             length[j] = length_now[j]
@@ -434,6 +434,8 @@ class Route:
             route[o + 1 : o + 1 + a.ndim] = a.shape
         self.route = route
         self.clock = arrays["clock"]
+        #: what hands the commands to Python actuators after each step's events (install)
+        self.hand_on: Any = None
 
     def arguments(self, nefc: int) -> tuple[Any, ...]:
         """:func:`step_events`'s arguments (a Python callback's call)."""
@@ -455,7 +457,6 @@ _routes: dict[int, Route] = {}  # d address -> its route (kept alive here)
 _holders = 0
 _native: bool | None = None  # the installed callback's backend (None: none installed)
 _saved: Any = None
-_python_hand_on: dict[int, Any] = {}  # d address -> the Python actuators' command setter
 
 
 def _python_callback(m: mujoco.MjModel, d: mujoco.MjData) -> None:
@@ -467,9 +468,8 @@ def _python_callback(m: mujoco.MjModel, d: mujoco.MjData) -> None:
             _saved(m, d)  # someone else's MjData: their (Python) callback
         return
     step_events(*route.arguments(d.nefc))
-    hand = _python_hand_on.get(int(d._address))
-    if hand is not None:
-        hand()
+    if route.hand_on is not None:
+        route.hand_on()
 
 
 def install(route: Route, native: bool, hand_on: Any = None) -> None:
@@ -478,6 +478,7 @@ def install(route: Route, native: bool, hand_on: Any = None) -> None:
     process-global ``mjcb_control``; :func:`uninstall` of the last restores what was there."""
     global _holders, _native, _saved
     d_addr = int(route.data._address)
+    route.hand_on = hand_on
     if native:
         route.route[H_NEFC] = nefc_address(route.data)
         callback = compiled_callback().ctypes
@@ -496,8 +497,6 @@ def install(route: Route, native: bool, hand_on: Any = None) -> None:
             _TABLE[2 * j + 1] = route.route.ctypes.data
             _TABLE[2 * j] = d_addr
         _routes[d_addr] = route
-        if hand_on is not None:
-            _python_hand_on[d_addr] = hand_on
         if _holders == 0:
             _saved = mujoco.get_mjcb_control()
             mujoco.set_mjcb_control(callback)
@@ -513,7 +512,6 @@ def uninstall(route: Route) -> None:
         if _routes.get(d_addr) is not route:  # not installed (or another run's)
             return
         del _routes[d_addr]
-        _python_hand_on.pop(d_addr, None)
         for j in range(MAX_DATAS):
             if _TABLE[2 * j] == d_addr:
                 _TABLE[2 * j : 2 * j + 2] = 0
